@@ -1,0 +1,31 @@
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+export RERUN_ANALYTICS := 0
+export MUJOCO_GL := disable
+
+.PHONY: setup run test bench lint clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+run: setup
+	$(PY) scripts/run_dynamic.py
+
+test: setup
+	$(PY) -m pytest
+
+bench: setup
+	$(PY) scripts/bench_planner.py
+
+lint: setup
+	$(VENV)/bin/ruff check psomfb sim scripts tests
+
+clean:
+	rm -rf $(VENV) logs/*.rrd logs/*.json

@@ -1,0 +1,177 @@
+"""Modified Frequency Bat (MFB) algorithm, eq. 13-18, vectorised over runs and bats.
+
+A bat's position z is a candidate next point (x, y). One call runs ``P`` independent
+MFB searches at once, one per PSO particle, each with its own (alpha, gamma).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from psomfb.local_search import Obstacles, repair
+from psomfb.objective import fitness
+from psomfb.params import PlannerParams
+
+
+@dataclass(frozen=True)
+class PlanningProblem:
+    """Where the next waypoint is sought.
+
+    Attributes:
+        current: (2,) current point wp(t).
+        goal: (2,) goal point GP.
+        obstacles: obstacles inflated by the robot radius and margin.
+        bounds: (4,) ``[xmin, ymin, xmax, ymax]`` the bats fly in; Local Search keeps
+            repaired points inside it too.
+    """
+
+    @staticmethod
+    def around(current: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
+               arena: np.ndarray, search_radius: float) -> PlanningProblem:
+        """The problem of choosing a next point within ``search_radius`` of ``current``.
+
+        Args:
+            current: (2,) current point.
+            goal: (2,) goal point.
+            obstacles: inflated obstacles.
+            arena: (4,) arena bounds.
+            search_radius: half-width of the search window.
+
+        Returns:
+            The problem, its bounds the window clipped to the arena.
+        """
+        lo = np.maximum(current - search_radius, arena[:2])
+        hi = np.minimum(current + search_radius, arena[2:])
+        return PlanningProblem(current, goal, obstacles, np.concatenate([lo, hi]))
+
+    current: np.ndarray
+    goal: np.ndarray
+    obstacles: Obstacles
+    bounds: np.ndarray
+
+
+@dataclass
+class MfbResult:
+    """Outcome of ``P`` parallel MFB runs.
+
+    Attributes:
+        best_points: (P, 2) each run's best feasible point (NaN where none was found).
+        best_fitness: (P,) its fitness (0 where none was found).
+        candidates: (K, 2) every feasible candidate evaluated, for recording.
+    """
+
+    best_points: np.ndarray
+    best_fitness: np.ndarray
+    candidates: np.ndarray
+
+
+def _evaluate(
+    problem: PlanningProblem, z: np.ndarray, params: PlannerParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """Repair candidates by LS and score them; infeasible ones get fitness 0."""
+    flat = z.reshape(-1, 2)
+    fixed, ok = repair(
+        problem.current,
+        flat,
+        problem.obstacles,
+        params.safety_distance,
+        params.delta,
+        params.max_repairs,
+        problem.bounds,
+    )
+    fit = fitness(problem.current, fixed, problem.goal, params.w1, params.w2, params.eps)
+    fit = np.where(ok, fit, 0.0)
+    return fixed.reshape(z.shape), fit.reshape(z.shape[:-1])
+
+
+def _toward_goal(problem: PlanningProblem) -> np.ndarray:
+    """The farthest point on the segment current -> goal inside the bounds."""
+    u = problem.goal - problem.current
+    lo, hi = problem.bounds[:2], problem.bounds[2:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        limits = np.where(u > 0, (hi - problem.current) / u,
+                          np.where(u < 0, (lo - problem.current) / u, np.inf))
+    s = float(min(1.0, np.min(limits)))
+    return problem.current + max(s, 0.0) * u
+
+
+def run_mfb(
+    problem: PlanningProblem,
+    alpha: np.ndarray,
+    gamma: np.ndarray,
+    params: PlannerParams,
+    rng: np.random.Generator,
+) -> MfbResult:
+    """Run one MFB search per (alpha, gamma) pair, all at once.
+
+    Bats start uniformly in ``problem.bounds``; bat 0 of every run starts on the way
+    to the goal, as far as the bounds allow (the goal itself when it is in reach).
+    Each iteration t = 1..T:
+
+    - eq. 13: ``f_i = f_min + (f_max - f_min) beta_i``, ``beta_i = t exp(-rho r)``;
+    - eq. 14: ``v_i += (z_i(t) - z*) f_i`` (``z_i(t)``, not ``z_i(t+1)``, as in Yang);
+    - eq. 15: ``z_i += v_i``, clipped to the bounds;
+    - eq. 16: where a uniform draw exceeds the pulse rate r_i, a local walk
+      ``z_new = z* + sigma eps <A>`` replaces the move;
+    - candidates are repaired by LS (eq. 19-26) and scored by eq. 6;
+    - a better candidate is accepted where a uniform draw is below the loudness A_i,
+      and then eq. 17 ``A_i <- alpha A_i`` and eq. 18
+      ``r_i <- r_i(0) (1 - exp(-gamma t))``.
+
+    Args:
+        problem: where to search.
+        alpha: (P,) loudness decay per run, in (0, 1).
+        gamma: (P,) pulse-rate growth per run, > 0.
+        params: planner parameters (bats, iterations, f range, sigma, rho, ...).
+        rng: the only source of randomness.
+
+    Returns:
+        The best point and fitness of each run, and all feasible candidates.
+    """
+    n_runs = len(alpha)
+    n_bats = params.bats
+    shape = (n_runs, n_bats)
+    lo, hi = problem.bounds[:2], problem.bounds[2:]
+    z = rng.uniform(lo, hi, size=(n_runs, n_bats, 2))
+    z[:, 0, :] = _toward_goal(problem)
+    v = np.zeros_like(z)
+    loud = np.full(shape, params.loudness0)
+    pulse = np.zeros(shape)
+    z, fit = _evaluate(problem, z, params)
+    seen = [z[fit > 0]]
+    runs = np.arange(n_runs)
+    best_idx = np.argmax(fit, axis=1)
+    best_z = z[runs, best_idx]
+    best_fit = fit[runs, best_idx]
+    alpha_b = alpha[:, None]
+    gamma_b = gamma[:, None]
+    span = params.f_max - params.f_min
+    for t in range(1, params.mfb_iterations + 1):
+        draws = rng.random((4, n_runs, n_bats))
+        eps = rng.uniform(-1.0, 1.0, size=z.shape)
+        beta = t * np.exp(-params.rho * draws[0])  # eq. 13
+        freq = params.f_min + span * beta  # eq. 13
+        v += (z - best_z[:, None, :]) * freq[..., None]  # eq. 14
+        z_new = z + v  # eq. 15
+        walk = draws[1] > pulse
+        # eq. 16: z_new = z* + sigma eps <A>, where a draw exceeds the pulse rate.
+        local = best_z[:, None, :] + (params.sigma * loud.mean(axis=1))[:, None, None] * eps
+        z_new[walk] = local[walk]
+        np.clip(z_new, lo, hi, out=z_new)
+        z_new, fit_new = _evaluate(problem, z_new, params)
+        seen.append(z_new[fit_new > 0])
+        accept = (draws[2] < loud) & (fit_new > fit)
+        z[accept] = z_new[accept]
+        fit[accept] = fit_new[accept]
+        loud = np.where(accept, alpha_b * loud, loud)  # eq. 17
+        pulse = np.where(accept, params.pulse_rate0 * (1.0 - np.exp(-gamma_b * t)),
+                         pulse)  # eq. 18
+        cand_idx = np.argmax(fit_new, axis=1)
+        cand_fit = fit_new[runs, cand_idx]
+        better = cand_fit > best_fit
+        best_z[better] = z_new[runs[better], cand_idx[better]]
+        best_fit[better] = cand_fit[better]
+    best_z[best_fit <= 0] = np.nan
+    return MfbResult(best_z, best_fit, np.concatenate(seen, axis=0))

@@ -1,0 +1,254 @@
+"""Algorithm 3 as a policy: an observation in, a planar velocity command out.
+
+Every control period the navigator looks at what the sensors report (Vs and the
+nearest range per sector) and at the obstacle map as it stands at that instant, and
+decides:
+
+- if a sensed obstacle is within Q (Vs has an occupied sector) and it is a moving one
+  (or ``oda_static`` is set), Algorithm 2 sets the target (ODA);
+- otherwise it follows PSO-MFB waypoints, planning a new one (Algorithm 1, or MFB
+  alone) when there is none, when the last was reached, or when the segment to it
+  became infeasible on the current map. The moment the goal comes into plain sight it
+  becomes the waypoint: it is the maximum of eq. 6 (f1 = f2 = 0), so no swarm is
+  needed to find it.
+
+The command is a velocity toward the target, capped at ``max_speed`` and slowed so a
+waypoint is not overshot within one period.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from psomfb.bat import PlanningProblem
+from psomfb.geometry import segments_clear
+from psomfb.hybrid import WaypointChoice, mfb_only, pso_mfb
+from psomfb.local_search import Obstacles
+from psomfb.oda import Avoidance, avoid
+from psomfb.params import PlannerParams
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the navigator sees at one control tick (the seam with the simulator).
+
+    Attributes:
+        time: simulated time (s).
+        position: (2,) robot centre.
+        goal: (2,) goal point.
+        obstacle_centers: (M, 2) the obstacle map at this instant.
+        obstacle_radii: (M,) physical radii.
+        obstacle_moving: (M,) True for obstacles that move.
+        sector_occupied: (12,) bool Vs from the sensors.
+        sector_ranges: (12,) distance from the robot centre to the nearest sensed
+            surface per sector (``inf`` where nothing is sensed).
+    """
+
+    time: float
+    position: np.ndarray
+    goal: np.ndarray
+    obstacle_centers: np.ndarray
+    obstacle_radii: np.ndarray
+    obstacle_moving: np.ndarray
+    sector_occupied: np.ndarray
+    sector_ranges: np.ndarray
+
+
+@dataclass(frozen=True)
+class Command:
+    """A planar velocity command (m/s) in the world frame."""
+
+    vx: float
+    vy: float
+
+    def as_array(self) -> np.ndarray:
+        """Return the command as a (2,) array."""
+        return np.array([self.vx, self.vy])
+
+
+@dataclass
+class Decision:
+    """Why the navigator issued its last command.
+
+    Attributes:
+        mode: ``"pso"`` (following a waypoint), ``"oda"`` (Algorithm 2), ``"goal"``
+            (arrived) or ``"hold"`` (no feasible waypoint this tick).
+        target: (2,) point steered to, or None.
+        waypoint: current PSO-MFB waypoint, or None.
+        avoidance: Algorithm 2's result on ODA ticks.
+        choice: the planner's result on ticks where it planned.
+        planning_time: wall seconds spent planning this tick.
+    """
+
+    mode: str
+    target: np.ndarray | None
+    waypoint: np.ndarray | None
+    avoidance: Avoidance | None = None
+    choice: WaypointChoice | None = None
+    planning_time: float = 0.0
+
+
+@dataclass
+class NavigatorConfig:
+    """The robot- and world-facing settings the navigator needs.
+
+    Attributes:
+        robot_radius: r_MR (m).
+        sensing_range: SR (m).
+        max_speed: cap on the command (m/s).
+        goal_tolerance: a waypoint or the goal is reached within this distance (m).
+        control_period: seconds between commands.
+        bounds: (4,) ``[xmin, ymin, xmax, ymax]`` of the arena.
+    """
+
+    robot_radius: float
+    sensing_range: float
+    max_speed: float
+    goal_tolerance: float
+    control_period: float
+    bounds: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 10.0, 10.0]))
+
+
+class Navigator:
+    """The paper's Algorithm 3 with PSO-MFB (or MFB alone) as the waypoint generator."""
+
+    def __init__(self, params: PlannerParams, config: NavigatorConfig,
+                 rng: np.random.Generator) -> None:
+        """Create a navigator.
+
+        Args:
+            params: planner parameters; ``params.algorithm`` picks PSO-MFB or MFB.
+            config: robot radius, sensing range, speed cap, tolerances, arena.
+            rng: the only source of randomness.
+        """
+        self.params = params
+        self.config = config
+        self.rng = rng
+        self._plan = pso_mfb if params.algorithm == "pso-mfb" else mfb_only
+        self.waypoint: np.ndarray | None = None
+        self.planned_path: list[np.ndarray] = []
+        self.planning_time = 0.0
+        self.plans = 0
+        self.failed_plans = 0
+        self.last: Decision | None = None
+        self._planned_at = -np.inf
+
+    def reset(self, start: np.ndarray) -> None:
+        """Forget the plan; the path starts at ``start`` (Algorithm 3, lines 2-3)."""
+        self.waypoint = None
+        self.planned_path = [np.asarray(start, dtype=float).copy()]
+        self.planning_time = 0.0
+        self.plans = 0
+        self.failed_plans = 0
+        self.last = None
+        self._planned_at = -np.inf
+
+    def _planning_obstacles(self, obs: Observation) -> Obstacles:
+        """The map inflated by r_MR + margin, as the planner sees it.
+
+        A circle the robot is already in shrinks to just below the robot's distance, so
+        that moving away from it stays possible.
+        """
+        inflated = Obstacles.inflate(
+            obs.obstacle_centers, obs.obstacle_radii,
+            self.config.robot_radius + self.params.margin,
+        )
+        dist = np.linalg.norm(inflated.centers - obs.position, axis=1)
+        radii = np.where(dist <= inflated.radii, np.maximum(dist - 1e-6, 0.0), inflated.radii)
+        return Obstacles(inflated.centers, radii)
+
+    def _velocity_to(self, position: np.ndarray, target: np.ndarray) -> Command:
+        delta = target - position
+        dist = float(np.hypot(delta[0], delta[1]))
+        if dist <= 1e-12:
+            return Command(0.0, 0.0)
+        speed = min(self.config.max_speed, dist / self.config.control_period)
+        return Command(float(delta[0] / dist * speed), float(delta[1] / dist * speed))
+
+    def _oda_engaged(self, obs: Observation) -> bool:
+        if not np.any(obs.sector_occupied):
+            return False
+        if self.params.oda_static:
+            return True
+        q = self.config.robot_radius + obs.obstacle_radii + self.config.sensing_range
+        near = np.linalg.norm(obs.obstacle_centers - obs.position, axis=1) <= q
+        return bool(np.any(near & obs.obstacle_moving))
+
+    def _avoid(self, obs: Observation) -> Avoidance:
+        # Algorithm 2's inputs: the obstacles within Q, their positions and radii.
+        dist = np.linalg.norm(obs.obstacle_centers - obs.position, axis=1)
+        q = self.config.robot_radius + obs.obstacle_radii + self.config.sensing_range
+        sensed = dist <= q
+        if not sensed.any():
+            sensed = dist == dist.min()
+        nearest = int(np.argmin(np.where(sensed, dist, np.inf)))
+        return avoid(obs.position, obs.goal, obs.sector_occupied, float(dist[nearest]),
+                     float(obs.obstacle_radii[nearest]), self.config.robot_radius,
+                     self.config.sensing_range, obs.obstacle_centers[sensed],
+                     obs.obstacle_radii[sensed], self.params.oda_margin)
+
+    def act(self, obs: Observation) -> Command:
+        """Decide the command for this control tick (Algorithm 3, lines 4-14).
+
+        Args:
+            obs: the observation at this tick.
+
+        Returns:
+            The velocity command; ``self.last`` says why.
+        """
+        p = np.asarray(obs.position, dtype=float)
+        goal = np.asarray(obs.goal, dtype=float)
+        if np.linalg.norm(goal - p) <= self.config.goal_tolerance:
+            self.last = Decision("goal", None, self.waypoint)
+            return Command(0.0, 0.0)
+        if len(obs.obstacle_radii) and self._oda_engaged(obs):
+            avoidance = self._avoid(obs)
+            self.waypoint = None  # after avoiding, PSO-MFB plans afresh
+            if avoidance.target is None:
+                self.last = Decision("hold", None, None, avoidance=avoidance)
+                return Command(0.0, 0.0)
+            self.last = Decision("oda", avoidance.target, None, avoidance=avoidance)
+            return self._velocity_to(p, avoidance.target)
+        obstacles = self._planning_obstacles(obs)
+        choice = None
+        elapsed = 0.0
+        goal_in_sight = segments_clear(p, goal[None, :], obstacles.centers, obstacles.radii)[0]
+        if goal_in_sight and (self.waypoint is None or not np.array_equal(self.waypoint, goal)):
+            # The goal in plain sight is the maximum of eq. 6 (f1 = f2 = 0): take it.
+            self.waypoint = goal.copy()
+            self.planned_path.append(goal.copy())
+        due = (self.params.replan_period > 0.0
+               and self.waypoint is not None
+               and not np.array_equal(self.waypoint, goal)
+               and obs.time - self._planned_at >= self.params.replan_period - 1e-9)
+        needs_plan = (
+            due
+            or self.waypoint is None
+            or np.linalg.norm(self.waypoint - p) <= self.config.goal_tolerance
+            or not segments_clear(p, self.waypoint[None, :], obstacles.centers,
+                                  obstacles.radii)[0]
+        )
+        if needs_plan:
+            problem = PlanningProblem.around(p, goal, obstacles, self.config.bounds,
+                                              self.params.search_radius)
+            t0 = time.perf_counter()
+            choice = self._plan(problem, self.params, self.rng)
+            elapsed = time.perf_counter() - t0
+            self.planning_time += elapsed
+            self.plans += 1
+            self._planned_at = obs.time
+            self.waypoint = None if choice.point is None else choice.point
+            if self.waypoint is None:
+                self.failed_plans += 1
+            else:
+                self.failed_plans = 0
+                self.planned_path.append(self.waypoint.copy())
+        if self.waypoint is None:
+            self.last = Decision("hold", None, None, choice=choice, planning_time=elapsed)
+            return Command(0.0, 0.0)
+        self.last = Decision("pso", self.waypoint, self.waypoint, choice=choice,
+                             planning_time=elapsed)
+        return self._velocity_to(p, self.waypoint)

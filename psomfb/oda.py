@@ -1,0 +1,184 @@
+"""Obstacle Detection and Avoidance (ODA): eq. 27-29, the gap vector and Algorithm 2.
+
+Sectors are numbered i = 1..12 in the paper; arrays here are 0-based, so index k holds
+sector ``S_{k+1} = [30 k, 30 (k+1))`` degrees, fixed in the world frame (the robot
+never turns, Assumption 4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from psomfb.geometry import segments_clear
+
+N_SECTORS = 12
+SECTOR_WIDTH = 2.0 * np.pi / N_SECTORS
+
+
+def sector_vector_geometric(
+    position: np.ndarray,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    robot_radius: float,
+    sensing_range: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's virtual sensors: the sensory vector Vs by eq. 27-29.
+
+    An obstacle is sensed when it lies within SR surface to surface, that is when its
+    centre is within ``Q = r_MR + r_Obs + SR``. It spans the bearings
+    ``theta_T -+ asin(r_Obs / d)`` (eq. 27-29); every sector that span meets is
+    occupied. The radius is the obstacle's own: Table 1 is consistent with it, not with
+    the inflated radius.
+
+    Args:
+        position: (2,) robot centre.
+        centers: (M, 2) obstacle centres.
+        radii: (M,) physical obstacle radii.
+        robot_radius: r_MR.
+        sensing_range: SR.
+
+    Returns:
+        ``(vs, ranges)``: (12,) bool Vs, and (12,) the distance from the robot centre
+        to the nearest sensed surface in each sector (``inf`` where free).
+    """
+    vs = np.zeros(N_SECTORS, dtype=bool)
+    ranges = np.full(N_SECTORS, np.inf)
+    if len(radii) == 0:
+        return vs, ranges
+    rel = centers - position
+    d = np.hypot(rel[:, 0], rel[:, 1])
+    sensed = d <= robot_radius + radii + sensing_range
+    if not sensed.any():
+        return vs, ranges
+    d, r, rel = d[sensed], radii[sensed], rel[sensed]
+    theta = np.arctan2(rel[:, 1], rel[:, 0])  # theta_T
+    half = np.arcsin(np.clip(r / np.maximum(d, 1e-12), 0.0, 1.0))  # eq. 27
+    lo = np.mod(theta - half, 2.0 * np.pi)  # eq. 28, wrapped to [0, 2 pi)
+    width = 2.0 * half  # theta_Tp2 - theta_Tp1 (eq. 29 - eq. 28)
+    start = np.arange(N_SECTORS) * SECTOR_WIDTH
+    # The arc [lo, lo + width] meets [start, start + 30 deg) on the circle: test the
+    # sector at its own place and one turn up, so arcs across 0 deg are caught.
+    meets = np.zeros((len(d), N_SECTORS), dtype=bool)
+    for turn in (0.0, 2.0 * np.pi):
+        s = start[None, :] + turn
+        meets |= (lo[:, None] < s + SECTOR_WIDTH) & (lo[:, None] + width[:, None] >= s)
+    vs = meets.any(axis=0)
+    surface = np.where(meets, (d - r)[:, None], np.inf)
+    ranges = surface.min(axis=0)
+    return vs, ranges
+
+
+def gap_vector(vs: np.ndarray) -> np.ndarray:
+    """The gap vector Vg from Vs: gap mu is free (0) where sectors mu and mu+1 are free.
+
+    Indices wrap, so gap 12 joins sector 12 and sector 1.
+
+    Args:
+        vs: (12,) bool sensory vector.
+
+    Returns:
+        (12,) bool Vg, True where the gap is occupied.
+    """
+    vs = np.asarray(vs, dtype=bool)
+    return vs | np.roll(vs, -1)
+
+
+def gap_angles() -> np.ndarray:
+    """Bearing psi_mu = 30 mu degrees of each gap mu = 1..12, in radians.
+
+    Returns:
+        (12,) angles; index k is gap mu = k + 1.
+    """
+    return np.arange(1, N_SECTORS + 1) * SECTOR_WIDTH
+
+
+@dataclass
+class Avoidance:
+    """What Algorithm 2 decided.
+
+    Attributes:
+        vg: (12,) bool gap vector (True = occupied).
+        free_gaps: 1-based indices mu of the free gaps, ascending.
+        positions: (len(free_gaps), 2) suggested positions g_mu.
+        distances: (len(free_gaps),) their distances to the goal.
+        chosen: 1-based index of the chosen gap, or None when no gap is free.
+        target: (2,) the chosen position, or None.
+        step: the step length used (``d_sh`` or ``1.5 d_sh``).
+        q: Q = r_MR + r_Obs + SR.
+    """
+
+    vg: np.ndarray
+    free_gaps: np.ndarray
+    positions: np.ndarray
+    distances: np.ndarray
+    chosen: int | None
+    target: np.ndarray | None
+    step: float
+    q: float
+
+
+def avoid(
+    position: np.ndarray,
+    goal: np.ndarray,
+    vs: np.ndarray,
+    d_sh: float,
+    obstacle_radius: float,
+    robot_radius: float,
+    sensing_range: float,
+    sensed_centers: np.ndarray | None = None,
+    sensed_radii: np.ndarray | None = None,
+    margin: float = 0.0,
+) -> Avoidance:
+    """Algorithm 2 (Obstacle Avoidance): choose the free gap whose position is nearest GP.
+
+    The paper treats the robot as a point when it reads Vs (eq. 27 uses r_Obs), so a
+    free gap can still lead the robot's body into an obstacle. When the sensed
+    obstacles are given, a free gap counts only if the straight move to its position
+    keeps clear of them inflated by ``r_MR + margin``; if no free gap does, the
+    direction (of the twelve gap bearings) with the most clearance is taken, so the
+    robot backs away rather than stands still in the path of a moving obstacle.
+
+    Args:
+        position: (2,) robot centre MR_Pos.
+        goal: (2,) goal GP_Pos.
+        vs: (12,) bool sensory vector.
+        d_sh: shortest centre-to-centre distance to a sensed obstacle (lines 1-5).
+        obstacle_radius: r_Obs of the nearest sensed obstacle.
+        robot_radius: r_MR.
+        sensing_range: SR.
+        sensed_centers: (K, 2) centres of the sensed obstacles, or None (paper only).
+        sensed_radii: (K,) their physical radii.
+        margin: extra clearance for the body check (m).
+
+    Returns:
+        The gap vector, every free gap's position and distance, and the choice.
+    """
+    q = robot_radius + obstacle_radius + sensing_range  # line 6
+    vg = gap_vector(vs)
+    free = np.flatnonzero(~vg)  # line 7, 0-based
+    step = 1.5 * d_sh if d_sh < q / 2.0 else d_sh  # lines 10-14
+    psi = gap_angles()
+    all_positions = position + step * np.stack([np.cos(psi), np.sin(psi)], axis=1)  # 11/13
+    positions = all_positions[free]
+    distances = np.linalg.norm(positions - goal, axis=1)  # line 16
+    usable = np.ones(len(free), dtype=bool)
+    if sensed_centers is not None and len(sensed_centers):
+        inflated = sensed_radii + robot_radius + margin
+        usable = segments_clear(position, positions, sensed_centers, inflated)
+        if not usable.any():
+            # No free gap keeps the body clear: back away along the clearest bearing.
+            ends = all_positions
+            seg = ends[:, None, :] - position
+            rel = sensed_centers[None, :, :] - position
+            proj = np.clip(np.sum(rel * seg, axis=2) / (step * step), 0.0, 1.0)
+            gap = np.linalg.norm(rel - proj[..., None] * seg, axis=2) - inflated
+            k = int(np.argmax(gap.min(axis=1)))
+            return Avoidance(vg, free + 1, positions, distances, k + 1,
+                             all_positions[k].copy(), step, q)
+    if len(free) == 0:
+        return Avoidance(vg, free + 1, positions, distances, None, None, step, q)
+    k = int(np.argmin(np.where(usable, distances, np.inf)))  # line 18
+    return Avoidance(vg, free + 1, positions, distances, int(free[k] + 1),
+                     positions[k].copy(), step, q)

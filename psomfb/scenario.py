@@ -1,0 +1,447 @@
+"""Scenario files (CONTRACT.md section 1): loading, validation and the motion laws."""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from psomfb.params import PLANNERS, PlannerParams
+
+MOTIONS = ("static", "linear", "circular")
+SENSING_MODES = ("rangefinder", "geometric")
+_NAME = re.compile(r"[a-z0-9_-]+")
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A cylinder standing on the floor.
+
+    Attributes:
+        center: position at t = 0.
+        radius: physical radius r_Obs.
+        motion: ``static``, ``linear`` or ``circular``.
+        speed: m/s along the path.
+        heading_deg: direction of a linear obstacle.
+        orbit_center: centre of a circular obstacle's orbit.
+        clockwise: orbit direction.
+    """
+
+    center: tuple[float, float]
+    radius: float
+    motion: str = "static"
+    speed: float = 0.0
+    heading_deg: float = 0.0
+    orbit_center: tuple[float, float] | None = None
+    clockwise: bool = False
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: robot, sensing, planner, simulation and obstacles."""
+
+    name: str
+    description: str
+    start: np.ndarray
+    goal: np.ndarray
+    robot_radius: float
+    max_speed: float
+    goal_tolerance: float
+    sensing_range: float
+    rays_per_sector: int
+    sensing_mode: str
+    planner: PlannerParams
+    seed: int
+    timestep: float
+    control_period: float
+    time_limit: float
+    bounds: np.ndarray
+    obstacles: tuple[Obstacle, ...]
+    source: str = ""
+    motion: ObstacleMotion = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        """Precompute the vectorised motion laws."""
+        object.__setattr__(self, "motion", ObstacleMotion(self.obstacles))
+
+    def with_planner(self, algorithm: str | None = None, seed: int | None = None) -> Scenario:
+        """A copy with the planner algorithm and/or seed overridden (``--planner``, ``--seed``).
+
+        Args:
+            algorithm: planner name, or None to keep the file's.
+            seed: planner seed, or None to keep the file's.
+
+        Returns:
+            The new scenario.
+        """
+        params = self.planner
+        if algorithm is not None:
+            params = PlannerParams(**{**params.__dict__, "algorithm": algorithm})
+        kwargs = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "motion"}
+        kwargs["planner"] = params
+        if seed is not None:
+            kwargs["seed"] = seed
+        return Scenario(**kwargs)
+
+
+class ObstacleMotion:
+    """The contract's motion laws (paper eq. 7-10), vectorised over obstacles."""
+
+    def __init__(self, obstacles: tuple[Obstacle, ...]) -> None:
+        """Precompute per-obstacle arrays.
+
+        Args:
+            obstacles: the scenario's obstacles.
+        """
+        n = len(obstacles)
+        self.radii = np.array([o.radius for o in obstacles], dtype=float).reshape(n)
+        self.center0 = np.array([o.center for o in obstacles], dtype=float).reshape(n, 2)
+        kind = np.array([MOTIONS.index(o.motion) for o in obstacles], dtype=int).reshape(n)
+        self.linear = kind == 1
+        self.circular = kind == 2
+        self.moving = np.array([o.motion != "static" and o.speed > 0 for o in obstacles],
+                               dtype=bool).reshape(n)
+        speed = np.array([o.speed for o in obstacles], dtype=float).reshape(n)
+        heading = np.radians([o.heading_deg for o in obstacles]).reshape(n)
+        self.lin_vel = speed[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+        orbit = np.array([o.orbit_center if o.orbit_center is not None else o.center
+                          for o in obstacles], dtype=float).reshape(n, 2)
+        self.orbit_center = orbit
+        rel = self.center0 - orbit
+        self.orbit_radius = np.hypot(rel[:, 0], rel[:, 1])
+        self.phase0 = np.arctan2(rel[:, 1], rel[:, 0])
+        sign = np.array([-1.0 if o.clockwise else 1.0 for o in obstacles]).reshape(n)
+        safe_r = np.where(self.orbit_radius > 0, self.orbit_radius, 1.0)
+        self.omega = np.where(self.circular, sign * speed / safe_r, 0.0)
+
+    def positions(self, t: float) -> np.ndarray:
+        """Obstacle centres at time t.
+
+        Linear (eq. 7-8): ``p = center + speed t (cos h, sin h)``. Circular (eq. 9-10):
+        ``p = orbit_center + r_c (cos(a0 + w t), sin(a0 + w t))``.
+
+        Args:
+            t: simulated seconds since the episode began.
+
+        Returns:
+            (M, 2) centres.
+        """
+        pos = self.center0.copy()
+        if self.linear.any():
+            pos[self.linear] += self.lin_vel[self.linear] * t
+        if self.circular.any():
+            a = self.phase0[self.circular] + self.omega[self.circular] * t
+            r = self.orbit_radius[self.circular, None]
+            pos[self.circular] = self.orbit_center[self.circular] + r * np.stack(
+                [np.cos(a), np.sin(a)], axis=1)
+        return pos
+
+    def velocities(self, t: float) -> np.ndarray:
+        """Obstacle velocities at time t (the derivatives of :meth:`positions`).
+
+        Args:
+            t: simulated seconds since the episode began.
+
+        Returns:
+            (M, 2) velocities (m/s).
+        """
+        vel = np.zeros_like(self.center0)
+        vel[self.linear] = self.lin_vel[self.linear]
+        if self.circular.any():
+            a = self.phase0[self.circular] + self.omega[self.circular] * t
+            rw = (self.orbit_radius * self.omega)[self.circular, None]
+            vel[self.circular] = rw * np.stack([-np.sin(a), np.cos(a)], axis=1)
+        return vel
+
+
+# ----------------------------------------------------------------------------- loading
+
+
+def _fail(where: str, key: str, what: str) -> ScenarioError:
+    return ScenarioError(f"{where}: {key}: {what}")
+
+
+class _Reader:
+    """Typed access to one TOML table, raising ScenarioError naming the key."""
+
+    def __init__(self, where: str, table: Any, prefix: str, allowed: set[str]) -> None:
+        self.where = where
+        self.prefix = prefix
+        if not isinstance(table, dict):
+            raise _fail(where, prefix.rstrip("."), "must be a table")
+        self.table = table
+        for key in table:
+            if key not in allowed:
+                raise _fail(where, prefix + key, "unknown key")
+
+    def _key(self, key: str) -> str:
+        return self.prefix + key
+
+    def has(self, key: str) -> bool:
+        return key in self.table
+
+    def number(self, key: str, default: float | None = None, *, positive: bool = False,
+               nonnegative: bool = False) -> float:
+        if key not in self.table:
+            if default is None:
+                raise _fail(self.where, self._key(key), "required key is missing")
+            return default
+        value = self.table[key]
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise _fail(self.where, self._key(key), f"must be a number, not {_kind(value)}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise _fail(self.where, self._key(key), "must be finite")
+        if positive and value <= 0:
+            raise _fail(self.where, self._key(key), f"must be > 0, got {value:g}")
+        if nonnegative and value < 0:
+            raise _fail(self.where, self._key(key), f"must be >= 0, got {value:g}")
+        return value
+
+    def integer(self, key: str, default: int, *, minimum: int | None = None) -> int:
+        if key not in self.table:
+            return default
+        value = self.table[key]
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _fail(self.where, self._key(key), f"must be an integer, not {_kind(value)}")
+        if minimum is not None and value < minimum:
+            raise _fail(self.where, self._key(key), f"must be >= {minimum}, got {value}")
+        return value
+
+    def string(self, key: str, default: str | None = None) -> str:
+        if key not in self.table:
+            if default is None:
+                raise _fail(self.where, self._key(key), "required key is missing")
+            return default
+        value = self.table[key]
+        if not isinstance(value, str):
+            raise _fail(self.where, self._key(key), f"must be a string, not {_kind(value)}")
+        return value
+
+    def boolean(self, key: str, default: bool) -> bool:
+        if key not in self.table:
+            return default
+        value = self.table[key]
+        if not isinstance(value, bool):
+            raise _fail(self.where, self._key(key), f"must be true or false, not {_kind(value)}")
+        return value
+
+    def vector(self, key: str, length: int = 2, required: bool = True) -> tuple[float, ...]:
+        if key not in self.table:
+            if required:
+                raise _fail(self.where, self._key(key), "required key is missing")
+            return ()
+        value = self.table[key]
+        if not isinstance(value, list) or len(value) != length:
+            raise _fail(self.where, self._key(key), f"must be an array of {length} numbers")
+        out = []
+        for item in value:
+            if isinstance(item, bool) or not isinstance(item, int | float):
+                raise _fail(self.where, self._key(key), f"must be an array of {length} numbers")
+            if not math.isfinite(float(item)):
+                raise _fail(self.where, self._key(key), "must be finite")
+            out.append(float(item))
+        return tuple(out)
+
+
+def _kind(value: Any) -> str:
+    return {bool: "a boolean", str: "a string", list: "an array", dict: "a table",
+            int: "an integer", float: "a float"}.get(type(value), type(value).__name__)
+
+
+_TOP = {"name", "description", "robot", "sensing", "planner", "sim", "obstacles", "arena"}
+_ROBOT = {"start", "goal", "radius", "max_speed", "goal_tolerance"}
+_SENSING = {"range", "rays_per_sector", "mode"}
+_SIM = {"timestep", "control_period", "time_limit"}
+_OBSTACLE_KEYS = {
+    "static": {"center", "radius", "motion"},
+    "linear": {"center", "radius", "motion", "speed", "heading_deg"},
+    "circular": {"center", "radius", "motion", "speed", "orbit_center", "clockwise"},
+}
+
+
+def _planner(where: str, table: Any) -> tuple[PlannerParams, int]:
+    types = PlannerParams.field_types()
+    reader = _Reader(where, table, "planner.", set(types) | {"seed"})
+    defaults = PlannerParams()
+    values: dict[str, Any] = {}
+    for key, kind in types.items():
+        if not reader.has(key):
+            continue
+        if kind is bool:
+            values[key] = reader.boolean(key, getattr(defaults, key))
+        elif kind is int:
+            values[key] = reader.integer(key, getattr(defaults, key), minimum=1)
+        elif kind is str:
+            values[key] = reader.string(key)
+        else:
+            values[key] = reader.number(key)
+    if "algorithm" in values and values["algorithm"] not in PLANNERS:
+        raise _fail(where, "planner.algorithm",
+                    f"unknown planner {values['algorithm']!r} (choose from {', '.join(PLANNERS)})")
+    seed = reader.integer("seed", 0, minimum=0)
+    try:
+        params = PlannerParams(**values)
+    except ValueError as exc:
+        raise _fail(where, "planner." + str(exc).split(":")[0],
+                    str(exc).split(":", 1)[1].strip()) from None
+    return params, seed
+
+
+def _obstacle(where: str, index: int, table: Any) -> Obstacle:
+    prefix = f"obstacles[{index}]."
+    if not isinstance(table, dict):
+        raise _fail(where, f"obstacles[{index}]", "must be a table")
+    motion = table.get("motion", "static")
+    if not isinstance(motion, str):
+        raise _fail(where, prefix + "motion", f"must be a string, not {_kind(motion)}")
+    if motion not in MOTIONS:
+        raise _fail(where, prefix + "motion",
+                    f"unknown motion {motion!r} (choose from {', '.join(MOTIONS)})")
+    allowed = _OBSTACLE_KEYS[motion]
+    for key in table:
+        if key not in allowed:
+            all_keys = set().union(*_OBSTACLE_KEYS.values())
+            what = (f"not used by motion {motion!r}" if key in all_keys else "unknown key")
+            raise _fail(where, prefix + key, what)
+    r = _Reader(where, table, prefix, allowed)
+    center = r.vector("center")
+    radius = r.number("radius", positive=True)
+    if motion == "static":
+        return Obstacle((center[0], center[1]), radius)
+    speed = r.number("speed", nonnegative=True)
+    if motion == "linear":
+        heading = r.number("heading_deg")
+        return Obstacle((center[0], center[1]), radius, "linear", speed, heading)
+    orbit = r.vector("orbit_center")
+    if math.hypot(center[0] - orbit[0], center[1] - orbit[1]) <= 1e-9:
+        raise _fail(where, prefix + "orbit_center",
+                    "equals center: a circular obstacle needs an orbit radius > 0")
+    return Obstacle((center[0], center[1]), radius, "circular", speed, 0.0,
+                    (orbit[0], orbit[1]), r.boolean("clockwise", False))
+
+
+def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
+    """Validate a parsed TOML document and build a Scenario.
+
+    Args:
+        data: the document as ``tomllib`` returns it.
+        where: the file name used in error messages.
+
+    Returns:
+        The scenario.
+
+    Raises:
+        ScenarioError: naming the file, the key and what is wrong.
+    """
+    top = _Reader(where, data, "", _TOP)
+    name = top.string("name")
+    if not _NAME.fullmatch(name):
+        raise _fail(where, "name", f"{name!r} must match [a-z0-9_-]+")
+    description = top.string("description", "")
+    if "robot" not in data:
+        raise _fail(where, "robot", "required table is missing")
+    robot = _Reader(where, data["robot"], "robot.", _ROBOT)
+    start = np.array(robot.vector("start"))
+    goal = np.array(robot.vector("goal"))
+    radius = robot.number("radius", positive=True)
+    max_speed = robot.number("max_speed", 0.5, positive=True)
+    goal_tol = robot.number("goal_tolerance", 0.05, positive=True)
+    if np.array_equal(start, goal):
+        raise _fail(where, "robot.goal", "equals robot.start")
+
+    sensing = _Reader(where, data.get("sensing", {}), "sensing.", _SENSING)
+    sensing_range = sensing.number("range", 0.8, positive=True)
+    rays = sensing.integer("rays_per_sector", 9, minimum=1)
+    if rays > 64:
+        raise _fail(where, "sensing.rays_per_sector", f"must be <= 64, got {rays}")
+    mode = sensing.string("mode", "rangefinder")
+    if mode not in SENSING_MODES:
+        raise _fail(where, "sensing.mode",
+                    f"unknown mode {mode!r} (choose from {', '.join(SENSING_MODES)})")
+
+    params, seed = _planner(where, data.get("planner", {}))
+
+    sim = _Reader(where, data.get("sim", {}), "sim.", _SIM)
+    timestep = sim.number("timestep", 0.005, positive=True)
+    if timestep > 0.01:
+        raise _fail(where, "sim.timestep", f"must be <= 0.01, got {timestep:g}")
+    control = sim.number("control_period", 0.05, positive=True)
+    if control > 0.1:
+        raise _fail(where, "sim.control_period", f"must be <= 0.1, got {control:g}")
+    if control < timestep:
+        raise _fail(where, "sim.control_period", "must be >= sim.timestep")
+    time_limit = sim.number("time_limit", 120.0, positive=True)
+
+    raw_obstacles = data.get("obstacles", [])
+    if not isinstance(raw_obstacles, list):
+        raise _fail(where, "obstacles", "must be an array of tables ([[obstacles]])")
+    obstacles = tuple(_obstacle(where, i, t) for i, t in enumerate(raw_obstacles))
+    for i, o in enumerate(obstacles):
+        for label, point in (("robot.start", start), ("robot.goal", goal)):
+            gap = math.hypot(point[0] - o.center[0], point[1] - o.center[1])
+            if gap <= radius + o.radius:
+                raise _fail(where, label,
+                            f"robot at {label.split('.')[1]} touches obstacles[{i}] at t = 0")
+
+    if "arena" in data:
+        arena = _Reader(where, data["arena"], "arena.", {"bounds"})
+        bounds = np.array(arena.vector("bounds", 4))
+        if bounds[2] <= bounds[0] or bounds[3] <= bounds[1]:
+            raise _fail(where, "arena.bounds", "must be [xmin, ymin, xmax, ymax] with max > min")
+        for label, point in (("robot.start", start), ("robot.goal", goal)):
+            if not (bounds[0] <= point[0] <= bounds[2] and bounds[1] <= point[1] <= bounds[3]):
+                raise _fail(where, label, "lies outside arena.bounds")
+    else:
+        pts = np.vstack([start, goal] + [np.array(o.center) for o in obstacles])
+        bounds = np.concatenate([pts.min(axis=0) - 1.0, pts.max(axis=0) + 1.0])
+
+    return Scenario(
+        name=name, description=description, start=start, goal=goal, robot_radius=radius,
+        max_speed=max_speed, goal_tolerance=goal_tol, sensing_range=sensing_range,
+        rays_per_sector=rays, sensing_mode=mode, planner=params, seed=seed,
+        timestep=timestep, control_period=control, time_limit=time_limit, bounds=bounds,
+        obstacles=obstacles, source=where,
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file.
+
+    Args:
+        path: the TOML file.
+
+    Returns:
+        The scenario.
+
+    Raises:
+        ScenarioError: the file is missing, unreadable, not TOML or not a valid
+            scenario; the message names the file and the key.
+    """
+    where = str(path)
+    try:
+        raw = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError(f"{where}: no such file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{where}: is a directory, not a scenario file") from None
+    except OSError as exc:
+        raise ScenarioError(f"{where}: cannot read: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{where}: not a TOML file (not UTF-8 text)") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: not valid TOML: {exc}") from None
+    return parse_scenario(data, where)

@@ -1,0 +1,88 @@
+"""Local Search, eq. 19-26: feasibility repair of candidate points."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from psomfb.geometry import segment_circle_entry, segments_clear
+from psomfb.local_search import Obstacles, infeasible, repair
+
+
+def brute_force_infeasible(p, q, centers, radii, samples=4001):
+    """Independent check: sample the segment densely."""
+    s = np.linspace(0.0, 1.0, samples)[:, None]
+    pts = p + s * (q - p)
+    d = np.linalg.norm(pts[:, None, :] - centers[None], axis=2)
+    return bool((d < radii[None]).any())
+
+
+def test_point_inside_is_ousted_radially_to_r_plus_ds():
+    obstacles = Obstacles(np.array([[5.0, 5.0]]), np.array([1.0]))
+    current = np.array([8.0, 9.0])  # on the same bearing, so the segment rule stays idle
+    cand = np.array([[5.3, 5.4]])  # inside, bearing atan2(0.4, 0.3) from the centre
+    fixed, ok = repair(current, cand, obstacles, 0.05, 0.6, max_repairs=1)
+    assert ok[0]
+    offset = fixed[0] - [5.0, 5.0]
+    assert np.linalg.norm(offset) == pytest.approx(1.05)  # eq. 20-21: r_Obs + ds
+    assert np.arctan2(offset[1], offset[0]) == pytest.approx(np.arctan2(0.4, 0.3))
+
+
+@pytest.mark.parametrize("start, end", [
+    ((5.0, 0.0), (5.0, 10.0)),   # vertical: y = m x + q has no m
+    ((0.0, 5.0), (10.0, 5.0)),   # horizontal
+    ((10.0, 5.0), (0.0, 5.0)),   # reversed
+])
+def test_axis_aligned_segments_through_a_circle_are_caught(start, end):
+    centers, radii = np.array([[5.0, 5.0]]), np.array([1.0])
+    entry = segment_circle_entry(np.array(start), np.array([end]), centers, radii)
+    assert entry[0, 0] == pytest.approx(0.4)
+
+
+def test_tangent_segment_counts_as_meeting():
+    centers, radii = np.array([[5.0, 5.0]]), np.array([1.0])
+    tangent = segments_clear(np.array([0.0, 4.0]), np.array([[10.0, 4.0]]), centers, radii)
+    assert not tangent[0]
+    clear = segments_clear(np.array([0.0, 3.999]), np.array([[10.0, 3.999]]), centers, radii)
+    assert clear[0]
+
+
+def test_segment_stopping_short_of_a_circle_is_feasible():
+    centers, radii = np.array([[5.0, 5.0]]), np.array([1.0])
+    entry = segment_circle_entry(np.array([0.0, 5.0]), np.array([[3.9, 5.0]]), centers, radii)
+    assert np.isinf(entry[0, 0])
+
+
+def test_blocked_segment_moves_perpendicular_away_from_centre():
+    obstacles = Obstacles(np.array([[5.0, 5.2]]), np.array([1.0]))
+    current = np.array([0.0, 5.0])
+    cand = np.array([[10.0, 5.0]])  # centre lies left of the segment (above it)
+    fixed, _ = repair(current, cand, obstacles, 0.05, 0.6, max_repairs=1)
+    # eq. 25-26: moved by delta * D = 6 at right angles, to the right (down)
+    assert fixed[0] == pytest.approx([10.0, -1.0])
+
+
+circles = st.lists(
+    st.tuples(st.floats(0, 10), st.floats(0, 10), st.floats(0.1, 2.0)), min_size=1, max_size=6
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(circles=circles,
+       current=st.tuples(st.floats(0, 10), st.floats(0, 10)),
+       points=st.lists(st.tuples(st.floats(-2, 12), st.floats(-2, 12)), min_size=1,
+                       max_size=20))
+def test_repair_never_returns_an_infeasible_point_as_feasible(circles, current, points):
+    c = np.array([(x, y) for x, y, _ in circles])
+    r = np.array([rad for _, _, rad in circles])
+    p = np.array(current)
+    # The navigator never plans from inside an obstacle.
+    if (np.linalg.norm(c - p, axis=1) <= r + 1e-6).any():
+        return
+    fixed, ok = repair(p, np.array(points), Obstacles(c, r), 0.05, 0.6, 4)
+    assert fixed.shape == (len(points), 2)
+    for q, good in zip(fixed, ok, strict=True):
+        if good:
+            assert not brute_force_infeasible(p, q, c, r)
+            assert (np.linalg.norm(c - q, axis=1) >= r).all()
+    assert (infeasible(p, fixed, Obstacles(c, r)) == ~ok).all()

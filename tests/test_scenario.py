@@ -1,0 +1,126 @@
+"""Scenario files: validation (CONTRACT.md section 1) and the motion laws."""
+
+import math
+
+import numpy as np
+import pytest
+
+from psomfb.scenario import ScenarioError, load_scenario
+
+BASE = '''name = "t"
+[robot]
+start = [1.0, 1.0]
+goal = [9.0, 9.0]
+radius = 0.3
+'''
+
+
+def write(tmp_path, text, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+BAD = [
+    ("not toml", "name = = 3\n", "not valid TOML"),
+    ("missing name", BASE.replace('name = "t"\n', ""), "name: required key is missing"),
+    ("bad name", BASE.replace('"t"', '"Bad Name"'), "name:"),
+    ("missing robot", 'name = "t"\n', "robot: required table is missing"),
+    ("missing start", BASE.replace("start = [1.0, 1.0]\n", ""), "robot.start: required"),
+    ("unknown top key", BASE + "colour = 1\n", "colour: unknown key"),
+    ("unknown robot key", BASE + "wheels = 3\n", "robot.wheels: unknown key"),
+    ("wrong type", BASE.replace("radius = 0.3", 'radius = "big"'), "robot.radius: must be a number"),
+    ("bool as number", BASE.replace("radius = 0.3", "radius = true"), "robot.radius: must be a number"),
+    ("short vector", BASE.replace("[1.0, 1.0]", "[1.0]"), "robot.start: must be an array of 2"),
+    ("nan", BASE.replace("radius = 0.3", "radius = nan"), "robot.radius: must be finite"),
+    ("inf start", BASE.replace("[1.0, 1.0]", "[inf, 1.0]"), "robot.start: must be finite"),
+    ("zero radius", BASE.replace("radius = 0.3", "radius = 0.0"), "robot.radius: must be > 0"),
+    ("start == goal", BASE.replace("[9.0, 9.0]", "[1.0, 1.0]"), "robot.goal: equals robot.start"),
+    ("negative obstacle radius", BASE + "[[obstacles]]\ncenter = [5.0, 5.0]\nradius = -1.0\n",
+     "obstacles[0].radius: must be > 0"),
+    ("negative speed", BASE + '[[obstacles]]\ncenter = [5.0, 5.0]\nradius = 0.3\nmotion = "linear"\n'
+     "speed = -0.1\nheading_deg = 0.0\n", "obstacles[0].speed: must be >= 0"),
+    ("unknown motion", BASE + '[[obstacles]]\ncenter = [5.0, 5.0]\nradius = 0.3\nmotion = "zigzag"\n',
+     "obstacles[0].motion: unknown motion"),
+    ("degenerate orbit", BASE + '[[obstacles]]\ncenter = [5.0, 5.0]\nradius = 0.3\nmotion = "circular"\n'
+     "speed = 0.1\norbit_center = [5.0, 5.0]\n", "obstacles[0].orbit_center: equals center"),
+    ("start inside obstacle", BASE + "[[obstacles]]\ncenter = [1.2, 1.0]\nradius = 0.3\n",
+     "robot.start: robot at start touches obstacles[0]"),
+    ("goal touching obstacle", BASE + "[[obstacles]]\ncenter = [9.6, 9.0]\nradius = 0.3\n",
+     "robot.goal: robot at goal touches obstacles[0]"),
+    ("unknown obstacle key", BASE + "[[obstacles]]\ncenter = [5.0, 5.0]\nradius = 0.3\nmass = 2\n",
+     "obstacles[0].mass: unknown key"),
+    ("heading on static", BASE + "[[obstacles]]\ncenter = [5.0, 5.0]\nradius = 0.3\nheading_deg = 3\n",
+     "obstacles[0].heading_deg: not used by motion 'static'"),
+    ("linear without heading", BASE + '[[obstacles]]\ncenter = [5.0, 5.0]\nradius = 0.3\n'
+     'motion = "linear"\nspeed = 0.1\n', "obstacles[0].heading_deg: required key is missing"),
+    ("unknown planner", BASE + '[planner]\nalgorithm = "astar"\n', "planner.algorithm: unknown planner"),
+    ("unknown planner key", BASE + "[planner]\nfoo = 1\n", "planner.foo: unknown key"),
+    ("bad w1", BASE + "[planner]\nw1 = 0.9\n", "planner.w1"),
+    ("timestep too big", BASE + "[sim]\ntimestep = 0.02\n", "sim.timestep: must be <= 0.01"),
+    ("rays zero", BASE + "[sensing]\nrays_per_sector = 0\n", "sensing.rays_per_sector: must be >= 1"),
+    ("obstacles not array", BASE.replace('name = "t"', 'name = "t"\nobstacles = 3'),
+     "obstacles: must be an array"),
+]
+
+
+@pytest.mark.parametrize("label, text, message", BAD, ids=[b[0] for b in BAD])
+def test_invalid_scenarios_are_rejected_naming_the_key(tmp_path, label, text, message):
+    path = write(tmp_path, text)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    text = str(info.value)
+    assert text.startswith(str(path) + ": ")
+    assert message in text
+    assert "\n" not in text
+
+
+def test_binary_junk_and_missing_file(tmp_path):
+    junk = tmp_path / "junk.toml"
+    junk.write_bytes(bytes(range(256)))
+    with pytest.raises(ScenarioError, match="not a TOML file|not valid TOML"):
+        load_scenario(junk)
+    with pytest.raises(ScenarioError, match="no such file"):
+        load_scenario(tmp_path / "absent.toml")
+
+
+def test_defaults(tmp_path):
+    s = load_scenario(write(tmp_path, BASE))
+    assert s.max_speed == 0.5 and s.goal_tolerance == 0.05 and s.sensing_range == 0.8
+    assert s.planner.iterations == 5 and s.planner.particles == 5 and s.planner.bats == 5
+    assert (s.planner.c1, s.planner.c2) == (2.0, 2.0)
+    assert (s.planner.f_min, s.planner.f_max, s.planner.sigma) == (0.0, 10.0, 0.3)
+    assert s.planner.algorithm == "pso-mfb" and s.seed == 0
+
+
+def test_linear_motion_law(tmp_path):
+    s = load_scenario(write(tmp_path, BASE + '[[obstacles]]\ncenter = [7.5, 2.1]\nradius = 0.3\n'
+                            'motion = "linear"\nspeed = 0.16\nheading_deg = 70.0\n'))
+    p = s.motion.positions(10.0)[0]
+    h = math.radians(70.0)
+    assert p == pytest.approx([7.5 + 1.6 * math.cos(h), 2.1 + 1.6 * math.sin(h)])
+    assert s.motion.velocities(3.0)[0] == pytest.approx([0.16 * math.cos(h), 0.16 * math.sin(h)])
+
+
+@pytest.mark.parametrize("clockwise, sign", [(False, 1.0), (True, -1.0)])
+def test_circular_motion_law(tmp_path, clockwise, sign):
+    text = (BASE + '[[obstacles]]\ncenter = [6.0, 5.0]\nradius = 0.3\nmotion = "circular"\n'
+            f"speed = 0.15\norbit_center = [5.0, 5.0]\nclockwise = {str(clockwise).lower()}\n")
+    s = load_scenario(write(tmp_path, text))
+    t = 2.0
+    a = sign * 0.15 / 1.0 * t
+    assert s.motion.positions(t)[0] == pytest.approx([5 + math.cos(a), 5 + math.sin(a)])
+    # stays on its orbit, moving at the stated speed
+    ts = np.linspace(0, 40, 9)
+    r = [np.linalg.norm(s.motion.positions(x)[0] - [5, 5]) for x in ts]
+    assert r == pytest.approx([1.0] * len(ts))
+    assert np.linalg.norm(s.motion.velocities(7.0)[0]) == pytest.approx(0.15)
+
+
+def test_paper_scenes_match_tables(static_scenario, dynamic_scenario):
+    assert static_scenario.robot_radius == 0.5
+    assert static_scenario.motion.center0.tolist() == [[2, 2.3], [5, 4], [8, 2], [7.7, 7], [3, 8.3]]
+    assert static_scenario.motion.radii.tolist() == [0.5, 0.8, 1.2, 1.0, 0.7]
+    assert dynamic_scenario.robot_radius == 0.3
+    assert dynamic_scenario.motion.orbit_radius[2:].tolist() == [1.0, 1.0, 2.5, 2.5]
+    assert dynamic_scenario.motion.moving.all()
