@@ -22,7 +22,8 @@ class PlanningProblem:
     Attributes:
         current: (2,) current point wp(t).
         goal: (2,) goal point GP.
-        obstacles: obstacles inflated by the robot radius and margin.
+        obstacles: obstacles inflated by the robot radius and margin (those that
+            can matter in ``bounds``).
         bounds: (4,) ``[xmin, ymin, xmax, ymax]`` the bats fly in; Local Search keeps
             repaired points inside it too.
     """
@@ -44,7 +45,13 @@ class PlanningProblem:
         """
         lo = np.maximum(current - search_radius, arena[:2])
         hi = np.minimum(current + search_radius, arena[2:])
-        return PlanningProblem(current, goal, obstacles, np.concatenate([lo, hi]))
+        # Candidates and their segments from ``current`` stay in the window, which
+        # holds ``current``: circles that miss the window cannot matter.
+        near = np.clip(obstacles.centers, lo, hi)
+        gap = np.linalg.norm(obstacles.centers - near, axis=1)
+        keep = gap < obstacles.radii
+        relevant = Obstacles(obstacles.centers[keep], obstacles.radii[keep])
+        return PlanningProblem(current, goal, relevant, np.concatenate([lo, hi]))
 
     current: np.ndarray
     goal: np.ndarray

@@ -122,6 +122,8 @@ class ObstacleMotion:
         sign = np.array([-1.0 if o.clockwise else 1.0 for o in obstacles]).reshape(n)
         safe_r = np.where(self.orbit_radius > 0, self.orbit_radius, 1.0)
         self.omega = np.where(self.circular, sign * speed / safe_r, 0.0)
+        self.lin_vel[~self.linear] = 0.0
+        self.any_circular = bool(self.circular.any())
 
     def positions(self, t: float) -> np.ndarray:
         """Obstacle centres at time t.
@@ -135,15 +137,30 @@ class ObstacleMotion:
         Returns:
             (M, 2) centres.
         """
-        pos = self.center0.copy()
-        if self.linear.any():
-            pos[self.linear] += self.lin_vel[self.linear] * t
-        if self.circular.any():
-            a = self.phase0[self.circular] + self.omega[self.circular] * t
-            r = self.orbit_radius[self.circular, None]
-            pos[self.circular] = self.orbit_center[self.circular] + r * np.stack(
-                [np.cos(a), np.sin(a)], axis=1)
-        return pos
+        if not self.any_circular:
+            return self.center0 + self.lin_vel * t
+        a = self.phase0 + self.omega * t
+        circ = self.orbit_center + self.orbit_radius[:, None] * np.column_stack(
+            (np.cos(a), np.sin(a)))
+        return np.where(self.circular[:, None], circ, self.center0 + self.lin_vel * t)
+
+    def track(self, times: np.ndarray) -> np.ndarray:
+        """Obstacle centres at many times at once (the laws of :meth:`positions`).
+
+        Args:
+            times: (T,) simulated times.
+
+        Returns:
+            (T, M, 2) centres.
+        """
+        t = np.asarray(times, dtype=float)[:, None]
+        lin = self.center0[None] + self.lin_vel[None] * t[..., None]
+        if not self.any_circular:
+            return lin
+        a = self.phase0[None] + self.omega[None] * t
+        circ = self.orbit_center[None] + self.orbit_radius[None, :, None] * np.stack(
+            (np.cos(a), np.sin(a)), axis=-1)
+        return np.where(self.circular[None, :, None], circ, lin)
 
     def velocities(self, t: float) -> np.ndarray:
         """Obstacle velocities at time t (the derivatives of :meth:`positions`).

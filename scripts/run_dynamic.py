@@ -1,0 +1,135 @@
+#!/usr/bin/env python3
+"""Run one closed-loop episode of the PSO-MFB planner in MuJoCo, headless.
+
+With no options it runs the paper's dynamic scene (models/scenarios/paper_dynamic.toml),
+records it to logs/<scenario name>.rrd and prints a short summary. See CONTRACT.md
+section 2 for the options, section 3 for the summary and section 4 for exit codes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("MUJOCO_GL", "disable")
+os.environ.setdefault("RERUN_ANALYTICS", "0")
+
+from psomfb.params import PLANNERS  # noqa: E402
+from psomfb.scenario import SENSING_MODES, ScenarioError, load_scenario  # noqa: E402
+
+DEFAULT_SCENARIO = ROOT / "models" / "scenarios" / "paper_dynamic.toml"
+
+
+def seed_type(text: str) -> int:
+    """A non-negative integer seed."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid seed {text!r}: not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"invalid seed {value}: must be >= 0")
+    return value
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line of CONTRACT.md section 2."""
+    parser = argparse.ArgumentParser(prog="run_dynamic.py", description=__doc__.split("\n")[0])
+    parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO,
+                        help="scenario file (default: the paper's dynamic scene)")
+    parser.add_argument("--seed", type=seed_type, help="planner seed (overrides the file)")
+    parser.add_argument("--planner", choices=PLANNERS, help="overrides [planner].algorithm")
+    parser.add_argument("--sensing", choices=SENSING_MODES,
+                        help="Vs from MuJoCo's rangefinders (default) or the paper's "
+                             "geometric virtual sensors")
+    parser.add_argument("--rrd", type=Path, help="Rerun recording (default logs/<name>.rrd)")
+    parser.add_argument("--no-rrd", action="store_true", help="write no recording")
+    parser.add_argument("--summary", type=Path, help="write the run summary as JSON")
+    parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    args = parser.parse_args(argv)
+    if args.rrd is not None and args.no_rrd:
+        parser.error("--rrd and --no-rrd cannot be used together")
+    return args
+
+
+def fail(message: str, code: int = 2) -> int:
+    """Print one error line and return the exit code."""
+    print(f"error: {message}", file=sys.stderr)
+    return code
+
+
+def human_summary(summary: dict, rrd: Path | None) -> str:
+    """A few lines for a person."""
+    rtf = summary.get("real_time_factor")
+    clear = summary["min_clearance"]
+    lines = [
+        f"{summary['scenario']}  planner {summary['planner']}  seed {summary['seed']}  "
+        f"sensing {summary['sensing']}",
+        f"outcome      {summary['outcome']}" + (f" ({summary['reason']})"
+                                                 if summary["reason"] else ""),
+        f"path length  {summary['path_length']:.3f} m   sim time {summary['sim_time']:.2f} s",
+        (f"wall time    {summary['wall_time']:.3f} s ({rtf:.0f}x real time), planning "
+         f"{summary['planning_time']:.3f} s") if rtf
+        else f"wall time    {summary['wall_time']:.3f} s",
+        f"clearance    min {clear:.3f} m   collisions {summary['collisions']}"
+        if clear is not None else f"collisions   {summary['collisions']}",
+        f"recording    {rrd}" if rrd else "recording    none (--no-rrd)",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the episode; return the exit code."""
+    args = parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        return fail(str(exc))
+    from sim.outputs import OutputPathError, check_output_path, write_json_atomic
+
+    rrd: Path | None = None
+    try:
+        if not args.no_rrd:
+            if args.rrd is None:
+                (ROOT / "logs").mkdir(exist_ok=True)
+                rrd = ROOT / "logs" / f"{scenario.name}.rrd"
+            else:
+                rrd = check_output_path(args.rrd, "--rrd")
+        if args.summary is not None:
+            check_output_path(args.summary, "--summary")
+    except OutputPathError as exc:
+        return fail(str(exc))
+
+    from sim.episode import run_loop, start_episode
+
+    episode = start_episode(scenario, args.seed, args.planner, args.sensing)
+    recorder = None
+    if rrd is not None:
+        from sim.recorder import RerunRecorder
+
+        recorder = RerunRecorder(rrd, episode)
+    try:
+        run_loop(episode, recorder)
+        summary = episode.summary()
+    except KeyboardInterrupt:
+        if recorder is not None:
+            recorder.close(None, "interrupted (SIGINT)")
+        return fail("interrupted; the recording holds the episode up to here", 1)
+    except Exception as exc:  # an internal fault: keep what was recorded
+        if recorder is not None:
+            recorder.close(None, f"internal fault: {exc!r}")
+        return fail(f"internal fault: {exc!r}", 1)
+    if recorder is not None:
+        recorder.close(summary)
+    if args.summary is not None:
+        write_json_atomic(args.summary, summary)
+    if not args.quiet:
+        print(human_summary(summary, rrd))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,211 @@
+"""One closed-loop episode: control.Environment + the navigator -> the run summary."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from dm_control.rl import control
+
+from psomfb.kinematic import navigator_for
+from psomfb.navigator import Navigator, Observation
+from psomfb.objective import path_length
+from psomfb.scenario import Scenario
+from sim.physics import NavigationPhysics
+from sim.scene import build_scene
+from sim.task import NavigationTask
+
+SCHEMA = 1
+#: Consecutive control ticks with no feasible waypoint before the episode is "stuck".
+STALL_SECONDS = 3.0
+
+
+class TickListener(Protocol):
+    """Receives every control tick (the Rerun recorder is one)."""
+
+    def tick(self, episode: Episode, observation: dict[str, Any], navigator: Navigator,
+             command: np.ndarray, step_start: int) -> None:
+        """Called after the navigator decided and the physics stepped."""
+
+
+def make_environment(scenario: Scenario, sensing: str | None = None
+                     ) -> tuple[control.Environment, NavigationTask]:
+    """Build the dm_control environment of a scenario.
+
+    Args:
+        scenario: the world.
+        sensing: ``"rangefinder"`` or ``"geometric"`` (default: the scenario's).
+
+    Returns:
+        ``(env, task)``: a ``control.Environment`` whose step is one control period.
+    """
+    root = build_scene(scenario)
+    physics = NavigationPhysics.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+    task = NavigationTask(scenario, sensing)
+    n_sub = max(1, int(round(scenario.control_period / scenario.timestep)))
+    env = control.Environment(physics, task, time_limit=scenario.time_limit,
+                              n_sub_steps=n_sub, flat_observation=False)
+    return env, task
+
+
+def observation_for_planner(scenario: Scenario, obs: dict[str, Any]) -> Observation:
+    """Translate the environment's observation into the planner's Observation.
+
+    Args:
+        scenario: the world (obstacle radii and which obstacles move).
+        obs: the dm_env observation dict.
+
+    Returns:
+        The planner-side observation.
+    """
+    return Observation(
+        time=float(obs["time"]),
+        position=np.asarray(obs["position"], dtype=float),
+        goal=np.asarray(obs["goal"], dtype=float),
+        obstacle_centers=np.asarray(obs["obstacle_positions"], dtype=float).reshape(-1, 2),
+        obstacle_radii=scenario.motion.radii,
+        obstacle_moving=scenario.motion.moving,
+        sector_occupied=np.asarray(obs["sector_occupied"], dtype=bool),
+        sector_ranges=np.asarray(obs["sector_ranges"], dtype=float),
+    )
+
+
+@dataclass
+class Episode:
+    """A finished (or running) episode and its summary fields."""
+
+    scenario: Scenario
+    planner: str
+    seed: int
+    env: control.Environment
+    task: NavigationTask
+    navigator: Navigator
+    wall_time: float = 0.0
+    planning_time: float = 0.0
+    ticks: int = 0
+    outcome: str = "timeout"
+    reason: str = ""
+
+    @property
+    def physics(self) -> NavigationPhysics:
+        """The environment's physics."""
+        return self.env.physics
+
+    def trajectory(self) -> np.ndarray:
+        """(K, 3) ``[t, x, y]`` of every physics step so far, from t = 0."""
+        log = self.task.log
+        if not log.times:
+            return np.zeros((0, 3))
+        return np.column_stack([np.array(log.times), np.array(log.positions)])
+
+    def summary(self) -> dict[str, Any]:
+        """The run summary of CONTRACT.md section 3 (plus extra fields)."""
+        log = self.task.log
+        traj = self.trajectory()
+        sim_time = float(traj[-1, 0]) if len(traj) else 0.0
+        planned = [list(map(float, p)) for p in self.navigator.planned_path]
+        return {
+            "schema": SCHEMA,
+            "scenario": self.scenario.name,
+            "planner": self.planner,
+            "seed": self.seed,
+            "outcome": self.outcome,
+            "reason": self.reason,
+            "reached_goal": self.outcome == "goal",
+            "collisions": len(log.contact_onsets),
+            "first_collision_time": self.task.first_collision_time,
+            "min_clearance": None if not np.isfinite(log.min_clearance) else log.min_clearance,
+            "path_length": path_length(traj[:, 1:]) if len(traj) else 0.0,
+            "planned_path": planned,
+            "sim_time": sim_time,
+            "wall_time": self.wall_time,
+            "planning_time": self.planning_time,
+            "trajectory": traj.tolist(),
+            # extensions
+            "sensing": self.task.sensing,
+            "physics_steps": log.physics_steps,
+            "control_ticks": self.ticks,
+            "real_time_factor": sim_time / self.wall_time if self.wall_time > 0 else None,
+            "collision_events": [{"time": t, "obstacle": i} for t, i in log.contact_onsets],
+            "near_misses": [{"time": t, "obstacle": i, "clearance": c}
+                            for t, i, c in log.near_misses],
+            "contact_mismatches": len(log.mismatches),
+            "mujoco_warnings": self.task.warnings(self.physics),
+        }
+
+
+def start_episode(scenario: Scenario, seed: int | None = None, planner: str | None = None,
+                  sensing: str | None = None) -> Episode:
+    """Build the environment and the navigator, reset both.
+
+    Args:
+        scenario: the world.
+        seed: planner seed (default: the scenario's).
+        planner: planner name (default: the scenario's).
+        sensing: sensing mode (default: the scenario's).
+
+    Returns:
+        The episode, at t = 0.
+    """
+    scenario = scenario.with_planner(planner, seed)
+    env, task = make_environment(scenario, sensing)
+    navigator = navigator_for(scenario, np.random.default_rng(scenario.seed))
+    return Episode(scenario, scenario.planner.algorithm, scenario.seed, env, task, navigator)
+
+
+def run_episode(scenario: Scenario, seed: int | None = None, planner: str | None = None,
+                sensing: str | None = None, listener: TickListener | None = None
+                ) -> Episode:
+    """Run one episode of the closed loop in MuJoCo until it ends.
+
+    Args:
+        scenario: the world.
+        seed: planner seed (default: the scenario's).
+        planner: planner name (default: the scenario's).
+        sensing: sensing mode (default: the scenario's).
+        listener: called on every control tick (for recording).
+
+    Returns:
+        The finished episode; ``episode.summary()`` is the run summary.
+    """
+    episode = start_episode(scenario, seed, planner, sensing)
+    run_loop(episode, listener)
+    return episode
+
+
+def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
+    """Step an episode to its end, updating its outcome, timings and counters.
+
+    Args:
+        episode: a freshly started episode.
+        listener: called on every control tick.
+    """
+    env, nav, scenario = episode.env, episode.navigator, episode.scenario
+    stall_ticks = int(round(STALL_SECONDS / scenario.control_period))
+    t0 = time.perf_counter()
+    try:
+        ts = env.reset()
+        while True:
+            obs = observation_for_planner(scenario, ts.observation)
+            command = nav.act(obs).as_array()
+            if nav.failed_plans >= stall_ticks:
+                episode.outcome = "stuck"
+                episode.reason = (f"the planner found no feasible waypoint for "
+                                  f"{STALL_SECONDS:g} s")
+                break
+            step_start = episode.task.log.physics_steps
+            ts = env.step(command)
+            episode.ticks += 1
+            if listener is not None:
+                listener.tick(episode, ts.observation, nav, command, step_start)
+            if ts.last():
+                episode.outcome = episode.task.outcome or "timeout"
+                episode.reason = episode.task.reason or (
+                    f"time limit of {scenario.time_limit:g} s reached"
+                    if episode.outcome == "timeout" else "")
+                break
+    finally:
+        episode.wall_time = time.perf_counter() - t0
+        episode.planning_time = nav.planning_time

@@ -1,0 +1,162 @@
+"""A dm_control Physics for the testbed, with named accessors and per-step hooks."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+from dm_control.mujoco import Physics
+
+from sim.scene import N_SECTORS
+
+
+class NavigationPhysics(Physics):
+    """Physics of one scene: a disc robot among mocap cylinders, read as named quantities.
+
+    ``step(n)`` advances n physics steps; after every single step it calls
+    ``substep_hook(self)`` (the task sets it) with the state consistent: positions,
+    contacts and rangefinders all belong to ``data.time``, and the obstacles stand where
+    the hook's ``before`` callback put them for that time.
+    """
+
+    substep_before: Callable[[NavigationPhysics, float], None] | None = None
+    substep_after: Callable[[NavigationPhysics], None] | None = None
+    #: Set by ``substep_after`` to stop the current ``step`` early (goal or collision).
+    halt: bool = False
+
+    def _cache_ids(self) -> None:
+        model = self.model
+        self._robot_body = model.name2id("robot", "body")
+        self._robot_geom = model.name2id("body", "geom")
+        self._joint_x = model.jnt_qposadr[model.name2id("slide_x", "joint")]
+        self._joint_y = model.jnt_qposadr[model.name2id("slide_y", "joint")]
+        self._dof_x = model.jnt_dofadr[model.name2id("slide_x", "joint")]
+        self._dof_y = model.jnt_dofadr[model.name2id("slide_y", "joint")]
+        n_obs = sum(1 for i in range(model.nbody) if model.id2name(i, "body").startswith(
+            "obstacle_"))
+        self._obstacle_geoms = np.array(
+            [model.name2id(f"obstacle_{i}", "geom") for i in range(n_obs)], dtype=int)
+        self._obstacle_mocap = np.array(
+            [model.body_mocapid[model.name2id(f"obstacle_{i}", "body")] for i in range(n_obs)],
+            dtype=int)
+        geom_to_obstacle = np.full(model.ngeom, -1, dtype=int)
+        geom_to_obstacle[self._obstacle_geoms] = np.arange(n_obs)
+        self._geom_to_obstacle = geom_to_obstacle
+        self.obstacle_radii = model.geom_size[self._obstacle_geoms, 0].copy()
+        self.robot_radius = float(model.geom_size[self._robot_geom, 0])
+        self._clear_offset = self.obstacle_radii + self.robot_radius
+        self.rays_per_sector = model.nsensordata // N_SECTORS
+
+    @property
+    def ids_ready(self) -> bool:
+        """Whether the name lookups have been cached."""
+        return hasattr(self, "_robot_body")
+
+    def _ensure_ids(self) -> None:
+        if not self.ids_ready:
+            self._cache_ids()
+
+    # ------------------------------------------------------------------ accessors
+
+    def robot_position(self) -> np.ndarray:
+        """The robot centre's (x, y) in the world (m)."""
+        self._ensure_ids()
+        return self.data.xpos[self._robot_body, :2].copy()
+
+    def robot_velocity(self) -> np.ndarray:
+        """The robot's planar velocity (m/s)."""
+        self._ensure_ids()
+        return np.array([self.data.qvel[self._dof_x], self.data.qvel[self._dof_y]])
+
+    def obstacle_positions(self) -> np.ndarray:
+        """(M, 2) obstacle centres as the mocap bodies stand now."""
+        self._ensure_ids()
+        return self.data.mocap_pos[self._obstacle_mocap, :2].copy()
+
+    def set_obstacle_positions(self, positions: np.ndarray) -> None:
+        """Move the mocap obstacles to (M, 2) centres (kinematically, no dynamics)."""
+        self._ensure_ids()
+        if len(self._obstacle_mocap):
+            self.data.mocap_pos[self._obstacle_mocap, :2] = positions
+
+    def ray_ranges(self) -> np.ndarray:
+        """(12, N) rangefinder readings: centre-to-surface distance, -1 for no hit."""
+        self._ensure_ids()
+        return self.data.sensordata.reshape(N_SECTORS, self.rays_per_sector).copy()
+
+    def sector_ranges(self, limit: float) -> np.ndarray:
+        """(12,) nearest rangefinder hit per sector closer than ``limit``, else ``inf``.
+
+        Args:
+            limit: detection distance from the robot centre, ``r_MR + SR``.
+        """
+        rays = self.ray_ranges()
+        valid = (rays >= 0.0) & (rays < limit)
+        return np.where(valid, rays, np.inf).min(axis=1)
+
+    def robot_obstacle_contacts(self) -> np.ndarray:
+        """Indices of the obstacles MuJoCo reports in contact with the robot now."""
+        self._ensure_ids()
+        ncon = self.data.ncon
+        if ncon == 0:
+            return np.zeros(0, dtype=int)
+        g1 = self.data.contact.geom1[:ncon]
+        g2 = self.data.contact.geom2[:ncon]
+        robot = self._robot_geom
+        other = np.where(g1 == robot, g2, np.where(g2 == robot, g1, -1))
+        other = other[other >= 0]
+        hit = self._geom_to_obstacle[other]
+        return np.unique(hit[hit >= 0])
+
+    def clearances(self) -> np.ndarray:
+        """(M,) surface-to-surface distances from the robot to each obstacle (m)."""
+        self._ensure_ids()
+        gap = self.data.mocap_pos[self._obstacle_mocap, :2] - self.data.xpos[self._robot_body, :2]
+        return np.sqrt(np.einsum("ij,ij->i", gap, gap)) - self._clear_offset
+
+    def set_command(self, velocity: np.ndarray) -> None:
+        """Set the velocity actuators' targets (vx, vy) in m/s."""
+        self.data.ctrl[:2] = velocity
+
+    # ------------------------------------------------------------------ stepping
+
+    def settle(self) -> None:
+        """Recompute positions, contacts and sensors for the current state and time."""
+        self._ensure_ids()
+        if self.substep_before is not None:
+            self.substep_before(self, float(self.data.time))
+        mujoco.mj_step1(self.model.ptr, self.data.ptr)
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance ``nstep`` physics steps, keeping the state consistent after each.
+
+        Each step integrates (``mj_step2``), moves the obstacles to where they are at the
+        new time, then recomputes positions and contacts (``mj_step1``) and calls
+        ``substep_after``. The rangefinders are cast on the last step only, since they are
+        read once per call; a step halted early leaves them stale.
+
+        Args:
+            nstep: number of physics steps.
+        """
+        self._ensure_ids()
+        model, data = self.model.ptr, self.data.ptr
+        before, after = self.substep_before, self.substep_after
+        flags = model.opt.disableflags
+        no_sensor = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        with self.check_invalid_state():
+            try:
+                for i in range(nstep):
+                    # Rangefinders are read once per control period: cast the rays on
+                    # the last step only.
+                    model.opt.disableflags = flags if i == nstep - 1 else no_sensor
+                    mujoco.mj_step2(model, data)
+                    if before is not None:
+                        before(self, float(data.time))
+                    mujoco.mj_step1(model, data)
+                    if after is not None:
+                        after(self)
+                    if self.halt:
+                        break
+            finally:
+                model.opt.disableflags = flags

@@ -1,0 +1,117 @@
+"""Read a recording written by :mod:`sim.recorder` back into run-summary fields."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from psomfb.objective import path_length
+
+os.environ.setdefault("RERUN_ANALYTICS", "0")
+
+
+class RecordingError(ValueError):
+    """A file that is missing or not a readable recording."""
+
+
+def _values(table: Any, column: str) -> list[Any]:
+    """Flatten a list-typed Arrow column (one value per row) to Python values."""
+    out = []
+    for cell in table.column(column).to_pylist():
+        if cell is None:
+            continue
+        out.extend(cell if isinstance(cell, list) else [cell])
+    return out
+
+
+def read_recording(path: str | Path) -> dict[str, Any]:
+    """Recover the run summary from a recording alone.
+
+    Args:
+        path: an .rrd written by ``run_dynamic.py``.
+
+    Returns:
+        The summary fields of CONTRACT.md section 3 that the recording holds,
+        ``trajectory`` included. ``outcome`` is ``"incomplete"`` for a recording whose
+        episode was cut short before the outcome was written.
+
+    Raises:
+        RecordingError: the file is missing or cannot be read as a recording.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise RecordingError(f"{p}: no such file")
+    try:
+        from rerun.chunk import RrdReader
+
+        chunks = list(RrdReader(str(p)).stream())
+    except Exception as exc:  # the reader raises several kinds for a bad file
+        raise RecordingError(f"{p}: not a readable recording ({exc})") from None
+    static: dict[str, dict[str, Any]] = {}
+    series: dict[str, dict[str, list[Any]]] = {}
+    for chunk in chunks:
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        entity = chunk.entity_path
+        for name in names:
+            if name.startswith("rerun.") or name in ("log_time", "sim_time", "tick"):
+                continue
+            values = _values(batch, name)
+            if chunk.is_static:
+                static.setdefault(entity, {})[name] = values
+            else:
+                series.setdefault(entity, {}).setdefault(name, []).extend(values)
+    meta = static.get("/meta")
+    if meta is None:
+        raise RecordingError(f"{p}: not a recording of this testbed (no /meta)")
+
+    def one(entity: str, key: str, default: Any = None) -> Any:
+        vals = static.get(entity, {}).get(key)
+        return vals[0] if vals else default
+
+    out: dict[str, Any] = {
+        "schema": 1,
+        "scenario": one("/meta", "scenario"),
+        "planner": one("/meta", "planner"),
+        "seed": one("/meta", "seed"),
+    }
+    state = series.get("/robot/state", {})
+    t = np.array(state.get("t", []), dtype=float)
+    x = np.array(state.get("x", []), dtype=float)
+    y = np.array(state.get("y", []), dtype=float)
+    order = np.argsort(t, kind="stable")
+    traj = np.column_stack([t[order], x[order], y[order]]) if len(t) else np.zeros((0, 3))
+    events = series.get("/events", {})
+    kinds = events.get("kind", [])
+    collisions = [{"time": float(tm), "obstacle": int(ob)}
+                  for k, tm, ob in zip(kinds, events.get("time", []),
+                                       events.get("obstacle", []), strict=False)
+                  if k == "collision"]
+    near = [{"time": float(tm), "obstacle": int(ob), "clearance": float(c)}
+            for k, tm, ob, c in zip(kinds, events.get("time", []), events.get("obstacle", []),
+                                    events.get("clearance", []), strict=False)
+            if k == "near_miss"]
+    clear = np.array(series.get("/plots/clearance", {}).get("Scalars:scalars", []), dtype=float)
+    summary_json = one("/meta/outcome", "summary")
+    figures = json.loads(summary_json) if summary_json else {}
+    out.update({
+        "outcome": one("/meta/outcome", "outcome", "incomplete"),
+        "reason": figures.get("reason", "the recording ends before the episode's outcome"),
+        "collisions": len(collisions),
+        "first_collision_time": collisions[0]["time"] if collisions else None,
+        "min_clearance": float(clear.min()) if len(clear) else None,
+        "path_length": path_length(traj[:, 1:]),
+        "sim_time": float(traj[-1, 0]) if len(traj) else 0.0,
+        "trajectory": traj.tolist(),
+        "collision_events": collisions,
+        "near_misses": near,
+    })
+    out["reached_goal"] = out["outcome"] == "goal"
+    for key in ("planned_path", "wall_time", "planning_time", "sensing"):
+        if key in figures:
+            out[key] = figures[key]
+    return out

@@ -1,0 +1,320 @@
+"""Rerun recordings of episodes: one .rrd a run, streamed as it happens.
+
+Entity paths (timelines ``sim_time`` and ``tick``):
+
+- ``/world/arena``, ``/world/start``, ``/world/goal``: the scene (static).
+- ``/world/obstacles``: every obstacle, true radius, at each control tick;
+  ``/world/obstacles/inflated``: the same circles inflated by the robot radius.
+- ``/world/robot``: the robot's footprint (its radius) at every physics step;
+  ``/world/robot/velocity`` and ``/world/robot/command`` arrows per tick;
+  ``/world/trajectory``: the whole executed path, written at the end.
+- ``/world/sensors/rays``: the twelve sectors' rays as arrows from the robot's centre
+  (green: free to the range limit, red: hit within range).
+- ``/world/planner/waypoint``, ``/world/planner/path`` (the waypoints chosen so far),
+  ``/world/planner/candidates`` (the swarm's feasible candidates when it planned),
+  ``/world/oda/gap`` (the gap Algorithm 2 chose).
+- ``/sensing/vs``: Vs as twelve series, sector i drawn at height i, raised by 0.8
+  while occupied.
+- ``/plots/clearance`` (every physics step), ``/plots/distance_to_goal``,
+  ``/plots/speed``, ``/plots/planning_time``, ``/plots/mode`` (1 PSO-MFB, 2 ODA,
+  0 hold/goal).
+- ``/events``: collisions and near misses (text log with ``time``, ``obstacle``,
+  ``clearance``); ``/events/mode``: mode changes.
+- ``/robot/state``: ``t``, ``x``, ``y`` in float64 at every physics step (the exact
+  trajectory of the summary).
+- ``/meta``: scenario, planner, seed, parameters (static); ``/meta/outcome``: the
+  summary figures, written when the episode ends (or is cut short).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+os.environ.setdefault("RERUN_ANALYTICS", "0")
+
+import rerun as rr  # noqa: E402
+import rerun.blueprint as rrb  # noqa: E402
+
+from psomfb.navigator import Navigator  # noqa: E402
+from sim.episode import Episode  # noqa: E402
+
+APP_ID = "psomfb_testbed"
+MODE_CODE = {"pso": 1.0, "oda": 2.0, "hold": 0.0, "goal": 0.0}
+def blueprint() -> rrb.Blueprint:
+    """The layout the recording opens with: map, time series, sensors, event log."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial2DView(origin="/world", name="map"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/plots", name="clearance, distance, speed, mode"),
+                rrb.TimeSeriesView(origin="/sensing", name="Vs (sector i at height i)"),
+                rrb.TextLogView(origin="/events", name="events"),
+                row_shares=[3, 2, 2],
+            ),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=False,
+    )
+
+
+class _Columns:
+    """Per-tick values of one entity, sent in one ``send_columns`` call per flush."""
+
+    def __init__(self) -> None:
+        self.times: list[float] = []
+        self.ticks: list[int] = []
+        self.fields: dict[str, list[np.ndarray]] = {}
+
+    def add(self, t: float, tick: int, **fields: np.ndarray) -> None:
+        self.times.append(t)
+        self.ticks.append(tick)
+        for k, v in fields.items():
+            self.fields.setdefault(k, []).append(np.asarray(v))
+
+    def take(self) -> tuple[list[Any], dict[str, list[np.ndarray]]] | None:
+        if not self.times:
+            return None
+        index = [rr.TimeColumn("sim_time", duration=np.array(self.times)),
+                 rr.TimeColumn("tick", sequence=np.array(self.ticks))]
+        fields = self.fields
+        self.times, self.ticks, self.fields = [], [], {}
+        return index, fields
+
+
+class RerunRecorder:
+    """Streams an episode to an .rrd file.
+
+    Control-tick data is batched and sent every ``flush_ticks`` ticks (one call per
+    entity, not per ray or per tick); events go out at once. Whatever was sent is in
+    a valid file at every moment, and :meth:`close` sends the rest, also after a fault.
+    """
+
+    def __init__(self, path: str | Path, episode: Episode, flush_ticks: int = 20) -> None:
+        """Open the recording and log the scene and metadata.
+
+        Args:
+            path: the .rrd file to write.
+            episode: the episode about to run.
+            flush_ticks: control ticks between sends.
+        """
+        self.path = Path(path)
+        self.episode = episode
+        self.flush_ticks = flush_ticks
+        s = episode.scenario
+        self.rec = rr.RecordingStream(APP_ID, recording_id=f"{s.name}-{episode.planner}-"
+                                                           f"{episode.seed}")
+        self.rec.save(str(self.path), default_blueprint=blueprint())
+        self._events_done = 0
+        self._near_done = 0
+        self._last_mode: str | None = None
+        self._pending = 0
+        self._steps_sent = 0
+        self._cols: dict[str, _Columns] = {}
+        from sim.scene import ray_bearings
+
+        b = ray_bearings(s.rays_per_sector).ravel()
+        self._ray_dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
+        self._log_scene()
+
+    # ------------------------------------------------------------------ scene
+
+    def _log_scene(self) -> None:
+        ep, s, rec = self.episode, self.episode.scenario, self.rec
+        lo, hi = s.bounds[:2], s.bounds[2:]
+        box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]],
+                        [lo[0], lo[1]]])
+        rec.log("/world/arena", rr.LineStrips2D([box], colors=[[120, 120, 120]]), static=True)
+        rec.log("/world/start", rr.Points2D([s.start], radii=0.08, colors=[[40, 90, 220]],
+                                            labels=["start"]), static=True)
+        rec.log("/world/goal", rr.Points2D([s.goal], radii=max(s.goal_tolerance, 0.08),
+                                           colors=[[30, 180, 60]], labels=["goal"]),
+                static=True)
+        m = len(s.obstacles)
+        if m:
+            labels = [f"obs{i} ({o.motion})" for i, o in enumerate(s.obstacles)]
+            colors = [[210, 80, 60] if mv else [110, 110, 120] for mv in s.motion.moving]
+            rec.log("/world/obstacles", rr.Points2D.from_fields(
+                radii=s.motion.radii, labels=labels, colors=colors), static=True)
+            rec.log("/world/obstacles/inflated", rr.Points2D.from_fields(
+                radii=s.motion.radii + s.robot_radius, colors=[[230, 160, 60, 60]] * m),
+                static=True)
+        rec.log("/world/robot", rr.Points2D.from_fields(
+            radii=[s.robot_radius], colors=[[40, 90, 220, 170]]), static=True)
+        rec.log("/world/robot/velocity", rr.Arrows2D.from_fields(colors=[[40, 90, 220]]),
+                static=True)
+        rec.log("/world/robot/command", rr.Arrows2D.from_fields(colors=[[250, 200, 0]]),
+                static=True)
+        rec.log("/world/planner/waypoint", rr.Points2D.from_fields(
+            radii=[0.06], colors=[[250, 200, 0]]), static=True)
+        params = dict(s.planner.__dict__)
+        rec.log("/meta", rr.AnyValues(
+            scenario=s.name, description=s.description, planner=ep.planner, seed=ep.seed,
+            sensing=ep.task.sensing, robot_radius=s.robot_radius,
+            sensing_range=s.sensing_range, max_speed=s.max_speed, timestep=s.timestep,
+            control_period=s.control_period, time_limit=s.time_limit,
+            parameters=json.dumps(params), source=s.source,
+            obstacle_radii=s.motion.radii.tolist(),
+            obstacle_motion=[o.motion for o in s.obstacles],
+        ), static=True)
+
+    # ------------------------------------------------------------------ ticks
+
+    def _col(self, entity: str) -> _Columns:
+        return self._cols.setdefault(entity, _Columns())
+
+    def tick(self, episode: Episode, observation: dict[str, Any], navigator: Navigator,
+             command: np.ndarray, step_start: int) -> None:
+        """Buffer one control tick: the decision made and what the sensors saw.
+
+        Args:
+            episode: the running episode.
+            observation: the observation at the end of the tick.
+            navigator: the navigator (its last decision).
+            command: the velocity command applied during the tick.
+            step_start: index of the tick's first physics step in the task log.
+        """
+        s = episode.scenario
+        t = float(observation["time"])
+        k = episode.ticks
+        p = np.asarray(observation["position"], dtype=float)
+        centers = np.asarray(observation["obstacle_positions"]).reshape(-1, 2)
+        if len(centers):
+            self._col("/world/obstacles").add(t, k, positions=centers)
+            self._col("/world/obstacles/inflated").add(t, k, positions=centers)
+        velocity = np.asarray(observation["velocity"], dtype=float)
+        self._col("/world/robot/velocity").add(t, k, origins=p[None], vectors=velocity[None])
+        self._col("/world/robot/command").add(t, k, origins=p[None],
+                                              vectors=np.asarray(command)[None])
+        vectors, colors = self._rays(episode, observation)
+        self._col("/world/sensors/rays").add(t, k, origins=np.broadcast_to(p, vectors.shape),
+                                             vectors=vectors, colors=colors)
+        vs = np.asarray(observation["sector_occupied"], dtype=float)
+        self._col("/sensing/vs").add(t, k, scalars=np.arange(1, 13) + 0.8 * vs)
+        self._col("/plots/distance_to_goal").add(t, k, scalars=[np.linalg.norm(s.goal - p)])
+        self._col("/plots/speed").add(t, k, scalars=[np.linalg.norm(velocity)])
+        self._decision(navigator, p, t, k)
+        self._log_events(episode)
+        self._pending += 1
+        if self._pending >= self.flush_ticks:
+            self.flush()
+
+    def _rays(self, episode: Episode, observation: dict[str, Any]
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Each ray as a vector from the robot's centre to its hit (or the range limit)."""
+        limit = episode.task.detect_limit
+        rays = np.asarray(observation["ray_ranges"]).ravel()
+        hit = (rays >= 0.0) & (rays < limit)
+        length = np.where(hit, rays, limit)
+        vectors = length[:, None] * self._ray_dirs
+        colors = np.where(hit[:, None], [[220, 40, 40]], [[60, 170, 90]]).astype(np.uint8)
+        return vectors, colors
+
+    def _decision(self, nav: Navigator, p: np.ndarray, t: float, k: int) -> None:
+        d = nav.last
+        if d is None:
+            return
+        if d.mode != self._last_mode:
+            self.rec.set_time("sim_time", duration=t)
+            self.rec.set_time("tick", sequence=k)
+            self.rec.log("/events/mode", rr.TextLog(f"t = {t:.2f} s: mode {d.mode}",
+                                                    level=rr.TextLogLevel.DEBUG))
+            self._last_mode = d.mode
+        self._col("/plots/mode").add(t, k, scalars=[MODE_CODE.get(d.mode, 0.0)])
+        self._col("/plots/planning_time").add(t, k, scalars=[d.planning_time])
+        if d.target is not None:
+            self._col("/world/planner/waypoint").add(t, k, positions=d.target[None])
+        if d.choice is not None:
+            self.rec.set_time("sim_time", duration=t)
+            self.rec.set_time("tick", sequence=k)
+            self.rec.log("/world/planner/path", rr.LineStrips2D(
+                [np.array(nav.planned_path)], colors=[[250, 200, 0]], radii=0.015))
+            if len(d.choice.candidates):
+                self.rec.log("/world/planner/candidates", rr.Points2D(
+                    d.choice.candidates, radii=0.02, colors=[[160, 120, 220]]))
+        if d.avoidance is not None and d.avoidance.target is not None:
+            self._col("/world/oda/gap").add(t, k, origins=p[None],
+                                            vectors=(d.avoidance.target - p)[None])
+
+    def flush(self) -> None:
+        """Send the buffered ticks and physics steps."""
+        rec = self.rec
+        log = self.episode.task.log
+        start, end = self._steps_sent, len(log.times)
+        if end > start:
+            times = np.array(log.times[start:end])
+            pos = np.array(log.positions[start:end])
+            index = [rr.TimeColumn("sim_time", duration=times)]
+            rec.send_columns("/world/robot", indexes=index,
+                             columns=rr.Points2D.columns(positions=pos))
+            rec.send_columns("/robot/state", indexes=index,
+                             columns=rr.AnyValues.columns(t=times, x=pos[:, 0], y=pos[:, 1]))
+            clear = np.array(log.clearances[start:end])
+            if np.isfinite(clear).all():
+                rec.send_columns("/plots/clearance", indexes=index,
+                                 columns=rr.Scalars.columns(scalars=clear))
+            self._steps_sent = end
+        for entity, col in self._cols.items():
+            taken = col.take()
+            if taken is None:
+                continue
+            index, fields = taken
+            counts = [len(v) for v in next(iter(fields.values()))]
+            flat = {k: np.concatenate(v) for k, v in fields.items()}
+            if "vectors" in flat:
+                columns = rr.Arrows2D.columns(**flat)
+            elif "scalars" in flat:
+                columns = rr.Scalars.columns(**flat)
+            else:
+                columns = rr.Points2D.columns(**flat)
+            rec.send_columns(entity, indexes=index, columns=columns.partition(counts))
+        self._pending = 0
+
+    def _log_events(self, episode: Episode) -> None:
+        rec, log = self.rec, episode.task.log
+        for t, i in log.contact_onsets[self._events_done:]:
+            rec.set_time("sim_time", duration=t)
+            rec.log("/events", rr.TextLog(f"collision with obs{i} at t = {t:.3f} s",
+                                          level=rr.TextLogLevel.ERROR),
+                    rr.AnyValues(kind="collision", time=t, obstacle=i, clearance=0.0))
+        self._events_done = len(log.contact_onsets)
+        for t, i, c in log.near_misses[self._near_done:]:
+            rec.set_time("sim_time", duration=t)
+            rec.log("/events", rr.TextLog(f"near miss: {c * 1000:.1f} mm from obs{i} at "
+                                          f"t = {t:.3f} s", level=rr.TextLogLevel.WARN),
+                    rr.AnyValues(kind="near_miss", time=t, obstacle=i, clearance=c))
+        self._near_done = len(log.near_misses)
+
+    # ------------------------------------------------------------------ end
+
+    def close(self, summary: dict[str, Any] | None, fault: str = "") -> None:
+        """Write the outcome (or what is known of it) and flush the file.
+
+        Args:
+            summary: the run summary, or None if the episode did not finish.
+            fault: what cut the episode short, if anything.
+        """
+        rec = self.rec
+        self._log_events(self.episode)
+        self.flush()
+        traj = self.episode.trajectory()
+        if len(traj) > 1:
+            rec.log("/world/trajectory", rr.LineStrips2D([traj[:, 1:]], colors=[[40, 90, 220]],
+                                                         radii=0.01), static=True)
+        if summary is None:
+            summary = self.episode.summary()
+            summary["outcome"] = "incomplete"
+            summary["reason"] = fault or "the episode did not finish"
+        figures = {k: v for k, v in summary.items() if k != "trajectory"}
+        rec.log("/meta/outcome", rr.AnyValues(summary=json.dumps(figures),
+                                              outcome=summary["outcome"]), static=True)
+        text = "\n".join(f"- **{k}**: {v}" for k, v in figures.items()
+                         if k not in ("planned_path", "collision_events", "near_misses"))
+        rec.log("/meta/report", rr.TextDocument(f"# {summary['scenario']}\n\n{text}",
+                                                media_type=rr.MediaType.MARKDOWN), static=True)
+        rec.flush()
+        rec.disconnect()

@@ -1,0 +1,73 @@
+"""Build the MJCF scene of a scenario with dm_control.mjcf, once per episode."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from dm_control import mjcf
+
+from psomfb.scenario import Scenario
+
+MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
+ROBOT_XML = MODEL_DIR / "disc_robot.xml"
+N_SECTORS = 12
+ROBOT_HALF_HEIGHT = 0.1
+OBSTACLE_HALF_HEIGHT = 0.25
+
+
+def ray_bearings(rays_per_sector: int) -> np.ndarray:
+    """Bearings of the rangefinder rays, sector by sector.
+
+    Args:
+        rays_per_sector: rays N in each 30-degree sector.
+
+    Returns:
+        (12, N) bearings in radians: ``30 k + 30 (j + 1/2) / N`` degrees.
+    """
+    width = 2.0 * np.pi / N_SECTORS
+    k = np.arange(N_SECTORS)[:, None]
+    j = np.arange(rays_per_sector)[None, :]
+    return k * width + (j + 0.5) * width / rays_per_sector
+
+
+def build_scene(scenario: Scenario) -> mjcf.RootElement:
+    """The scene: the robot of ``models/disc_robot.xml``, a floor, obstacles, rays.
+
+    Args:
+        scenario: the validated scenario.
+
+    Returns:
+        The MJCF root; compile it with ``Physics.from_mjcf_model``.
+    """
+    root = mjcf.from_path(str(ROBOT_XML))
+    root.model = scenario.name
+    root.option.timestep = scenario.timestep
+    robot = root.find("body", "robot")
+    robot.pos = [scenario.start[0], scenario.start[1], ROBOT_HALF_HEIGHT]
+    root.find("geom", "body").size = [scenario.robot_radius, ROBOT_HALF_HEIGHT]
+    # Start the joints at zero: the body's pos carries the start position.
+    lo, hi = scenario.bounds[:2], scenario.bounds[2:]
+    centre = (lo + hi) / 2.0
+    half = (hi - lo) / 2.0 + 2.0
+    root.worldbody.add("geom", name="floor", type="plane", pos=[centre[0], centre[1], 0],
+                       size=[half[0], half[1], 0.05], rgba=[0.9, 0.9, 0.88, 1],
+                       contype=0, conaffinity=0)
+    root.worldbody.add("site", name="goal", type="cylinder",
+                       pos=[scenario.goal[0], scenario.goal[1], 0.001],
+                       size=[scenario.goal_tolerance + 0.05, 0.001], rgba=[0.1, 0.8, 0.2, 0.6])
+    for i, obstacle in enumerate(scenario.obstacles):
+        body = root.worldbody.add("body", name=f"obstacle_{i}", mocap=True,
+                                  pos=[obstacle.center[0], obstacle.center[1],
+                                       OBSTACLE_HALF_HEIGHT])
+        body.add("geom", name=f"obstacle_{i}", type="cylinder",
+                 size=[obstacle.radius, OBSTACLE_HALF_HEIGHT], contype=2, conaffinity=1,
+                 rgba=[0.85, 0.3, 0.2, 1] if obstacle.motion != "static" else [0.4, 0.4, 0.45, 1])
+    bearings = ray_bearings(scenario.rays_per_sector)
+    for k in range(N_SECTORS):
+        for j, angle in enumerate(bearings[k]):
+            name = f"ray_{k + 1:02d}_{j:02d}"
+            robot.add("site", name=name, pos=[0, 0, 0], size=[0.005],
+                      zaxis=[float(np.cos(angle)), float(np.sin(angle)), 0.0], group=4)
+            root.sensor.add("rangefinder", name=name, site=name)
+    return root
