@@ -13,6 +13,8 @@ from psomfb.oda import sector_vector_geometric
 from psomfb.scenario import Scenario
 from sim.physics import NavigationPhysics
 
+#: MuJoCo's contacts and the geometric rule may disagree only this close to touching (m).
+CONTACT_TOLERANCE = 1e-6
 #: Progress toward the goal smaller than this over ``stuck_window`` seconds is "stuck".
 PROGRESS_EPS = 0.05
 
@@ -31,7 +33,8 @@ class EpisodeLog:
         near_misses: ``(time, obstacle index, clearance)`` each time the clearance to an
             obstacle fell below the near-miss distance (once per approach).
         mismatches: ``(time, mujoco_contact, geometric_collision)`` of every step where
-            MuJoCo's contacts and the contract's geometric rule disagreed.
+            MuJoCo's contacts and the contract's geometric rule disagreed, the robot
+            being farther than ``CONTACT_TOLERANCE`` from touching.
         physics_steps: number of physics steps taken.
         warnings: MuJoCo warning counts by name, at the end.
     """
@@ -105,7 +108,7 @@ class NavigationTask(control.Task):
             log.min_clearance = lowest
         touching = physics.robot_obstacle_contacts()
         mujoco_contact = touching.size > 0
-        if mujoco_contact != (lowest < 0.0):
+        if mujoco_contact != (lowest < 0.0) and abs(lowest) > CONTACT_TOLERANCE:
             log.mismatches.append((t, mujoco_contact, lowest < 0.0))
         if lowest < self.near_miss or self._was_close.any():
             close = clear < self.near_miss

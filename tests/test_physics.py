@@ -1,0 +1,112 @@
+"""Headless collision checks: MuJoCo contacts against the contract's geometric rule."""
+
+import numpy as np
+import pytest
+
+from psomfb.scenario import load_scenario
+from sim.episode import make_environment, run_episode
+from tests.helpers import write_scenario
+
+
+def drive(scenario, command, seconds):
+    """Step the environment with a constant command; return the task."""
+    env, task = make_environment(scenario)
+    ts = env.reset()
+    steps = int(round(seconds / scenario.control_period))
+    for _ in range(steps):
+        ts = env.step(np.asarray(command, dtype=float))
+        if ts.last():
+            break
+    return task
+
+
+def first_geometric_contact(task, scenario):
+    """First logged time at which |p_robot - p_obs| < r_robot + r_obs (CONTRACT 1)."""
+    times = np.array(task.log.times)
+    pos = np.array(task.log.positions)
+    obs = scenario.motion.track(times)
+    gap = np.linalg.norm(obs - pos[:, None, :], axis=2) - scenario.motion.radii - scenario.robot_radius
+    hit = np.flatnonzero((gap < 0).any(axis=1))
+    return times[hit[0]] if len(hit) else None
+
+
+def test_driving_into_a_static_cylinder_is_a_collision_when_geometry_says(tmp_path):
+    path = write_scenario(tmp_path, start=(1.0, 5.0), goal=(9.0, 5.0),
+                          obstacles=[{"center": (4.0, 5.0), "radius": 0.5}])
+    scenario = load_scenario(path)
+    task = drive(scenario, [0.5, 0.0], 10.0)
+    assert task.outcome == "collision"
+    predicted = first_geometric_contact(task, scenario)
+    assert predicted is not None
+    assert abs(task.first_collision_time - predicted) <= scenario.timestep + 1e-12
+    # straight-line sanity: 2.2 m of free travel at ~0.5 m/s after a short spin-up
+    assert 4.3 < task.first_collision_time < 4.7
+    assert task.log.contact_onsets[0][1] == 0
+    assert task.log.mismatches == []
+
+
+def test_passing_five_millimetres_from_a_cylinder_is_not(tmp_path):
+    # robot centre line y = 5; cylinder surface 5 mm beyond the robot's rim
+    path = write_scenario(tmp_path, start=(1.0, 5.0), goal=(9.0, 5.0),
+                          obstacles=[{"center": (4.0, 5.0 + 0.3 + 0.5 + 0.005), "radius": 0.5}])
+    scenario = load_scenario(path)
+    task = drive(scenario, [0.5, 0.0], 12.0)
+    assert task.outcome is None or task.outcome == "goal"
+    assert task.log.contact_onsets == []
+    assert task.log.min_clearance == pytest.approx(0.005, abs=1e-6)
+    assert task.log.mismatches == []
+
+
+def test_moving_obstacle_crossing_the_path_is_caught(tmp_path):
+    # the robot stands still at (5, 5); an obstacle comes up from below at 0.4 m/s
+    path = write_scenario(tmp_path, start=(5.0, 5.0), goal=(9.0, 9.0),
+                          obstacles=[{"center": (5.0, 2.0), "radius": 0.3, "motion": "linear",
+                                      "speed": 0.4, "heading_deg": 90.0}])
+    scenario = load_scenario(path)
+    task = drive(scenario, [0.0, 0.0], 10.0)
+    assert task.outcome == "collision"
+    # contact when 3 - 0.4 t = 0.6  ->  t = 6.0 s
+    assert task.first_collision_time == pytest.approx(6.0, abs=scenario.timestep + 1e-9)
+    predicted = first_geometric_contact(task, scenario)
+    assert abs(task.first_collision_time - predicted) <= scenario.timestep + 1e-12
+    assert task.log.mismatches == []
+
+
+def test_paper_scenes_collision_free_and_contacts_agree(static_scenario, dynamic_scenario):
+    lengths, clearances = [], []
+    for seed in range(10):
+        ep = run_episode(dynamic_scenario, seed=seed)
+        s = ep.summary()
+        assert s["outcome"] == "goal", (seed, s["reason"])
+        assert s["collisions"] == 0 and s["min_clearance"] > 0
+        assert s["contact_mismatches"] == 0
+        assert s["mujoco_warnings"] == {}
+        lengths.append(s["path_length"])
+        clearances.append(s["min_clearance"])
+    print("\npaper dynamic scene in MuJoCo (paper: 13.6696 m): lengths",
+          [round(x, 3) for x in lengths], "min clearances", [round(c, 3) for c in clearances])
+    s = run_episode(static_scenario, seed=0).summary()
+    assert s["outcome"] == "goal" and s["collisions"] == 0 and s["contact_mismatches"] == 0
+    print("paper static scene in MuJoCo:", round(s["path_length"], 4), "m")
+
+
+def test_same_seed_same_trajectory_bit_for_bit(dynamic_scenario):
+    a = run_episode(dynamic_scenario, seed=4).trajectory()
+    b = run_episode(dynamic_scenario, seed=4).trajectory()
+    c = run_episode(dynamic_scenario.with_planner(seed=5)).trajectory()
+    assert np.array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_dm_env_interface(dynamic_scenario):
+    env, _ = make_environment(dynamic_scenario)
+    spec = env.action_spec()
+    assert spec.shape == (2,) and np.all(spec.maximum == dynamic_scenario.max_speed)
+    ts = env.reset()
+    assert ts.first()
+    assert set(ts.observation) >= {"position", "velocity", "goal", "ray_ranges",
+                                   "sector_occupied", "sector_ranges", "obstacle_positions"}
+    assert ts.observation["ray_ranges"].shape == (12, dynamic_scenario.rays_per_sector)
+    ts = env.step(np.array([np.nan, 10.0]))  # non-finite -> 0, speed capped
+    assert np.all(np.isfinite(ts.observation["position"]))
+    assert np.linalg.norm(ts.observation["velocity"]) <= dynamic_scenario.max_speed + 1e-6

@@ -1,0 +1,122 @@
+"""Rerun recordings: what is recorded reads back equal to the run's summary."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from psomfb.scenario import load_scenario
+from sim.episode import run_loop, start_episode
+from sim.reading import RecordingError, read_recording
+from sim.recorder import RerunRecorder
+from tests.conftest import ROOT
+from tests.helpers import write_scenario
+
+RERUN = os.path.join(os.path.dirname(sys.executable), "rerun")
+
+
+def record(scenario, path, seed=0):
+    episode = start_episode(scenario, seed)
+    recorder = RerunRecorder(path, episode)
+    run_loop(episode, recorder)
+    summary = episode.summary()
+    recorder.close(summary)
+    return summary
+
+
+def test_recording_reads_back_equal_to_the_summary(tmp_path, dynamic_scenario):
+    path = tmp_path / "run.rrd"
+    summary = record(dynamic_scenario, path, seed=2)
+    back = read_recording(path)
+    assert back["trajectory"] == summary["trajectory"]  # exact, float64
+    for key in ("scenario", "planner", "seed", "outcome", "collisions", "path_length",
+                "sim_time", "min_clearance", "planned_path", "first_collision_time"):
+        assert back[key] == summary[key], key
+    assert back["near_misses"] == summary["near_misses"]
+
+
+def test_collision_event_has_the_right_time_and_obstacle(tmp_path):
+    # obstacle 1 runs the robot down at 3 m/s; the robot cannot get out of the way
+    scenario = load_scenario(write_scenario(
+        tmp_path, start=(5.0, 5.0), goal=(9.0, 5.0),
+        obstacles=[{"center": (1.0, 9.0), "radius": 0.3},
+                   {"center": (5.0, 2.0), "radius": 0.5, "motion": "linear", "speed": 3.0,
+                    "heading_deg": 90.0}]))
+    path = tmp_path / "crash.rrd"
+    summary = record(scenario, path)
+    assert summary["outcome"] == "collision"
+    back = read_recording(path)
+    assert back["outcome"] == "collision"
+    assert back["collision_events"] == [{"time": summary["first_collision_time"], "obstacle": 1}]
+    # geometry: the robot was first closer than r_robot + r_obs at that time
+    traj = np.array(summary["trajectory"])
+    obs = scenario.motion.track(traj[:, 0])[:, 1]
+    gap = np.linalg.norm(traj[:, 1:] - obs, axis=1) - 0.8
+    first = traj[np.flatnonzero(gap < 0)[0], 0]
+    assert abs(first - back["collision_events"][0]["time"]) <= scenario.timestep + 1e-12
+
+
+def run_cli(*args, **kw):
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / args[0]), *args[1:]],
+                          capture_output=True, text=True, timeout=300, **kw)
+
+
+def test_default_run_summary_agrees_with_inspect_json(tmp_path):
+    rrd, summary_path = tmp_path / "d.rrd", tmp_path / "d.json"
+    done = run_cli("run_dynamic.py", "--rrd", str(rrd), "--summary", str(summary_path))
+    assert done.returncode == 0, done.stderr
+    assert "outcome" in done.stdout and str(rrd) in done.stdout
+    summary = json.loads(summary_path.read_text())
+    shown = run_cli("inspect_rrd.py", str(rrd), "--json")
+    assert shown.returncode == 0, shown.stderr
+    back = json.loads(shown.stdout)
+    for key in ("outcome", "collisions", "path_length", "trajectory", "scenario", "seed"):
+        assert back[key] == summary[key], key
+    text = run_cli("inspect_rrd.py", str(rrd))
+    assert text.returncode == 0 and "paper-dynamic" in text.stdout and "goal" in text.stdout
+    verify = subprocess.run([RERUN, "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stderr
+
+
+@pytest.mark.parametrize("make", [
+    lambda d: d / "absent.rrd",
+    lambda d: (d / "junk.rrd").write_bytes(b"not a recording at all") and d / "junk.rrd",
+    lambda d: d,
+])
+def test_inspect_rejects_bad_paths(tmp_path, make):
+    path = make(tmp_path)
+    done = run_cli("inspect_rrd.py", str(path))
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    assert "Traceback" not in done.stderr
+    with pytest.raises(RecordingError):
+        read_recording(path)
+
+
+def test_interrupted_run_leaves_a_valid_recording(tmp_path):
+    scenario = write_scenario(tmp_path, name="long", start=(1.0, 1.0), goal=(190.0, 190.0),
+                              time_limit=2000.0)
+    rrd = tmp_path / "long.rrd"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_dynamic.py"),
+                             "--scenario", str(scenario), "--rrd", str(rrd)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and (not rrd.exists() or rrd.stat().st_size < 200_000):
+        time.sleep(0.1)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert "Traceback" not in err and err.strip().startswith("error: interrupted")
+    verify = subprocess.run([RERUN, "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stderr
+    back = read_recording(rrd)
+    assert back["outcome"] == "incomplete"
+    assert len(back["trajectory"]) > 100
+    assert back["trajectory"][0][1:] == [1.0, 1.0]

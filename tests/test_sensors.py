@@ -1,0 +1,119 @@
+"""MuJoCo's rangefinder sectors against the paper's geometric virtual sensors."""
+
+import numpy as np
+import pytest
+
+from psomfb.oda import sector_vector_geometric
+from psomfb.scenario import load_scenario
+from sim.physics import NavigationPhysics
+from sim.scene import build_scene
+from tests.helpers import write_scenario
+
+R_ROBOT, R_OBS, SR = 0.3, 0.3, 0.8
+LIMIT = R_ROBOT + SR
+
+
+@pytest.fixture(scope="module")
+def sensor_physics(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sensors")
+    path = write_scenario(tmp, start=(0.0, 0.0), goal=(20.0, 20.0), radius=R_ROBOT,
+                          obstacles=[{"center": (10.0, 10.0), "radius": R_OBS}])
+    scenario = load_scenario(path)
+    root = build_scene(scenario)
+    physics = NavigationPhysics.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+    return scenario, physics
+
+
+def sense(physics, centre):
+    physics.set_obstacle_positions(np.array([centre]))
+    physics.settle()
+    ranges = physics.sector_ranges(LIMIT)
+    return np.isfinite(ranges), ranges
+
+
+def geometric(centre):
+    return sector_vector_geometric(np.zeros(2), np.array([centre]), np.array([R_OBS]),
+                                   R_ROBOT, SR)
+
+
+def polar(bearing_deg, d):
+    a = np.radians(bearing_deg)
+    return np.array([d * np.cos(a), d * np.sin(a)])
+
+
+def border_margin(centre, n_rays):
+    """How far (deg) the obstacle's angular span edges are from any sector border."""
+    d = np.linalg.norm(centre)
+    theta = np.degrees(np.arctan2(centre[1], centre[0]))
+    half = np.degrees(np.arcsin(R_OBS / d))
+    edges = np.array([theta - half, theta + half])
+    return np.min(np.abs((edges + 15.0) % 30.0 - 15.0)) - 30.0 / (2 * n_rays)
+
+
+def test_rangefinder_equals_geometric_away_from_borders(sensor_physics):
+    scenario, physics = sensor_physics
+    rng = np.random.default_rng(0)
+    compared = 0
+    for _ in range(300):
+        bearing = rng.uniform(0, 360)
+        # whole visible span within range: tangent length sqrt(d^2 - r^2) <= r_MR + SR
+        d = rng.uniform(0.62, np.sqrt(LIMIT**2 + R_OBS**2) - 1e-3)
+        centre = polar(bearing, d)
+        if border_margin(centre, scenario.rays_per_sector) <= 0.05:
+            continue
+        vs_rf, ranges = sense(physics, centre)
+        vs_geo, geo_ranges = geometric(centre)
+        assert vs_rf.tolist() == vs_geo.tolist(), (bearing, d)
+        # the nearest ray of a sector is never nearer than the nearest surface point
+        assert (ranges[vs_rf] >= geo_ranges[vs_rf] - 1e-6).all()
+        compared += 1
+    assert compared > 150
+
+
+def test_obstacle_inside_a_sector_within_sr_is_never_missed(sensor_physics):
+    scenario, physics = sensor_physics
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        bearing = rng.uniform(0, 360)
+        surface = rng.uniform(0.01, SR - 1e-3)  # surface-to-surface distance < SR
+        centre = polar(bearing, R_ROBOT + R_OBS + surface)
+        vs_rf, _ = sense(physics, centre)
+        sector = int(bearing // 30) % 12
+        assert vs_rf[sector], (bearing, surface)
+
+
+def test_far_obstacle_edge_is_where_the_two_differ(sensor_physics):
+    # Beyond the tangent distance the range limit trims the span the rays can see,
+    # while the paper's eq. 27 keeps the whole asin(r/d) span: the geometric sensor
+    # marks a sector the rays cannot reach.
+    scenario, physics = sensor_physics
+    d = R_ROBOT + R_OBS + SR - 0.01  # just inside Q
+    half = np.degrees(np.arcsin(R_OBS / d))
+    centre = polar(30.0 + half - 2.0, d)  # span reaches 2 deg under the 30 deg border
+    vs_rf, _ = sense(physics, centre)
+    vs_geo, _ = geometric(centre)
+    assert vs_geo[0] and not vs_rf[0]
+    assert vs_rf[1] and vs_geo[1]
+
+
+def test_sector_border_within_half_a_ray_spacing(sensor_physics):
+    # The first ray of a sector lies half a ray spacing (30 / 2N deg) inside it. A span
+    # whose edge crosses a border by less than that is seen by eq. 27 and missed by the
+    # rays; once it crosses past the first ray both agree.
+    scenario, physics = sensor_physics
+    n = scenario.rays_per_sector
+    d = 0.9
+    half = np.degrees(np.arcsin(R_OBS / d))
+    spacing = 30.0 / n
+    # upper edge 0.3 half-spacings past 30 deg: S2 (index 1) by eq. 27, not by the rays
+    slightly_over = polar(30.0 - half + 0.3 * spacing / 2, d)
+    vs_rf, _ = sense(physics, slightly_over)
+    vs_geo, _ = geometric(slightly_over)
+    assert vs_geo[1] and not vs_rf[1]
+    assert vs_rf[0] and vs_geo[0]
+    # upper edge 1.5 spacings past 30 deg: the first ray of S2 hits
+    well_over = polar(30.0 - half + 1.5 * spacing, d)
+    vs_rf, _ = sense(physics, well_over)
+    vs_geo, _ = geometric(well_over)
+    assert vs_geo[1] and vs_rf[1]
+    assert vs_rf.tolist() == vs_geo.tolist()
