@@ -23,6 +23,7 @@ test: setup
 
 bench: setup
 	$(PY) scripts/bench_planner.py
+	$(PY) scripts/bench_loop.py
 
 lint: setup
 	$(VENV)/bin/ruff check psomfb sim scripts tests

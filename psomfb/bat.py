@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psomfb.local_search import Obstacles, repair
+from psomfb.local_search import Obstacles, Repairer
 from psomfb.objective import fitness
 from psomfb.params import PlannerParams
 
@@ -78,16 +78,12 @@ def _evaluate(
     problem: PlanningProblem, z: np.ndarray, params: PlannerParams
 ) -> tuple[np.ndarray, np.ndarray]:
     """Repair candidates by LS and score them; infeasible ones get fitness 0."""
-    flat = z.reshape(-1, 2)
-    fixed, ok = repair(
-        problem.current,
-        flat,
-        problem.obstacles,
-        params.safety_distance,
-        params.delta,
-        params.max_repairs,
-        problem.bounds,
-    )
+    repairer = problem.__dict__.get("_repairer")
+    if repairer is None:
+        repairer = Repairer(problem.current, problem.obstacles, params.safety_distance,
+                            params.delta, params.max_repairs, problem.bounds)
+        object.__setattr__(problem, "_repairer", repairer)
+    fixed, ok = repairer(z.reshape(-1, 2))
     fit = fitness(problem.current, fixed, problem.goal, params.w1, params.w2, params.eps)
     fit = np.where(ok, fit, 0.0)
     return fixed.reshape(z.shape), fit.reshape(z.shape[:-1])
@@ -142,7 +138,11 @@ def run_mfb(
     shape = (n_runs, n_bats)
     lo, hi = problem.bounds[:2], problem.bounds[2:]
     z = rng.uniform(lo, hi, size=(n_runs, n_bats, 2))
-    z[:, 0, :] = _toward_goal(problem)
+    toward = problem.__dict__.get("_toward")
+    if toward is None:
+        toward = _toward_goal(problem)
+        object.__setattr__(problem, "_toward", toward)
+    z[:, 0, :] = toward
     v = np.zeros_like(z)
     loud = np.full(shape, params.loudness0)
     pulse = np.zeros(shape)
@@ -166,7 +166,7 @@ def run_mfb(
         # eq. 16: z_new = z* + sigma eps <A>, where a draw exceeds the pulse rate.
         local = best_z[:, None, :] + (params.sigma * loud.mean(axis=1))[:, None, None] * eps
         z_new[walk] = local[walk]
-        np.clip(z_new, lo, hi, out=z_new)
+        np.minimum(np.maximum(z_new, lo, out=z_new), hi, out=z_new)
         z_new, fit_new = _evaluate(problem, z_new, params)
         seen.append(z_new[fit_new > 0])
         accept = (draws[2] < loud) & (fit_new > fit)

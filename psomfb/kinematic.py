@@ -31,6 +31,7 @@ class KinematicRun:
         planning_time: wall seconds spent in the planner.
         wall_time: wall seconds of the whole run.
         modes: the navigator's mode at each tick.
+        plan_times: wall seconds of each call of the planner.
     """
 
     outcome: str
@@ -41,6 +42,7 @@ class KinematicRun:
     planning_time: float
     wall_time: float
     modes: list[str]
+    plan_times: list[float]
 
 
 def navigator_for(scenario: Scenario, rng: np.random.Generator) -> Navigator:
@@ -122,4 +124,5 @@ def run_kinematic(scenario: Scenario, seed: int | None = None,
         planning_time=nav.planning_time,
         wall_time=time.perf_counter() - t0,
         modes=modes,
+        plan_times=list(nav.plan_times),
     )

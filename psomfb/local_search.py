@@ -56,25 +56,119 @@ def infeasible(current: np.ndarray, points: np.ndarray, obstacles: Obstacles) ->
     return np.isfinite(entry).any(axis=1)
 
 
-def _first_contact(px: float, py: float, x: np.ndarray, y: np.ndarray, wx: np.ndarray,
-                   wy: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Parameter s of the first contact of segments (px, py) -> (x, y) with circles.
+class Repairer:
+    """Local Search for one current point and one set of obstacles (eq. 19-26).
 
-    The quadratic of eq. 22-24 in the segment's parameter (see
-    :func:`psomfb.geometry.segment_circle_entry`), specialised to one start point
-    outside every circle: ``w = start - centre`` and ``c = |w|^2 - r^2 > 0`` are fixed.
-
-    Returns:
-        (N, M) contact parameters, ``inf`` where there is no contact.
+    The quantities that depend only on the current point and the obstacles are
+    computed once, so that each swarm evaluation pays only for its candidates.
     """
-    ux = (x - px)[:, None]
-    uy = (y - py)[:, None]
-    a = ux * ux + uy * uy + 1e-300
-    b = 2.0 * (ux * wx + uy * wy)
-    disc = b * b - 4.0 * a * c
-    s1 = (-b - np.sqrt(np.abs(disc))) / (2.0 * a)
-    # c > 0: both roots share a sign, positive iff b < 0; contact iff s1 <= 1.
-    return np.where((disc >= 0.0) & (b < 0.0) & (s1 <= 1.0), s1, np.inf)
+
+    def __init__(self, current: np.ndarray, obstacles: Obstacles, safety_distance: float,
+                 delta: float, max_repairs: int, bounds: np.ndarray | None = None) -> None:
+        """Prepare the repair of candidates seen from ``current``.
+
+        Args:
+            current: (2,) current point wp(t), outside every obstacle.
+            obstacles: inflated obstacles.
+            safety_distance: ds of eq. 20-21 (m).
+            delta: delta of eq. 25-26.
+            max_repairs: passes before giving up on a candidate.
+            bounds: optional (4,) box repaired points are clipped into.
+        """
+        self.empty = len(obstacles.radii) == 0
+        self.px, self.py = float(current[0]), float(current[1])
+        self.cx = obstacles.centers[:, 0].copy()
+        self.cy = obstacles.centers[:, 1].copy()
+        radii = obstacles.radii
+        self.radii = radii
+        self.r2 = radii * radii
+        self.r_out = radii + safety_distance
+        self.wx, self.wy = self.px - self.cx, self.py - self.cy
+        self.c4 = 4.0 * (self.wx * self.wx + self.wy * self.wy - self.r2)
+        # (cy - py, px - cx): its dot product with the segment tells the centre's side.
+        self.ox, self.oy = self.cy - self.py, self.px - self.cx
+        self.delta = delta
+        self.max_repairs = max_repairs
+        self.bounds = None if bounds is None else [float(b) for b in bounds]
+
+    def _clip(self, x: np.ndarray, y: np.ndarray) -> None:
+        if self.bounds is not None:
+            x0, y0, x1, y1 = self.bounds
+            np.minimum(np.maximum(x, x0, out=x), x1, out=x)
+            np.minimum(np.maximum(y, y0, out=y), y1, out=y)
+
+    @staticmethod
+    def _pack(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        out = np.empty((len(x), 2))
+        out[:, 0] = x
+        out[:, 1] = y
+        return out
+
+    def _contact(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """(N, M) first-contact parameter of each segment with each circle, else inf.
+
+        The quadratic of eq. 22-24 in the segment's parameter s (not y = m x + q):
+        ``a s^2 + b s + c = 0`` with ``a = |u|^2``, ``b = 2 u.w``, ``c = |w|^2 - r^2 > 0``
+        (the start is outside every circle), so both roots share the sign of -b.
+        """
+        ux = (x - self.px)[:, None]
+        uy = (y - self.py)[:, None]
+        a = ux * ux + uy * uy + 1e-300
+        b = 2.0 * (ux * self.wx + uy * self.wy)
+        disc = b * b - a * self.c4
+        s1 = (-b - np.sqrt(np.abs(disc))) / (2.0 * a)
+        return np.where((disc >= 0.0) & (b < 0.0) & (s1 <= 1.0), s1, np.inf)
+
+    def __call__(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Repair candidates; see :func:`repair`.
+
+        Args:
+            points: (N, 2) candidate next points.
+
+        Returns:
+            ``(points, feasible)``.
+        """
+        x = points[:, 0].astype(float)
+        y = points[:, 1].astype(float)
+        if self.empty:
+            return self._pack(x, y), np.ones(len(x), dtype=bool)
+        rows = np.arange(len(x))
+        cx, cy = self.cx, self.cy
+        blocked = np.ones(len(x), dtype=bool)
+        for _ in range(self.max_repairs):
+            # eq. 19: d(wp_c, P_obs) < r_Obs -- push the deepest one out (eq. 20-21):
+            # (cos theta_c, sin theta_c) = (wp_c - P_obs) / d.
+            dx = x[:, None] - cx
+            dy = y[:, None] - cy
+            d2 = dx * dx + dy * dy
+            j = np.argmax(self.r2 - d2, axis=1)
+            d2j = d2[rows, j]
+            inside = d2j < self.r2[j]
+            if inside.any():
+                d = np.sqrt(d2j)
+                gain = np.where(inside, (self.r_out[j] - d) / np.maximum(d, 1e-12), 0.0)
+                x += gain * dx[rows, j]  # eq. 20
+                y += gain * dy[rows, j]  # eq. 21
+                self._clip(x, y)
+            # eq. 22-24: segments that meet an obstacle, and the first one each meets.
+            entry = self._contact(x, y)
+            j = np.argmin(entry, axis=1)
+            blocked = entry[rows, j] < np.inf
+            if not blocked.any():
+                return self._pack(x, y), ~blocked
+            sx, sy = x - self.px, y - self.py
+            # eq. 25-26: move delta * D at right angles to the segment, to the side away
+            # from the obstacle's centre: (cos phi, sin phi) = -+(-sy, sx) / D.
+            side = np.where(sx * self.ox[j] + sy * self.oy[j] > 0.0, -self.delta, self.delta)
+            step = np.where(blocked, side, 0.0)
+            x -= step * sy  # eq. 25
+            y += step * sx  # eq. 26
+            self._clip(x, y)
+        dx = x[:, None] - cx
+        dy = y[:, None] - cy
+        inside = (dx * dx + dy * dy < self.r2).any(axis=1)
+        blocked = inside | (self._contact(x, y) < np.inf).any(axis=1)
+        return self._pack(x, y), ~blocked
 
 
 def repair(
@@ -108,54 +202,4 @@ def repair(
         ``(points, feasible)``: the repaired (N, 2) points and an (N,) mask. Points
         with ``feasible == False`` are still infeasible and must be discarded.
     """
-    x = points[:, 0].astype(float)
-    y = points[:, 1].astype(float)
-    n = len(x)
-    centers, radii = obstacles.centers, obstacles.radii
-    if len(radii) == 0:
-        return np.stack([x, y], axis=1), np.ones(n, dtype=bool)
-    cx, cy = centers[:, 0], centers[:, 1]
-    px, py = float(current[0]), float(current[1])
-    wx, wy = px - cx, py - cy
-    c = wx * wx + wy * wy - radii * radii
-    r2 = radii * radii
-    r_out = radii + safety_distance
-    # (cy - py, -(cx - px)): the cross product with it tells the centre's side.
-    ox, oy = cy - py, px - cx
-    rows = np.arange(n)
-    blocked = np.ones(n, dtype=bool)
-    for _ in range(max_repairs):
-        # eq. 19: d(wp_c, P_obs) < r_Obs -- push the deepest one out (eq. 20-21):
-        # (cos theta_c, sin theta_c) = (wp_c - P_obs) / d.
-        dx = x[:, None] - cx
-        dy = y[:, None] - cy
-        d2 = dx * dx + dy * dy
-        j = np.argmax(r2 - d2, axis=1)
-        d = np.sqrt(d2[rows, j])
-        gain = np.where(d < radii[j], (r_out[j] - d) / np.maximum(d, 1e-12), 0.0)
-        x += gain * dx[rows, j]  # eq. 20
-        y += gain * dy[rows, j]  # eq. 21
-        if bounds is not None:
-            np.clip(x, bounds[0], bounds[2], out=x)
-            np.clip(y, bounds[1], bounds[3], out=y)
-        # eq. 22-24: segments that meet an obstacle, and the first one each meets.
-        entry = _first_contact(px, py, x, y, wx, wy, c)
-        j = np.argmin(entry, axis=1)
-        blocked = entry[rows, j] < np.inf
-        if not blocked.any():
-            break
-        sx, sy = x - px, y - py
-        # eq. 25-26: move delta * D at right angles to the segment, to the side away
-        # from the obstacle's centre: (cos phi, sin phi) = -+(-sy, sx) / D.
-        side = np.where(sx * ox[j] + sy * oy[j] > 0.0, -delta, delta)
-        step = np.where(blocked, side, 0.0)
-        x -= step * sy  # eq. 25
-        y += step * sx  # eq. 26
-        if bounds is not None:
-            np.clip(x, bounds[0], bounds[2], out=x)
-            np.clip(y, bounds[1], bounds[3], out=y)
-    else:
-        d2 = (x[:, None] - cx) ** 2 + (y[:, None] - cy) ** 2
-        inside = (d2 < r2).any(axis=1)
-        blocked = inside | (_first_contact(px, py, x, y, wx, wy, c) < np.inf).any(axis=1)
-    return np.stack([x, y], axis=1), ~blocked
+    return Repairer(current, obstacles, safety_distance, delta, max_repairs, bounds)(points)

@@ -131,6 +131,7 @@ class Navigator:
         self.waypoint: np.ndarray | None = None
         self.planned_path: list[np.ndarray] = []
         self.planning_time = 0.0
+        self.plan_times: list[float] = []
         self.plans = 0
         self.failed_plans = 0
         self.last: Decision | None = None
@@ -141,6 +142,7 @@ class Navigator:
         self.waypoint = None
         self.planned_path = [np.asarray(start, dtype=float).copy()]
         self.planning_time = 0.0
+        self.plan_times = []
         self.plans = 0
         self.failed_plans = 0
         self.last = None
@@ -238,6 +240,7 @@ class Navigator:
             choice = self._plan(problem, self.params, self.rng)
             elapsed = time.perf_counter() - t0
             self.planning_time += elapsed
+            self.plan_times.append(elapsed)
             self.plans += 1
             self._planned_at = obs.time
             self.waypoint = None if choice.point is None else choice.point

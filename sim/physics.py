@@ -46,6 +46,12 @@ class NavigationPhysics(Physics):
         self.obstacle_radii = model.geom_size[self._obstacle_geoms, 0].copy()
         self.robot_radius = float(model.geom_size[self._robot_geom, 0])
         self._clear_offset = self.obstacle_radii + self.robot_radius
+        # Views onto MjData's buffers (they live as long as the data): cheap access on
+        # every physics step, bypassing the wrapper's attribute lookups.
+        raw = self.data.ptr
+        self._mocap_pos = raw.mocap_pos
+        self._robot_xpos = raw.xpos[self._robot_body]
+        self._qvel = raw.qvel
         self.rays_per_sector = model.nsensordata // N_SECTORS
 
     @property
@@ -62,23 +68,23 @@ class NavigationPhysics(Physics):
     def robot_position(self) -> np.ndarray:
         """The robot centre's (x, y) in the world (m)."""
         self._ensure_ids()
-        return self.data.xpos[self._robot_body, :2].copy()
+        return self._robot_xpos[:2].copy()
 
     def robot_velocity(self) -> np.ndarray:
         """The robot's planar velocity (m/s)."""
         self._ensure_ids()
-        return np.array([self.data.qvel[self._dof_x], self.data.qvel[self._dof_y]])
+        return np.array([self._qvel[self._dof_x], self._qvel[self._dof_y]])
 
     def obstacle_positions(self) -> np.ndarray:
         """(M, 2) obstacle centres as the mocap bodies stand now."""
         self._ensure_ids()
-        return self.data.mocap_pos[self._obstacle_mocap, :2].copy()
+        return self._mocap_pos[self._obstacle_mocap, :2]
 
     def set_obstacle_positions(self, positions: np.ndarray) -> None:
         """Move the mocap obstacles to (M, 2) centres (kinematically, no dynamics)."""
         self._ensure_ids()
         if len(self._obstacle_mocap):
-            self.data.mocap_pos[self._obstacle_mocap, :2] = positions
+            self._mocap_pos[self._obstacle_mocap, :2] = positions
 
     def ray_ranges(self) -> np.ndarray:
         """(12, N) rangefinder readings: centre-to-surface distance, -1 for no hit."""
@@ -112,7 +118,7 @@ class NavigationPhysics(Physics):
     def clearances(self) -> np.ndarray:
         """(M,) surface-to-surface distances from the robot to each obstacle (m)."""
         self._ensure_ids()
-        gap = self.data.mocap_pos[self._obstacle_mocap, :2] - self.data.xpos[self._robot_body, :2]
+        gap = self._mocap_pos[self._obstacle_mocap, :2] - self._robot_xpos[:2]
         return np.sqrt(np.einsum("ij,ij->i", gap, gap)) - self._clear_offset
 
     def set_command(self, velocity: np.ndarray) -> None:

@@ -28,6 +28,11 @@ def _values(table: Any, column: str) -> list[Any]:
     return out
 
 
+def one_list(static: dict[str, dict[str, list[Any]]], entity: str, key: str) -> list[Any]:
+    """A static list-valued field, or []."""
+    return list(static.get(entity, {}).get(key, []))
+
+
 def read_recording(path: str | Path) -> dict[str, Any]:
     """Recover the run summary from a recording alone.
 
@@ -36,8 +41,9 @@ def read_recording(path: str | Path) -> dict[str, Any]:
 
     Returns:
         The summary fields of CONTRACT.md section 3 that the recording holds,
-        ``trajectory`` included. ``outcome`` is ``"incomplete"`` for a recording whose
-        episode was cut short before the outcome was written.
+        ``trajectory`` included, plus ``obstacle_tracks`` (obstacle centres at each
+        control tick) and ``obstacle_radii``. ``outcome`` is ``"incomplete"`` for a
+        recording whose episode was cut short before the outcome was written.
 
     Raises:
         RecordingError: the file is missing or cannot be read as a recording.
@@ -111,6 +117,12 @@ def read_recording(path: str | Path) -> dict[str, Any]:
         "near_misses": near,
     })
     out["reached_goal"] = out["outcome"] == "goal"
+    radii = one_list(static, "/meta", "obstacle_radii")
+    obstacle_xy = series.get("/world/obstacles", {}).get("Points2D:positions", [])
+    if radii and obstacle_xy:
+        out["obstacle_tracks"] = np.array(obstacle_xy, dtype=float).reshape(
+            -1, len(radii), 2).tolist()
+        out["obstacle_radii"] = radii
     for key in ("planned_path", "wall_time", "planning_time", "sensing"):
         if key in figures:
             out[key] = figures[key]
