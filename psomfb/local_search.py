@@ -119,6 +119,19 @@ class Repairer:
         s1 = (-b - np.sqrt(np.abs(disc))) / (2.0 * a)
         return np.where((disc >= 0.0) & (b < 0.0) & (s1 <= 1.0), s1, np.inf)
 
+    def clear(self, points: np.ndarray) -> np.ndarray:
+        """Whether the segments from the current point to ``points`` meet no obstacle.
+
+        Args:
+            points: (N, 2) segment ends.
+
+        Returns:
+            (N,) True where the segment is clear (tangency counts as meeting).
+        """
+        if self.empty:
+            return np.ones(len(points), dtype=bool)
+        return ~(self._contact(points[:, 0], points[:, 1]) < np.inf).any(axis=1)
+
     def __call__(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Repair candidates; see :func:`repair`.
 

@@ -24,9 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from psomfb.bat import PlanningProblem
-from psomfb.geometry import segments_clear
 from psomfb.hybrid import WaypointChoice, mfb_only, pso_mfb
-from psomfb.local_search import Obstacles
+from psomfb.local_search import Obstacles, Repairer
 from psomfb.oda import Avoidance, avoid
 from psomfb.params import PlannerParams
 
@@ -215,13 +214,17 @@ class Navigator:
             self.last = Decision("oda", avoidance.target, None, avoidance=avoidance)
             return self._velocity_to(p, avoidance.target)
         obstacles = self._planning_obstacles(obs)
+        sight = Repairer(p, obstacles, self.params.safety_distance, self.params.delta,
+                         self.params.max_repairs)
+        ends = goal[None, :] if self.waypoint is None else np.stack([goal, self.waypoint])
+        clear = sight.clear(ends)
         choice = None
         elapsed = 0.0
-        goal_in_sight = segments_clear(p, goal[None, :], obstacles.centers, obstacles.radii)[0]
-        if goal_in_sight and (self.waypoint is None or not np.array_equal(self.waypoint, goal)):
+        if clear[0] and (self.waypoint is None or not np.array_equal(self.waypoint, goal)):
             # The goal in plain sight is the maximum of eq. 6 (f1 = f2 = 0): take it.
             self.waypoint = goal.copy()
             self.planned_path.append(goal.copy())
+            clear = clear[:1]
         due = (self.params.replan_period > 0.0
                and self.waypoint is not None
                and not np.array_equal(self.waypoint, goal)
@@ -230,8 +233,7 @@ class Navigator:
             due
             or self.waypoint is None
             or np.linalg.norm(self.waypoint - p) <= self.config.goal_tolerance
-            or not segments_clear(p, self.waypoint[None, :], obstacles.centers,
-                                  obstacles.radii)[0]
+            or not clear[-1]
         )
         if needs_plan:
             problem = PlanningProblem.around(p, goal, obstacles, self.config.bounds,

@@ -10,6 +10,8 @@ from dm_control.mujoco import Physics
 
 from sim.scene import N_SECTORS
 
+_NO_CONTACT = np.zeros(0, dtype=int)
+
 
 class NavigationPhysics(Physics):
     """Physics of one scene: a disc robot among mocap cylinders, read as named quantities.
@@ -49,9 +51,15 @@ class NavigationPhysics(Physics):
         # Views onto MjData's buffers (they live as long as the data): cheap access on
         # every physics step, bypassing the wrapper's attribute lookups.
         raw = self.data.ptr
+        self._raw = raw
         self._mocap_pos = raw.mocap_pos
         self._robot_xpos = raw.xpos[self._robot_body]
         self._qvel = raw.qvel
+        m = len(self._obstacle_mocap)
+        if np.array_equal(self._obstacle_mocap, np.arange(m)):
+            self._obstacle_xy = raw.mocap_pos[:m, :2]  # a view: no copy per step
+        else:
+            self._obstacle_xy = None
         self.rays_per_sector = model.nsensordata // N_SECTORS
 
     @property
@@ -64,6 +72,11 @@ class NavigationPhysics(Physics):
             self._cache_ids()
 
     # ------------------------------------------------------------------ accessors
+
+    def now(self) -> float:
+        """Simulated time (s), read straight from MjData."""
+        self._ensure_ids()
+        return float(self._raw.time)
 
     def robot_position(self) -> np.ndarray:
         """The robot centre's (x, y) in the world (m)."""
@@ -104,11 +117,11 @@ class NavigationPhysics(Physics):
     def robot_obstacle_contacts(self) -> np.ndarray:
         """Indices of the obstacles MuJoCo reports in contact with the robot now."""
         self._ensure_ids()
-        ncon = self.data.ncon
+        ncon = self._raw.ncon
         if ncon == 0:
-            return np.zeros(0, dtype=int)
-        g1 = self.data.contact.geom1[:ncon]
-        g2 = self.data.contact.geom2[:ncon]
+            return _NO_CONTACT
+        g1 = self._raw.contact.geom1[:ncon]
+        g2 = self._raw.contact.geom2[:ncon]
         robot = self._robot_geom
         other = np.where(g1 == robot, g2, np.where(g2 == robot, g1, -1))
         other = other[other >= 0]
@@ -118,7 +131,10 @@ class NavigationPhysics(Physics):
     def clearances(self) -> np.ndarray:
         """(M,) surface-to-surface distances from the robot to each obstacle (m)."""
         self._ensure_ids()
-        gap = self._mocap_pos[self._obstacle_mocap, :2] - self._robot_xpos[:2]
+        xy = self._obstacle_xy
+        if xy is None:
+            xy = self._mocap_pos[self._obstacle_mocap, :2]
+        gap = xy - self._robot_xpos[:2]
         return np.sqrt(np.einsum("ij,ij->i", gap, gap)) - self._clear_offset
 
     def set_command(self, velocity: np.ndarray) -> None:

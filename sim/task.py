@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import collections
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -92,7 +93,7 @@ class NavigationTask(control.Task):
 
     def _monitor(self, physics: NavigationPhysics) -> None:
         log = self.log
-        t = float(physics.data.time)
+        t = physics.now()
         p = physics.robot_position()
         log.times.append(t)
         log.positions.append(p)
@@ -129,7 +130,7 @@ class NavigationTask(control.Task):
         self._check_goal(physics, p, t)
 
     def _check_goal(self, physics: NavigationPhysics, p: np.ndarray, t: float) -> None:
-        dist = float(np.hypot(*(self.scenario.goal - p)))
+        dist = math.hypot(self._goal[0] - p[0], self._goal[1] - p[1])
         if dist <= self.scenario.goal_tolerance and self.outcome is None:
             self.outcome = "goal"
             physics.halt = True
@@ -159,6 +160,7 @@ class NavigationTask(control.Task):
         self._touching = np.zeros(0, dtype=int)
         self._was_close = np.zeros(len(self.scenario.obstacles), dtype=bool)
         self._best_dist = float("inf")
+        self._goal = (float(self.scenario.goal[0]), float(self.scenario.goal[1]))
         self._best_time = 0.0
         # The motion laws depend on time alone: evaluate them for every physics step of
         # the episode at once, vectorised over steps and obstacles.
