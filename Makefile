@@ -24,6 +24,7 @@ test: setup
 bench: setup
 	$(PY) scripts/bench_planner.py
 	$(PY) scripts/bench_loop.py
+	$(PY) scripts/bench_stress.py
 
 lint: setup
 	$(VENV)/bin/ruff check psomfb sim scripts tests

@@ -69,13 +69,15 @@ def navigator_for(scenario: Scenario, rng: np.random.Generator) -> Navigator:
 
 
 def run_kinematic(scenario: Scenario, seed: int | None = None,
-                  stall_ticks: int = 200) -> KinematicRun:
+                  stall_ticks: int = 60, stuck_window: float = 20.0) -> KinematicRun:
     """Run Algorithm 3 on a scenario with ideal kinematics and virtual sensors.
 
     Args:
         scenario: the world.
         seed: planner seed (default: the scenario's).
         stall_ticks: consecutive ticks without a feasible waypoint before ``stuck``.
+        stuck_window: seconds without 5 cm of progress toward the goal before ``stuck``
+            (as in the MuJoCo task).
 
     Returns:
         The run's outcome, trajectory and figures.
@@ -91,6 +93,7 @@ def run_kinematic(scenario: Scenario, seed: int | None = None,
     modes: list[str] = []
     min_clear = np.inf
     outcome = "timeout"
+    best, best_t = np.inf, 0.0
     for k in range(n_ticks):
         t = k * dt
         centers = motion.positions(t)
@@ -110,6 +113,12 @@ def run_kinematic(scenario: Scenario, seed: int | None = None,
             outcome = "goal"
             break
         if nav.failed_plans >= stall_ticks:
+            outcome = "stuck"
+            break
+        dist = float(np.linalg.norm(scenario.goal - p))
+        if dist < best - 0.05:
+            best, best_t = dist, t
+        elif t - best_t > stuck_window:
             outcome = "stuck"
             break
         p = p + cmd.as_array() * dt

@@ -74,7 +74,8 @@ class Decision:
 
     Attributes:
         mode: ``"pso"`` (following a waypoint), ``"oda"`` (Algorithm 2), ``"goal"``
-            (arrived) or ``"hold"`` (no feasible waypoint this tick).
+            (arrived), ``"retreat"`` (no feasible waypoint: backing out the way it came)
+            or ``"hold"`` (no feasible waypoint and nowhere to back out to).
         target: (2,) point steered to, or None.
         waypoint: current PSO-MFB waypoint, or None.
         avoidance: Algorithm 2's result on ODA ticks.
@@ -135,6 +136,10 @@ class Navigator:
         self.failed_plans = 0
         self.last: Decision | None = None
         self._planned_at = -np.inf
+        self.virtual: list[np.ndarray] = []
+        self._trail: list[np.ndarray] = []
+        self._best_dist = np.inf
+        self._best_time = 0.0
 
     def reset(self, start: np.ndarray) -> None:
         """Forget the plan; the path starts at ``start`` (Algorithm 3, lines 2-3)."""
@@ -146,20 +151,60 @@ class Navigator:
         self.failed_plans = 0
         self.last = None
         self._planned_at = -np.inf
+        self.virtual = []
+        self._trail = []
+        self._best_dist = np.inf
+        self._best_time = 0.0
 
-    def _planning_obstacles(self, obs: Observation) -> Obstacles:
+    def _planning_obstacles(self, obs: Observation, virtual: bool = True) -> Obstacles:
         """The map inflated by r_MR + margin, as the planner sees it.
 
         A circle the robot is already in shrinks to just below the robot's distance, so
-        that moving away from it stays possible.
+        that moving away from it stays possible. Places where the robot stalled are
+        added as virtual circles (see :meth:`_note_progress`).
         """
         inflated = Obstacles.inflate(
             obs.obstacle_centers, obs.obstacle_radii,
             self.config.robot_radius + self.params.margin,
         )
+        if virtual and self.virtual:
+            inflated = Obstacles(np.vstack([inflated.centers, np.array(self.virtual)]),
+                                 np.concatenate([inflated.radii,
+                                                 np.full(len(self.virtual),
+                                                         self.params.escape_radius)]))
         dist = np.linalg.norm(inflated.centers - obs.position, axis=1)
         radii = np.where(dist <= inflated.radii, np.maximum(dist - 1e-6, 0.0), inflated.radii)
         return Obstacles(inflated.centers, radii)
+
+    def _note_progress(self, obs: Observation) -> None:
+        """Remember where the robot stalls, so that the planner stops choosing it.
+
+        The greedy score of eq. 6 can hold the robot in a pocket between obstacles: the
+        best point in reach is always back inside the pocket. When the distance to the
+        goal has not shrunk by 5 cm for ``escape_after`` seconds, the robot's position
+        becomes a virtual obstacle of radius ``escape_radius`` on the planner's map
+        (Local Search then pushes candidates out of it like out of any obstacle), until
+        the pocket is filled and the swarm leads out of it.
+        """
+        if self.params.escape_after <= 0.0:
+            return
+        dist = float(np.linalg.norm(obs.goal - obs.position))
+        if dist < self._best_dist - 0.05:
+            self._best_dist = dist
+            self._best_time = obs.time
+        elif obs.time - self._best_time >= self.params.escape_after:
+            self.virtual.append(np.asarray(obs.position, dtype=float).copy())
+            self._best_time = obs.time
+            self.waypoint = None
+
+    def _retreat(self, p: np.ndarray, sight: Repairer) -> np.ndarray | None:
+        """The oldest remembered position still in plain sight, if any."""
+        if not self._trail:
+            return None
+        trail = np.array(self._trail)
+        ok = sight.clear(trail) & (np.linalg.norm(trail - p, axis=1) > 0.05)
+        idx = np.flatnonzero(ok)
+        return trail[idx[0]].copy() if len(idx) else None
 
     def _velocity_to(self, position: np.ndarray, target: np.ndarray) -> Command:
         delta = target - position
@@ -202,6 +247,10 @@ class Navigator:
         """
         p = np.asarray(obs.position, dtype=float)
         goal = np.asarray(obs.goal, dtype=float)
+        self._note_progress(obs)
+        self._trail.append(p.copy())
+        if len(self._trail) > 40:
+            self._trail.pop(0)
         if np.linalg.norm(goal - p) <= self.config.goal_tolerance:
             self.last = Decision("goal", None, self.waypoint)
             return Command(0.0, 0.0)
@@ -236,10 +285,15 @@ class Navigator:
             or not clear[-1]
         )
         if needs_plan:
-            problem = PlanningProblem.around(p, goal, obstacles, self.config.bounds,
-                                              self.params.search_radius)
             t0 = time.perf_counter()
-            choice = self._plan(problem, self.params, self.rng)
+            radius = self.params.search_radius
+            for _ in range(3):
+                # No feasible point in the window: let the bats fly twice as far.
+                problem = PlanningProblem.around(p, goal, obstacles, self.config.bounds, radius)
+                choice = self._plan(problem, self.params, self.rng)
+                if choice.point is not None:
+                    break
+                radius *= 2.0
             elapsed = time.perf_counter() - t0
             self.planning_time += elapsed
             self.plan_times.append(elapsed)
@@ -251,6 +305,18 @@ class Navigator:
             else:
                 self.failed_plans = 0
                 self.planned_path.append(self.waypoint.copy())
+        if self.waypoint is None and self.params.escape_after > 0.0:
+            # Wedged where the swarm finds no feasible point: step back the way it came
+            # (a segment it just travelled), and let the stall memory do the rest.
+            physical = Repairer(p, self._planning_obstacles(obs, virtual=False),
+                                self.params.safety_distance, self.params.delta,
+                                self.params.max_repairs)
+            back = self._retreat(p, physical)
+            if back is not None:
+                self.failed_plans = 0  # moving again; the progress check still watches
+                self.last = Decision("retreat", back, None, choice=choice,
+                                     planning_time=elapsed)
+                return self._velocity_to(p, back)
         if self.waypoint is None:
             self.last = Decision("hold", None, None, choice=choice, planning_time=elapsed)
             return Command(0.0, 0.0)

@@ -61,6 +61,11 @@ class PlannerParams:
     max_repairs: int = 3
     #: Clearance (m) a free gap must leave around the robot's body (0 = the paper's point).
     oda_margin: float = 0.05
+    #: Seconds without progress before the robot's spot becomes a virtual obstacle
+    #: (0: never, the paper's planner as is).
+    escape_after: float = 2.0
+    #: Radius (m) of those virtual obstacles.
+    escape_radius: float = 0.8
     #: ODA also reacts to static obstacles (the paper's static results show it did not).
     oda_static: bool = False
 
@@ -80,10 +85,11 @@ class PlannerParams:
             raise ValueError("w1, w2: must be >= 0 and sum to 1 (eq. 5)")
         if self.f_max < self.f_min:
             raise ValueError("f_max: must be >= f_min")
-        for name in ("sigma", "eps", "safety_distance", "delta", "loudness0", "search_radius"):
+        for name in ("sigma", "eps", "safety_distance", "delta", "loudness0", "search_radius",
+                     "escape_radius"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name}: must be > 0")
-        for name in ("margin", "rho", "c1", "c2", "replan_period", "oda_margin"):
+        for name in ("margin", "rho", "c1", "c2", "replan_period", "oda_margin", "escape_after"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be >= 0")
         if not 0.0 <= self.pulse_rate0 <= 1.0:

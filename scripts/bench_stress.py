@@ -1,0 +1,97 @@
+#!/usr/bin/env python3
+"""Stress run (make bench): many random dynamic episodes in MuJoCo, checked step by step.
+
+For each episode: does it end with one of the four outcomes within its time limit; did
+the robot ever overlap an obstacle (by the contract's geometric rule, recomputed from
+the trajectory) without MuJoCo reporting the collision ("undetected"); did MuJoCo's
+contacts and the rule disagree on any step; did anything crash. Writes
+logs/bench_stress.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import sys
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+from psomfb.worlds import WorldSpec, random_world, world_scenario  # noqa: E402
+from sim.outputs import write_json_atomic  # noqa: E402
+
+OUTCOMES = ("goal", "collision", "timeout", "stuck")
+
+
+def one(seed: int) -> dict:
+    """Run and check one random dynamic episode."""
+    from sim.episode import run_episode
+
+    rng = np.random.default_rng(seed)
+    spec = WorldSpec(obstacles=int(rng.integers(4, 11)), dynamic=float(rng.uniform(0.5, 1.0)),
+                     speed=(0.05, 0.3), time_limit=60.0)
+    try:
+        scenario = world_scenario(random_world(spec, seed))
+        s = run_episode(scenario, seed=seed).summary()
+    except Exception:  # a crash is a finding, not the end of the sweep
+        return {"seed": seed, "crash": traceback.format_exc(limit=3)}
+    traj = np.array(s["trajectory"])
+    undetected = 0
+    if len(scenario.obstacles):
+        centres = scenario.motion.track(traj[:, 0])
+        gaps = (np.linalg.norm(centres - traj[:, None, 1:], axis=2) - scenario.motion.radii
+                - scenario.robot_radius)
+        overlap = gaps.min(axis=1) < -1e-6
+        undetected = int(overlap.any() and s["outcome"] != "collision")
+    return {"seed": seed, "outcome": s["outcome"], "undetected": undetected,
+            "mismatches": s["contact_mismatches"], "sim_time": s["sim_time"],
+            "within_limit": s["sim_time"] <= scenario.time_limit + scenario.timestep,
+            "warnings": s["mujoco_warnings"], "reason": s["reason"]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the stress sweep and print what it found."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--episodes", type=int, default=500)
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_stress.json")
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(args.workers) as pool:
+        rows = list(pool.map(one, range(args.episodes), chunksize=4))
+    wall = time.perf_counter() - t0
+    crashes = [r for r in rows if "crash" in r]
+    ok = [r for r in rows if "crash" not in r]
+    outcomes = collections.Counter(r["outcome"] for r in ok)
+    report = {
+        "episodes": len(rows), "wall_time": wall,
+        "outcomes": {k: outcomes.get(k, 0) for k in OUTCOMES},
+        "undetected_collisions": sum(r["undetected"] for r in ok),
+        "contact_mismatch_steps": sum(r["mismatches"] for r in ok),
+        "over_time_limit": sum(not r["within_limit"] for r in ok),
+        "mujoco_warnings": sum(bool(r["warnings"]) for r in ok),
+        "crashes": len(crashes), "crash_details": crashes[:5],
+    }
+    print(f"stress: {len(rows)} random dynamic episodes in {wall:.0f} s "
+          f"({args.workers} workers)")
+    print("outcomes: " + ", ".join(f"{k} {v}" for k, v in report["outcomes"].items()))
+    print(f"undetected collisions {report['undetected_collisions']}, contact/geometry "
+          f"mismatch steps {report['contact_mismatch_steps']}, over time limit "
+          f"{report['over_time_limit']}, episodes with MuJoCo warnings "
+          f"{report['mujoco_warnings']}, crashes {report['crashes']}")
+    args.out.parent.mkdir(exist_ok=True)
+    write_json_atomic(args.out, report)
+    print(f"written {args.out}")
+    return 0 if not crashes and report["undetected_collisions"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
