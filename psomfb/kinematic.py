@@ -15,6 +15,7 @@ import numpy as np
 from psomfb.navigator import Navigator, NavigatorConfig, Observation
 from psomfb.objective import path_length
 from psomfb.oda import sector_vector_geometric
+from psomfb.params import PAPER_PLANNERS
 from psomfb.scenario import Scenario
 
 
@@ -46,7 +47,7 @@ class KinematicRun:
 
 
 def navigator_for(scenario: Scenario, rng: np.random.Generator) -> Navigator:
-    """Build the navigator a scenario asks for.
+    """Build the navigator a scenario asks for (the paper's, or a baseline).
 
     Args:
         scenario: the scenario (planner parameters, robot, sensing, arena).
@@ -63,7 +64,12 @@ def navigator_for(scenario: Scenario, rng: np.random.Generator) -> Navigator:
         control_period=scenario.control_period,
         bounds=scenario.bounds,
     )
-    nav = Navigator(scenario.planner, config, rng)
+    if scenario.planner.algorithm in PAPER_PLANNERS:
+        nav = Navigator(scenario.planner, config, rng)
+    else:  # a baseline: built by the baselines package (imported only when asked for)
+        from baselines.registry import make_baseline
+
+        nav = make_baseline(scenario.planner, config, rng)
     nav.reset(scenario.start)
     return nav
 

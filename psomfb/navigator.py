@@ -127,7 +127,7 @@ class Navigator:
         self.params = params
         self.config = config
         self.rng = rng
-        self._plan = pso_mfb if params.algorithm == "pso-mfb" else mfb_only
+        self._plan = mfb_only if params.algorithm == "mfb" else pso_mfb
         self.waypoint: np.ndarray | None = None
         self.planned_path: list[np.ndarray] = []
         self.planning_time = 0.0
@@ -262,6 +262,10 @@ class Navigator:
                 return Command(0.0, 0.0)
             self.last = Decision("oda", avoidance.target, None, avoidance=avoidance)
             return self._velocity_to(p, avoidance.target)
+        return self._follow(obs, p, goal)
+
+    def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
+        """Algorithm 3's PSO-MFB branch: follow, and re-plan, waypoints."""
         obstacles = self._planning_obstacles(obs)
         sight = Repairer(p, obstacles, self.params.safety_distance, self.params.delta,
                          self.params.max_repairs)

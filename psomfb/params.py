@@ -4,8 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+#: The paper's planners: Algorithm 3 with PSO-MFB, and with MFB alone (Table 4).
+PAPER_PLANNERS = ("pso-mfb", "mfb")
+#: Baselines, run by the same loop (package ``baselines``).
+BASELINES = ("oda-only", "tangent-graph", "ompl-rrtstar", "ompl-bitstar", "ompl-prmstar")
 #: Planner names accepted by ``--planner`` and ``[planner].algorithm``.
-PLANNERS = ("pso-mfb", "mfb")
+PLANNERS = PAPER_PLANNERS + BASELINES
 
 
 @dataclass(frozen=True)
@@ -66,6 +70,8 @@ class PlannerParams:
     escape_after: float = 2.0
     #: Radius (m) of those virtual obstacles.
     escape_radius: float = 0.8
+    #: Planning time (s) of each call of an OMPL baseline.
+    budget: float = 0.5
     #: ODA also reacts to static obstacles (the paper's static results show it did not).
     oda_static: bool = False
 
@@ -86,7 +92,7 @@ class PlannerParams:
         if self.f_max < self.f_min:
             raise ValueError("f_max: must be >= f_min")
         for name in ("sigma", "eps", "safety_distance", "delta", "loudness0", "search_radius",
-                     "escape_radius"):
+                     "escape_radius", "budget"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name}: must be > 0")
         for name in ("margin", "rho", "c1", "c2", "replan_period", "oda_margin", "escape_after"):

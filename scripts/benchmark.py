@@ -1,0 +1,260 @@
+#!/usr/bin/env python3
+"""Benchmark sweep: planners x scenarios x seeds in MuJoCo, one results row an episode.
+
+Suites: ``paper`` (the two paper scenes), ``static`` and ``dynamic`` (seeded random
+worlds, solvable by the oracle). Rows go to a CSV (rewritten atomically after every
+episode); an interrupted sweep resumes without redoing finished rows. Episodes run on
+local processes (default) or on a Ray cluster (``--backend ray [--ray-address ADDR]``,
+a local Ray when no address is given): the rows are the same. Then summary tables are
+printed and plots written under the results folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+import tempfile
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+from psomfb.params import PLANNERS  # noqa: E402
+
+FIELDS = ["suite", "scenario", "planner", "seed", "outcome", "reason", "path_length",
+          "optimum", "length_ratio", "min_clearance", "collisions", "sim_time", "wall_time",
+          "planning_time", "fitness"]
+TIMING = ("wall_time", "planning_time")
+
+
+def suite_tasks(suite: str, worlds: int) -> list[tuple[str, str, dict[str, Any] | None]]:
+    """(suite, scenario name, world document or None for a paper file) of a suite."""
+    from psomfb.worlds import WorldSpec, random_world
+
+    if suite == "paper":
+        return [("paper", "paper-static", None), ("paper", "paper-dynamic", None)]
+    if suite == "static":
+        spec = WorldSpec(obstacles=8)
+    elif suite == "dynamic":
+        spec = WorldSpec(obstacles=8, dynamic=0.6, speed=(0.05, 0.25))
+    else:
+        raise ValueError(f"unknown suite {suite!r}")
+    out = []
+    for k in range(worlds):
+        world = random_world(spec, 1000 * (suite == "dynamic") + k, name=f"{suite}-{k}")
+        out.append((suite, world["name"], world))
+    return out
+
+
+def run_one(task: tuple[str, str, dict[str, Any] | None, str, int]) -> dict[str, Any]:
+    """Run one episode and return its results row."""
+    from psomfb.objective import path_fitness
+    from psomfb.oracle import shortest_path
+    from psomfb.scenario import load_scenario
+    from psomfb.worlds import world_scenario
+    from sim.episode import run_episode
+
+    suite, name, world, planner, seed = task
+    if world is None:
+        scenario = load_scenario(ROOT / "models" / "scenarios" / f"{name.replace('-', '_')}.toml")
+    else:
+        scenario = world_scenario(world)
+    optimum = None
+    if not scenario.motion.moving.any():
+        sp = shortest_path(scenario.start, scenario.goal, scenario.motion.center0,
+                           scenario.motion.radii + scenario.robot_radius)
+        optimum = None if sp is None else sp.length
+    s = run_episode(scenario, seed=seed, planner=planner).summary()
+    ok = s["outcome"] == "goal"
+    return {
+        "suite": suite, "scenario": name, "planner": planner, "seed": seed,
+        "outcome": s["outcome"], "reason": s["reason"], "path_length": s["path_length"],
+        "optimum": optimum,
+        "length_ratio": s["path_length"] / optimum if ok and optimum else None,
+        "min_clearance": s["min_clearance"], "collisions": s["collisions"],
+        "sim_time": s["sim_time"], "wall_time": s["wall_time"],
+        "planning_time": s["planning_time"],
+        "fitness": path_fitness(s["path_length"]) if ok else None,
+    }
+
+
+def key(row: dict[str, Any]) -> tuple[str, str, int]:
+    """Identity of an episode in the results file."""
+    return (str(row["scenario"]), str(row["planner"]), int(row["seed"]))
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """The rows of an existing results file (empty when absent)."""
+    if not path.exists():
+        return []
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Write all rows atomically (temporary file, then rename)."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=FIELDS)
+            writer.writeheader()
+            for row in sorted(rows, key=key):
+                writer.writerow({k: ("" if row.get(k) is None else row[k]) for k in FIELDS})
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
+              ray_address: str | None = None, progress: bool = True) -> list[dict[str, Any]]:
+    """Run the tasks not yet in ``out``; return all rows.
+
+    Args:
+        tasks: ``(suite, scenario, world, planner, seed)`` tuples.
+        out: the results CSV (read for resuming, rewritten after every episode).
+        backend: ``"process"`` or ``"ray"``.
+        workers: parallel episodes (process backend; Ray uses its cluster).
+        ray_address: Ray cluster address (None: a local Ray).
+        progress: show a progress bar.
+
+    Returns:
+        Every row, old and new.
+    """
+    from tqdm import tqdm
+
+    rows = read_rows(out)
+    done = {key(r) for r in rows}
+    todo = [t for t in tasks if (t[1], t[3], t[4]) not in done]
+    bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), disable=not progress,
+               desc="episodes", unit="ep")
+    if backend == "ray":
+        import ray
+
+        ray.init(address=ray_address, ignore_reinit_error=True, include_dashboard=False,
+                 log_to_driver=False, num_cpus=None if ray_address else workers)
+        remote = ray.remote(run_one)
+        pending = [remote.remote(t) for t in todo]
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            rows.append(ray.get(ready[0]))
+            write_rows(out, rows)
+            bar.update(1)
+    else:
+        with ProcessPoolExecutor(workers) as pool:
+            futures = [pool.submit(run_one, t) for t in todo]
+            for future in as_completed(futures):
+                rows.append(future.result())
+                write_rows(out, rows)
+                bar.update(1)
+    bar.close()
+    return read_rows(out)
+
+
+def summarise(rows: list[dict[str, Any]]) -> str:
+    """Markdown tables: per suite and planner, and the paper's Table 4 / Table 7 views."""
+    import numpy as np
+
+    def num(v: Any) -> float | None:
+        return None if v in ("", None) else float(v)
+
+    lines = ["| suite | planner | episodes | success | collisions | mean length / optimum "
+             "| mean length (m) | mean planning (s) |", "|---|---|---|---|---|---|---|---|"]
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in rows:
+        where = r["scenario"] if r["suite"] == "paper" else r["suite"]
+        groups.setdefault((where, r["planner"]), []).append(r)
+    for (suite, planner), rs in sorted(groups.items()):
+        n = len(rs)
+        succ = sum(r["outcome"] == "goal" for r in rs) / n
+        coll = sum(r["outcome"] == "collision" for r in rs) / n
+        ratios = [num(r["length_ratio"]) for r in rs if num(r["length_ratio"])]
+        lengths = [num(r["path_length"]) for r in rs if r["outcome"] == "goal"]
+        plan = np.mean([num(r["planning_time"]) for r in rs])
+        lines.append(f"| {suite} | {planner} | {n} | {succ:.0%} | {coll:.0%} | "
+                     f"{np.mean(ratios):.4f} |" if ratios else
+                     f"| {suite} | {planner} | {n} | {succ:.0%} | {coll:.0%} | n/a |")
+        lines[-1] += (f" {np.mean(lengths):.3f} |" if lengths else " n/a |") + f" {plan:.3f} |"
+    paper = [r for r in rows if r["scenario"] == "paper-static"]
+    if paper:
+        lines += ["", "| paper static scene | runs | max fitness | min fitness | mean fitness "
+                  "| best length (m) | mean length (m) |", "|---|---|---|---|---|---|---|"]
+        for planner in sorted({r["planner"] for r in paper}):
+            rs = [r for r in paper if r["planner"] == planner and r["outcome"] == "goal"]
+            if not rs:
+                continue
+            fit = [num(r["fitness"]) for r in rs]
+            ln = [num(r["path_length"]) for r in rs]
+            lines.append(f"| {planner} | {len(rs)} | {max(fit):.5f} | {min(fit):.5f} | "
+                         f"{np.mean(fit):.5f} | {min(ln):.4f} | {np.mean(ln):.4f} |")
+    return "\n".join(lines)
+
+
+def plots(rows: list[dict[str, Any]], folder: Path) -> list[Path]:
+    """Distributions of length / optimum per planner on the static suites."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = []
+    static = [r for r in rows if r["length_ratio"] not in ("", None)]
+    if static:
+        planners = sorted({r["planner"] for r in static})
+        data = [[float(r["length_ratio"]) for r in static if r["planner"] == p] for p in planners]
+        fig, ax = plt.subplots(figsize=(7, 3.6), dpi=110)
+        ax.boxplot(data, tick_labels=planners, showfliers=True)
+        ax.set_ylabel("path length / exact optimum")
+        ax.set_title("static scenes: executed length over the optimum (successful runs)")
+        ax.tick_params(axis="x", rotation=20)
+        fig.tight_layout()
+        path = folder / "length_ratio.png"
+        fig.savefig(path)
+        plt.close(fig)
+        out.append(path)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse the command line, run the sweep, print tables."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--planners", default="pso-mfb,mfb,oda-only,tangent-graph,ompl-bitstar")
+    parser.add_argument("--suites", default="paper,static,dynamic")
+    parser.add_argument("--seeds", type=int, default=3, help="planner seeds per world")
+    parser.add_argument("--paper-seeds", type=int, default=10, help="seeds on the paper scenes")
+    parser.add_argument("--worlds", type=int, default=10, help="random worlds per suite")
+    parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench" / "results.csv")
+    parser.add_argument("--backend", choices=("process", "ray"), default="process")
+    parser.add_argument("--ray-address", default=None)
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    planners = [p for p in args.planners.split(",") if p]
+    for p in planners:
+        if p not in PLANNERS:
+            parser.error(f"unknown planner {p!r} (choose from {', '.join(PLANNERS)})")
+    if not args.out.parent.is_dir():
+        args.out.parent.mkdir(parents=True)
+    tasks = []
+    for suite in [s for s in args.suites.split(",") if s]:
+        for _, name, world in suite_tasks(suite, args.worlds):
+            seeds = args.paper_seeds if suite == "paper" else args.seeds
+            tasks += [(suite, name, world, p, s) for p in planners for s in range(seeds)]
+    rows = run_sweep(tasks, args.out, args.backend, args.workers, args.ray_address,
+                     not args.no_progress)
+    print(summarise(rows))
+    for p in plots(rows, args.out.parent):
+        print(f"written {p}")
+    print(f"written {args.out} ({len(rows)} rows)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

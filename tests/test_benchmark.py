@@ -1,0 +1,64 @@
+"""The benchmark harness: one row per episode, resume, and the Ray backend."""
+
+import csv
+
+import pytest
+
+from scripts.benchmark import TIMING, read_rows, run_sweep, suite_tasks
+from sim.episode import run_episode
+
+TASKS = [(suite, name, world, planner, 0)
+         for suite, name, world in suite_tasks("paper", 0) + suite_tasks("static", 1)
+         for planner in ("pso-mfb", "oda-only")]
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench") / "results.csv"
+    rows = run_sweep(TASKS, out, "process", 2, progress=False)
+    return out, rows
+
+
+def test_one_row_per_episode_with_the_summary_values(swept, static_scenario):
+    out, rows = swept
+    assert len(rows) == len(TASKS)
+    assert len({(r["scenario"], r["planner"], r["seed"]) for r in rows}) == len(TASKS)
+    row = next(r for r in rows if r["scenario"] == "paper-static" and r["planner"] == "pso-mfb")
+    s = run_episode(static_scenario, seed=0, planner="pso-mfb").summary()
+    assert float(row["path_length"]) == s["path_length"]
+    assert row["outcome"] == s["outcome"] and float(row["min_clearance"]) == s["min_clearance"]
+    assert float(row["optimum"]) == pytest.approx(14.5249, abs=1e-3)
+    assert float(row["length_ratio"]) == pytest.approx(s["path_length"] / float(row["optimum"]))
+    assert float(row["fitness"]) == pytest.approx(1 / (s["path_length"] + 0.001))
+    dyn = next(r for r in rows if r["scenario"] == "paper-dynamic")
+    assert dyn["optimum"] == "" and dyn["length_ratio"] == ""
+
+
+def test_resume_skips_finished_rows(swept):
+    out, rows = swept
+    kept = [r for r in rows if not (r["scenario"] == "paper-dynamic" and r["planner"] == "oda-only")]
+    with out.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(kept)
+    again = run_sweep(TASKS, out, "process", 2, progress=False)
+    assert len(again) == len(TASKS)
+    before = {(r["scenario"], r["planner"]): r["wall_time"] for r in kept}
+    for r in again:
+        if (r["scenario"], r["planner"]) in before:  # not re-run: timing unchanged
+            assert r["wall_time"] == before[(r["scenario"], r["planner"])]
+
+
+def test_ray_backend_gives_the_same_rows(swept, tmp_path):
+    pytest.importorskip("ray")
+    import ray
+
+    _, rows = swept
+    out = tmp_path / "ray.csv"
+    try:
+        ray_rows = run_sweep(TASKS, out, "ray", 2, progress=False)
+    finally:
+        ray.shutdown()
+    strip = [{k: v for k, v in r.items() if k not in TIMING} for r in read_rows(out)]
+    base = [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
+    assert strip == base and len(ray_rows) == len(TASKS)
