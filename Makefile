@@ -25,6 +25,7 @@ bench: setup
 	$(PY) scripts/bench_planner.py
 	$(PY) scripts/bench_loop.py
 	$(PY) scripts/bench_stress.py
+	$(PY) scripts/benchmark.py --no-progress
 
 lint: setup
 	$(VENV)/bin/ruff check psomfb sim scripts tests

@@ -66,6 +66,12 @@ def navigator_for(scenario: Scenario, rng: np.random.Generator) -> Navigator:
     )
     if scenario.planner.algorithm in PAPER_PLANNERS:
         nav = Navigator(scenario.planner, config, rng)
+    elif scenario.planner.algorithm == "pso-mfb-global":
+        from psomfb.global_path import make_global_planner
+        from psomfb.path_follower import PathNavigator
+
+        nav = PathNavigator(scenario.planner, config, rng,
+                            make_global_planner(scenario.planner, rng))
     else:  # a baseline: built by the baselines package (imported only when asked for)
         from baselines.registry import make_baseline
 

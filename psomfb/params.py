@@ -8,8 +8,10 @@ from dataclasses import dataclass, fields
 PAPER_PLANNERS = ("pso-mfb", "mfb")
 #: Baselines, run by the same loop (package ``baselines``).
 BASELINES = ("oda-only", "tangent-graph", "ompl-rrtstar", "ompl-bitstar", "ompl-prmstar")
+#: Beyond the paper: whole-path planning from the paper's parts (psomfb.global_path).
+OWN_PLANNERS = ("pso-mfb-global",)
 #: Planner names accepted by ``--planner`` and ``[planner].algorithm``.
-PLANNERS = PAPER_PLANNERS + BASELINES
+PLANNERS = PAPER_PLANNERS + OWN_PLANNERS + BASELINES
 
 
 @dataclass(frozen=True)

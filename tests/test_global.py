@@ -1,0 +1,54 @@
+"""pso-mfb-global: whole paths near the exact optimum, never infeasible."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from psomfb.geometry import path_min_clearance
+from psomfb.global_path import make_global_planner, plan_global
+from psomfb.local_search import Obstacles
+from psomfb.objective import path_length
+from psomfb.oracle import shortest_path
+from sim.episode import run_episode
+
+EXACT = 14.5249
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_paper_static_path_within_half_a_percent_of_the_optimum(static_scenario, seed):
+    s = static_scenario
+    obstacles = Obstacles(s.motion.center0, s.motion.radii + s.robot_radius)
+    plan = make_global_planner(s.planner, np.random.default_rng(seed))
+    path = plan(s.start, s.goal, obstacles, s.bounds)
+    length = path_length(path)
+    assert EXACT - 1e-6 <= length <= EXACT * 1.005
+    assert path_min_clearance(path, obstacles.centers, obstacles.radii) > 0.0
+    assert path[0].tolist() == s.start.tolist() and path[-1].tolist() == s.goal.tolist()
+
+
+circles = st.lists(st.tuples(st.floats(1.5, 8.5), st.floats(1.5, 8.5), st.floats(0.2, 1.2)),
+                   min_size=1, max_size=7)
+
+
+@settings(max_examples=60, deadline=None)
+@given(circles)
+def test_never_returns_an_infeasible_path(circles):
+    c = np.array([(x, y) for x, y, _ in circles])
+    r = np.array([rad for _, _, rad in circles])
+    start, goal = np.array([0.3, 0.3]), np.array([9.7, 9.7])
+    plan = plan_global(start, goal, Obstacles(c, r))
+    if plan is None:
+        return
+    assert path_min_clearance(plan.points, c, r) > 0.0
+    # it is a path in the same world as the oracle's, and no shorter than it
+    exact = shortest_path(start, goal, c, r)
+    assert exact is not None
+    assert plan.length >= exact.length - 1e-6
+
+
+def test_executes_in_mujoco_without_contact(static_scenario):
+    s = run_episode(static_scenario, seed=0, planner="pso-mfb-global").summary()
+    assert s["outcome"] == "goal" and s["collisions"] == 0 and s["min_clearance"] > 0
+    # the robot stops within goal_tolerance of the goal, so it may end short of the optimum
+    assert s["path_length"] <= EXACT * 1.01
