@@ -65,14 +65,17 @@ def _side_routes(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles, eps:
 
 
 def _repair_route(route: np.ndarray, obstacles: Obstacles, ds: float, delta: float,
-                  passes: int) -> np.ndarray | None:
-    """LS (eq. 19-26) on each via point from its predecessor; None if one stays infeasible."""
+                  passes: int) -> np.ndarray:
+    """LS (eq. 19-26) on each via point from its predecessor.
+
+    Via points that stay infeasible are dropped (the tightening and the final check
+    decide).
+    """
     out = [route[0]]
     for v in route[1:-1]:
         fixed, ok = Repairer(out[-1], obstacles, ds, delta, passes)(v[None, :])
-        if not ok[0]:
-            return None
-        out.append(fixed[0])
+        if ok[0]:
+            out.append(fixed[0])
     out.append(route[-1])
     return np.array(out)
 
@@ -153,15 +156,16 @@ def plan_global(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
     """
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
+    # An obstacle standing on the goal (a mover passing over it) is left out of the
+    # route: the last leg is re-planned when it has moved on.
+    off_goal = np.linalg.norm(obstacles.centers - goal, axis=1) > obstacles.radii
+    obstacles = Obstacles(obstacles.centers[off_goal], obstacles.radii[off_goal])
     sight = Repairer(start, obstacles, ds, delta, 1)
     if sight.clear(goal[None, :])[0]:
         pts = np.vstack([start, goal])
         return GlobalPlan(pts, path_length(pts), 1)
     candidates = _side_routes(start, goal, obstacles, eps + ds, max_sides) + list(seeds or [])
-    repaired = [r for r in (_repair_route(c, obstacles, ds, delta, 4) for c in candidates)
-                if r is not None]
-    if not repaired:
-        return None
+    repaired = [_repair_route(c, obstacles, ds, delta, 4) for c in candidates]
     coarse = np.stack([_resample(r, 9) for r in repaired])
     taut = _tighten(coarse, obstacles, eps, levels, iters)
     best: np.ndarray | None = None
@@ -220,6 +224,15 @@ def make_global_planner(params, rng: np.random.Generator):
         seed = pso_mfb_chain(start, goal, obstacles, bounds, params, rng)
         result = plan_global(start, goal, obstacles, seeds=[] if seed is None else [seed],
                              ds=params.safety_distance, delta=params.delta)
-        return None if result is None else result.points
+        if result is not None:
+            return result.points
+        # No tightened route is clear (a mover in the way): take the paper's next
+        # waypoint, one PSO-MFB step, and try again from there.
+        from psomfb.bat import PlanningProblem
+        from psomfb.hybrid import pso_mfb
+
+        problem = PlanningProblem.around(start, goal, obstacles, bounds, params.search_radius)
+        choice = pso_mfb(problem, params, rng)
+        return None if choice.point is None else np.vstack([start, choice.point])
 
     return plan

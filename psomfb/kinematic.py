@@ -68,10 +68,11 @@ def navigator_for(scenario: Scenario, rng: np.random.Generator) -> Navigator:
         nav = Navigator(scenario.planner, config, rng)
     elif scenario.planner.algorithm == "pso-mfb-global":
         from psomfb.global_path import make_global_planner
-        from psomfb.path_follower import PathNavigator
+        from psomfb.path_follower import MotionAwareNavigator
 
-        nav = PathNavigator(scenario.planner, config, rng,
-                            make_global_planner(scenario.planner, rng))
+        nav = MotionAwareNavigator(scenario.planner, config, rng,
+                                   make_global_planner(scenario.planner, rng),
+                                   scenario.rays_per_sector)
     else:  # a baseline: built by the baselines package (imported only when asked for)
         from baselines.registry import make_baseline
 

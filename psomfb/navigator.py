@@ -44,6 +44,8 @@ class Observation:
         sector_occupied: (12,) bool Vs from the sensors.
         sector_ranges: (12,) distance from the robot centre to the nearest sensed
             surface per sector (``inf`` where nothing is sensed).
+        ray_ranges: (12, N) raw rangefinder readings (-1: no hit), when the sensors
+            are rays (None for the paper's geometric sensors).
     """
 
     time: float
@@ -54,6 +56,7 @@ class Observation:
     obstacle_moving: np.ndarray
     sector_occupied: np.ndarray
     sector_ranges: np.ndarray
+    ray_ranges: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,9 @@ class PathNavigator(Navigator):
         super().reset(start)
         self.path = []
 
+    def _note_progress(self, obs: Observation) -> None:
+        """No stall memory: a global planner does not fall into the greedy's pockets."""
+
     def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
         base = self._planning_obstacles(obs)
         # Plan PATH_MARGIN wider than the map; call the path blocked only when the
@@ -52,7 +55,11 @@ class PathNavigator(Navigator):
         blocked = bool(self.path) and not Repairer(p, base, 0.05, 0.6, 1).clear(
             np.array(self.path[:1]))[0]
         elapsed = 0.0
-        if not self.path or blocked:
+        # A path blocked by a mover is re-planned at most every half replan_period:
+        # in between the robot keeps to it and ODA keeps it clear.
+        due = obs.time - self._planned_at >= 0.5 * self.params.replan_period - 1e-9
+        if not self.path or (blocked and due):
+            self._planned_at = obs.time
             t0 = time.perf_counter()
             path = self.path_planner(p, goal, obstacles, self.config.bounds)
             elapsed = time.perf_counter() - t0
@@ -71,3 +78,75 @@ class PathNavigator(Navigator):
         self.waypoint = target
         self.last = Decision("pso", target, target, planning_time=elapsed)
         return self._velocity_to(p, target)
+
+
+class MotionAwareNavigator(PathNavigator):
+    """A path follower whose ODA looks ahead: sensed obstacles move as they have moved.
+
+    The obstacles' velocities come from the rangefinders alone (:mod:`psomfb.tracking`).
+    When ODA engages, a free gap counts only if the straight move to its position, at
+    full speed, keeps ``r_MR + oda_margin`` from every tracked obstacle extrapolated
+    along its velocity for the move's duration; if none does, the bearing (of the twelve)
+    with the most predicted clearance is taken.
+    """
+
+    def __init__(self, params: PlannerParams, config: NavigatorConfig,
+                 rng: np.random.Generator, planner: PathPlanner, rays_per_sector: int = 9,
+                 horizon_steps: int = 8) -> None:
+        """Create the navigator (see :class:`PathNavigator`).
+
+        Args:
+            params: planner parameters.
+            config: robot and arena.
+            rng: random generator.
+            planner: the global path planner.
+            rays_per_sector: the rangefinder fan's N (for the tracker).
+            horizon_steps: samples along each candidate move.
+        """
+        super().__init__(params, config, rng, planner)
+        from psomfb.tracking import ObstacleTracker
+
+        self.tracker = ObstacleTracker(rays_per_sector,
+                                       config.robot_radius + config.sensing_range)
+        self.horizon_steps = horizon_steps
+
+    def reset(self, start: np.ndarray) -> None:
+        """Forget the path and the tracks."""
+        super().reset(start)
+        self.tracker.tracks = []
+
+    def act(self, obs: Observation) -> Command:
+        """Update the tracks from the rays, then decide as a path follower."""
+        if obs.ray_ranges is not None:
+            self.tracker.update(obs.time, obs.position, obs.ray_ranges)
+        return super().act(obs)
+
+    def _avoid(self, obs: Observation):
+        avoidance = super()._avoid(obs)
+        tracks = [t for t in self.tracker.tracks if t.times and t.times[-1] >= obs.time - 1e-9]
+        if not tracks:
+            return avoidance
+        p = np.asarray(obs.position, dtype=float)
+        centres = np.array([t.centres[-1] for t in tracks])
+        radii = np.array([t.radius for t in tracks])
+        vel = np.array([t.velocity(self.tracker.window) for t in tracks])
+        need = radii + self.config.robot_radius + self.params.oda_margin
+        from psomfb.oda import gap_angles
+
+        psi = gap_angles()
+        ends = p + avoidance.step * np.stack([np.cos(psi), np.sin(psi)], axis=1)  # (12, 2)
+        duration = avoidance.step / self.config.max_speed
+        frac = np.linspace(0.0, 1.0, self.horizon_steps)
+        robot = p + frac[None, :, None] * (ends - p)[:, None, :]  # (12, K, 2)
+        future = centres[None, :, :] + (frac * duration)[:, None, None] * vel[None, :, :]
+        gap = np.linalg.norm(robot[:, :, None, :] - future[None], axis=-1) - need  # (12,K,T)
+        clearance = gap.min(axis=(1, 2))  # (12,)
+        free = avoidance.free_gaps - 1
+        safe = free[clearance[free] >= 0.0]
+        if len(safe):
+            k = int(safe[np.argmin(np.linalg.norm(ends[safe] - obs.goal, axis=1))])
+        else:
+            k = int(np.argmax(clearance))
+        avoidance.chosen = k + 1
+        avoidance.target = ends[k].copy()
+        return avoidance

@@ -69,6 +69,7 @@ def observation_for_planner(scenario: Scenario, obs: dict[str, Any]) -> Observat
         obstacle_moving=scenario.motion.moving,
         sector_occupied=np.asarray(obs["sector_occupied"], dtype=bool),
         sector_ranges=np.asarray(obs["sector_ranges"], dtype=float),
+        ray_ranges=np.asarray(obs["ray_ranges"], dtype=float),
     )
 
 

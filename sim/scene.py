@@ -8,27 +8,15 @@ import numpy as np
 from dm_control import mjcf
 
 from psomfb.scenario import Scenario
+from psomfb.tracking import ray_bearings
+
+__all__ = ["build_scene", "ray_bearings"]
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 ROBOT_XML = MODEL_DIR / "disc_robot.xml"
 N_SECTORS = 12
 ROBOT_HALF_HEIGHT = 0.1
 OBSTACLE_HALF_HEIGHT = 0.25
-
-
-def ray_bearings(rays_per_sector: int) -> np.ndarray:
-    """Bearings of the rangefinder rays, sector by sector.
-
-    Args:
-        rays_per_sector: rays N in each 30-degree sector.
-
-    Returns:
-        (12, N) bearings in radians: ``30 k + 30 (j + 1/2) / N`` degrees.
-    """
-    width = 2.0 * np.pi / N_SECTORS
-    k = np.arange(N_SECTORS)[:, None]
-    j = np.arange(rays_per_sector)[None, :]
-    return k * width + (j + 0.5) * width / rays_per_sector
 
 
 def build_scene(scenario: Scenario) -> mjcf.RootElement:

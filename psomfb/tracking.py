@@ -1,0 +1,156 @@
+"""Obstacle tracks from rangefinder readings alone: circle fits and velocity estimates.
+
+Each control tick the rays' hits (robot centre + range along each ray's bearing) are
+split into clusters of neighbouring rays, a circle is fitted to each cluster
+(algebraic least squares), and circles are associated with the previous tick's tracks
+by nearest centre. A track's velocity is the least-squares slope of its centre over its
+last ``window`` fixes. Nothing here reads the simulator's state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from psomfb.oda import N_SECTORS, SECTOR_WIDTH
+
+
+def ray_bearings(rays_per_sector: int) -> np.ndarray:
+    """Bearings of the rays, sector by sector: ``30 k + 30 (j + 1/2) / N`` degrees.
+
+    Args:
+        rays_per_sector: N.
+
+    Returns:
+        (12, N) bearings in radians (the layout of ``models/disc_robot.xml``'s fan).
+    """
+    k = np.arange(N_SECTORS)[:, None]
+    j = np.arange(rays_per_sector)[None, :]
+    return k * SECTOR_WIDTH + (j + 0.5) * SECTOR_WIDTH / rays_per_sector
+
+
+def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least-squares circle through points (Kasa): ``x^2 + y^2 + D x + E y + F = 0``.
+
+    Args:
+        points: (K, 2), K >= 3, not all on a line.
+
+    Returns:
+        ``(centre, radius)``.
+    """
+    a = np.column_stack([points, np.ones(len(points))])
+    b = -(points ** 2).sum(axis=1)
+    (d, e, f), *_ = np.linalg.lstsq(a, b, rcond=None)
+    centre = np.array([-d / 2.0, -e / 2.0])
+    return centre, float(np.sqrt(max(centre @ centre - f, 0.0)))
+
+
+def clusters(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray, limit: float,
+             gap: float = 0.25) -> list[np.ndarray]:
+    """Hit points grouped by obstacle: runs of neighbouring rays with close hits.
+
+    Args:
+        position: (2,) robot centre.
+        bearings: (R,) ray bearings in order around the robot.
+        ranges: (R,) readings (-1: no hit).
+        limit: hits at or beyond this range are ignored.
+        gap: neighbouring hits farther apart than this start a new cluster.
+
+    Returns:
+        (K_i, 2) hit points of each cluster.
+    """
+    valid = (ranges >= 0.0) & (ranges < limit)
+    if not valid.any():
+        return []
+    pts = position + ranges[:, None] * np.stack([np.cos(bearings), np.sin(bearings)], axis=1)
+    idx = np.flatnonzero(valid)
+    jumps = np.linalg.norm(np.diff(pts[idx], axis=0), axis=1) > gap
+    breaks = (np.diff(idx) > 1) | jumps
+    groups = np.split(idx, np.flatnonzero(breaks) + 1)
+    # a cluster that wraps past bearing 0 is one obstacle
+    if len(groups) > 1 and groups[0][0] == 0 and groups[-1][-1] == len(ranges) - 1 and \
+            np.linalg.norm(pts[groups[0][0]] - pts[groups[-1][-1]]) <= gap:
+        groups = [np.concatenate([groups[-1], groups[0]])] + groups[1:-1]
+    return [pts[g] for g in groups]
+
+
+@dataclass
+class Track:
+    """One obstacle as the sensors have seen it.
+
+    Attributes:
+        times: fix times (s).
+        centres: fitted centres.
+        radius: fitted radius of the last fix (m).
+    """
+
+    times: list[float] = field(default_factory=list)
+    centres: list[np.ndarray] = field(default_factory=list)
+    radius: float = 0.0
+
+    def velocity(self, window: int) -> np.ndarray:
+        """Least-squares velocity over the last ``window`` fixes (0 with fewer than 2)."""
+        if len(self.times) < 2:
+            return np.zeros(2)
+        t = np.array(self.times[-window:])
+        c = np.array(self.centres[-window:])
+        tc = t - t.mean()
+        denom = float(tc @ tc)
+        return (tc @ (c - c.mean(axis=0))) / denom if denom > 0 else np.zeros(2)
+
+
+class ObstacleTracker:
+    """Tracks of the obstacles the rangefinders see, with their velocities."""
+
+    def __init__(self, rays_per_sector: int, limit: float, window: int = 6,
+                 associate: float = 0.4, forget: float = 0.5) -> None:
+        """Create a tracker.
+
+        Args:
+            rays_per_sector: the fan's N.
+            limit: detection range from the robot centre (``r_MR + SR``).
+            window: fixes used for the velocity.
+            associate: a fix joins the track whose last centre is within this (m).
+            forget: a track not seen for this long (s) is dropped.
+        """
+        self.bearings = ray_bearings(rays_per_sector).ravel()
+        self.limit = limit
+        self.window = window
+        self.associate = associate
+        self.forget = forget
+        self.tracks: list[Track] = []
+
+    def update(self, time: float, position: np.ndarray, ray_ranges: np.ndarray) -> list[Track]:
+        """Add one tick's readings.
+
+        Args:
+            time: simulated time (s).
+            position: (2,) robot centre.
+            ray_ranges: (12, N) readings.
+
+        Returns:
+            The tracks seen at this tick.
+        """
+        seen = []
+        for pts in clusters(position, self.bearings, np.asarray(ray_ranges).ravel(),
+                            self.limit):
+            if len(pts) < 3:
+                continue
+            centre, radius = fit_circle(pts)
+            if not np.all(np.isfinite(centre)) or radius > 3.0:
+                continue
+            best, best_d = None, self.associate
+            for tr in self.tracks:
+                d = float(np.linalg.norm(tr.centres[-1] - centre))
+                if d < best_d and tr not in seen:
+                    best, best_d = tr, d
+            if best is None:
+                best = Track()
+                self.tracks.append(best)
+            best.times.append(time)
+            best.centres.append(centre)
+            best.radius = radius
+            seen.append(best)
+        self.tracks = [tr for tr in self.tracks if time - tr.times[-1] <= self.forget]
+        return seen

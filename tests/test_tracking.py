@@ -1,0 +1,41 @@
+"""Velocity of obstacles estimated from rangefinder readings alone."""
+
+import numpy as np
+import pytest
+
+from psomfb.scenario import load_scenario
+from psomfb.tracking import ObstacleTracker, fit_circle
+from sim.episode import make_environment
+from tests.helpers import write_scenario
+
+
+def test_circle_fit_recovers_an_arc():
+    a = np.linspace(0.3, 1.2, 7)
+    pts = np.array([2.0, -1.0]) + 0.45 * np.stack([np.cos(a), np.sin(a)], axis=1)
+    centre, radius = fit_circle(pts)
+    assert centre == pytest.approx([2.0, -1.0]) and radius == pytest.approx(0.45)
+
+
+@pytest.mark.parametrize("heading, speed", [(110.0, 0.2), (200.0, 0.12)])
+def test_linear_obstacle_velocity_from_rangefinders_within_ten_percent(tmp_path, heading, speed):
+    # the robot stands still; a linear mover passes through its sensing range
+    h = np.radians(heading)
+    start = np.array([5.0, 5.0]) + np.array([1.0, 0.3]) - 8.0 * speed * np.array([np.cos(h), np.sin(h)])
+    path = write_scenario(tmp_path, start=(5.0, 5.0), goal=(9.0, 9.0),
+                          obstacles=[{"center": tuple(start), "radius": 0.3, "motion": "linear",
+                                      "speed": speed, "heading_deg": heading}])
+    scenario = load_scenario(path)
+    env, task = make_environment(scenario)
+    ts = env.reset()
+    tracker = ObstacleTracker(scenario.rays_per_sector, task.detect_limit)
+    estimates = []
+    for _ in range(int(16.0 / scenario.control_period)):
+        obs = ts.observation
+        seen = tracker.update(float(obs["time"]), obs["position"], obs["ray_ranges"])
+        if seen and len(seen[0].times) >= 6:
+            estimates.append(seen[0].velocity(6))
+        ts = env.step(np.zeros(2))
+    assert len(estimates) > 10
+    truth = speed * np.array([np.cos(h), np.sin(h)])
+    errors = [np.linalg.norm(v - truth) / speed for v in estimates]
+    assert np.median(errors) < 0.10
