@@ -222,6 +222,45 @@ def plots(rows: list[dict[str, Any]], folder: Path) -> list[Path]:
     return out
 
 
+def path_figures(planners: list[str], folder: Path) -> list[Path]:
+    """The paper scenes' executed paths, one line per planner (seed 0), as in Fig. 11-12."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    from psomfb.scenario import load_scenario
+    from sim.episode import run_episode
+
+    out = []
+    for name in ("paper_static", "paper_dynamic"):
+        scenario = load_scenario(ROOT / "models" / "scenarios" / f"{name}.toml")
+        fig, ax = plt.subplots(figsize=(6.4, 6.4), dpi=110)
+        for c, r, mv in zip(scenario.motion.center0, scenario.motion.radii,
+                            scenario.motion.moving, strict=True):
+            ax.add_patch(Circle(c, r, fc="tab:red" if mv else "0.55", alpha=0.5))
+            ax.add_patch(Circle(c, r + scenario.robot_radius, fc="none", ec="orange", lw=0.7,
+                                ls="--"))
+        for planner in planners:
+            s = run_episode(scenario, seed=0, planner=planner).summary()
+            traj = [row[1:] for row in s["trajectory"]]
+            xs, ys = zip(*traj, strict=True)
+            ax.plot(xs, ys, lw=1.3, label=f"{planner} ({s['path_length']:.3f} m, {s['outcome']})")
+        ax.plot(*scenario.start, "ks")
+        ax.plot(*scenario.goal, "g*", ms=12)
+        ax.set_aspect("equal")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+        ax.set_title(f"{scenario.name}: obstacles at t = 0 (inflated: dashed), MuJoCo paths")
+        fig.tight_layout()
+        path = folder / f"paths_{scenario.name}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        out.append(path)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse the command line, run the sweep, print tables."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -250,7 +289,10 @@ def main(argv: list[str] | None = None) -> int:
     rows = run_sweep(tasks, args.out, args.backend, args.workers, args.ray_address,
                      not args.no_progress)
     print(summarise(rows))
-    for p in plots(rows, args.out.parent):
+    figures = plots(rows, args.out.parent)
+    if "paper" in args.suites.split(","):
+        figures += path_figures(planners, args.out.parent)
+    for p in figures:
         print(f"written {p}")
     print(f"written {args.out} ({len(rows)} rows)")
     return 0
