@@ -264,7 +264,7 @@ def path_figures(planners: list[str], folder: Path) -> list[Path]:
 def main(argv: list[str] | None = None) -> int:
     """Parse the command line, run the sweep, print tables."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--planners", default="pso-mfb,mfb,oda-only,tangent-graph,ompl-bitstar")
+    parser.add_argument("--planners", default=",".join(PLANNERS))
     parser.add_argument("--suites", default="paper,static,dynamic")
     parser.add_argument("--seeds", type=int, default=3, help="planner seeds per world")
     parser.add_argument("--paper-seeds", type=int, default=10, help="seeds on the paper scenes")
