@@ -14,7 +14,8 @@ Entity paths (timelines ``sim_time`` and ``tick``):
   ``/world/planner/candidates`` (the swarm's feasible candidates when it planned),
   ``/world/oda/gap`` (the gap Algorithm 2 chose).
 - ``/sensing/vs``: Vs as twelve series, sector i drawn at height i, raised by 0.8
-  while occupied.
+  while occupied; ``/sensing/vg``: Vg the same way (gap mu at height mu, raised by 0.4
+  while occupied).
 - ``/plots/clearance`` (every physics step), ``/plots/distance_to_goal``,
   ``/plots/speed``, ``/plots/planning_time``, ``/plots/mode`` (1 PSO-MFB, 2 ODA,
   0 hold/goal).
@@ -41,6 +42,7 @@ import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
 
 from psomfb.navigator import Navigator  # noqa: E402
+from psomfb.oda import gap_vector  # noqa: E402
 from sim.episode import Episode  # noqa: E402
 
 APP_ID = "psomfb_testbed"
@@ -52,7 +54,7 @@ def blueprint() -> rrb.Blueprint:
             rrb.Spatial2DView(origin="/world", name="map"),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="/plots", name="clearance, distance, speed, mode"),
-                rrb.TimeSeriesView(origin="/sensing", name="Vs (sector i at height i)"),
+                rrb.TimeSeriesView(origin="/sensing", name="Vs and Vg (index i at height i)"),
                 rrb.TextLogView(origin="/events", name="events"),
                 row_shares=[3, 2, 2],
             ),
@@ -193,8 +195,10 @@ class RerunRecorder:
         vectors, colors = self._rays(episode, observation)
         self._col("/world/sensors/rays").add(t, k, origins=np.broadcast_to(p, vectors.shape),
                                              vectors=vectors, colors=colors)
-        vs = np.asarray(observation["sector_occupied"], dtype=float)
+        vs = np.asarray(observation["sector_occupied"], dtype=bool)
+        vg = gap_vector(vs)
         self._col("/sensing/vs").add(t, k, scalars=np.arange(1, 13) + 0.8 * vs)
+        self._col("/sensing/vg").add(t, k, scalars=np.arange(1, 13) + 0.4 * vg)
         self._col("/plots/distance_to_goal").add(t, k, scalars=[np.linalg.norm(s.goal - p)])
         self._col("/plots/speed").add(t, k, scalars=[np.linalg.norm(velocity)])
         self._decision(navigator, p, t, k)

@@ -120,3 +120,36 @@ def test_interrupted_run_leaves_a_valid_recording(tmp_path):
     assert back["outcome"] == "incomplete"
     assert len(back["trajectory"]) > 100
     assert back["trajectory"][0][1:] == [1.0, 1.0]
+
+
+def test_recording_holds_scene_sensors_and_decisions(tmp_path, dynamic_scenario):
+    from rerun.chunk import RrdReader
+
+    path = tmp_path / "full.rrd"
+    summary = record(dynamic_scenario, path, seed=0)
+    rows: dict[str, int] = {}
+    values: dict[str, list] = {}
+    for chunk in RrdReader(str(path)).stream():
+        batch = chunk.to_record_batch()
+        rows.setdefault(chunk.entity_path, 0)
+        if chunk.is_static:
+            continue
+        rows[chunk.entity_path] += chunk.num_rows
+        for name in batch.schema.names:
+            if name.endswith((":vectors", ":scalars", ":positions")):
+                values.setdefault(f"{chunk.entity_path}|{name}", []).extend(
+                    batch.column(name).to_pylist())
+    ticks = summary["control_ticks"]
+    for entity in ("/world/obstacles", "/world/obstacles/inflated", "/world/sensors/rays",
+                   "/sensing/vs", "/sensing/vg", "/plots/mode", "/plots/planning_time",
+                   "/world/robot/command", "/world/robot/velocity"):
+        assert rows.get(entity) == ticks, entity
+    assert rows["/world/robot"] == len(summary["trajectory"])
+    rays = values["/world/sensors/rays|Arrows2D:vectors"]
+    assert all(len(r) == 12 * dynamic_scenario.rays_per_sector for r in rays)
+    obstacles = values["/world/obstacles|Points2D:positions"]
+    assert all(len(o) == len(dynamic_scenario.obstacles) for o in obstacles)
+    modes = {v for row in values["/plots/mode|Scalars:scalars"] for v in row}
+    assert modes <= {0.0, 1.0, 2.0} and {1.0, 2.0} <= modes  # PSO-MFB and ODA both seen
+    assert rows.get("/world/oda/gap", 0) > 0 and rows.get("/world/planner/candidates", 0) > 0
+    assert {"/meta", "/meta/outcome", "/world/arena", "/world/goal", "/world/trajectory"} <= set(rows)
