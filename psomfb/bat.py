@@ -74,15 +74,24 @@ class MfbResult:
     candidates: np.ndarray
 
 
+def repairer_for(problem: PlanningProblem, params: PlannerParams) -> Repairer:
+    """The Local Search of a planning problem (built once per waypoint choice).
+
+    Args:
+        problem: where the next waypoint is sought.
+        params: ds, delta and the number of passes.
+
+    Returns:
+        The repairer, clipping into the problem's bounds.
+    """
+    return Repairer(problem.current, problem.obstacles, params.safety_distance,
+                    params.delta, params.max_repairs, problem.bounds)
+
+
 def _evaluate(
-    problem: PlanningProblem, z: np.ndarray, params: PlannerParams
+    problem: PlanningProblem, z: np.ndarray, params: PlannerParams, repairer: Repairer
 ) -> tuple[np.ndarray, np.ndarray]:
     """Repair candidates by LS and score them; infeasible ones get fitness 0."""
-    repairer = problem.__dict__.get("_repairer")
-    if repairer is None:
-        repairer = Repairer(problem.current, problem.obstacles, params.safety_distance,
-                            params.delta, params.max_repairs, problem.bounds)
-        object.__setattr__(problem, "_repairer", repairer)
     fixed, ok = repairer(z.reshape(-1, 2))
     fit = fitness(problem.current, fixed, problem.goal, params.w1, params.w2, params.eps)
     fit = np.where(ok, fit, 0.0)
@@ -91,13 +100,14 @@ def _evaluate(
 
 def _toward_goal(problem: PlanningProblem) -> np.ndarray:
     """The farthest point on the segment current -> goal inside the bounds."""
-    u = problem.goal - problem.current
-    lo, hi = problem.bounds[:2], problem.bounds[2:]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        limits = np.where(u > 0, (hi - problem.current) / u,
-                          np.where(u < 0, (lo - problem.current) / u, np.inf))
-    s = float(min(1.0, np.min(limits)))
-    return problem.current + max(s, 0.0) * u
+    s = 1.0
+    for k in range(2):
+        p, u = float(problem.current[k]), float(problem.goal[k] - problem.current[k])
+        if u > 0.0:
+            s = min(s, (float(problem.bounds[k + 2]) - p) / u)
+        elif u < 0.0:
+            s = min(s, (float(problem.bounds[k]) - p) / u)
+    return problem.current + max(s, 0.0) * (problem.goal - problem.current)
 
 
 def run_mfb(
@@ -106,6 +116,7 @@ def run_mfb(
     gamma: np.ndarray,
     params: PlannerParams,
     rng: np.random.Generator,
+    repairer: Repairer | None = None,
 ) -> MfbResult:
     """Run one MFB search per (alpha, gamma) pair, all at once.
 
@@ -129,6 +140,7 @@ def run_mfb(
         gamma: (P,) pulse-rate growth per run, > 0.
         params: planner parameters (bats, iterations, f range, sigma, rho, ...).
         rng: the only source of randomness.
+        repairer: the problem's Local Search, if already built (see :func:`repairer_for`).
 
     Returns:
         The best point and fitness of each run, and all feasible candidates.
@@ -138,15 +150,13 @@ def run_mfb(
     shape = (n_runs, n_bats)
     lo, hi = problem.bounds[:2], problem.bounds[2:]
     z = rng.uniform(lo, hi, size=(n_runs, n_bats, 2))
-    toward = problem.__dict__.get("_toward")
-    if toward is None:
-        toward = _toward_goal(problem)
-        object.__setattr__(problem, "_toward", toward)
-    z[:, 0, :] = toward
+    z[:, 0, :] = _toward_goal(problem)
+    if repairer is None:
+        repairer = repairer_for(problem, params)
     v = np.zeros_like(z)
     loud = np.full(shape, params.loudness0)
     pulse = np.zeros(shape)
-    z, fit = _evaluate(problem, z, params)
+    z, fit = _evaluate(problem, z, params, repairer)
     seen = [z[fit > 0]]
     runs = np.arange(n_runs)
     best_idx = np.argmax(fit, axis=1)
@@ -167,7 +177,7 @@ def run_mfb(
         local = best_z[:, None, :] + (params.sigma * loud.mean(axis=1))[:, None, None] * eps
         z_new[walk] = local[walk]
         np.minimum(np.maximum(z_new, lo, out=z_new), hi, out=z_new)
-        z_new, fit_new = _evaluate(problem, z_new, params)
+        z_new, fit_new = _evaluate(problem, z_new, params, repairer)
         seen.append(z_new[fit_new > 0])
         accept = (draws[2] < loud) & (fit_new > fit)
         z[accept] = z_new[accept]

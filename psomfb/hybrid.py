@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psomfb.bat import PlanningProblem, run_mfb
+from psomfb.bat import PlanningProblem, repairer_for, run_mfb
 from psomfb.params import PlannerParams
 
 #: alpha is kept in (0, 1) and gamma > 0 (eq. 17-18) by clipping to these ranges.
@@ -72,8 +72,9 @@ def pso_mfb(problem: PlanningProblem, params: PlannerParams,
     best_point: np.ndarray | None = None
     best_ag = x[0].copy()
     all_cands = []
+    repairer = repairer_for(problem, params)
     for _ in range(params.iterations):
-        result = run_mfb(problem, x[:, 0], x[:, 1], params, rng)  # lines 3-5
+        result = run_mfb(problem, x[:, 0], x[:, 1], params, rng, repairer)  # lines 3-5
         all_cands.append(result.candidates)
         better = result.best_fitness > pbest_fit
         pbest[better] = x[better]
