@@ -50,8 +50,8 @@ class PathNavigator(Navigator):
         dist = np.linalg.norm(wide.centers - p, axis=1)
         obstacles = Obstacles(wide.centers, np.where(dist <= wide.radii,
                                                      np.maximum(dist - 1e-6, 0.0), wide.radii))
-        while len(self.path) > 1 and np.linalg.norm(self.path[0] - p) <= self.config.goal_tolerance:
-            self.path.pop(0)
+        while self.path and np.linalg.norm(self.path[0] - p) <= self.config.goal_tolerance:
+            self.path.pop(0)  # reached; an emptied path (a partial one) is re-planned
         blocked = bool(self.path) and not Repairer(p, base, 0.05, 0.6, 1).clear(
             np.array(self.path[:1]))[0]
         elapsed = 0.0
@@ -141,6 +141,16 @@ class MotionAwareNavigator(PathNavigator):
         future = centres[None, :, :] + (frac * duration)[:, None, None] * vel[None, :, :]
         gap = np.linalg.norm(robot[:, :, None, :] - future[None], axis=-1) - need  # (12,K,T)
         clearance = gap.min(axis=(1, 2))  # (12,)
+        # The goal itself, when nearer than the step and clear along the way, beats any gap.
+        to_goal = np.asarray(obs.goal, dtype=float) - p
+        if np.linalg.norm(to_goal) <= avoidance.step:
+            steps = p + frac[:, None] * to_goal
+            t_goal = np.linalg.norm(to_goal) / self.config.max_speed
+            ahead = centres[None] + (frac * t_goal)[:, None, None] * vel[None]
+            if (np.linalg.norm(steps[:, None, :] - ahead, axis=-1) - need).min() >= 0.0:
+                avoidance.chosen = None
+                avoidance.target = np.asarray(obs.goal, dtype=float).copy()
+                return avoidance
         free = avoidance.free_gaps - 1
         safe = free[clearance[free] >= 0.0]
         if len(safe):

@@ -25,13 +25,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 
+from psomfb.params import PLANNERS  # noqa: E402
 from psomfb.worlds import WorldSpec, random_world, world_scenario  # noqa: E402
 from sim.outputs import write_json_atomic  # noqa: E402
 
 OUTCOMES = ("goal", "collision", "timeout", "stuck")
 
 
-def one(seed: int) -> dict:
+def one(seed: int, planner: str = "pso-mfb") -> dict:
     """Run and check one random dynamic episode."""
     from sim.episode import run_episode
 
@@ -40,7 +41,7 @@ def one(seed: int) -> dict:
                      speed=(0.05, 0.3), time_limit=60.0)
     try:
         scenario = world_scenario(random_world(spec, seed))
-        s = run_episode(scenario, seed=seed).summary()
+        s = run_episode(scenario, seed=seed, planner=planner).summary()
     except Exception:  # a crash is a finding, not the end of the sweep
         return {"seed": seed, "crash": traceback.format_exc(limit=3)}
     traj = np.array(s["trajectory"])
@@ -62,17 +63,19 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--episodes", type=int, default=500)
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--planner", default="pso-mfb", choices=PLANNERS)
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_stress.json")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
-        rows = list(pool.map(one, range(args.episodes), chunksize=4))
+        rows = list(pool.map(one, range(args.episodes), [args.planner] * args.episodes,
+                             chunksize=4))
     wall = time.perf_counter() - t0
     crashes = [r for r in rows if "crash" in r]
     ok = [r for r in rows if "crash" not in r]
     outcomes = collections.Counter(r["outcome"] for r in ok)
     report = {
-        "episodes": len(rows), "wall_time": wall,
+        "episodes": len(rows), "planner": args.planner, "wall_time": wall,
         "outcomes": {k: outcomes.get(k, 0) for k in OUTCOMES},
         "undetected_collisions": sum(r["undetected"] for r in ok),
         "contact_mismatch_steps": sum(r["mismatches"] for r in ok),
@@ -80,8 +83,8 @@ def main(argv: list[str] | None = None) -> int:
         "mujoco_warnings": sum(bool(r["warnings"]) for r in ok),
         "crashes": len(crashes), "crash_details": crashes[:5],
     }
-    print(f"stress: {len(rows)} random dynamic episodes in {wall:.0f} s "
-          f"({args.workers} workers)")
+    print(f"stress: {len(rows)} random dynamic episodes, planner {args.planner}, in "
+          f"{wall:.0f} s ({args.workers} workers)")
     print("outcomes: " + ", ".join(f"{k} {v}" for k, v in report["outcomes"].items()))
     print(f"undetected collisions {report['undetected_collisions']}, contact/geometry "
           f"mismatch steps {report['contact_mismatch_steps']}, over time limit "
