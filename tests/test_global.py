@@ -52,3 +52,29 @@ def test_executes_in_mujoco_without_contact(static_scenario):
     assert s["outcome"] == "goal" and s["collisions"] == 0 and s["min_clearance"] > 0
     # the robot stops within goal_tolerance of the goal, so it may end short of the optimum
     assert s["path_length"] <= EXACT * 1.01
+
+
+def test_follower_replans_when_a_partial_path_is_used_up():
+    from psomfb.navigator import NavigatorConfig, Observation
+    from psomfb.params import PlannerParams
+    from psomfb.path_follower import PathNavigator
+
+    calls = []
+
+    def partial(start, goal, obstacles, bounds):
+        calls.append(start.copy())
+        half = start + 0.5 * (goal - start)
+        return np.vstack([start, half]) if len(calls) == 1 else np.vstack([start, goal])
+
+    config = NavigatorConfig(0.3, 0.8, 0.5, 0.05, 0.05, np.array([0.0, 0.0, 10.0, 10.0]))
+    nav = PathNavigator(PlannerParams(), config, np.random.default_rng(0), partial)
+    p, goal = np.array([1.0, 1.0]), np.array([4.0, 1.0])
+    nav.reset(p)
+    for k in range(400):
+        obs = Observation(k * 0.05, p.copy(), goal, np.zeros((0, 2)), np.zeros(0),
+                          np.zeros(0, bool), np.zeros(12, bool), np.full(12, np.inf))
+        cmd = nav.act(obs)
+        if nav.last.mode == "goal":
+            break
+        p = p + cmd.as_array() * 0.05
+    assert nav.last.mode == "goal" and len(calls) == 2
