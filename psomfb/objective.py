@@ -61,12 +61,8 @@ def fitness(
     Returns:
         (N,) fitness values; larger is better.
     """
-    dx = candidates[:, 0] - goal[0]
-    dy = candidates[:, 1] - goal[1]
-    f1 = np.sqrt(dx * dx + dy * dy)  # eq. 1
-    theta_goal = np.arctan2(goal[1] - current[1], goal[0] - current[0])
-    theta = np.arctan2(candidates[:, 1] - current[1], candidates[:, 0] - current[0])
-    f2 = np.abs((theta - theta_goal + np.pi) % (2.0 * np.pi) - np.pi)  # eq. 3, one step
+    f1 = distance_to_goal(candidates, goal)  # eq. 1
+    f2 = heading_error(current, candidates, goal)  # eq. 3, one step
     return 1.0 / (w1 * f1 + w2 * f2 + eps)  # eq. 4, 6
 
 
