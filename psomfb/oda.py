@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psomfb.geometry import segments_clear
+from psomfb.geometry import point_segment_distance, segments_clear
 
 N_SECTORS = 12
 SECTOR_WIDTH = 2.0 * np.pi / N_SECTORS
@@ -169,11 +169,8 @@ def avoid(
         usable = segments_clear(position, positions, sensed_centers, inflated)
         if not usable.any():
             # No free gap keeps the body clear: back away along the clearest bearing.
-            ends = all_positions
-            seg = ends[:, None, :] - position
-            rel = sensed_centers[None, :, :] - position
-            proj = np.clip(np.sum(rel * seg, axis=2) / (step * step), 0.0, 1.0)
-            gap = np.linalg.norm(rel - proj[..., None] * seg, axis=2) - inflated
+            gap = point_segment_distance(sensed_centers[None, :, :], position,
+                                         all_positions[:, None, :]) - inflated
             k = int(np.argmax(gap.min(axis=1)))
             return Avoidance(vg, free + 1, positions, distances, k + 1,
                              all_positions[k].copy(), step, q)

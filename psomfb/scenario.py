@@ -162,6 +162,25 @@ class ObstacleMotion:
             (np.cos(a), np.sin(a)), axis=-1)
         return np.where(self.circular[None, :, None], circ, lin)
 
+    def clearances(self, times: np.ndarray, positions: np.ndarray,
+                   robot_radius: float) -> np.ndarray:
+        """Surface-to-surface distances of a robot trajectory to every obstacle.
+
+        The contract's collision rule: the robot collides with obstacle i at time t
+        where this is negative.
+
+        Args:
+            times: (T,) sample times.
+            positions: (T, 2) robot centres at those times.
+            robot_radius: r_MR.
+
+        Returns:
+            (T, M) distances (m).
+        """
+        centres = self.track(times)
+        return (np.linalg.norm(centres - np.asarray(positions)[:, None, :], axis=2)
+                - self.radii - robot_radius)
+
     def velocities(self, t: float) -> np.ndarray:
         """Obstacle velocities at time t (the derivatives of :meth:`positions`).
 

@@ -47,9 +47,7 @@ def one(seed: int, planner: str = "pso-mfb") -> dict:
     traj = np.array(s["trajectory"])
     undetected = 0
     if len(scenario.obstacles):
-        centres = scenario.motion.track(traj[:, 0])
-        gaps = (np.linalg.norm(centres - traj[:, None, 1:], axis=2) - scenario.motion.radii
-                - scenario.robot_radius)
+        gaps = scenario.motion.clearances(traj[:, 0], traj[:, 1:], scenario.robot_radius)
         overlap = gaps.min(axis=1) < -1e-6
         undetected = int(overlap.any() and s["outcome"] != "collision")
     return {"seed": seed, "outcome": s["outcome"], "undetected": undetected,

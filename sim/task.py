@@ -80,7 +80,6 @@ class NavigationTask(control.Task):
         self.reason = ""
         self.first_collision_time: float | None = None
         self.log = EpisodeLog()
-        self._random = None
 
     # ------------------------------------------------------------------ hooks
 
@@ -231,11 +230,6 @@ class NavigationTask(control.Task):
         obs = self.get_observation(physics)
         return collections.OrderedDict(
             (k, specs.Array(np.shape(v), np.asarray(v).dtype, name=k)) for k, v in obs.items())
-
-    @property
-    def random(self):
-        """The task's random state (unused: the task itself is deterministic)."""
-        return self._random
 
     def warnings(self, physics: NavigationPhysics) -> dict[str, int]:
         """MuJoCo's warning counters that are non-zero (``data.warning``)."""

@@ -60,11 +60,8 @@ def test_random_scenarios_end_and_agree_with_geometry(obstacles, seed, robot_rad
     assert np.all(np.isfinite(traj))
     assert s["path_length"] == path_length(traj[:, 1:])
     if len(scenario.obstacles):
-        centres = scenario.motion.track(traj[:, 0])
-        gaps = (np.linalg.norm(centres - traj[:, None, 1:], axis=2) - scenario.motion.radii
-                - scenario.robot_radius)
-        assert s["min_clearance"] == np.float64(gaps.min()) or abs(
-            s["min_clearance"] - gaps.min()) < 1e-9
+        gaps = scenario.motion.clearances(traj[:, 0], traj[:, 1:], scenario.robot_radius)
+        assert abs(s["min_clearance"] - gaps.min()) < 1e-9
         # the contract's rule: a collision exactly when the geometry says so
         touching = gaps.min(axis=1) < -1e-6
         assert touching.any() == (s["outcome"] == "collision")

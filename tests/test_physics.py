@@ -23,9 +23,7 @@ def drive(scenario, command, seconds):
 def first_geometric_contact(task, scenario):
     """First logged time at which |p_robot - p_obs| < r_robot + r_obs (CONTRACT 1)."""
     times = np.array(task.log.times)
-    pos = np.array(task.log.positions)
-    obs = scenario.motion.track(times)
-    gap = np.linalg.norm(obs - pos[:, None, :], axis=2) - scenario.motion.radii - scenario.robot_radius
+    gap = scenario.motion.clearances(times, np.array(task.log.positions), scenario.robot_radius)
     hit = np.flatnonzero((gap < 0).any(axis=1))
     return times[hit[0]] if len(hit) else None
 

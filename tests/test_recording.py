@@ -55,8 +55,7 @@ def test_collision_event_has_the_right_time_and_obstacle(tmp_path):
     assert back["collision_events"] == [{"time": summary["first_collision_time"], "obstacle": 1}]
     # geometry: the robot was first closer than r_robot + r_obs at that time
     traj = np.array(summary["trajectory"])
-    obs = scenario.motion.track(traj[:, 0])[:, 1]
-    gap = np.linalg.norm(traj[:, 1:] - obs, axis=1) - 0.8
+    gap = scenario.motion.clearances(traj[:, 0], traj[:, 1:], scenario.robot_radius)[:, 1]
     first = traj[np.flatnonzero(gap < 0)[0], 0]
     assert abs(first - back["collision_events"][0]["time"]) <= scenario.timestep + 1e-12
 
