@@ -28,7 +28,7 @@ bench: setup
 	$(PY) scripts/benchmark.py --no-progress
 
 lint: setup
-	$(VENV)/bin/ruff check psomfb sim scripts tests
+	$(VENV)/bin/ruff check .
 
 clean:
 	rm -rf $(VENV) logs/*.rrd logs/*.json

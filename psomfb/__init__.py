@@ -6,6 +6,6 @@ through an :class:`~psomfb.navigator.Observation` and answers with a
 """
 
 from psomfb.navigator import Command, Navigator, Observation
-from psomfb.params import PLANNERS, PlannerParams
+from psomfb.params import PAPER_PLANNERS, PlannerParams
 
-__all__ = ["Command", "Navigator", "Observation", "PLANNERS", "PlannerParams"]
+__all__ = ["Command", "Navigator", "Observation", "PAPER_PLANNERS", "PlannerParams"]

@@ -12,9 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from psomfb.geometry import point_segment_distance, segments_clear
-
-N_SECTORS = 12
-SECTOR_WIDTH = 2.0 * np.pi / N_SECTORS
+from psomfb.sectors import N_SECTORS, SECTOR_WIDTH
 
 
 def sector_vector_geometric(

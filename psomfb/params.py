@@ -4,14 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-#: The paper's planners: Algorithm 3 with PSO-MFB, and with MFB alone (Table 4).
+#: The paper's planners: Algorithm 3 with PSO-MFB, and with MFB alone (Table 4). The
+#: other names are the planners package's (``planners.registry``).
 PAPER_PLANNERS = ("pso-mfb", "mfb")
-#: Baselines, run by the same loop (package ``baselines``).
-BASELINES = ("oda-only", "tangent-graph", "ompl-rrtstar", "ompl-bitstar", "ompl-prmstar")
-#: Beyond the paper: whole-path planning from the paper's parts (psomfb.global_path).
-OWN_PLANNERS = ("pso-mfb-global",)
-#: Planner names accepted by ``--planner`` and ``[planner].algorithm``.
-PLANNERS = PAPER_PLANNERS + OWN_PLANNERS + BASELINES
 
 
 @dataclass(frozen=True)
@@ -83,8 +78,8 @@ class PlannerParams:
         for name in positive_ints:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1")
-        if self.algorithm not in PLANNERS:
-            raise ValueError(f"algorithm: unknown planner {self.algorithm!r}")
+        if not self.algorithm:
+            raise ValueError("algorithm: must name a planner")
         if not 0.0 < self.alpha < 1.0:
             raise ValueError("alpha: must be in (0, 1)")
         if self.gamma <= 0.0:

@@ -24,10 +24,10 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
-from psomfb.scenario import load_scenario  # noqa: E402
 from sim.episode import make_environment, run_loop, start_episode  # noqa: E402
 from sim.outputs import write_json_atomic  # noqa: E402
 from sim.recorder import RerunRecorder  # noqa: E402
+from world.scenario import load_scenario  # noqa: E402
 
 
 def physics_only(scenario, seconds: float) -> float:

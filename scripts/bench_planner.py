@@ -18,10 +18,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from psomfb.kinematic import run_kinematic  # noqa: E402
 from psomfb.objective import path_fitness  # noqa: E402
-from psomfb.scenario import load_scenario  # noqa: E402
+from sim.kinematic import run_kinematic  # noqa: E402
 from sim.outputs import write_json_atomic  # noqa: E402
+from world.scenario import load_scenario  # noqa: E402
 
 EXACT_OPTIMUM = 14.5249
 PAPER = {"pso-mfb": {"best": 14.7785, "minutes": 3.48}, "mfb": {"best": 14.793, "minutes": 0.553}}

@@ -25,8 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 
-from psomfb.params import PLANNERS  # noqa: E402
-from psomfb.worlds import WorldSpec, random_world, world_scenario  # noqa: E402
+from bench.worlds import WorldSpec, random_world, world_scenario  # noqa: E402
+from planners.registry import PLANNERS  # noqa: E402
+from sim.episode import run_episode  # noqa: E402
 from sim.outputs import write_json_atomic  # noqa: E402
 
 OUTCOMES = ("goal", "collision", "timeout", "stuck")
@@ -34,8 +35,6 @@ OUTCOMES = ("goal", "collision", "timeout", "stuck")
 
 def one(seed: int, planner: str = "pso-mfb") -> dict:
     """Run and check one random dynamic episode."""
-    from sim.episode import run_episode
-
     rng = np.random.default_rng(seed)
     spec = WorldSpec(obstacles=int(rng.integers(4, 11)), dynamic=float(rng.uniform(0.5, 1.0)),
                      speed=(0.05, 0.3), time_limit=60.0)

@@ -24,7 +24,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 
-from psomfb.params import PLANNERS  # noqa: E402
+from bench.worlds import WorldSpec, random_world, world_scenario  # noqa: E402
+from planners.registry import PLANNERS  # noqa: E402
+from planners.tangent_graph import shortest_path  # noqa: E402
+from psomfb.objective import path_fitness  # noqa: E402
+from sim.episode import run_episode  # noqa: E402
+from world.scenario import load_scenario  # noqa: E402
 
 FIELDS = ["suite", "scenario", "planner", "seed", "outcome", "reason", "path_length",
           "optimum", "length_ratio", "min_clearance", "collisions", "sim_time", "wall_time",
@@ -34,8 +39,6 @@ TIMING = ("wall_time", "planning_time")
 
 def suite_tasks(suite: str, worlds: int) -> list[tuple[str, str, dict[str, Any] | None]]:
     """(suite, scenario name, world document or None for a paper file) of a suite."""
-    from psomfb.worlds import WorldSpec, random_world
-
     if suite == "paper":
         return [("paper", "paper-static", None), ("paper", "paper-dynamic", None)]
     if suite == "static":
@@ -53,12 +56,6 @@ def suite_tasks(suite: str, worlds: int) -> list[tuple[str, str, dict[str, Any] 
 
 def run_one(task: tuple[str, str, dict[str, Any] | None, str, int]) -> dict[str, Any]:
     """Run one episode and return its results row."""
-    from psomfb.objective import path_fitness
-    from psomfb.oracle import shortest_path
-    from psomfb.scenario import load_scenario
-    from psomfb.worlds import world_scenario
-    from sim.episode import run_episode
-
     suite, name, world, planner, seed = task
     if world is None:
         scenario = load_scenario(ROOT / "models" / "scenarios" / f"{name.replace('-', '_')}.toml")
@@ -229,9 +226,6 @@ def path_figures(planners: list[str], folder: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
-
-    from psomfb.scenario import load_scenario
-    from sim.episode import run_episode
 
     out = []
     for name in ("paper_static", "paper_dynamic"):

@@ -18,8 +18,11 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
-from psomfb.params import PLANNERS  # noqa: E402
-from psomfb.scenario import SENSING_MODES, ScenarioError, load_scenario  # noqa: E402
+from planners.registry import PLANNERS  # noqa: E402
+from sim.episode import run_loop, start_episode  # noqa: E402
+from sim.outputs import OutputPathError, check_output_path, write_json_atomic  # noqa: E402
+from sim.recorder import RerunRecorder  # noqa: E402
+from world.scenario import SENSING_MODES, ScenarioError, load_scenario  # noqa: E402
 
 DEFAULT_SCENARIO = ROOT / "models" / "scenarios" / "paper_dynamic.toml"
 
@@ -88,8 +91,6 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args.scenario)
     except ScenarioError as exc:
         return fail(str(exc))
-    from sim.outputs import OutputPathError, check_output_path, write_json_atomic
-
     rrd: Path | None = None
     try:
         if not args.no_rrd:
@@ -103,13 +104,9 @@ def main(argv: list[str] | None = None) -> int:
     except OutputPathError as exc:
         return fail(str(exc))
 
-    from sim.episode import run_loop, start_episode
-
     episode = start_episode(scenario, args.seed, args.planner, args.sensing)
     recorder = None
     if rrd is not None:
-        from sim.recorder import RerunRecorder
-
         recorder = RerunRecorder(rrd, episode)
     try:
         run_loop(episode, recorder)

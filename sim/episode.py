@@ -9,13 +9,13 @@ from typing import Any, Protocol
 import numpy as np
 from dm_control.rl import control
 
-from psomfb.kinematic import navigator_for
 from psomfb.navigator import Navigator, Observation
 from psomfb.objective import path_length
-from psomfb.scenario import Scenario
+from sim.navigation import navigator_for
 from sim.physics import NavigationPhysics
 from sim.scene import build_scene
 from sim.task import NavigationTask
+from world.scenario import Scenario
 
 SCHEMA = 1
 #: Consecutive control ticks with no feasible waypoint before the episode is "stuck".

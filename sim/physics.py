@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 from dm_control.mujoco import Physics
 
-from sim.scene import N_SECTORS
+from psomfb.sectors import N_SECTORS
 
 _NO_CONTACT = np.zeros(0, dtype=int)
 

@@ -9,9 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from psomfb.objective import path_length
-
 os.environ.setdefault("RERUN_ANALYTICS", "0")
+
+from rerun.chunk import RrdReader  # noqa: E402
+
+from psomfb.objective import path_length  # noqa: E402
 
 
 class RecordingError(ValueError):
@@ -52,8 +54,6 @@ def read_recording(path: str | Path) -> dict[str, Any]:
     if not p.is_file():
         raise RecordingError(f"{p}: no such file")
     try:
-        from rerun.chunk import RrdReader
-
         chunks = list(RrdReader(str(p)).stream())
     except Exception as exc:  # the reader raises several kinds for a bad file
         raise RecordingError(f"{p}: not a readable recording ({exc})") from None

@@ -43,6 +43,7 @@ import rerun.blueprint as rrb  # noqa: E402
 
 from psomfb.navigator import Navigator  # noqa: E402
 from psomfb.oda import gap_vector  # noqa: E402
+from psomfb.sectors import ray_bearings  # noqa: E402
 from sim.episode import Episode  # noqa: E402
 
 APP_ID = "psomfb_testbed"
@@ -117,8 +118,6 @@ class RerunRecorder:
         self._pending = 0
         self._steps_sent = 0
         self._cols: dict[str, _Columns] = {}
-        from sim.scene import ray_bearings
-
         b = ray_bearings(s.rays_per_sector).ravel()
         self._ray_dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
         self._log_scene()

@@ -7,14 +7,13 @@ from pathlib import Path
 import numpy as np
 from dm_control import mjcf
 
-from psomfb.scenario import Scenario
-from psomfb.tracking import ray_bearings
+from psomfb.sectors import N_SECTORS, ray_bearings
+from world.scenario import Scenario
 
-__all__ = ["build_scene", "ray_bearings"]
+__all__ = ["build_scene"]
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 ROBOT_XML = MODEL_DIR / "disc_robot.xml"
-N_SECTORS = 12
 ROBOT_HALF_HEIGHT = 0.1
 OBSTACLE_HALF_HEIGHT = 0.25
 

@@ -6,13 +6,14 @@ import collections
 import math
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 from dm_control.rl import control
 from dm_env import specs
 
 from psomfb.oda import sector_vector_geometric
-from psomfb.scenario import Scenario
 from sim.physics import NavigationPhysics
+from world.scenario import Scenario
 
 #: MuJoCo's contacts and the geometric rule may disagree only this close to touching (m).
 CONTACT_TOLERANCE = 1e-6
@@ -233,8 +234,6 @@ class NavigationTask(control.Task):
 
     def warnings(self, physics: NavigationPhysics) -> dict[str, int]:
         """MuJoCo's warning counters that are non-zero (``data.warning``)."""
-        import mujoco
-
         out = {}
         for i in range(mujoco.mjtWarning.mjNWARNING):
             n = int(physics.data.warning[i].number)

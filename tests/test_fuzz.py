@@ -8,8 +8,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from psomfb.objective import path_length
-from psomfb.scenario import ScenarioError, parse_scenario
 from sim.episode import run_episode
+from world.scenario import ScenarioError, parse_scenario
 
 OUTCOMES = {"goal", "collision", "timeout", "stuck"}
 

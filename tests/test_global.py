@@ -5,11 +5,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from planners.global_path import make_global_planner, plan_global
+from planners.path_follower import PathNavigator
+from planners.tangent_graph import shortest_path
 from psomfb.geometry import path_min_clearance
-from psomfb.global_path import make_global_planner, plan_global
 from psomfb.local_search import Obstacles
+from psomfb.navigator import NavigatorConfig, Observation
 from psomfb.objective import path_length
-from psomfb.oracle import shortest_path
+from psomfb.params import PlannerParams
 from sim.episode import run_episode
 
 EXACT = 14.5249
@@ -55,9 +58,6 @@ def test_executes_in_mujoco_without_contact(static_scenario):
 
 
 def test_follower_replans_when_a_partial_path_is_used_up():
-    from psomfb.navigator import NavigatorConfig, Observation
-    from psomfb.params import PlannerParams
-    from psomfb.path_follower import PathNavigator
 
     calls = []
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from psomfb.geometry import segments_clear
 from psomfb.oda import avoid, gap_vector, sector_vector_geometric
 
 ROBOT = np.array([3.0, 3.0])
@@ -98,5 +99,4 @@ def test_body_check_rejects_a_free_gap_that_grazes_an_obstacle():
     checked = avoid(np.zeros(2), goal, vs, 0.82, 0.3, 0.3, 0.8, centre, np.array([0.3]), 0.1)
     assert checked.chosen != 1
     seg_end = checked.target
-    from psomfb.geometry import segments_clear
     assert segments_clear(np.zeros(2), seg_end[None], centre, np.array([0.7]))[0]

@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from planners.tangent_graph import shortest_path
 from psomfb.geometry import path_min_clearance
 from psomfb.objective import path_length
-from psomfb.oracle import shortest_path
 
 
 def test_straight_segment_when_clear():

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from psomfb.scenario import load_scenario
 from sim.episode import make_environment, run_episode
 from tests.helpers import write_scenario
+from world.scenario import load_scenario
 
 
 def drive(scenario, command, seconds):

@@ -10,12 +10,12 @@ import time
 import numpy as np
 import pytest
 
-from psomfb.scenario import load_scenario
 from sim.episode import run_loop, start_episode
 from sim.reading import RecordingError, read_recording
 from sim.recorder import RerunRecorder
 from tests.conftest import ROOT
 from tests.helpers import write_scenario
+from world.scenario import load_scenario
 
 RERUN = os.path.join(os.path.dirname(sys.executable), "rerun")
 

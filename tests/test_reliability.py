@@ -9,14 +9,14 @@ import sys
 import numpy as np
 import pytest
 
-from psomfb.scenario import load_scenario
-from psomfb.worlds import WorldSpec, random_world, world_scenario
+from bench.worlds import WorldSpec, random_world, world_scenario
 from scripts import run_dynamic
 from sim.episode import make_environment, run_episode
 from sim.outputs import write_json_atomic
 from tests.conftest import ROOT
 from tests.helpers import scenario_text, write_scenario
 from tests.test_scenario import BAD
+from world.scenario import load_scenario
 
 EXTRA_BAD = [
     ("binary junk", None, "not a TOML file"),

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from psomfb.scenario import ScenarioError, load_scenario
+from world.scenario import ScenarioError, load_scenario
 
 BASE = '''name = "t"
 [robot]

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from psomfb.oda import sector_vector_geometric
-from psomfb.scenario import load_scenario
 from sim.physics import NavigationPhysics
 from sim.scene import build_scene
 from tests.helpers import write_scenario
+from world.scenario import load_scenario
 
 R_ROBOT, R_OBS, SR = 0.3, 0.3, 0.8
 LIMIT = R_ROBOT + SR

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from psomfb.scenario import load_scenario
-from psomfb.tracking import ObstacleTracker, fit_circle
+from perception.tracking import ObstacleTracker, fit_circle
 from sim.episode import make_environment
 from tests.helpers import write_scenario
+from world.scenario import load_scenario
 
 
 def test_circle_fit_recovers_an_arc():

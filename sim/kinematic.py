@@ -1,4 +1,4 @@
-"""A geometric run of Algorithm 3, no physics: ideal velocity tracking, virtual sensors.
+"""The loop's second backend: Algorithm 3 with ideal kinematics and virtual sensors.
 
 The robot's centre moves exactly as commanded each control period; obstacles follow
 the scenario's motion laws; Vs comes from the paper's virtual sensors (eq. 27-29).
@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psomfb.navigator import Navigator, NavigatorConfig, Observation
+from psomfb.navigator import Observation
 from psomfb.objective import path_length
 from psomfb.oda import sector_vector_geometric
-from psomfb.params import PAPER_PLANNERS
-from psomfb.scenario import Scenario
+from sim.navigation import navigator_for
+from world.scenario import Scenario
 
 
 @dataclass
@@ -44,41 +44,6 @@ class KinematicRun:
     wall_time: float
     modes: list[str]
     plan_times: list[float]
-
-
-def navigator_for(scenario: Scenario, rng: np.random.Generator) -> Navigator:
-    """Build the navigator a scenario asks for (the paper's, or a baseline).
-
-    Args:
-        scenario: the scenario (planner parameters, robot, sensing, arena).
-        rng: the navigator's random generator.
-
-    Returns:
-        A reset navigator at the scenario's start.
-    """
-    config = NavigatorConfig(
-        robot_radius=scenario.robot_radius,
-        sensing_range=scenario.sensing_range,
-        max_speed=scenario.max_speed,
-        goal_tolerance=scenario.goal_tolerance,
-        control_period=scenario.control_period,
-        bounds=scenario.bounds,
-    )
-    if scenario.planner.algorithm in PAPER_PLANNERS:
-        nav = Navigator(scenario.planner, config, rng)
-    elif scenario.planner.algorithm == "pso-mfb-global":
-        from psomfb.global_path import make_global_planner
-        from psomfb.path_follower import MotionAwareNavigator
-
-        nav = MotionAwareNavigator(scenario.planner, config, rng,
-                                   make_global_planner(scenario.planner, rng),
-                                   scenario.rays_per_sector)
-    else:  # a baseline: built by the baselines package (imported only when asked for)
-        from baselines.registry import make_baseline
-
-        nav = make_baseline(scenario.planner, config, rng)
-    nav.reset(scenario.start)
-    return nav
 
 
 def run_kinematic(scenario: Scenario, seed: int | None = None,

@@ -13,21 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from psomfb.oda import N_SECTORS, SECTOR_WIDTH
-
-
-def ray_bearings(rays_per_sector: int) -> np.ndarray:
-    """Bearings of the rays, sector by sector: ``30 k + 30 (j + 1/2) / N`` degrees.
-
-    Args:
-        rays_per_sector: N.
-
-    Returns:
-        (12, N) bearings in radians (the layout of ``models/disc_robot.xml``'s fan).
-    """
-    k = np.arange(N_SECTORS)[:, None]
-    j = np.arange(rays_per_sector)[None, :]
-    return k * SECTOR_WIDTH + (j + 0.5) * SECTOR_WIDTH / rays_per_sector
+from psomfb.sectors import ray_bearings
 
 
 def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:

@@ -3,27 +3,27 @@
 from __future__ import annotations
 
 import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
 
 from psomfb.local_search import Obstacles
 
-PLANNERS = {"ompl-rrtstar": "RRTstar", "ompl-bitstar": "BITstar", "ompl-prmstar": "PRMstar"}
+#: Baseline name -> OMPL planner class.
+OMPL_PLANNERS = {"ompl-rrtstar": "RRTstar", "ompl-bitstar": "BITstar", "ompl-prmstar": "PRMstar"}
 
 
 def make_ompl_planner(kind: str, budget: float = 0.5, seed: int = 0):
     """A path planner ``(start, goal, obstacles, bounds) -> path | None`` backed by OMPL.
 
     Args:
-        kind: one of :data:`PLANNERS`.
+        kind: one of :data:`OMPL_PLANNERS`.
         budget: planning time (s) for each call.
         seed: OMPL's random seed (set once, so runs repeat).
 
     Returns:
         The planner function.
     """
-    from ompl import base as ob
-    from ompl import geometric as og
-    from ompl import util as ou
-
     ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(int(seed) % (2**31 - 1) + 1)
 
@@ -53,7 +53,7 @@ def make_ompl_planner(kind: str, budget: float = 0.5, seed: int = 0):
         g[0], g[1] = float(goal[0]), float(goal[1])
         pdef.setStartAndGoalStates(s, g)
         pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
-        planner = getattr(og, PLANNERS[kind])(si)
+        planner = getattr(og, OMPL_PLANNERS[kind])(si)
         planner.setProblemDefinition(pdef)
         planner.setup()
         status = planner.solve(budget)

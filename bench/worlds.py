@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from psomfb.oracle import shortest_path
-from psomfb.scenario import Scenario, parse_scenario
+from planners.tangent_graph import shortest_path
+from world.scenario import Scenario, parse_scenario
 
 
 @dataclass(frozen=True)
@@ -162,7 +162,7 @@ def to_toml(world: dict[str, Any]) -> str:
         world: a scenario document (scalars, tables, and the ``obstacles`` array).
 
     Returns:
-        TOML text that :func:`psomfb.scenario.load_scenario` reads back to the same world.
+        TOML text that :func:`world.scenario.load_scenario` reads back to the same world.
     """
     lines = []
     for key, value in world.items():

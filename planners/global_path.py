@@ -15,12 +15,19 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from psomfb.bat import PlanningProblem
+from psomfb.hybrid import pso_mfb
 from psomfb.local_search import Obstacles, Repairer
 from psomfb.objective import path_length
+from psomfb.params import PlannerParams
+
+#: ``(start, goal, inflated obstacles, bounds) -> (K, 2) path or None``.
+PathPlanner = Callable[[np.ndarray, np.ndarray, Obstacles, np.ndarray], np.ndarray | None]
 
 
 @dataclass
@@ -183,7 +190,7 @@ def plan_global(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
 
 
 def pso_mfb_chain(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
-                  bounds: np.ndarray, params, rng: np.random.Generator,
+                  bounds: np.ndarray, params: PlannerParams, rng: np.random.Generator,
                   max_steps: int = 25) -> np.ndarray | None:
     """The paper's greedy route without a robot: PSO-MFB waypoint after waypoint.
 
@@ -199,9 +206,6 @@ def pso_mfb_chain(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
     Returns:
         (K, 2) route from start to goal, or None.
     """
-    from psomfb.bat import PlanningProblem
-    from psomfb.hybrid import pso_mfb
-
     route = [np.asarray(start, dtype=float)]
     for _ in range(max_steps):
         p = route[-1]
@@ -216,7 +220,7 @@ def pso_mfb_chain(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
     return None
 
 
-def make_global_planner(params, rng: np.random.Generator):
+def make_global_planner(params: PlannerParams, rng: np.random.Generator) -> PathPlanner:
     """The ``pso-mfb-global`` path planner ``(start, goal, obstacles, bounds) -> path``."""
 
     def plan(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
@@ -228,9 +232,6 @@ def make_global_planner(params, rng: np.random.Generator):
             return result.points
         # No tightened route is clear (a mover in the way): take the paper's next
         # waypoint, one PSO-MFB step, and try again from there.
-        from psomfb.bat import PlanningProblem
-        from psomfb.hybrid import pso_mfb
-
         problem = PlanningProblem.around(start, goal, obstacles, bounds, params.search_radius)
         choice = pso_mfb(problem, params, rng)
         return None if choice.point is None else np.vstack([start, choice.point])

@@ -3,18 +3,19 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 
 import numpy as np
 
+from perception.tracking import ObstacleTracker
+from planners.global_path import PathPlanner
 from psomfb.local_search import Obstacles, Repairer
 from psomfb.navigator import Command, Decision, Navigator, NavigatorConfig, Observation
+from psomfb.oda import gap_angles
 from psomfb.params import PlannerParams
 
 #: Extra clearance (m) global planners keep from the inflated circles, for tracking.
 PATH_MARGIN = 0.03
 
-PathPlanner = Callable[[np.ndarray, np.ndarray, Obstacles, np.ndarray], np.ndarray | None]
 
 
 class PathNavigator(Navigator):
@@ -83,7 +84,7 @@ class PathNavigator(Navigator):
 class MotionAwareNavigator(PathNavigator):
     """A path follower whose ODA looks ahead: sensed obstacles move as they have moved.
 
-    The obstacles' velocities come from the rangefinders alone (:mod:`psomfb.tracking`).
+    The obstacles' velocities come from the rangefinders alone (:mod:`perception.tracking`).
     When ODA engages, a free gap counts only if the straight move to its position, at
     full speed, keeps ``r_MR + oda_margin`` from every tracked obstacle extrapolated
     along its velocity for the move's duration; if none does, the bearing (of the twelve)
@@ -104,8 +105,6 @@ class MotionAwareNavigator(PathNavigator):
             horizon_steps: samples along each candidate move.
         """
         super().__init__(params, config, rng, planner)
-        from psomfb.tracking import ObstacleTracker
-
         self.tracker = ObstacleTracker(rays_per_sector,
                                        config.robot_radius + config.sensing_range)
         self.horizon_steps = horizon_steps
@@ -131,8 +130,6 @@ class MotionAwareNavigator(PathNavigator):
         radii = np.array([t.radius for t in tracks])
         vel = np.array([t.velocity(self.tracker.window) for t in tracks])
         need = radii + self.config.robot_radius + self.params.oda_margin
-        from psomfb.oda import gap_angles
-
         psi = gap_angles()
         ends = p + avoidance.step * np.stack([np.cos(psi), np.sin(psi)], axis=1)  # (12, 2)
         duration = avoidance.step / self.config.max_speed

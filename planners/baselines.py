@@ -1,16 +1,15 @@
-"""Navigators for the baseline planners (see the package docstring)."""
+"""Navigators of the baselines: straight line + ODA, and the tangent-graph follower."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from planners.tangent_graph import shortest_path
 from psomfb.local_search import Obstacles
 from psomfb.navigator import Command, Decision, Navigator, NavigatorConfig, Observation
-from psomfb.oracle import shortest_path
 from psomfb.params import PlannerParams
-from psomfb.path_follower import PathNavigator
 
-__all__ = ["PathNavigator", "StraightLineNavigator", "tangent_graph_path"]
+__all__ = ["StraightLineNavigator", "tangent_graph_path"]
 
 
 def tangent_graph_path(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,

@@ -1,0 +1,1 @@
+"""Benchmark support: random worlds and the exact optimum they are measured against."""
