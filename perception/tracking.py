@@ -33,7 +33,7 @@ def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def clusters(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray, limit: float,
-             gap: float = 0.25) -> list[np.ndarray]:
+             gap: float = 0.25, keep: np.ndarray | None = None) -> list[np.ndarray]:
     """Hit points grouped by obstacle: runs of neighbouring rays with close hits.
 
     Args:
@@ -42,11 +42,25 @@ def clusters(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray, lim
         ranges: (R,) readings (-1: no hit).
         limit: hits at or beyond this range are ignored.
         gap: neighbouring hits farther apart than this start a new cluster.
+        keep: (R,) optional mask of the rays to use.
 
     Returns:
         (K_i, 2) hit points of each cluster.
     """
+    return [pts for _, pts in cluster_rays(position, bearings, ranges, limit, gap, keep)]
+
+
+def cluster_rays(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray,
+                 limit: float, gap: float = 0.25, keep: np.ndarray | None = None
+                 ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Like :func:`clusters`, with each cluster's ray indices.
+
+    Returns:
+        ``(ray indices, (K_i, 2) hit points)`` of each cluster.
+    """
     valid = (ranges >= 0.0) & (ranges < limit)
+    if keep is not None:
+        valid &= keep
     if not valid.any():
         return []
     pts = position + ranges[:, None] * np.stack([np.cos(bearings), np.sin(bearings)], axis=1)
@@ -58,7 +72,7 @@ def clusters(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray, lim
     if len(groups) > 1 and groups[0][0] == 0 and groups[-1][-1] == len(ranges) - 1 and \
             np.linalg.norm(pts[groups[0][0]] - pts[groups[-1][-1]]) <= gap:
         groups = [np.concatenate([groups[-1], groups[0]])] + groups[1:-1]
-    return [pts[g] for g in groups]
+    return [(g, pts[g]) for g in groups]
 
 
 @dataclass

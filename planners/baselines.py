@@ -6,7 +6,14 @@ import numpy as np
 
 from planners.tangent_graph import shortest_path
 from psomfb.local_search import Obstacles
-from psomfb.navigator import Command, Decision, Navigator, NavigatorConfig, Observation
+from psomfb.navigator import (
+    Command,
+    Decision,
+    Navigator,
+    NavigatorConfig,
+    Observation,
+    WorldModel,
+)
 from psomfb.params import PlannerParams
 
 __all__ = ["StraightLineNavigator", "tangent_graph_path"]
@@ -23,10 +30,10 @@ class StraightLineNavigator(Navigator):
     """Head straight for the goal; the paper's ODA reacts to every sensed obstacle."""
 
     def __init__(self, params: PlannerParams, config: NavigatorConfig,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, world: WorldModel | None = None) -> None:
         """Create the navigator (ODA engages on static obstacles too)."""
         params = PlannerParams(**{**params.__dict__, "oda_static": True, "algorithm": "mfb"})
-        super().__init__(params, config, rng)
+        super().__init__(params, config, rng, world)
 
     def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
         if self.waypoint is None:

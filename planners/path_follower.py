@@ -9,7 +9,14 @@ import numpy as np
 from perception.tracking import ObstacleTracker
 from planners.global_path import PathPlanner
 from psomfb.local_search import Obstacles, Repairer
-from psomfb.navigator import Command, Decision, Navigator, NavigatorConfig, Observation
+from psomfb.navigator import (
+    Command,
+    Decision,
+    Navigator,
+    NavigatorConfig,
+    Observation,
+    WorldModel,
+)
 from psomfb.oda import gap_angles
 from psomfb.params import PlannerParams
 
@@ -22,7 +29,8 @@ class PathNavigator(Navigator):
     """Follow a whole path from a global planner; re-plan when it becomes blocked."""
 
     def __init__(self, params: PlannerParams, config: NavigatorConfig,
-                 rng: np.random.Generator, planner: PathPlanner) -> None:
+                 rng: np.random.Generator, planner: PathPlanner,
+                 world: WorldModel | None = None) -> None:
         """Create the navigator.
 
         Args:
@@ -30,8 +38,9 @@ class PathNavigator(Navigator):
             config: robot and arena.
             rng: random generator (used by sampling planners).
             planner: ``(start, goal, obstacles, bounds) -> (K, 2) path or None``.
+            world: the world model (default: the prior map as given).
         """
-        super().__init__(params, config, rng)
+        super().__init__(params, config, rng, world)
         self.path_planner = planner
         self.path: list[np.ndarray] = []
 
@@ -93,7 +102,7 @@ class MotionAwareNavigator(PathNavigator):
 
     def __init__(self, params: PlannerParams, config: NavigatorConfig,
                  rng: np.random.Generator, planner: PathPlanner, rays_per_sector: int = 9,
-                 horizon_steps: int = 8) -> None:
+                 horizon_steps: int = 8, world: WorldModel | None = None) -> None:
         """Create the navigator (see :class:`PathNavigator`).
 
         Args:
@@ -103,8 +112,9 @@ class MotionAwareNavigator(PathNavigator):
             planner: the global path planner.
             rays_per_sector: the rangefinder fan's N (for the tracker).
             horizon_steps: samples along each candidate move.
+            world: the world model (default: the prior map as given).
         """
-        super().__init__(params, config, rng, planner)
+        super().__init__(params, config, rng, planner, world)
         self.tracker = ObstacleTracker(rays_per_sector,
                                        config.robot_radius + config.sensing_range)
         self.horizon_steps = horizon_steps

@@ -1,7 +1,11 @@
 """The one registry: a planner's name -> the navigator that runs it.
 
 Every planner the testbed knows is a row of :data:`REGISTRY`. The simulators ask for a
-navigator by name here and import nothing else of the planners'.
+navigator by name here and import nothing else of the planners'. The registry also
+gives each navigator its world model, by the perception mode: the prior map as given
+(``"all"``, the paper's idealisation), or the belief built from the rays
+(``"static"``, ``"none"``). Planners whose entry says ``oracle`` receive the true
+obstacles as well, through :meth:`TruthMap.observe_truth`; no other planner does.
 """
 
 from __future__ import annotations
@@ -11,14 +15,57 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from perception.belief import BeliefMap
 from planners.baselines import StraightLineNavigator, tangent_graph_path
 from planners.global_path import make_global_planner
 from planners.ompl_planner import OMPL_PLANNERS, make_ompl_planner
 from planners.path_follower import MotionAwareNavigator, PathNavigator
-from psomfb.navigator import Navigator, NavigatorConfig
+from psomfb.navigator import (
+    GivenMap,
+    Navigator,
+    NavigatorConfig,
+    Observation,
+    ObstacleMap,
+    WorldModel,
+)
 from psomfb.params import PlannerParams
 
-Factory = Callable[[PlannerParams, NavigatorConfig, np.random.Generator, int], Navigator]
+#: What the planner may know without sensing it (``[perception] prior``).
+PERCEPTIONS = ("static", "all", "none")
+
+Factory = Callable[[PlannerParams, NavigatorConfig, np.random.Generator, int, WorldModel],
+                   Navigator]
+
+
+class TruthMap:
+    """An oracle's world model: the true obstacles, handed over by the testbed each tick."""
+
+    def __init__(self) -> None:
+        """Start with no truth."""
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the truth."""
+        self.truth = ObstacleMap.given(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=bool))
+
+    def observe_truth(self, truth: ObstacleMap) -> None:
+        """The truth channel: every obstacle's true state at this tick.
+
+        Args:
+            truth: the true obstacles.
+        """
+        self.truth = truth
+
+    def update(self, obs: Observation) -> ObstacleMap:
+        """The truth last handed over.
+
+        Args:
+            obs: the observation (unused: an oracle does not need to sense).
+
+        Returns:
+            The true obstacles.
+        """
+        return self.truth
 
 
 @dataclass(frozen=True)
@@ -30,41 +77,44 @@ class Entry:
         kind: ``"paper"`` (the paper's method), ``"ours"`` (beyond the paper) or
             ``"baseline"``.
         summary: one line for the README and ``--help``.
-        build: ``(params, config, rng, rays_per_sector) -> navigator``.
+        build: ``(params, config, rng, rays_per_sector, world) -> navigator``.
+        oracle: the planner is given the true obstacles (a reference, not a robot).
     """
 
     name: str
     kind: str
     summary: str
     build: Factory
+    oracle: bool = False
 
 
 def _paper(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
-           rays_per_sector: int) -> Navigator:
-    return Navigator(params, config, rng)
+           rays_per_sector: int, world: WorldModel) -> Navigator:
+    return Navigator(params, config, rng, world)
 
 
 def _global(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
-            rays_per_sector: int) -> Navigator:
+            rays_per_sector: int, world: WorldModel) -> Navigator:
     return MotionAwareNavigator(params, config, rng, make_global_planner(params, rng),
-                                rays_per_sector)
+                                rays_per_sector, world=world)
 
 
 def _straight(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
-              rays_per_sector: int) -> Navigator:
-    return StraightLineNavigator(params, config, rng)
+              rays_per_sector: int, world: WorldModel) -> Navigator:
+    return StraightLineNavigator(params, config, rng, world)
 
 
 def _tangent(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
-             rays_per_sector: int) -> Navigator:
-    return PathNavigator(params, config, rng, tangent_graph_path)
+             rays_per_sector: int, world: WorldModel) -> Navigator:
+    return PathNavigator(params, config, rng, tangent_graph_path, world)
 
 
 def _ompl(kind: str) -> Factory:
     def build(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
-              rays_per_sector: int) -> Navigator:
+              rays_per_sector: int, world: WorldModel) -> Navigator:
         seed = int(rng.integers(0, 2**31 - 1))
-        return PathNavigator(params, config, rng, make_ompl_planner(kind, params.budget, seed))
+        return PathNavigator(params, config, rng, make_ompl_planner(kind, params.budget, seed),
+                             world)
 
     return build
 
@@ -78,7 +128,9 @@ REGISTRY: dict[str, Entry] = {e.name: e for e in (
     Entry("oda-only", "baseline", "straight to the goal, ODA reacting to every obstacle",
           _straight),
     Entry("tangent-graph", "baseline", "the exact shortest path among the inflated "
-          "circles, followed and re-planned", _tangent),
+          "circles of the believed map, followed and re-planned", _tangent),
+    Entry("oracle", "oracle", "the tangent-graph follower given the true obstacles every "
+          "tick: a reference no robot can reach", _tangent, oracle=True),
     *(Entry(name, "baseline", f"OMPL's {cls} on the inflated circles", _ompl(name))
       for name, cls in OMPL_PLANNERS.items()),
 )}
@@ -87,8 +139,21 @@ REGISTRY: dict[str, Entry] = {e.name: e for e in (
 PLANNERS = tuple(REGISTRY)
 
 
+def is_oracle(name: str) -> bool:
+    """Whether the planner of this name is an oracle (given the true obstacles).
+
+    Args:
+        name: a planner name.
+
+    Returns:
+        True for oracles.
+    """
+    return REGISTRY[name].oracle
+
+
 def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
-                   rays_per_sector: int) -> Navigator:
+                   rays_per_sector: int, perception: str = "all",
+                   max_range: float = 4.0) -> Navigator:
     """The navigator of the planner ``params.algorithm`` names.
 
     Args:
@@ -96,15 +161,27 @@ def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.rando
         config: robot and arena.
         rng: the navigator's only source of randomness.
         rays_per_sector: the rangefinder fan's N (for planners that read the rays).
+        perception: ``"all"`` (the map is the prior as given), ``"static"`` or
+            ``"none"`` (the map is believed from the rays and the prior).
+        max_range: the rangefinders' cutoff (m).
 
     Returns:
         The navigator (not yet reset).
 
     Raises:
-        ValueError: the name is not in the registry.
+        ValueError: the name or the perception mode is unknown.
     """
     entry = REGISTRY.get(params.algorithm)
     if entry is None:
         raise ValueError(f"unknown planner {params.algorithm!r} "
                          f"(choose from {', '.join(PLANNERS)})")
-    return entry.build(params, config, rng, rays_per_sector)
+    if perception not in PERCEPTIONS:
+        raise ValueError(f"unknown perception {perception!r}")
+    world: WorldModel
+    if entry.oracle:
+        world = TruthMap()
+    elif perception == "all":
+        world = GivenMap()
+    else:
+        world = BeliefMap(rays_per_sector, max_range)
+    return entry.build(params, config, rng, rays_per_sector, world)

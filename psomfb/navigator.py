@@ -1,7 +1,8 @@
 """Algorithm 3 as a policy: an observation in, a planar velocity command out.
 
 Every control period the navigator looks at what the sensors report (Vs and the
-nearest range per sector) and at the obstacle map as it stands at that instant, and
+nearest range per sector) and at the obstacle map its world model believes at that
+instant (by default the prior map as given: the paper assumes the obstacles known), and
 decides:
 
 - if a sensed obstacle is within Q (Vs has an occupied sector) and it is a moving one
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -32,31 +34,104 @@ from psomfb.params import PlannerParams
 
 @dataclass(frozen=True)
 class Observation:
-    """What the navigator sees at one control tick (the seam with the simulator).
+    """What the robot has at one control tick: the seam with the simulator.
+
+    Nothing here is read from the simulator's state but the robot's own position,
+    velocity and clock: obstacles reach the planner only as the prior map it was
+    given and as its sensor readings.
 
     Attributes:
-        time: simulated time (s).
+        time: the robot's clock (s).
         position: (2,) robot centre.
         goal: (2,) goal point.
-        obstacle_centers: (M, 2) the obstacle map at this instant.
-        obstacle_radii: (M,) physical radii.
-        obstacle_moving: (M,) True for obstacles that move.
+        prior_centers: (K, 2) the map the robot was given (a building plan: the
+            static obstacles; every obstacle's true position under the paper's
+            idealisation; nothing at all without a prior).
+        prior_radii: (K,) their physical radii.
+        prior_moving: (K,) True for given obstacles that move (only the idealisation
+            gives any).
         sector_occupied: (12,) bool Vs from the sensors.
         sector_ranges: (12,) distance from the robot centre to the nearest sensed
             surface per sector (``inf`` where nothing is sensed).
-        ray_ranges: (12, N) raw rangefinder readings (-1: no hit), when the sensors
-            are rays (None for the paper's geometric sensors).
+        ray_ranges: (12, N) raw rangefinder readings (-1: no hit), or None.
+        velocity: (2,) the robot's own velocity (m/s), or None.
     """
 
     time: float
     position: np.ndarray
     goal: np.ndarray
-    obstacle_centers: np.ndarray
-    obstacle_radii: np.ndarray
-    obstacle_moving: np.ndarray
+    prior_centers: np.ndarray
+    prior_radii: np.ndarray
+    prior_moving: np.ndarray
     sector_occupied: np.ndarray
     sector_ranges: np.ndarray
     ray_ranges: np.ndarray | None = None
+    velocity: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class ObstacleMap:
+    """The obstacles as the planner believes them at one instant (physical radii).
+
+    Attributes:
+        centers: (M, 2) centres.
+        radii: (M,) physical radii.
+        moving: (M,) True for obstacles believed to move.
+        velocities: (M, 2) estimated velocities (m/s; 0 where unknown or static).
+        margins: (M,) extra radius (m) for the uncertainty of each estimate.
+    """
+
+    centers: np.ndarray
+    radii: np.ndarray
+    moving: np.ndarray
+    velocities: np.ndarray
+    margins: np.ndarray
+
+    @staticmethod
+    def given(centers: np.ndarray, radii: np.ndarray, moving: np.ndarray) -> ObstacleMap:
+        """A map of exactly known obstacles (no velocity estimate, no margin).
+
+        Args:
+            centers: (M, 2) centres.
+            radii: (M,) radii.
+            moving: (M,) moving flags.
+
+        Returns:
+            The map.
+        """
+        c = np.asarray(centers, dtype=float).reshape(-1, 2)
+        n = len(c)
+        return ObstacleMap(c, np.asarray(radii, dtype=float).reshape(n),
+                           np.asarray(moving, dtype=bool).reshape(n), np.zeros((n, 2)),
+                           np.zeros(n))
+
+
+class WorldModel(Protocol):
+    """Turns each observation into the obstacle map the planner works on."""
+
+    def reset(self) -> None:
+        """Forget everything sensed."""
+
+    def update(self, obs: Observation) -> ObstacleMap:
+        """Take one tick's observation; return the map as believed now."""
+
+
+class GivenMap:
+    """The map is the prior, as given: the paper's assumption that obstacles are known."""
+
+    def reset(self) -> None:
+        """Nothing to forget."""
+
+    def update(self, obs: Observation) -> ObstacleMap:
+        """The prior map of this tick.
+
+        Args:
+            obs: the observation.
+
+        Returns:
+            ``obs``'s prior as an :class:`ObstacleMap`.
+        """
+        return ObstacleMap.given(obs.prior_centers, obs.prior_radii, obs.prior_moving)
 
 
 @dataclass(frozen=True)
@@ -119,14 +194,18 @@ class Navigator:
     """The paper's Algorithm 3 with PSO-MFB (or MFB alone) as the waypoint generator."""
 
     def __init__(self, params: PlannerParams, config: NavigatorConfig,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, world: WorldModel | None = None) -> None:
         """Create a navigator.
 
         Args:
             params: planner parameters; ``params.algorithm`` picks PSO-MFB or MFB.
             config: robot radius, sensing range, speed cap, tolerances, arena.
             rng: the only source of randomness.
+            world: what turns observations into the obstacle map (default: the prior
+                map as given, the paper's assumption).
         """
+        self.world: WorldModel = GivenMap() if world is None else world
+        self.map = ObstacleMap.given(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=bool))
         self.params = params
         self.config = config
         self.rng = rng
@@ -158,16 +237,18 @@ class Navigator:
         self._trail = []
         self._best_dist = np.inf
         self._best_time = 0.0
+        self.world.reset()
 
     def _planning_obstacles(self, obs: Observation, virtual: bool = True) -> Obstacles:
-        """The map inflated by r_MR + margin, as the planner sees it.
+        """The believed map inflated by r_MR + margin (+ each estimate's uncertainty).
 
         A circle the robot is already in shrinks to just below the robot's distance, so
         that moving away from it stays possible. Places where the robot stalled are
         added as virtual circles (see :meth:`_note_progress`).
         """
+        m = self.map
         inflated = Obstacles.inflate(
-            obs.obstacle_centers, obs.obstacle_radii,
+            m.centers, m.radii + m.margins,
             self.config.robot_radius + self.params.margin,
         )
         if virtual and self.virtual:
@@ -222,22 +303,24 @@ class Navigator:
             return False
         if self.params.oda_static:
             return True
-        q = self.config.robot_radius + obs.obstacle_radii + self.config.sensing_range
-        near = np.linalg.norm(obs.obstacle_centers - obs.position, axis=1) <= q
-        return bool(np.any(near & obs.obstacle_moving))
+        m = self.map
+        q = self.config.robot_radius + m.radii + self.config.sensing_range
+        near = np.linalg.norm(m.centers - obs.position, axis=1) <= q
+        return bool(np.any(near & m.moving))
 
     def _avoid(self, obs: Observation) -> Avoidance:
         # Algorithm 2's inputs: the obstacles within Q, their positions and radii.
-        dist = np.linalg.norm(obs.obstacle_centers - obs.position, axis=1)
-        q = self.config.robot_radius + obs.obstacle_radii + self.config.sensing_range
+        m = self.map
+        dist = np.linalg.norm(m.centers - obs.position, axis=1)
+        q = self.config.robot_radius + m.radii + self.config.sensing_range
         sensed = dist <= q
         if not sensed.any():
             sensed = dist == dist.min()
         nearest = int(np.argmin(np.where(sensed, dist, np.inf)))
         return avoid(obs.position, obs.goal, obs.sector_occupied, float(dist[nearest]),
-                     float(obs.obstacle_radii[nearest]), self.config.robot_radius,
-                     self.config.sensing_range, obs.obstacle_centers[sensed],
-                     obs.obstacle_radii[sensed], self.params.oda_margin)
+                     float(m.radii[nearest]), self.config.robot_radius,
+                     self.config.sensing_range, m.centers[sensed],
+                     m.radii[sensed], self.params.oda_margin)
 
     def act(self, obs: Observation) -> Command:
         """Decide the command for this control tick (Algorithm 3, lines 4-14).
@@ -250,6 +333,7 @@ class Navigator:
         """
         p = np.asarray(obs.position, dtype=float)
         goal = np.asarray(obs.goal, dtype=float)
+        self.map = self.world.update(obs)
         self._note_progress(obs)
         self._trail.append(p.copy())
         if len(self._trail) > 40:
@@ -257,7 +341,7 @@ class Navigator:
         if np.linalg.norm(goal - p) <= self.config.goal_tolerance:
             self.last = Decision("goal", None, self.waypoint)
             return Command(0.0, 0.0)
-        if len(obs.obstacle_radii) and self._oda_engaged(obs):
+        if len(self.map.radii) and self._oda_engaged(obs):
             avoidance = self._avoid(obs)
             self.waypoint = None  # after avoiding, PSO-MFB plans afresh
             if avoidance.target is None:

@@ -25,15 +25,15 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 from bench.worlds import WorldSpec, random_world, world_scenario  # noqa: E402
-from planners.registry import PLANNERS  # noqa: E402
+from planners.registry import PERCEPTIONS, PLANNERS, is_oracle  # noqa: E402
 from planners.tangent_graph import shortest_path  # noqa: E402
 from psomfb.objective import path_fitness  # noqa: E402
 from sim.episode import run_episode  # noqa: E402
 from world.scenario import load_scenario  # noqa: E402
 
-FIELDS = ["suite", "scenario", "planner", "seed", "outcome", "reason", "path_length",
-          "optimum", "length_ratio", "min_clearance", "collisions", "sim_time", "wall_time",
-          "planning_time", "fitness"]
+FIELDS = ["suite", "scenario", "planner", "perception", "seed", "outcome", "reason",
+          "path_length", "length_to_goal", "optimum", "length_ratio", "min_clearance",
+          "collisions", "sim_time", "wall_time", "planning_time", "fitness"]
 TIMING = ("wall_time", "planning_time")
 
 
@@ -54,9 +54,16 @@ def suite_tasks(suite: str, worlds: int) -> list[tuple[str, str, dict[str, Any] 
     return out
 
 
-def run_one(task: tuple[str, str, dict[str, Any] | None, str, int]) -> dict[str, Any]:
-    """Run one episode and return its results row."""
-    suite, name, world, planner, seed = task
+def run_one(task: tuple[str, str, dict[str, Any] | None, str, int, str]) -> dict[str, Any]:
+    """Run one episode and return its results row.
+
+    Args:
+        task: ``(suite, scenario name, world or None, planner, seed, perception)``.
+
+    Returns:
+        The row (see :data:`FIELDS`); lengths are ``length_to_goal``, completed to the goal.
+    """
+    suite, name, world, planner, seed, perception = task
     if world is None:
         scenario = load_scenario(ROOT / "models" / "scenarios" / f"{name.replace('-', '_')}.toml")
     else:
@@ -66,23 +73,24 @@ def run_one(task: tuple[str, str, dict[str, Any] | None, str, int]) -> dict[str,
         sp = shortest_path(scenario.start, scenario.goal, scenario.motion.center0,
                            scenario.motion.radii + scenario.robot_radius)
         optimum = None if sp is None else sp.length
-    s = run_episode(scenario, seed=seed, planner=planner).summary()
+    s = run_episode(scenario, seed=seed, planner=planner, perception=perception).summary()
     ok = s["outcome"] == "goal"
     return {
-        "suite": suite, "scenario": name, "planner": planner, "seed": seed,
-        "outcome": s["outcome"], "reason": s["reason"], "path_length": s["path_length"],
+        "suite": suite, "scenario": name, "planner": planner, "perception": perception,
+        "seed": seed, "outcome": s["outcome"], "reason": s["reason"],
+        "path_length": s["path_length"], "length_to_goal": s["length_to_goal"],
         "optimum": optimum,
-        "length_ratio": s["path_length"] / optimum if ok and optimum else None,
+        "length_ratio": s["length_to_goal"] / optimum if ok and optimum else None,
         "min_clearance": s["min_clearance"], "collisions": s["collisions"],
         "sim_time": s["sim_time"], "wall_time": s["wall_time"],
         "planning_time": s["planning_time"],
-        "fitness": path_fitness(s["path_length"]) if ok else None,
+        "fitness": path_fitness(s["length_to_goal"]) if ok else None,
     }
 
 
-def key(row: dict[str, Any]) -> tuple[str, str, int]:
+def key(row: dict[str, Any]) -> tuple[str, str, str, int]:
     """Identity of an episode in the results file."""
-    return (str(row["scenario"]), str(row["planner"]), int(row["seed"]))
+    return (str(row["scenario"]), str(row["planner"]), str(row["perception"]), int(row["seed"]))
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
@@ -115,7 +123,7 @@ def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
     """Run the tasks not yet in ``out``; return all rows.
 
     Args:
-        tasks: ``(suite, scenario, world, planner, seed)`` tuples.
+        tasks: ``(suite, scenario, world, planner, seed, perception)`` tuples.
         out: the results CSV (read for resuming, rewritten after every episode).
         backend: ``"process"`` or ``"ray"``.
         workers: parallel episodes (process backend; Ray uses its cluster).
@@ -129,7 +137,7 @@ def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
 
     rows = read_rows(out)
     done = {key(r) for r in rows}
-    todo = [t for t in tasks if (t[1], t[3], t[4]) not in done]
+    todo = [t for t in tasks if (t[1], t[3], t[5], t[4]) not in done]
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), disable=not progress,
                desc="episodes", unit="ep")
     if backend == "ray":
@@ -162,35 +170,38 @@ def summarise(rows: list[dict[str, Any]]) -> str:
     def num(v: Any) -> float | None:
         return None if v in ("", None) else float(v)
 
-    lines = ["| suite | planner | episodes | success | collisions | mean length / optimum "
-             "| mean length (m) | mean planning (s) |", "|---|---|---|---|---|---|---|---|"]
-    groups: dict[tuple[str, str], list[dict]] = {}
+    lines = ["| suite | planner | perception | episodes | success | collisions "
+             "| mean length / optimum | mean length to goal (m) | mean planning (s) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    groups: dict[tuple[str, str, str], list[dict]] = {}
     for r in rows:
         where = r["scenario"] if r["suite"] == "paper" else r["suite"]
-        groups.setdefault((where, r["planner"]), []).append(r)
-    for (suite, planner), rs in sorted(groups.items()):
+        groups.setdefault((where, r["planner"], r["perception"]), []).append(r)
+    for (suite, planner, perception), rs in sorted(groups.items()):
         n = len(rs)
         succ = sum(r["outcome"] == "goal" for r in rs) / n
         coll = sum(r["outcome"] == "collision" for r in rs) / n
         ratios = [num(r["length_ratio"]) for r in rs if num(r["length_ratio"])]
-        lengths = [num(r["path_length"]) for r in rs if r["outcome"] == "goal"]
+        lengths = [num(r["length_to_goal"]) for r in rs if r["outcome"] == "goal"]
         plan = np.mean([num(r["planning_time"]) for r in rs])
-        lines.append(f"| {suite} | {planner} | {n} | {succ:.0%} | {coll:.0%} | "
-                     f"{np.mean(ratios):.4f} |" if ratios else
-                     f"| {suite} | {planner} | {n} | {succ:.0%} | {coll:.0%} | n/a |")
+        head = f"| {suite} | {planner} | {perception} | {n} | {succ:.0%} | {coll:.0%} |"
+        lines.append(head + (f" {np.mean(ratios):.4f} |" if ratios else " n/a |"))
         lines[-1] += (f" {np.mean(lengths):.3f} |" if lengths else " n/a |") + f" {plan:.3f} |"
     paper = [r for r in rows if r["scenario"] == "paper-static"]
     if paper:
-        lines += ["", "| paper static scene | runs | max fitness | min fitness | mean fitness "
-                  "| best length (m) | mean length (m) |", "|---|---|---|---|---|---|---|"]
-        for planner in sorted({r["planner"] for r in paper}):
-            rs = [r for r in paper if r["planner"] == planner and r["outcome"] == "goal"]
+        lines += ["", "| paper static scene | perception | runs | max fitness | min fitness "
+                  "| mean fitness | best length to goal (m) | mean length to goal (m) |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for planner, perception in sorted({(r["planner"], r["perception"]) for r in paper}):
+            rs = [r for r in paper if r["planner"] == planner and r["perception"] == perception
+                  and r["outcome"] == "goal"]
             if not rs:
                 continue
             fit = [num(r["fitness"]) for r in rs]
-            ln = [num(r["path_length"]) for r in rs]
-            lines.append(f"| {planner} | {len(rs)} | {max(fit):.5f} | {min(fit):.5f} | "
-                         f"{np.mean(fit):.5f} | {min(ln):.4f} | {np.mean(ln):.4f} |")
+            ln = [num(r["length_to_goal"]) for r in rs]
+            lines.append(f"| {planner} | {perception} | {len(rs)} | {max(fit):.5f} | "
+                         f"{min(fit):.5f} | {np.mean(fit):.5f} | {min(ln):.4f} | "
+                         f"{np.mean(ln):.4f} |")
     return "\n".join(lines)
 
 
@@ -260,6 +271,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--planners", default=",".join(PLANNERS))
     parser.add_argument("--suites", default="paper,static,dynamic")
+    parser.add_argument("--perceptions", default=",".join(PERCEPTIONS),
+                        help="perception modes to sweep (oracles run once, under 'all')")
     parser.add_argument("--seeds", type=int, default=3, help="planner seeds per world")
     parser.add_argument("--paper-seeds", type=int, default=10, help="seeds on the paper scenes")
     parser.add_argument("--worlds", type=int, default=10, help="random worlds per suite")
@@ -270,6 +283,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     planners = [p for p in args.planners.split(",") if p]
+    perceptions = [p for p in args.perceptions.split(",") if p]
+    for p in perceptions:
+        if p not in PERCEPTIONS:
+            parser.error(f"unknown perception {p!r} (choose from {', '.join(PERCEPTIONS)})")
     for p in planners:
         if p not in PLANNERS:
             parser.error(f"unknown planner {p!r} (choose from {', '.join(PLANNERS)})")
@@ -279,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
     for suite in [s for s in args.suites.split(",") if s]:
         for _, name, world in suite_tasks(suite, args.worlds):
             seeds = args.paper_seeds if suite == "paper" else args.seeds
-            tasks += [(suite, name, world, p, s) for p in planners for s in range(seeds)]
+            tasks += [(suite, name, world, p, s, perc) for p in planners for s in range(seeds)
+                      for perc in perceptions if perc == "all" or not is_oracle(p)]
     rows = run_sweep(tasks, args.out, args.backend, args.workers, args.ray_address,
                      not args.no_progress)
     print(summarise(rows))

@@ -18,7 +18,7 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
-from planners.registry import PLANNERS  # noqa: E402
+from planners.registry import PERCEPTIONS, PLANNERS  # noqa: E402
 from sim.episode import run_loop, start_episode  # noqa: E402
 from sim.outputs import OutputPathError, check_output_path, write_json_atomic  # noqa: E402
 from sim.recorder import RerunRecorder  # noqa: E402
@@ -48,6 +48,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--sensing", choices=SENSING_MODES,
                         help="Vs from MuJoCo's rangefinders (default) or the paper's "
                              "geometric virtual sensors")
+    parser.add_argument("--perception", choices=PERCEPTIONS,
+                        help="what the planner knows without sensing it (overrides "
+                             "[perception] prior): static (default), all, none")
     parser.add_argument("--rrd", type=Path, help="Rerun recording (default logs/<name>.rrd)")
     parser.add_argument("--no-rrd", action="store_true", help="write no recording")
     parser.add_argument("--summary", type=Path, help="write the run summary as JSON")
@@ -70,7 +73,7 @@ def human_summary(summary: dict, rrd: Path | None) -> str:
     clear = summary["min_clearance"]
     lines = [
         f"{summary['scenario']}  planner {summary['planner']}  seed {summary['seed']}  "
-        f"sensing {summary['sensing']}",
+        f"sensing {summary['sensing']}  perception {summary['perception']}",
         f"outcome      {summary['outcome']}" + (f" ({summary['reason']})"
                                                  if summary["reason"] else ""),
         f"path length  {summary['path_length']:.3f} m   sim time {summary['sim_time']:.2f} s",
@@ -81,6 +84,14 @@ def human_summary(summary: dict, rrd: Path | None) -> str:
         if clear is not None else f"collisions   {summary['collisions']}",
         f"recording    {rrd}" if rrd else "recording    none (--no-rrd)",
     ]
+    tracking = summary.get("tracking")
+    if tracking and tracking["obstacles_in_range"]:
+        delay = tracking["detection_delay_mean"]
+        pos = tracking["position_error_mean"]
+        lines.insert(-1, f"tracking     {tracking['detected']} of {tracking['obstacles_in_range']} "
+                         f"unmapped obstacles seen"
+                         + (f", delay {delay:.2f} s" if delay is not None else "")
+                         + (f", position error {pos:.3f} m" if pos is not None else ""))
     return "\n".join(lines)
 
 
@@ -104,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     except OutputPathError as exc:
         return fail(str(exc))
 
-    episode = start_episode(scenario, args.seed, args.planner, args.sensing)
+    episode = start_episode(scenario, args.seed, args.planner, args.sensing,
+                            args.perception)
     recorder = None
     if rrd is not None:
         recorder = RerunRecorder(rrd, episode)

@@ -9,12 +9,13 @@ from typing import Any, Protocol
 import numpy as np
 from dm_control.rl import control
 
-from psomfb.navigator import Navigator, Observation
+from psomfb.navigator import Navigator
 from psomfb.objective import path_length
-from sim.navigation import navigator_for
+from sim.navigation import hand_truth, navigator_for, robot_observation
 from sim.physics import NavigationPhysics
 from sim.scene import build_scene
 from sim.task import NavigationTask
+from sim.tracking_report import TrackingLog
 from world.scenario import Scenario
 
 SCHEMA = 1
@@ -50,29 +51,6 @@ def make_environment(scenario: Scenario, sensing: str | None = None
     return env, task
 
 
-def observation_for_planner(scenario: Scenario, obs: dict[str, Any]) -> Observation:
-    """Translate the environment's observation into the planner's Observation.
-
-    Args:
-        scenario: the world (obstacle radii and which obstacles move).
-        obs: the dm_env observation dict.
-
-    Returns:
-        The planner-side observation.
-    """
-    return Observation(
-        time=float(obs["time"]),
-        position=np.asarray(obs["position"], dtype=float),
-        goal=np.asarray(obs["goal"], dtype=float),
-        obstacle_centers=np.asarray(obs["obstacle_positions"], dtype=float).reshape(-1, 2),
-        obstacle_radii=scenario.motion.radii,
-        obstacle_moving=scenario.motion.moving,
-        sector_occupied=np.asarray(obs["sector_occupied"], dtype=bool),
-        sector_ranges=np.asarray(obs["sector_ranges"], dtype=float),
-        ray_ranges=np.asarray(obs["ray_ranges"], dtype=float),
-    )
-
-
 @dataclass
 class Episode:
     """A finished (or running) episode and its summary fields."""
@@ -88,6 +66,7 @@ class Episode:
     ticks: int = 0
     outcome: str = "timeout"
     reason: str = ""
+    tracking: TrackingLog | None = None
 
     @property
     def physics(self) -> NavigationPhysics:
@@ -107,6 +86,8 @@ class Episode:
         traj = self.trajectory()
         sim_time = float(traj[-1, 0]) if len(traj) else 0.0
         planned = [list(map(float, p)) for p in self.navigator.planned_path]
+        length = path_length(traj[:, 1:]) if len(traj) else 0.0
+        rest = float(np.linalg.norm(self.scenario.goal - traj[-1, 1:])) if len(traj) else 0.0
         return {
             "schema": SCHEMA,
             "scenario": self.scenario.name,
@@ -118,7 +99,7 @@ class Episode:
             "collisions": len(log.contact_onsets),
             "first_collision_time": self.task.first_collision_time,
             "min_clearance": None if not np.isfinite(log.min_clearance) else log.min_clearance,
-            "path_length": path_length(traj[:, 1:]) if len(traj) else 0.0,
+            "path_length": length,
             "planned_path": planned,
             "sim_time": sim_time,
             "wall_time": self.wall_time,
@@ -126,6 +107,9 @@ class Episode:
             "trajectory": traj.tolist(),
             # extensions
             "sensing": self.task.sensing,
+            "perception": self.scenario.perception,
+            "length_to_goal": length + rest,
+            "tracking": None if self.tracking is None else self.tracking.report(),
             "physics_steps": log.physics_steps,
             "control_ticks": self.ticks,
             "real_time_factor": sim_time / self.wall_time if self.wall_time > 0 else None,
@@ -138,7 +122,7 @@ class Episode:
 
 
 def start_episode(scenario: Scenario, seed: int | None = None, planner: str | None = None,
-                  sensing: str | None = None) -> Episode:
+                  sensing: str | None = None, perception: str | None = None) -> Episode:
     """Build the environment and the navigator, reset both.
 
     Args:
@@ -146,19 +130,25 @@ def start_episode(scenario: Scenario, seed: int | None = None, planner: str | No
         seed: planner seed (default: the scenario's).
         planner: planner name (default: the scenario's).
         sensing: sensing mode (default: the scenario's).
+        perception: ``[perception] prior`` (default: the scenario's).
 
     Returns:
         The episode, at t = 0.
     """
-    scenario = scenario.with_planner(planner, seed)
+    scenario = scenario.with_planner(planner, seed, perception)
     env, task = make_environment(scenario, sensing)
     navigator = navigator_for(scenario, np.random.default_rng(scenario.seed))
-    return Episode(scenario, scenario.planner.algorithm, scenario.seed, env, task, navigator)
+    tracking = None
+    if scenario.perception != "all":
+        tracking = TrackingLog(~scenario.prior_obstacles(), scenario.motion.radii,
+                               scenario.max_range)
+    return Episode(scenario, scenario.planner.algorithm, scenario.seed, env, task, navigator,
+                   tracking=tracking)
 
 
 def run_episode(scenario: Scenario, seed: int | None = None, planner: str | None = None,
-                sensing: str | None = None, listener: TickListener | None = None
-                ) -> Episode:
+                sensing: str | None = None, listener: TickListener | None = None,
+                perception: str | None = None) -> Episode:
     """Run one episode of the closed loop in MuJoCo until it ends.
 
     Args:
@@ -167,11 +157,12 @@ def run_episode(scenario: Scenario, seed: int | None = None, planner: str | None
         planner: planner name (default: the scenario's).
         sensing: sensing mode (default: the scenario's).
         listener: called on every control tick (for recording).
+        perception: ``[perception] prior`` (default: the scenario's).
 
     Returns:
         The finished episode; ``episode.summary()`` is the run summary.
     """
-    episode = start_episode(scenario, seed, planner, sensing)
+    episode = start_episode(scenario, seed, planner, sensing, perception)
     run_loop(episode, listener)
     return episode
 
@@ -189,8 +180,16 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
     try:
         ts = env.reset()
         while True:
-            obs = observation_for_planner(scenario, ts.observation)
+            obs = robot_observation(ts.observation)
+            truth = episode.physics.obstacle_positions()
+            hand_truth(nav, scenario, truth)
             command = nav.act(obs).as_array()
+            if episode.tracking is not None:
+                sensed = getattr(nav.world, "sensed", None)
+                if sensed is not None:
+                    episode.tracking.note(obs.time, obs.position, sensed, truth,
+                                          scenario.motion.velocities(obs.time),
+                                          getattr(nav.world, "sensed_fixes", None))
             if nav.failed_plans >= stall_ticks:
                 episode.outcome = "stuck"
                 episode.reason = (f"the planner found no feasible waypoint for "

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psomfb.navigator import Observation
 from psomfb.objective import path_length
 from psomfb.oda import sector_vector_geometric
-from sim.navigation import navigator_for
+from psomfb.sectors import N_SECTORS, ray_bearings
+from sim.navigation import hand_truth, navigator_for, robot_observation
 from world.scenario import Scenario
 
 
@@ -46,6 +46,31 @@ class KinematicRun:
     plan_times: list[float]
 
 
+def cast_rays(position: np.ndarray, directions: np.ndarray, centers: np.ndarray,
+              radii: np.ndarray, max_range: float) -> np.ndarray:
+    """Virtual rangefinders: each ray's distance to the nearest circle it meets.
+
+    Args:
+        position: (2,) ray origin (the robot centre).
+        directions: (R, 2) unit ray directions.
+        centers: (M, 2) circle centres.
+        radii: (M,) circle radii.
+        max_range: cutoff (m); farther, or no circle at all: -1.
+
+    Returns:
+        (R,) readings, -1 for no hit (as MuJoCo's rangefinders report).
+    """
+    if len(radii) == 0:
+        return np.full(len(directions), -1.0)
+    rel = centers - position
+    b = directions @ rel.T  # (R, M)
+    c = (rel ** 2).sum(axis=1) - radii ** 2
+    disc = b ** 2 - c
+    entry = b - np.sqrt(np.maximum(disc, 0.0))
+    entry = np.where((disc >= 0.0) & (entry >= 0.0), entry, np.inf).min(axis=1)
+    return np.where(entry < max_range, entry, -1.0)
+
+
 def run_kinematic(scenario: Scenario, seed: int | None = None,
                   stall_ticks: int = 60, stuck_window: float = 20.0) -> KinematicRun:
     """Run Algorithm 3 on a scenario with ideal kinematics and virtual sensors.
@@ -64,7 +89,11 @@ def run_kinematic(scenario: Scenario, seed: int | None = None,
     rng = np.random.default_rng(scenario.seed if seed is None else seed)
     nav = navigator_for(scenario, rng)
     motion = scenario.motion
+    given = scenario.prior_obstacles()
+    b = ray_bearings(scenario.rays_per_sector).ravel()
+    directions = np.stack([np.cos(b), np.sin(b)], axis=1)
     p = scenario.start.astype(float).copy()
+    v = np.zeros(2)
     dt = scenario.control_period
     n_ticks = int(round(scenario.time_limit / dt))
     rows = [(0.0, p[0], p[1])]
@@ -83,8 +112,14 @@ def run_kinematic(scenario: Scenario, seed: int | None = None,
                 break
         vs, ranges = sector_vector_geometric(p, centers, motion.radii, scenario.robot_radius,
                                              scenario.sensing_range)
-        obs = Observation(t, p.copy(), scenario.goal, centers, motion.radii, motion.moving,
-                          vs, ranges)
+        rays = cast_rays(p, directions, centers, motion.radii, scenario.max_range)
+        prior = centers if scenario.perception == "all" else motion.center0
+        obs = robot_observation({
+            "time": t, "position": p.copy(), "velocity": v, "goal": scenario.goal,
+            "prior_centers": prior[given], "prior_radii": motion.radii[given],
+            "prior_moving": motion.moving[given], "sector_occupied": vs,
+            "sector_ranges": ranges, "ray_ranges": rays.reshape(N_SECTORS, -1)})
+        hand_truth(nav, scenario, centers)
         cmd = nav.act(obs)
         modes.append(nav.last.mode)
         if nav.last.mode == "goal":
@@ -99,7 +134,8 @@ def run_kinematic(scenario: Scenario, seed: int | None = None,
         elif t - best_t > stuck_window:
             outcome = "stuck"
             break
-        p = p + cmd.as_array() * dt
+        v = cmd.as_array()
+        p = p + v * dt
         rows.append((t + dt, p[0], p[1]))
     traj = np.array(rows)
     return KinematicRun(

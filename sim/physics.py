@@ -61,6 +61,8 @@ class NavigationPhysics(Physics):
         else:
             self._obstacle_xy = None
         self.rays_per_sector = model.nsensordata // N_SECTORS
+        # MuJoCo clamps a rangefinder's reading to its cutoff: that reading means no hit.
+        self.max_range = float(model.sensor_cutoff[0]) if model.nsensor else 0.0
 
     @property
     def ids_ready(self) -> bool:
@@ -100,9 +102,15 @@ class NavigationPhysics(Physics):
             self._mocap_pos[self._obstacle_mocap, :2] = positions
 
     def ray_ranges(self) -> np.ndarray:
-        """(12, N) rangefinder readings: centre-to-surface distance, -1 for no hit."""
+        """(12, N) rangefinder readings: centre-to-surface distance, -1 for no hit.
+
+        A ray reports no hit beyond the model's cutoff (``[sensing] max_range``).
+        """
         self._ensure_ids()
-        return self.data.sensordata.reshape(N_SECTORS, self.rays_per_sector).copy()
+        rays = self.data.sensordata.reshape(N_SECTORS, self.rays_per_sector).copy()
+        if self.max_range > 0.0:
+            rays[rays >= self.max_range] = -1.0
+        return rays
 
     def sector_ranges(self, limit: float) -> np.ndarray:
         """(12,) nearest rangefinder hit per sector closer than ``limit``, else ``inf``.

@@ -48,6 +48,11 @@ from sim.episode import Episode  # noqa: E402
 
 APP_ID = "psomfb_testbed"
 MODE_CODE = {"pso": 1.0, "oda": 2.0, "hold": 0.0, "goal": 0.0}
+PERCEPTION_NOTE = {
+    "all": "the paper's idealisation: the planner is given every obstacle's true position",
+    "static": "the planner is given the static obstacles; moving ones only through its rays",
+    "none": "the planner is given nothing; every obstacle only through its rays",
+}
 def blueprint() -> rrb.Blueprint:
     """The layout the recording opens with: map, time series, sensors, event log."""
     return rrb.Blueprint(
@@ -155,7 +160,8 @@ class RerunRecorder:
         params = dict(s.planner.__dict__)
         rec.log("/meta", rr.AnyValues(
             scenario=s.name, description=s.description, planner=ep.planner, seed=ep.seed,
-            sensing=ep.task.sensing, robot_radius=s.robot_radius,
+            sensing=ep.task.sensing, perception=s.perception,
+            perception_note=PERCEPTION_NOTE[s.perception], robot_radius=s.robot_radius,
             sensing_range=s.sensing_range, max_speed=s.max_speed, timestep=s.timestep,
             control_period=s.control_period, time_limit=s.time_limit,
             parameters=json.dumps(params), source=s.source,
@@ -183,7 +189,7 @@ class RerunRecorder:
         t = float(observation["time"])
         k = episode.ticks
         p = np.asarray(observation["position"], dtype=float)
-        centers = np.asarray(observation["obstacle_positions"]).reshape(-1, 2)
+        centers = episode.physics.obstacle_positions()
         if len(centers):
             self._col("/world/obstacles").add(t, k, positions=centers)
             self._col("/world/obstacles/inflated").add(t, k, positions=centers)
@@ -201,6 +207,7 @@ class RerunRecorder:
         self._col("/plots/distance_to_goal").add(t, k, scalars=[np.linalg.norm(s.goal - p)])
         self._col("/plots/speed").add(t, k, scalars=[np.linalg.norm(velocity)])
         self._decision(navigator, p, t, k)
+        self._belief(navigator, t, k)
         self._log_events(episode)
         self._pending += 1
         if self._pending >= self.flush_ticks:
@@ -216,6 +223,19 @@ class RerunRecorder:
         vectors = length[:, None] * self._ray_dirs
         colors = np.where(hit[:, None], [[220, 40, 40]], [[60, 170, 90]]).astype(np.uint8)
         return vectors, colors
+
+    def _belief(self, nav: Navigator, t: float, k: int) -> None:
+        """What the planner believed beyond its prior map: circles with their margins."""
+        sensed = getattr(nav.world, "sensed", None)
+        if sensed is None:
+            return
+        n = len(sensed.radii)
+        colors = np.where(sensed.moving[:, None], [[150, 60, 220, 200]],
+                          [[60, 120, 200, 200]]).astype(np.uint8).reshape(n, 4)
+        self._col("/world/belief").add(t, k, positions=sensed.centers,
+                                       radii=sensed.radii + sensed.margins, colors=colors)
+        self._col("/world/belief/velocity").add(t, k, origins=sensed.centers,
+                                                vectors=sensed.velocities)
 
     def _decision(self, nav: Navigator, p: np.ndarray, t: float, k: int) -> None:
         d = nav.last

@@ -56,5 +56,5 @@ def build_scene(scenario: Scenario) -> mjcf.RootElement:
             name = f"ray_{k + 1:02d}_{j:02d}"
             robot.add("site", name=name, pos=[0, 0, 0], size=[0.005],
                       zaxis=[float(np.cos(angle)), float(np.sin(angle)), 0.0], group=4)
-            root.sensor.add("rangefinder", name=name, site=name)
+            root.sensor.add("rangefinder", name=name, site=name, cutoff=scenario.max_range)
     return root

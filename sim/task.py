@@ -56,9 +56,13 @@ class NavigationTask(control.Task):
     """Drive the disc robot to the goal among the scenario's obstacles.
 
     Observations (all in the world frame): ``position``, ``velocity``, ``goal``,
-    ``time``, ``ray_ranges`` (12 x N), ``sector_ranges`` (12), ``sector_occupied`` (12,
-    Vs from the rangefinders or from the paper's virtual sensors), ``obstacle_positions``
-    (M x 2, the map at this instant). Action: the planar velocity command (vx, vy),
+    ``time``, ``ray_ranges`` (12 x N, -1 for no hit), ``sector_ranges`` (12, ``inf``
+    where nothing is sensed), ``sector_occupied`` (12, Vs from the rangefinders or from
+    the paper's virtual sensors), and the prior map the perception mode gives:
+    ``prior_centers`` (K x 2), ``prior_radii`` (K), ``prior_moving`` (K). Under
+    ``perception = "all"`` the prior is every obstacle at this instant, and
+    ``obstacle_positions`` (M x 2) is there too; otherwise nothing else about the
+    obstacles is observed. Action: the planar velocity command (vx, vy),
     clipped to ``max_speed``. Reward: 1 once the goal is reached, else 0.
     """
 
@@ -161,6 +165,11 @@ class NavigationTask(control.Task):
         self._was_close = np.zeros(len(self.scenario.obstacles), dtype=bool)
         self._best_dist = float("inf")
         self._goal = (float(self.scenario.goal[0]), float(self.scenario.goal[1]))
+        given = self.scenario.prior_obstacles()
+        motion = self.scenario.motion
+        self._prior_centers = motion.center0[given].copy()
+        self._prior_radii = motion.radii[given].copy()
+        self._prior_moving = motion.moving[given].copy()
         self._best_time = 0.0
         # The motion laws depend on time alone: evaluate them for every physics step of
         # the episode at once, vectorised over steps and obstacles.
@@ -210,7 +219,13 @@ class NavigationTask(control.Task):
         obs["ray_ranges"] = physics.ray_ranges()
         obs["sector_ranges"] = ranges
         obs["sector_occupied"] = occupied
-        obs["obstacle_positions"] = physics.obstacle_positions()
+        if self.scenario.perception == "all":
+            obs["prior_centers"] = physics.obstacle_positions().copy()
+            obs["obstacle_positions"] = obs["prior_centers"]
+        else:
+            obs["prior_centers"] = self._prior_centers
+        obs["prior_radii"] = self._prior_radii
+        obs["prior_moving"] = self._prior_moving
         return obs
 
     def get_reward(self, physics: NavigationPhysics) -> float:

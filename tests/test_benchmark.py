@@ -7,7 +7,7 @@ import pytest
 from scripts.benchmark import TIMING, read_rows, run_sweep, suite_tasks
 from sim.episode import run_episode
 
-TASKS = [(suite, name, world, planner, 0)
+TASKS = [(suite, name, world, planner, 0, "static")
          for suite, name, world in suite_tasks("paper", 0) + suite_tasks("static", 1)
          for planner in ("pso-mfb", "oda-only")]
 
@@ -26,10 +26,11 @@ def test_one_row_per_episode_with_the_summary_values(swept, static_scenario):
     row = next(r for r in rows if r["scenario"] == "paper-static" and r["planner"] == "pso-mfb")
     s = run_episode(static_scenario, seed=0, planner="pso-mfb").summary()
     assert float(row["path_length"]) == s["path_length"]
+    assert float(row["length_to_goal"]) == s["length_to_goal"] > s["path_length"]
     assert row["outcome"] == s["outcome"] and float(row["min_clearance"]) == s["min_clearance"]
     assert float(row["optimum"]) == pytest.approx(14.5249, abs=1e-3)
-    assert float(row["length_ratio"]) == pytest.approx(s["path_length"] / float(row["optimum"]))
-    assert float(row["fitness"]) == pytest.approx(1 / (s["path_length"] + 0.001))
+    assert float(row["length_ratio"]) == pytest.approx(s["length_to_goal"] / float(row["optimum"]))
+    assert float(row["fitness"]) == pytest.approx(1 / (s["length_to_goal"] + 0.001))
     dyn = next(r for r in rows if r["scenario"] == "paper-dynamic")
     assert dyn["optimum"] == "" and dyn["length_ratio"] == ""
 

@@ -102,8 +102,11 @@ def test_dm_env_interface(dynamic_scenario):
     assert spec.shape == (2,) and np.all(spec.maximum == dynamic_scenario.max_speed)
     ts = env.reset()
     assert ts.first()
-    assert set(ts.observation) >= {"position", "velocity", "goal", "ray_ranges",
-                                   "sector_occupied", "sector_ranges", "obstacle_positions"}
+    assert set(ts.observation) == {"time", "position", "velocity", "goal", "ray_ranges",
+                                   "sector_occupied", "sector_ranges", "prior_centers",
+                                   "prior_radii", "prior_moving"}
+    env_all, _ = make_environment(dynamic_scenario.with_planner(perception="all"))
+    assert "obstacle_positions" in env_all.reset().observation
     assert ts.observation["ray_ranges"].shape == (12, dynamic_scenario.rays_per_sector)
     ts = env.step(np.array([np.nan, 10.0]))  # non-finite -> 0, speed capped
     assert np.all(np.isfinite(ts.observation["position"]))

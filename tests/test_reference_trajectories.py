@@ -2,7 +2,7 @@
 
 ``tests/data/reference_trajectories.json`` holds the SHA-256 of the float64 ``[t, x, y]``
 trajectory of each episode, recorded before the packages were reorganised; any change
-of behaviour under the paper's idealisation shows here.
+of behaviour under the paper's idealisation (``perception = "all"``) shows here.
 """
 
 import hashlib
@@ -21,7 +21,7 @@ REFERENCE = json.loads((ROOT / "tests" / "data" / "reference_trajectories.json")
 def test_trajectory_is_bit_identical(key, static_scenario, dynamic_scenario):
     scene, planner, seed = key.split("/")
     scenario = static_scenario if scene == "paper_static" else dynamic_scenario
-    episode = run_episode(scenario, seed=int(seed), planner=planner)
+    episode = run_episode(scenario, seed=int(seed), planner=planner, perception="all")
     traj = np.ascontiguousarray(episode.trajectory())
     assert episode.outcome == REFERENCE[key]["outcome"]
     assert len(traj) == REFERENCE[key]["steps"]

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from planners.registry import PLANNERS
+from planners.registry import PERCEPTIONS, PLANNERS
 from psomfb.params import PlannerParams
 from world.motion import MOTIONS, Obstacle, ObstacleMotion
 
@@ -47,18 +47,23 @@ class Scenario:
     bounds: np.ndarray
     obstacles: tuple[Obstacle, ...]
     source: str = ""
+    perception: str = "static"
+    max_range: float = 4.0
+    arena_given: bool = False
     motion: ObstacleMotion = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         """Precompute the vectorised motion laws."""
         object.__setattr__(self, "motion", ObstacleMotion(self.obstacles))
 
-    def with_planner(self, algorithm: str | None = None, seed: int | None = None) -> Scenario:
-        """A copy with the planner algorithm and/or seed overridden (``--planner``, ``--seed``).
+    def with_planner(self, algorithm: str | None = None, seed: int | None = None,
+                     perception: str | None = None) -> Scenario:
+        """A copy with the planner, seed or perception overridden (the command-line flags).
 
         Args:
             algorithm: planner name, or None to keep the file's.
             seed: planner seed, or None to keep the file's.
+            perception: ``[perception] prior``, or None to keep the file's.
 
         Returns:
             The new scenario.
@@ -70,7 +75,38 @@ class Scenario:
         kwargs["planner"] = params
         if seed is not None:
             kwargs["seed"] = seed
+        if perception is not None:
+            kwargs["perception"] = perception
         return Scenario(**kwargs)
+
+    def prior_obstacles(self) -> np.ndarray:
+        """Which obstacles the planner is given as its map, by the perception mode.
+
+        Returns:
+            (M,) bool: every obstacle under ``"all"``, the static ones under
+            ``"static"``, none under ``"none"``.
+        """
+        if self.perception == "all":
+            return np.ones(len(self.obstacles), dtype=bool)
+        if self.perception == "static":
+            return ~self.motion.moving
+        return np.zeros(len(self.obstacles), dtype=bool)
+
+    def known_bounds(self) -> np.ndarray:
+        """The arena as the robot is told it.
+
+        ``[arena] bounds`` when the file gives them; otherwise the box around the start,
+        the goal and the obstacles of the prior map (their positions at t = 0), 1 m
+        larger: never the positions of obstacles the robot has not been told about.
+
+        Returns:
+            (4,) ``[xmin, ymin, xmax, ymax]``.
+        """
+        if self.arena_given:
+            return self.bounds
+        known = self.motion.center0[self.prior_obstacles()]
+        pts = np.vstack([self.start, self.goal, known])
+        return np.concatenate([pts.min(axis=0) - 1.0, pts.max(axis=0) + 1.0])
 
 
 # ----------------------------------------------------------------------------- loading
@@ -168,9 +204,11 @@ def _kind(value: Any) -> str:
             int: "an integer", float: "a float"}.get(type(value), type(value).__name__)
 
 
-_TOP = {"name", "description", "robot", "sensing", "planner", "sim", "obstacles", "arena"}
+_TOP = {"name", "description", "robot", "sensing", "planner", "sim", "obstacles", "arena",
+        "perception"}
 _ROBOT = {"start", "goal", "radius", "max_speed", "goal_tolerance"}
-_SENSING = {"range", "rays_per_sector", "mode"}
+_SENSING = {"range", "rays_per_sector", "mode", "max_range"}
+_PERCEPTION = {"prior"}
 _SIM = {"timestep", "control_period", "time_limit"}
 _OBSTACLE_KEYS = {
     "static": {"center", "radius", "motion"},
@@ -278,6 +316,19 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
     if mode not in SENSING_MODES:
         raise _fail(where, "sensing.mode",
                     f"unknown mode {mode!r} (choose from {', '.join(SENSING_MODES)})")
+    max_range = sensing.number("max_range", 4.0, positive=True)
+    if max_range < radius + sensing_range:
+        raise _fail(where, "sensing.max_range",
+                    f"must be >= robot.radius + sensing.range = {radius + sensing_range:g}, "
+                    f"got {max_range:g}")
+    if max_range > 100.0:
+        raise _fail(where, "sensing.max_range", f"must be <= 100, got {max_range:g}")
+
+    perception = _Reader(where, data.get("perception", {}), "perception.", _PERCEPTION)
+    prior = perception.string("prior", "static")
+    if prior not in PERCEPTIONS:
+        raise _fail(where, "perception.prior",
+                    f"unknown prior {prior!r} (choose from {', '.join(PERCEPTIONS)})")
 
     params, seed = _planner(where, data.get("planner", {}))
 
@@ -320,7 +371,8 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
         max_speed=max_speed, goal_tolerance=goal_tol, sensing_range=sensing_range,
         rays_per_sector=rays, sensing_mode=mode, planner=params, seed=seed,
         timestep=timestep, control_period=control, time_limit=time_limit, bounds=bounds,
-        obstacles=obstacles, source=where,
+        obstacles=obstacles, source=where, perception=prior, max_range=max_range,
+        arena_given="arena" in data,
     )
 
 

@@ -1,0 +1,184 @@
+"""Honest perception: the planner knows only what the robot is told and senses."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from perception.belief import BeliefMap
+from psomfb.navigator import Observation
+from psomfb.sectors import ray_bearings
+from sim.episode import make_environment, run_episode
+from sim.kinematic import cast_rays
+from sim.navigation import robot_observation
+from tests.helpers import write_scenario
+from world.scenario import load_scenario
+
+STATIC = [{"center": (4.0, 3.5), "radius": 0.5}, {"center": (6.5, 6.0), "radius": 0.6}]
+# Both start inside the bats' first window but beyond the short sensor's reach.
+MOVER = {"center": (3.0, 2.8), "radius": 0.3, "motion": "linear", "speed": 0.05,
+         "heading_deg": 90.0}
+FAR_STATIC = {"center": (3.0, 2.8), "radius": 0.4}
+
+
+def _first_in_range(summary, scenario, index):
+    """First time the robot's centre is within max_range of obstacle ``index``'s surface."""
+    traj = np.array(summary["trajectory"])
+    centres = scenario.motion.track(traj[:, 0])[:, index]
+    gap = np.linalg.norm(centres - traj[:, 1:], axis=1) - scenario.motion.radii[index]
+    hit = np.flatnonzero(gap <= scenario.max_range)
+    assert len(hit), "the obstacle never came within range: the test shows nothing"
+    return traj[hit[0], 0]
+
+
+def _prefix_equal(a, b, t):
+    a, b = np.array(a["trajectory"]), np.array(b["trajectory"])
+    n = int(np.sum(a[:, 0] < t))
+    return n > 10 and np.array_equal(a[:n], b[:n])
+
+
+def _pair(tmp_path, base, extra_obstacle, prior, planner):
+    # A short sensor (max_range just above r_MR + SR) leaves the obstacle unseen while it
+    # is already inside the 2 m window the bats fly in: a leak would show.
+    extra = f'[perception]\nprior = "{prior}"\n[sensing]\nmax_range = 1.2\n'
+    a = load_scenario(write_scenario(tmp_path, "a.toml", start=(1.0, 1.0), goal=(9.0, 9.0),
+                                     obstacles=base, extra=extra))
+    b = load_scenario(write_scenario(tmp_path, "b.toml", start=(1.0, 1.0), goal=(9.0, 9.0),
+                                     obstacles=base + [extra_obstacle], extra=extra))
+    sa = run_episode(a, seed=3, planner=planner).summary()
+    sb = run_episode(b, seed=3, planner=planner).summary()
+    return b, sa, sb
+
+
+@pytest.mark.parametrize("planner", ["pso-mfb", "pso-mfb-global"])
+def test_static_prior_an_unseen_mover_changes_nothing(tmp_path, planner):
+    b, without, with_mover = _pair(tmp_path, STATIC, MOVER, "static", planner)
+    t_seen = _first_in_range(with_mover, b, len(STATIC))
+    assert t_seen > 1.0
+    assert _prefix_equal(without, with_mover, t_seen)
+    # the same pair under the paper's idealisation differs long before: the test has teeth
+    b, without, with_mover = _pair(tmp_path, STATIC, MOVER, "all", planner)
+    assert not _prefix_equal(without, with_mover, t_seen)
+
+
+@pytest.mark.parametrize("planner", ["pso-mfb", "pso-mfb-global"])
+def test_no_prior_a_static_obstacle_out_of_range_changes_nothing(tmp_path, planner):
+    b, without, with_it = _pair(tmp_path, STATIC, FAR_STATIC, "none", planner)
+    t_seen = _first_in_range(with_it, b, len(STATIC))
+    assert t_seen > 1.0
+    assert _prefix_equal(without, with_it, t_seen)
+    b, without, with_it = _pair(tmp_path, STATIC, FAR_STATIC, "static", planner)
+    assert not _prefix_equal(without, with_it, t_seen)
+
+
+def test_observation_holds_only_what_a_robot_has():
+    names = {f.name for f in dataclasses.fields(Observation)}
+    assert names == {"time", "position", "velocity", "goal", "prior_centers", "prior_radii",
+                     "prior_moving", "sector_occupied", "sector_ranges", "ray_ranges"}
+
+
+def test_static_prior_gives_the_static_obstacles_only(dynamic_scenario, tmp_path):
+    path = write_scenario(tmp_path, obstacles=STATIC + [MOVER])
+    scenario = load_scenario(path)
+    env, _ = make_environment(scenario)
+    ts = env.reset()
+    assert "obstacle_positions" not in ts.observation
+    obs = robot_observation(ts.observation)
+    assert np.array_equal(obs.prior_centers, np.array([s["center"] for s in STATIC]))
+    assert not obs.prior_moving.any()
+    none = load_scenario(write_scenario(tmp_path, "n.toml", obstacles=STATIC + [MOVER],
+                                        extra='[perception]\nprior = "none"\n'))
+    env, _ = make_environment(none)
+    assert len(robot_observation(env.reset().observation).prior_radii) == 0
+
+
+def test_default_bounds_come_from_what_the_robot_is_told(tmp_path):
+    far = {"center": (30.0, -20.0), "radius": 0.3, "motion": "linear", "speed": 0.1,
+           "heading_deg": 0.0}
+    a = load_scenario(write_scenario(tmp_path, "a.toml", obstacles=STATIC))
+    b = load_scenario(write_scenario(tmp_path, "b.toml", obstacles=STATIC + [far]))
+    assert np.array_equal(a.known_bounds(), b.known_bounds())
+    assert not np.array_equal(b.with_planner(perception="all").known_bounds(), a.known_bounds())
+
+
+def test_rays_report_no_hit_beyond_max_range(tmp_path):
+    for max_range in (2.0, 4.0):
+        path = write_scenario(tmp_path, start=(5.0, 5.0), goal=(9.0, 9.0),
+                              obstacles=[{"center": (8.3, 5.0), "radius": 0.3}],
+                              extra=f"[sensing]\nmax_range = {max_range}\n")
+        env, _ = make_environment(load_scenario(path))
+        rays = env.reset().observation["ray_ranges"]
+        # the obstacle's surface is 3.0 m away, at bearing 0 (first and last sector)
+        assert (rays[0, 0] == -1.0) == (max_range < 3.0)
+        assert np.all((rays == -1.0) | (rays < max_range))
+        geometric = cast_rays(np.array([5.0, 5.0]), np.array([[1.0, 0.0]]),
+                              np.array([[8.3, 5.0]]), np.array([0.3]), max_range)
+        assert (geometric[0] == -1.0) == (max_range < 3.0)
+
+
+def _watch(tmp_path, mover, seconds, max_range=4.0, static=()):
+    """Robot standing still; the belief map fed with MuJoCo's rays each tick."""
+    path = write_scenario(tmp_path, start=(5.0, 5.0), goal=(9.0, 9.0),
+                          obstacles=list(static) + [mover],
+                          extra=f"[sensing]\nmax_range = {max_range}\n")
+    scenario = load_scenario(path)
+    env, _ = make_environment(scenario)
+    belief = BeliefMap(scenario.rays_per_sector, scenario.max_range)
+    ts = env.reset()
+    rows = []
+    for _ in range(int(seconds / scenario.control_period)):
+        obs = robot_observation(ts.observation)
+        belief.update(obs)
+        truth = env.physics.obstacle_positions()[-1].copy()
+        rows.append((obs.time, belief.sensed, belief.sensed_fixes, truth,
+                     scenario.motion.velocities(obs.time)[-1]))
+        ts = env.step(np.zeros(2))
+    return scenario, rows
+
+
+@pytest.mark.parametrize("mover", [
+    {"center": (7.5, 2.0), "radius": 0.3, "motion": "linear", "speed": 0.2,
+     "heading_deg": 110.0},
+    {"center": (8.0, 5.0), "radius": 0.35, "motion": "circular", "speed": 0.2,
+     "orbit_center": (6.5, 5.0)},
+])
+def test_tracks_follow_movers_seen_by_mujoco_rays(tmp_path, mover):
+    _, rows = _watch(tmp_path, mover, 12.0)
+    pos_err, vel_err = [], []
+    for _, sensed, fixes, truth, velocity in rows:
+        if len(sensed.radii) == 1 and fixes[0] >= 6:
+            pos_err.append(np.linalg.norm(sensed.centers[0] - truth))
+            vel_err.append(np.linalg.norm(sensed.velocities[0] - velocity) / mover["speed"])
+    assert len(pos_err) > 100
+    assert max(pos_err) < 0.05
+    assert np.percentile(vel_err, 95) < 0.10
+
+
+def test_a_hidden_mover_is_not_believed_until_a_ray_reaches_it(tmp_path):
+    wall = {"center": (6.5, 5.0), "radius": 0.6}
+    mover = {"center": (8.0, 4.7), "radius": 0.3, "motion": "linear", "speed": 0.3,
+             "heading_deg": 90.0}
+    scenario, rows = _watch(tmp_path, mover, 8.0, static=[wall])
+    b = scenario.motion
+    bearings = ray_bearings(scenario.rays_per_sector).ravel()
+    dirs = np.stack([np.cos(bearings), np.sin(bearings)], axis=1)
+    first_visible = None
+    for t, sensed, _, truth, _ in rows:
+        wall_only = cast_rays(scenario.start, dirs, b.center0[:1], b.radii[:1], 4.0)
+        both = cast_rays(scenario.start, dirs, np.vstack([b.center0[:1], truth[None]]),
+                         b.radii, 4.0)
+        reached = bool(np.any(both != wall_only))
+        believed = bool(len(sensed.radii)) and np.min(
+            np.linalg.norm(sensed.centers - truth, axis=1)) < 0.5
+        if first_visible is None and reached:
+            first_visible = t
+        if first_visible is None:
+            assert not believed, t
+    assert first_visible is not None and first_visible > 1.0
+    assert any(len(s.radii) for t, s, *_ in rows if t > first_visible + 0.5)
+
+
+def test_paper_static_scene_with_no_prior(static_scenario):
+    s = run_episode(static_scenario, seed=0, perception="none").summary()
+    assert s["outcome"] == "goal" and s["collisions"] == 0
+    assert s["perception"] == "none" and s["tracking"]["detected"] >= 5
