@@ -8,6 +8,8 @@
   <option timestep="0.005" integrator="implicitfast"/>
   <default>
     <joint damping="0.5" armature="0.01"/>
+    <!-- kv = mass / lag and forcerange = +-mass * max_accel are set per scenario by
+         sim/scene.py from [dynamics]; these are the ideal profile's values. -->
     <velocity kv="100" forcelimited="true" forcerange="-40 40"/>
   </default>
   <worldbody>
@@ -16,7 +18,7 @@
       <joint name="slide_y" type="slide" axis="0 1 0" limited="false"/>
       <!-- radius is set from the scenario; mass fixed, inertia from the shape -->
       <geom name="body" type="cylinder" size="0.3 0.1" mass="5" rgba="0.15 0.45 0.85 1"
-            contype="1" conaffinity="2" friction="0 0 0"/>
+            contype="1" conaffinity="2" friction="0.5 0.005 0.0001" solref="0.01 1"/>
       <site name="centre" pos="0 0 0" size="0.02" rgba="1 1 1 1"/>
     </body>
   </worldbody>

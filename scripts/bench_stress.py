@@ -2,10 +2,12 @@
 """Stress run (make bench): many random dynamic episodes in MuJoCo, checked step by step.
 
 For each episode: does it end with one of the four outcomes within its time limit; did
-the robot ever overlap an obstacle (by the contract's geometric rule, recomputed from
-the trajectory) without MuJoCo reporting the collision ("undetected"); did MuJoCo's
-contacts and the rule disagree on any step; did anything crash. Writes
-logs/bench_stress.json.
+the robot ever overlap an obstacle without the testbed reporting the collision
+("undetected": the contract's rule recomputed independently from the trajectory, on a
+grid four times finer than the physics step, the robot interpolated between its
+samples and the obstacles placed by their motion laws); how many collisions only the
+continuous rule caught (between two steps); did MuJoCo's contacts and the rule disagree
+on any step; did anything crash. Writes logs/bench_stress.json.
 """
 
 from __future__ import annotations
@@ -29,27 +31,32 @@ from bench.worlds import WorldSpec, random_world, world_scenario  # noqa: E402
 from planners.registry import PLANNERS  # noqa: E402
 from sim.episode import run_episode  # noqa: E402
 from sim.outputs import write_json_atomic  # noqa: E402
+from world.realism import PROFILES  # noqa: E402
 
 OUTCOMES = ("goal", "collision", "timeout", "stuck")
 
 
-def one(seed: int, planner: str = "pso-mfb") -> dict:
+def one(seed: int, planner: str = "pso-mfb", profile: str = "ideal") -> dict:
     """Run and check one random dynamic episode."""
     rng = np.random.default_rng(seed)
     spec = WorldSpec(obstacles=int(rng.integers(4, 11)), dynamic=float(rng.uniform(0.5, 1.0)),
                      speed=(0.05, 0.3), time_limit=60.0)
     try:
-        scenario = world_scenario(random_world(spec, seed))
+        scenario = world_scenario(random_world(spec, seed)).with_planner(profile=profile)
         s = run_episode(scenario, seed=seed, planner=planner).summary()
     except Exception:  # a crash is a finding, not the end of the sweep
         return {"seed": seed, "crash": traceback.format_exc(limit=3)}
     traj = np.array(s["trajectory"])
     undetected = 0
-    if len(scenario.obstacles):
-        gaps = scenario.motion.clearances(traj[:, 0], traj[:, 1:], scenario.robot_radius)
+    if len(scenario.obstacles) and len(traj) > 1:
+        t = np.linspace(traj[0, 0], traj[-1, 0], 4 * (len(traj) - 1) + 1)
+        robot = np.column_stack([np.interp(t, traj[:, 0], traj[:, 1]),
+                                 np.interp(t, traj[:, 0], traj[:, 2])])
+        gaps = scenario.motion.clearances(t, robot, scenario.robot_radius)
         overlap = gaps.min(axis=1) < -1e-6
         undetected = int(overlap.any() and s["outcome"] != "collision")
-    return {"seed": seed, "outcome": s["outcome"], "undetected": undetected,
+    swept = sum(e["kind"] == "swept" for e in s["collision_events"])
+    return {"seed": seed, "outcome": s["outcome"], "undetected": undetected, "swept": swept,
             "mismatches": s["contact_mismatches"], "sim_time": s["sim_time"],
             "within_limit": s["sim_time"] <= scenario.time_limit + scenario.timestep,
             "warnings": s["mujoco_warnings"], "reason": s["reason"]}
@@ -61,12 +68,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=500)
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--planner", default="pso-mfb", choices=PLANNERS)
+    parser.add_argument("--profile", default="ideal", choices=PROFILES)
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_stress.json")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(one, range(args.episodes), [args.planner] * args.episodes,
-                             chunksize=4))
+                             [args.profile] * args.episodes, chunksize=4))
     wall = time.perf_counter() - t0
     crashes = [r for r in rows if "crash" in r]
     ok = [r for r in rows if "crash" not in r]
@@ -74,16 +82,20 @@ def main(argv: list[str] | None = None) -> int:
     report = {
         "episodes": len(rows), "planner": args.planner, "wall_time": wall,
         "outcomes": {k: outcomes.get(k, 0) for k in OUTCOMES},
+        "profile": args.profile,
         "undetected_collisions": sum(r["undetected"] for r in ok),
+        "caught_between_steps": sum(r["swept"] for r in ok),
         "contact_mismatch_steps": sum(r["mismatches"] for r in ok),
         "over_time_limit": sum(not r["within_limit"] for r in ok),
         "mujoco_warnings": sum(bool(r["warnings"]) for r in ok),
         "crashes": len(crashes), "crash_details": crashes[:5],
     }
-    print(f"stress: {len(rows)} random dynamic episodes, planner {args.planner}, in "
+    print(f"stress: {len(rows)} random dynamic episodes, planner {args.planner}, profile "
+          f"{args.profile}, in "
           f"{wall:.0f} s ({args.workers} workers)")
     print("outcomes: " + ", ".join(f"{k} {v}" for k, v in report["outcomes"].items()))
-    print(f"undetected collisions {report['undetected_collisions']}, contact/geometry "
+    print(f"undetected collisions {report['undetected_collisions']}, caught between steps "
+          f"{report['caught_between_steps']}, contact/rule "
           f"mismatch steps {report['contact_mismatch_steps']}, over time limit "
           f"{report['over_time_limit']}, episodes with MuJoCo warnings "
           f"{report['mujoco_warnings']}, crashes {report['crashes']}")

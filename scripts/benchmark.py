@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 
+from bench.ladder import RUNGS, on_rung  # noqa: E402
 from bench.worlds import WorldSpec, random_world, world_scenario  # noqa: E402
 from planners.registry import PERCEPTIONS, PLANNERS, is_oracle  # noqa: E402
 from planners.tangent_graph import shortest_path  # noqa: E402
@@ -31,9 +32,10 @@ from psomfb.objective import path_fitness  # noqa: E402
 from sim.episode import run_episode  # noqa: E402
 from world.scenario import load_scenario  # noqa: E402
 
-FIELDS = ["suite", "scenario", "planner", "perception", "seed", "outcome", "reason",
+FIELDS = ["suite", "scenario", "planner", "perception", "rung", "seed", "outcome", "reason",
           "path_length", "length_to_goal", "optimum", "length_ratio", "min_clearance",
-          "collisions", "sim_time", "wall_time", "planning_time", "fitness"]
+          "collisions", "sim_time", "wall_time", "planning_time", "fitness",
+          "swept_min_clearance", "contact_mismatches"]
 TIMING = ("wall_time", "planning_time")
 
 
@@ -41,6 +43,8 @@ def suite_tasks(suite: str, worlds: int) -> list[tuple[str, str, dict[str, Any] 
     """(suite, scenario name, world document or None for a paper file) of a suite."""
     if suite == "paper":
         return [("paper", "paper-static", None), ("paper", "paper-dynamic", None)]
+    if suite in ("paper-static", "paper-dynamic"):
+        return [("paper", suite, None)]
     if suite == "static":
         spec = WorldSpec(obstacles=8)
     elif suite == "dynamic":
@@ -54,16 +58,16 @@ def suite_tasks(suite: str, worlds: int) -> list[tuple[str, str, dict[str, Any] 
     return out
 
 
-def run_one(task: tuple[str, str, dict[str, Any] | None, str, int, str]) -> dict[str, Any]:
+def run_one(task: tuple) -> dict[str, Any]:
     """Run one episode and return its results row.
 
     Args:
-        task: ``(suite, scenario name, world or None, planner, seed, perception)``.
+        task: ``(suite, scenario name, world or None, planner, seed, perception, rung)``.
 
     Returns:
         The row (see :data:`FIELDS`); lengths are ``length_to_goal``, completed to the goal.
     """
-    suite, name, world, planner, seed, perception = task
+    suite, name, world, planner, seed, perception, rung = task
     if world is None:
         scenario = load_scenario(ROOT / "models" / "scenarios" / f"{name.replace('-', '_')}.toml")
     else:
@@ -73,10 +77,12 @@ def run_one(task: tuple[str, str, dict[str, Any] | None, str, int, str]) -> dict
         sp = shortest_path(scenario.start, scenario.goal, scenario.motion.center0,
                            scenario.motion.radii + scenario.robot_radius)
         optimum = None if sp is None else sp.length
+    scenario = on_rung(scenario, rung)
     s = run_episode(scenario, seed=seed, planner=planner, perception=perception).summary()
     ok = s["outcome"] == "goal"
     return {
         "suite": suite, "scenario": name, "planner": planner, "perception": perception,
+        "rung": rung,
         "seed": seed, "outcome": s["outcome"], "reason": s["reason"],
         "path_length": s["path_length"], "length_to_goal": s["length_to_goal"],
         "optimum": optimum,
@@ -85,12 +91,15 @@ def run_one(task: tuple[str, str, dict[str, Any] | None, str, int, str]) -> dict
         "sim_time": s["sim_time"], "wall_time": s["wall_time"],
         "planning_time": s["planning_time"],
         "fitness": path_fitness(s["length_to_goal"]) if ok else None,
+        "swept_min_clearance": s["swept_min_clearance"],
+        "contact_mismatches": s["contact_mismatches"],
     }
 
 
-def key(row: dict[str, Any]) -> tuple[str, str, str, int]:
+def key(row: dict[str, Any]) -> tuple[str, str, str, str, int]:
     """Identity of an episode in the results file."""
-    return (str(row["scenario"]), str(row["planner"]), str(row["perception"]), int(row["seed"]))
+    return (str(row["scenario"]), str(row["planner"]), str(row["perception"]),
+            str(row["rung"]), int(row["seed"]))
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
@@ -123,7 +132,7 @@ def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
     """Run the tasks not yet in ``out``; return all rows.
 
     Args:
-        tasks: ``(suite, scenario, world, planner, seed, perception)`` tuples.
+        tasks: ``(suite, scenario, world, planner, seed, perception, rung)`` tuples.
         out: the results CSV (read for resuming, rewritten after every episode).
         backend: ``"process"`` or ``"ray"``.
         workers: parallel episodes (process backend; Ray uses its cluster).
@@ -137,7 +146,7 @@ def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
 
     rows = read_rows(out)
     done = {key(r) for r in rows}
-    todo = [t for t in tasks if (t[1], t[3], t[5], t[4]) not in done]
+    todo = [t for t in tasks if (t[1], t[3], t[5], t[6], t[4]) not in done]
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), disable=not progress,
                desc="episodes", unit="ep")
     if backend == "ray":
@@ -170,21 +179,25 @@ def summarise(rows: list[dict[str, Any]]) -> str:
     def num(v: Any) -> float | None:
         return None if v in ("", None) else float(v)
 
-    lines = ["| suite | planner | perception | episodes | success | collisions "
+    lines = ["| suite | planner | perception | rung | episodes | success | collisions "
              "| mean length / optimum | mean length to goal (m) | mean planning (s) |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    groups: dict[tuple[str, str, str], list[dict]] = {}
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    groups: dict[tuple[str, str, str, int], list[dict]] = {}
+    rung_order = {name: i for i, name in enumerate(RUNGS)}
     for r in rows:
         where = r["scenario"] if r["suite"] == "paper" else r["suite"]
-        groups.setdefault((where, r["planner"], r["perception"]), []).append(r)
-    for (suite, planner, perception), rs in sorted(groups.items()):
+        groups.setdefault((where, r["planner"], r["perception"], rung_order[r["rung"]]),
+                          []).append(r)
+    rung_names = list(RUNGS)
+    for (suite, planner, perception, rung), rs in sorted(groups.items()):
         n = len(rs)
         succ = sum(r["outcome"] == "goal" for r in rs) / n
         coll = sum(r["outcome"] == "collision" for r in rs) / n
         ratios = [num(r["length_ratio"]) for r in rs if num(r["length_ratio"])]
         lengths = [num(r["length_to_goal"]) for r in rs if r["outcome"] == "goal"]
         plan = np.mean([num(r["planning_time"]) for r in rs])
-        head = f"| {suite} | {planner} | {perception} | {n} | {succ:.0%} | {coll:.0%} |"
+        head = (f"| {suite} | {planner} | {perception} | {rung_names[rung]} | {n} | {succ:.0%} "
+                f"| {coll:.0%} |")
         lines.append(head + (f" {np.mean(ratios):.4f} |" if ratios else " n/a |"))
         lines[-1] += (f" {np.mean(lengths):.3f} |" if lengths else " n/a |") + f" {plan:.3f} |"
     paper = [r for r in rows if r["scenario"] == "paper-static"]
@@ -230,6 +243,33 @@ def plots(rows: list[dict[str, Any]], folder: Path) -> list[Path]:
     return out
 
 
+def ladder_figure(rows: list[dict[str, Any]], folder: Path) -> Path:
+    """Success rate (goal, no collision) against the rung, one line per planner."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rungs = [r for r in RUNGS if any(row["rung"] == r for row in rows)]
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    for planner in sorted({r["planner"] for r in rows}):
+        rates = []
+        for rung in rungs:
+            rs = [r for r in rows if r["planner"] == planner and r["rung"] == rung]
+            rates.append(100.0 * sum(r["outcome"] == "goal" for r in rs) / max(len(rs), 1))
+        ax.plot(rungs, rates, marker="o", label=planner)
+    ax.set_ylabel("goal reached without collision (%)")
+    ax.set_xlabel("realism rung")
+    ax.set_title("realism ladder: dynamic worlds and the paper's dynamic scene")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = folder / "realism_ladder.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def path_figures(planners: list[str], folder: Path) -> list[Path]:
     """The paper scenes' executed paths, one line per planner (seed 0), as in Fig. 11-12."""
     import matplotlib
@@ -273,6 +313,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--suites", default="paper,static,dynamic")
     parser.add_argument("--perceptions", default=",".join(PERCEPTIONS),
                         help="perception modes to sweep (oracles run once, under 'all')")
+    parser.add_argument("--rungs", default="ideal",
+                        help=f"realism ladder rungs to sweep ({', '.join(RUNGS)})")
     parser.add_argument("--seeds", type=int, default=3, help="planner seeds per world")
     parser.add_argument("--paper-seeds", type=int, default=10, help="seeds on the paper scenes")
     parser.add_argument("--worlds", type=int, default=10, help="random worlds per suite")
@@ -284,6 +326,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     planners = [p for p in args.planners.split(",") if p]
     perceptions = [p for p in args.perceptions.split(",") if p]
+    rungs = [r for r in args.rungs.split(",") if r]
+    for r in rungs:
+        if r not in RUNGS:
+            parser.error(f"unknown rung {r!r} (choose from {', '.join(RUNGS)})")
     for p in perceptions:
         if p not in PERCEPTIONS:
             parser.error(f"unknown perception {p!r} (choose from {', '.join(PERCEPTIONS)})")
@@ -296,12 +342,15 @@ def main(argv: list[str] | None = None) -> int:
     for suite in [s for s in args.suites.split(",") if s]:
         for _, name, world in suite_tasks(suite, args.worlds):
             seeds = args.paper_seeds if suite == "paper" else args.seeds
-            tasks += [(suite, name, world, p, s, perc) for p in planners for s in range(seeds)
-                      for perc in perceptions if perc == "all" or not is_oracle(p)]
+            tasks += [(suite, name, world, p, s, perc, rung) for p in planners
+                      for s in range(seeds) for perc in perceptions for rung in rungs
+                      if perc == perceptions[0] or not is_oracle(p)]
     rows = run_sweep(tasks, args.out, args.backend, args.workers, args.ray_address,
                      not args.no_progress)
     print(summarise(rows))
     figures = plots(rows, args.out.parent)
+    if len(rungs) > 1:
+        figures.append(ladder_figure(rows, args.out.parent))
     if "paper" in args.suites.split(","):
         figures += path_figures(planners, args.out.parent)
     for p in figures:

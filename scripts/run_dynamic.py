@@ -22,6 +22,7 @@ from planners.registry import PERCEPTIONS, PLANNERS  # noqa: E402
 from sim.episode import run_loop, start_episode  # noqa: E402
 from sim.outputs import OutputPathError, check_output_path, write_json_atomic  # noqa: E402
 from sim.recorder import RerunRecorder  # noqa: E402
+from world.realism import PROFILES  # noqa: E402
 from world.scenario import SENSING_MODES, ScenarioError, load_scenario  # noqa: E402
 
 DEFAULT_SCENARIO = ROOT / "models" / "scenarios" / "paper_dynamic.toml"
@@ -51,6 +52,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--perception", choices=PERCEPTIONS,
                         help="what the planner knows without sensing it (overrides "
                              "[perception] prior): static (default), all, none")
+    parser.add_argument("--profile", choices=PROFILES,
+                        help="realism preset (overrides the file's profile; keys the file "
+                             "sets explicitly still win): ideal (default), realistic")
     parser.add_argument("--rrd", type=Path, help="Rerun recording (default logs/<name>.rrd)")
     parser.add_argument("--no-rrd", action="store_true", help="write no recording")
     parser.add_argument("--summary", type=Path, help="write the run summary as JSON")
@@ -73,7 +77,8 @@ def human_summary(summary: dict, rrd: Path | None) -> str:
     clear = summary["min_clearance"]
     lines = [
         f"{summary['scenario']}  planner {summary['planner']}  seed {summary['seed']}  "
-        f"sensing {summary['sensing']}  perception {summary['perception']}",
+        f"sensing {summary['sensing']}  perception {summary['perception']}  "
+        f"profile {summary['profile']}",
         f"outcome      {summary['outcome']}" + (f" ({summary['reason']})"
                                                  if summary["reason"] else ""),
         f"path length  {summary['path_length']:.3f} m   sim time {summary['sim_time']:.2f} s",
@@ -84,6 +89,10 @@ def human_summary(summary: dict, rrd: Path | None) -> str:
         if clear is not None else f"collisions   {summary['collisions']}",
         f"recording    {rrd}" if rrd else "recording    none (--no-rrd)",
     ]
+    if summary.get("contact_time"):
+        lines.insert(-1, f"contact      {summary['contact_time']:.3f} s in contact, max "
+                         f"penetration {summary['max_penetration'] * 1000:.1f} mm, peak force "
+                         f"{summary['peak_contact_force']:.1f} N")
     tracking = summary.get("tracking")
     if tracking and tracking["obstacles_in_range"]:
         delay = tracking["detection_delay_mean"]
@@ -115,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     except OutputPathError as exc:
         return fail(str(exc))
 
+    scenario = scenario.with_planner(profile=args.profile)
     episode = start_episode(scenario, args.seed, args.planner, args.sensing,
                             args.perception)
     recorder = None

@@ -86,6 +86,7 @@ class Episode:
         traj = self.trajectory()
         sim_time = float(traj[-1, 0]) if len(traj) else 0.0
         planned = [list(map(float, p)) for p in self.navigator.planned_path]
+        swept = set(log.swept_onsets)
         length = path_length(traj[:, 1:]) if len(traj) else 0.0
         rest = float(np.linalg.norm(self.scenario.goal - traj[-1, 1:])) if len(traj) else 0.0
         return {
@@ -108,12 +109,21 @@ class Episode:
             # extensions
             "sensing": self.task.sensing,
             "perception": self.scenario.perception,
+            "profile": self.scenario.profile,
+            "realism": dict(self.scenario.realism.__dict__),
+            "swept_min_clearance": (None if not np.isfinite(log.swept_min_clearance)
+                                    else log.swept_min_clearance),
+            "contact_time": log.contact_time,
+            "max_penetration": log.max_penetration,
+            "peak_contact_force": log.peak_contact_force,
             "length_to_goal": length + rest,
             "tracking": None if self.tracking is None else self.tracking.report(),
             "physics_steps": log.physics_steps,
             "control_ticks": self.ticks,
             "real_time_factor": sim_time / self.wall_time if self.wall_time > 0 else None,
-            "collision_events": [{"time": t, "obstacle": i} for t, i in log.contact_onsets],
+            "collision_events": [{"time": t, "obstacle": i,
+                                  "kind": "swept" if (t, i) in swept else "contact"}
+                                 for t, i in log.contact_onsets],
             "near_misses": [{"time": t, "obstacle": i, "clearance": c}
                             for t, i, c in log.near_misses],
             "contact_mismatches": len(log.mismatches),

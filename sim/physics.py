@@ -136,6 +136,28 @@ class NavigationPhysics(Physics):
         hit = self._geom_to_obstacle[other]
         return np.unique(hit[hit >= 0])
 
+    def robot_contact_depth_and_force(self) -> tuple[float, float]:
+        """Deepest penetration (m) and largest normal force (N) of the robot's contacts now.
+
+        Returns:
+            ``(penetration, force)``, both 0 without contact.
+        """
+        self._ensure_ids()
+        ncon = self._raw.ncon
+        if ncon == 0:
+            return 0.0, 0.0
+        robot = self._robot_geom
+        depth, force = 0.0, 0.0
+        wrench = np.zeros(6)
+        for i in range(ncon):
+            c = self._raw.contact[i]
+            if robot not in (c.geom1, c.geom2):
+                continue
+            depth = max(depth, -float(c.dist))
+            mujoco.mj_contactForce(self.model.ptr, self._raw, i, wrench)
+            force = max(force, abs(float(wrench[0])))
+        return depth, force
+
     def clearances(self) -> np.ndarray:
         """(M,) surface-to-surface distances from the robot to each obstacle (m)."""
         self._ensure_ids()

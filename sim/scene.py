@@ -16,6 +16,10 @@ MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 ROBOT_XML = MODEL_DIR / "disc_robot.xml"
 ROBOT_HALF_HEIGHT = 0.1
 OBSTACLE_HALF_HEIGHT = 0.25
+#: Contact parameters of robot and obstacles alike (MuJoCo takes the larger friction of a
+#: pair and mixes solref): rubber bumper on painted furniture, a stiff contact.
+CONTACT_FRICTION = [0.5, 0.005, 0.0001]
+CONTACT_SOLREF = [0.01, 1.0]
 
 
 def build_scene(scenario: Scenario) -> mjcf.RootElement:
@@ -32,7 +36,17 @@ def build_scene(scenario: Scenario) -> mjcf.RootElement:
     root.option.timestep = scenario.timestep
     robot = root.find("body", "robot")
     robot.pos = [scenario.start[0], scenario.start[1], ROBOT_HALF_HEIGHT]
-    root.find("geom", "body").size = [scenario.robot_radius, ROBOT_HALF_HEIGHT]
+    body = root.find("geom", "body")
+    body.size = [scenario.robot_radius, ROBOT_HALF_HEIGHT]
+    # The drive is the model's: mass, a velocity servo whose gain gives the time
+    # constant lag (m dv/dt = kv (u - v)), and force limits that cap the acceleration.
+    realism = scenario.realism
+    body.mass = realism.mass
+    force = realism.mass * realism.max_accel
+    for name in ("vx", "vy"):
+        actuator = root.find("actuator", name)
+        actuator.kv = realism.mass / realism.lag
+        actuator.forcerange = [-force, force]
     # Start the joints at zero: the body's pos carries the start position.
     lo, hi = scenario.bounds[:2], scenario.bounds[2:]
     centre = (lo + hi) / 2.0
@@ -49,6 +63,7 @@ def build_scene(scenario: Scenario) -> mjcf.RootElement:
                                        OBSTACLE_HALF_HEIGHT])
         body.add("geom", name=f"obstacle_{i}", type="cylinder",
                  size=[obstacle.radius, OBSTACLE_HALF_HEIGHT], contype=2, conaffinity=1,
+                 friction=CONTACT_FRICTION, solref=CONTACT_SOLREF,
                  rgba=[0.85, 0.3, 0.2, 1] if obstacle.motion != "static" else [0.4, 0.4, 0.45, 1])
     bearings = ray_bearings(scenario.rays_per_sector)
     for k in range(N_SECTORS):

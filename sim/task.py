@@ -1,9 +1,19 @@
-"""The navigation Task: obstacles move by the motion laws, the episode ends on an outcome."""
+"""The navigation Task: obstacles move by the motion laws, the episode ends on an outcome.
+
+Besides MuJoCo's contacts, every physics step is checked by the contract's continuous
+collision rule: the robot moves on the segment between its samples, each obstacle by
+its motion law, and the exact minimum distance over the step (closed form for the
+linear relative motion; for a circular obstacle its chord, with the sagitta
+``r_c (1 - cos(w dt / 2))`` taken off as the error bound) is compared with the radii
+sum. The sensors' noise, dropout and latency and the planner's latency are applied
+here too, from seeded generators, so every run repeats bit for bit.
+"""
 
 from __future__ import annotations
 
 import collections
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import mujoco
@@ -35,10 +45,17 @@ class EpisodeLog:
         near_misses: ``(time, obstacle index, clearance)`` each time the clearance to an
             obstacle fell below the near-miss distance (once per approach).
         mismatches: ``(time, mujoco_contact, geometric_collision)`` of every step where
-            MuJoCo's contacts and the contract's geometric rule disagreed, the robot
-            being farther than ``CONTACT_TOLERANCE`` from touching.
+            MuJoCo's contacts and the contract's continuous rule disagreed by more than
+            ``CONTACT_TOLERANCE``: a MuJoCo contact while the robot is clear of every
+            obstacle, or a dip below the radii sum between two steps that MuJoCo missed.
         physics_steps: number of physics steps taken.
         warnings: MuJoCo warning counts by name, at the end.
+        swept_min_clearance: the continuous minimum of the collision rule (m).
+        swept_onsets: ``(time, obstacle index)`` of collisions the continuous rule found
+            between two steps, where MuJoCo's contacts saw none (tunnelling).
+        contact_time: seconds with a MuJoCo robot-obstacle contact.
+        max_penetration: deepest MuJoCo contact penetration (m).
+        peak_contact_force: largest MuJoCo contact normal force (N).
     """
 
     times: list[float] = field(default_factory=list)
@@ -50,6 +67,11 @@ class EpisodeLog:
     mismatches: list[tuple[float, bool, bool]] = field(default_factory=list)
     physics_steps: int = 0
     warnings: dict[str, int] = field(default_factory=dict)
+    swept_min_clearance: float = float("inf")
+    swept_onsets: list[tuple[float, int]] = field(default_factory=list)
+    contact_time: float = 0.0
+    max_penetration: float = 0.0
+    peak_contact_force: float = 0.0
 
 
 class NavigationTask(control.Task):
@@ -89,11 +111,35 @@ class NavigationTask(control.Task):
     # ------------------------------------------------------------------ hooks
 
     def _place_obstacles(self, physics: NavigationPhysics, t: float) -> None:
-        k = int(round(t / self.scenario.timestep))
-        if k < len(self._track):
-            physics.set_obstacle_positions(self._track[k])
-        else:
-            physics.set_obstacle_positions(self.scenario.motion.positions(t))
+        # The motion laws at the step's nominal time k * timestep (MuJoCo's clock adds
+        # the step up and drifts in the last bits), computed per step: memory and time
+        # follow the episode, not the time limit.
+        k = round(t / self.scenario.timestep)
+        physics.set_obstacle_positions(self.scenario.motion.positions(k * self.scenario.timestep))
+
+    def _swept(self, p0: np.ndarray, p1: np.ndarray, c0: np.ndarray, c1: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous clearance over one step.
+
+        Returns:
+            (M,) the minimum surface distance over the step, and (M,) the fraction of
+            the step at which the distance first falls to the radii sum (where it does;
+            elsewhere the fraction of the minimum).
+        """
+        rel = c0 - p0
+        drift = (c1 - c0) - (p1 - p0)
+        dd = np.einsum("ij,ij->i", drift, drift)
+        rd = np.einsum("ij,ij->i", rel, drift)
+        safe = np.where(dd > 0.0, dd, 1.0)
+        s = np.where(dd > 0.0, np.clip(-rd / safe, 0.0, 1.0), 0.0)
+        closest = rel + s[:, None] * drift
+        dist = np.sqrt(np.einsum("ij,ij->i", closest, closest))
+        reach = self._radii_sum + self._sagitta
+        # |rel + s drift| = reach: the smaller root, the moment of entry
+        disc = rd ** 2 - dd * (np.einsum("ij,ij->i", rel, rel) - reach ** 2)
+        entry = np.where(dd > 0.0, (-rd - np.sqrt(np.maximum(disc, 0.0))) / safe, 0.0)
+        frac = np.where(dist < reach, np.clip(entry, 0.0, s), s)
+        return dist - reach, frac
 
     def _monitor(self, physics: NavigationPhysics) -> None:
         log = self.log
@@ -107,14 +153,41 @@ class NavigationTask(control.Task):
             log.clearances.append(float("inf"))
             self._check_goal(physics, p, t)
             return
+        centres = physics.obstacle_positions().copy()
+        if self._prev is None:
+            swept, frac = clear, np.zeros(len(clear))
+        else:
+            swept, frac = self._swept(self._prev[0], p, self._prev[1], centres)
+            swept = np.minimum(swept, clear)
+        t_prev = self._prev[2] if self._prev is not None else t
+        self._prev = (p, centres, t)
         lowest = float(clear.min())
         log.clearances.append(lowest)
         if lowest < log.min_clearance:
             log.min_clearance = lowest
+        lowest_swept = float(swept.min())
+        if lowest_swept < log.swept_min_clearance:
+            log.swept_min_clearance = lowest_swept
         touching = physics.robot_obstacle_contacts()
         mujoco_contact = touching.size > 0
-        if mujoco_contact != (lowest < 0.0) and abs(lowest) > CONTACT_TOLERANCE:
-            log.mismatches.append((t, mujoco_contact, lowest < 0.0))
+        if mujoco_contact:
+            log.contact_time += t - t_prev
+            depth, force = physics.robot_contact_depth_and_force()
+            log.max_penetration = max(log.max_penetration, depth)
+            log.peak_contact_force = max(log.peak_contact_force, force)
+        # Tunnelling: the continuous rule dips below the radii sum between two steps at
+        # neither of which MuJoCo reports the contact.
+        tunnel = np.zeros(0, dtype=int)
+        if lowest_swept < -CONTACT_TOLERANCE:
+            dipped = np.flatnonzero(swept < -CONTACT_TOLERANCE)
+            tunnel = np.setdiff1d(dipped, np.union1d(touching, self._touching))
+            for i in tunnel:
+                when = t_prev + float(frac[i]) * (t - t_prev)
+                log.swept_onsets.append((when, int(i)))
+                log.contact_onsets.append((when, int(i)))
+                log.mismatches.append((when, False, True))
+        if mujoco_contact and lowest > CONTACT_TOLERANCE:
+            log.mismatches.append((t, True, False))
         if lowest < self.near_miss or self._was_close.any():
             close = clear < self.near_miss
             for i in np.flatnonzero(close & ~self._was_close):
@@ -125,12 +198,17 @@ class NavigationTask(control.Task):
             for i in np.setdiff1d(touching, self._touching):
                 log.contact_onsets.append((t, int(i)))
             self._touching = touching
-        if mujoco_contact and self.outcome is None:
+        hit = int(touching[0]) if mujoco_contact else (int(tunnel[0]) if len(tunnel) else -1)
+        if hit >= 0 and self.outcome is None and self._end_on_contact:
             self.outcome = "collision"
-            self.first_collision_time = t
-            self.reason = f"robot touched obstacles[{int(touching[0])}] at t = {t:.3f} s"
+            when = t if mujoco_contact else log.swept_onsets[-len(tunnel)][0]
+            self.first_collision_time = when
+            how = "touched" if mujoco_contact else "passed through (between two steps)"
+            self.reason = f"robot {how} obstacles[{hit}] at t = {when:.3f} s"
             physics.halt = True
             return
+        if hit >= 0 and self.first_collision_time is None:
+            self.first_collision_time = log.contact_onsets[0][0]
         self._check_goal(physics, p, t)
 
     def _check_goal(self, physics: NavigationPhysics, p: np.ndarray, t: float) -> None:
@@ -171,31 +249,55 @@ class NavigationTask(control.Task):
         self._prior_radii = motion.radii[given].copy()
         self._prior_moving = motion.moving[given].copy()
         self._best_time = 0.0
-        # The motion laws depend on time alone: evaluate them for every physics step of
-        # the episode at once, vectorised over steps and obstacles.
-        n_steps = int(np.ceil(self.scenario.time_limit / self.scenario.timestep)) + 2
-        times = np.arange(n_steps) * self.scenario.timestep
-        self._track = self.scenario.motion.track(times)
+        motion_law = self.scenario.motion
+        self._radii_sum = motion_law.radii + self.scenario.robot_radius
+        # The error bound of a circular obstacle's chord over one step: its sagitta.
+        half_turn = np.abs(motion_law.omega) * self.scenario.timestep / 2.0
+        self._sagitta = np.where(motion_law.circular,
+                                 motion_law.orbit_radius * (1.0 - np.cos(half_turn)), 0.0)
+        self._prev = None
+        realism = self.scenario.realism
+        self._end_on_contact = realism.on_contact == "end"
+        period = self.scenario.control_period
+        self._sensor_delay = round(realism.sensing_latency / period)
+        self._command_delay = round(realism.planner_latency / period)
+        self._readings: deque = deque(maxlen=self._sensor_delay + 1)
+        self._commands: deque = deque([np.zeros(2)] * self._command_delay,
+                                      maxlen=self._command_delay + 1)
+        # The sensors' own random stream, independent of the planner's (same seed).
+        self._sensor_rng = np.random.default_rng(
+            np.random.SeedSequence(self.scenario.seed).spawn(1)[0])
         physics.substep_before = self._place_obstacles
         physics.substep_after = self._monitor
         physics.settle()
         self._monitor(physics)
 
     def before_step(self, action: np.ndarray, physics: NavigationPhysics) -> None:
-        """Apply the velocity command: non-finite values become 0, the speed is capped."""
+        """Apply the velocity command: non-finite values become 0, the speed is capped.
+
+        With ``[planner] latency`` of k control periods, the command applied now is the
+        one given k steps ago (zero before then): a decision acts ``latency`` after the
+        observation it was made from.
+        """
         physics.halt = False
         v = np.asarray(action, dtype=float).reshape(2)
         v = np.where(np.isfinite(v), v, 0.0)
         speed = float(np.hypot(v[0], v[1]))
         if speed > self.scenario.max_speed:
             v = v * (self.scenario.max_speed / speed)
-        physics.set_command(v)
+        self._commands.append(v)
+        physics.set_command(self._commands[0])
 
     def after_step(self, physics: NavigationPhysics) -> None:
         """Nothing to do: the per-step monitor already updated the episode."""
 
-    def sector_vector(self, physics: NavigationPhysics) -> tuple[np.ndarray, np.ndarray]:
+    def sector_vector(self, physics: NavigationPhysics, rays: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
         """Vs and the nearest range per sector, by the configured sensing.
+
+        Args:
+            physics: the physics.
+            rays: (12, N) readings to use (default: the rangefinders' now).
 
         Returns:
             ``(occupied, ranges)``, both (12,).
@@ -205,18 +307,40 @@ class NavigationTask(control.Task):
                 physics.robot_position(), physics.obstacle_positions(),
                 physics.obstacle_radii, self.scenario.robot_radius,
                 self.scenario.sensing_range)
-        ranges = physics.sector_ranges(self.detect_limit)
+        rays = physics.ray_ranges() if rays is None else rays
+        valid = (rays >= 0.0) & (rays < self.detect_limit)
+        ranges = np.where(valid, rays, np.inf).min(axis=1)
         return np.isfinite(ranges), ranges
 
+    def _read_sensors(self, physics: NavigationPhysics
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Read this tick's rays, with noise and dropout; return the readings delivered now.
+
+        Every ray draws its noise and its dropout each tick, whatever it reads, so the
+        stream of draws (and with it the run) is the same for the same seed.
+        """
+        realism = self.scenario.realism
+        rays = physics.ray_ranges()
+        if realism.noise_std > 0.0 or realism.dropout > 0.0:
+            noise = self._sensor_rng.normal(0.0, realism.noise_std, rays.shape)
+            lost = self._sensor_rng.random(rays.shape) < realism.dropout
+            hit = rays >= 0.0
+            noisy = np.maximum(rays + noise, 0.0)
+            noisy = np.where(noisy < self.scenario.max_range, noisy, -1.0)
+            rays = np.where(hit & ~lost, noisy, -1.0)
+        occupied, ranges = self.sector_vector(physics, rays)
+        self._readings.append((rays, ranges, occupied))
+        return self._readings[0]
+
     def get_observation(self, physics: NavigationPhysics) -> collections.OrderedDict:
-        """The observation dict (see the class docstring)."""
-        occupied, ranges = self.sector_vector(physics)
+        """The observation dict (see the class docstring); called once per control tick."""
+        rays, ranges, occupied = self._read_sensors(physics)
         obs = collections.OrderedDict()
         obs["time"] = np.array(physics.data.time)
         obs["position"] = physics.robot_position()
         obs["velocity"] = physics.robot_velocity()
         obs["goal"] = self.scenario.goal.copy()
-        obs["ray_ranges"] = physics.ray_ranges()
+        obs["ray_ranges"] = rays
         obs["sector_ranges"] = ranges
         obs["sector_occupied"] = occupied
         if self.scenario.perception == "all":
@@ -242,8 +366,17 @@ class NavigationTask(control.Task):
         return specs.BoundedArray((2,), np.float64, -s, s, name="velocity")
 
     def observation_spec(self, physics: NavigationPhysics) -> collections.OrderedDict:
-        """Array specs of :meth:`get_observation`."""
-        obs = self.get_observation(physics)
+        """Array specs of :meth:`get_observation` (reads nothing, draws nothing)."""
+        n = len(self._prior_radii) if hasattr(self, "_prior_radii") else int(
+            (self.scenario.prior_obstacles()).sum())
+        obs = collections.OrderedDict(
+            time=np.zeros(()), position=np.zeros(2), velocity=np.zeros(2), goal=np.zeros(2),
+            ray_ranges=np.zeros((12, self.scenario.rays_per_sector)),
+            sector_ranges=np.zeros(12), sector_occupied=np.zeros(12, dtype=bool),
+            prior_centers=np.zeros((n, 2)), prior_radii=np.zeros(n),
+            prior_moving=np.zeros(n, dtype=bool))
+        if self.scenario.perception == "all":
+            obs["obstacle_positions"] = np.zeros((len(self.scenario.obstacles), 2))
         return collections.OrderedDict(
             (k, specs.Array(np.shape(v), np.asarray(v).dtype, name=k)) for k, v in obs.items())
 

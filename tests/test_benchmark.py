@@ -7,7 +7,7 @@ import pytest
 from scripts.benchmark import TIMING, read_rows, run_sweep, suite_tasks
 from sim.episode import run_episode
 
-TASKS = [(suite, name, world, planner, 0, "static")
+TASKS = [(suite, name, world, planner, 0, "static", "ideal")
          for suite, name, world in suite_tasks("paper", 0) + suite_tasks("static", 1)
          for planner in ("pso-mfb", "oda-only")]
 

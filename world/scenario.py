@@ -14,6 +14,7 @@ import numpy as np
 from planners.registry import PERCEPTIONS, PLANNERS
 from psomfb.params import PlannerParams
 from world.motion import MOTIONS, Obstacle, ObstacleMotion
+from world.realism import CONTACT_RULES, PROFILES, Realism, resolve
 
 __all__ = ["MOTIONS", "Obstacle", "ObstacleMotion", "Scenario", "ScenarioError",
            "load_scenario", "parse_scenario"]
@@ -50,20 +51,26 @@ class Scenario:
     perception: str = "static"
     max_range: float = 4.0
     arena_given: bool = False
+    profile: str = "ideal"
+    realism_keys: tuple[tuple[str, Any], ...] = ()
+    realism: Realism = field(init=False, repr=False, compare=False)
     motion: ObstacleMotion = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         """Precompute the vectorised motion laws."""
         object.__setattr__(self, "motion", ObstacleMotion(self.obstacles))
+        object.__setattr__(self, "realism", resolve(self.profile, dict(self.realism_keys)))
 
     def with_planner(self, algorithm: str | None = None, seed: int | None = None,
-                     perception: str | None = None) -> Scenario:
-        """A copy with the planner, seed or perception overridden (the command-line flags).
+                     perception: str | None = None, profile: str | None = None) -> Scenario:
+        """A copy with the planner, seed, perception or profile overridden (the flags).
 
         Args:
             algorithm: planner name, or None to keep the file's.
             seed: planner seed, or None to keep the file's.
             perception: ``[perception] prior``, or None to keep the file's.
+            profile: ``profile``, or None to keep the file's (keys the file sets
+                explicitly still override the profile).
 
         Returns:
             The new scenario.
@@ -71,12 +78,31 @@ class Scenario:
         params = self.planner
         if algorithm is not None:
             params = PlannerParams(**{**params.__dict__, "algorithm": algorithm})
-        kwargs = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "motion"}
+        kwargs = {k: getattr(self, k) for k in self.__dataclass_fields__
+                  if k not in ("motion", "realism")}
+        if profile is not None:
+            kwargs["profile"] = profile
         kwargs["planner"] = params
         if seed is not None:
             kwargs["seed"] = seed
         if perception is not None:
             kwargs["perception"] = perception
+        return Scenario(**kwargs)
+
+    def with_realism(self, profile: str, keys: dict[str, Any]) -> Scenario:
+        """A copy under another profile, with exactly these explicit realism keys.
+
+        Args:
+            profile: one of :data:`world.realism.PROFILES`.
+            keys: ``{Realism field: value}`` overriding the profile.
+
+        Returns:
+            The new scenario.
+        """
+        kwargs = {k: getattr(self, k) for k in self.__dataclass_fields__
+                  if k not in ("motion", "realism")}
+        kwargs["profile"] = profile
+        kwargs["realism_keys"] = tuple(sorted(keys.items()))
         return Scenario(**kwargs)
 
     def prior_obstacles(self) -> np.ndarray:
@@ -205,11 +231,12 @@ def _kind(value: Any) -> str:
 
 
 _TOP = {"name", "description", "robot", "sensing", "planner", "sim", "obstacles", "arena",
-        "perception"}
+        "perception", "profile", "dynamics"}
 _ROBOT = {"start", "goal", "radius", "max_speed", "goal_tolerance"}
-_SENSING = {"range", "rays_per_sector", "mode", "max_range"}
+_SENSING = {"range", "rays_per_sector", "mode", "max_range", "noise_std", "dropout", "latency"}
 _PERCEPTION = {"prior"}
-_SIM = {"timestep", "control_period", "time_limit"}
+_SIM = {"timestep", "control_period", "time_limit", "on_contact"}
+_DYNAMICS = {"mass", "max_accel", "lag"}
 _OBSTACLE_KEYS = {
     "static": {"center", "radius", "motion"},
     "linear": {"center", "radius", "motion", "speed", "heading_deg"},
@@ -219,7 +246,7 @@ _OBSTACLE_KEYS = {
 
 def _planner(where: str, table: Any) -> tuple[PlannerParams, int]:
     types = PlannerParams.field_types()
-    reader = _Reader(where, table, "planner.", set(types) | {"seed"})
+    reader = _Reader(where, table, "planner.", set(types) | {"seed", "latency"})
     defaults = PlannerParams()
     values: dict[str, Any] = {}
     for key, kind in types.items():
@@ -276,6 +303,52 @@ def _obstacle(where: str, index: int, table: Any) -> Obstacle:
                     "equals center: a circular obstacle needs an orbit radius > 0")
     return Obstacle((center[0], center[1]), radius, "circular", speed, 0.0,
                     (orbit[0], orbit[1]), r.boolean("clockwise", False))
+
+
+def _realism(where: str, data: dict[str, Any], sensing: _Reader, sim: _Reader,
+             control_period: float, timestep: float) -> tuple[tuple[str, Any], ...]:
+    """The realism keys the file sets explicitly, validated (see :mod:`world.realism`)."""
+    out: dict[str, Any] = {}
+    dyn = _Reader(where, data.get("dynamics", {}), "dynamics.", _DYNAMICS)
+    for key, lo, hi in (("mass", 0.1, 1000.0), ("max_accel", 0.01, 100.0),
+                        ("lag", 0.0, 5.0)):
+        if dyn.has(key):
+            value = dyn.number(key, positive=True)
+            if not lo <= value <= hi:
+                raise _fail(where, f"dynamics.{key}", f"must be in [{lo:g}, {hi:g}], "
+                                                      f"got {value:g}")
+            out[key] = value
+    if "lag" in out and out["lag"] < 2.0 * timestep:
+        raise _fail(where, "dynamics.lag", f"must be >= 2 * sim.timestep, got {out['lag']:g}")
+    if sensing.has("noise_std"):
+        out["noise_std"] = sensing.number("noise_std", nonnegative=True)
+        if out["noise_std"] > 1.0:
+            raise _fail(where, "sensing.noise_std", f"must be <= 1, got {out['noise_std']:g}")
+    if sensing.has("dropout"):
+        out["dropout"] = sensing.number("dropout", nonnegative=True)
+        if out["dropout"] > 1.0:
+            raise _fail(where, "sensing.dropout", f"must be in [0, 1], got {out['dropout']:g}")
+    planner = data.get("planner", {})
+    latencies = (("sensing_latency", "sensing.latency", sensing.table),
+                 ("planner_latency", "planner.latency", planner))
+    for field_name, key, table in latencies:
+        if isinstance(table, dict) and "latency" in table:
+            value = _Reader(where, {"latency": table["latency"]}, key[:-7], {"latency"}).number(
+                "latency", nonnegative=True)
+            ticks = value / control_period
+            if abs(ticks - round(ticks)) > 1e-9 * max(1.0, ticks):
+                raise _fail(where, key, f"must be a multiple of sim.control_period "
+                                        f"({control_period:g}), got {value:g}")
+            if value > 10.0:
+                raise _fail(where, key, f"must be <= 10, got {value:g}")
+            out[field_name] = value
+    if sim.has("on_contact"):
+        rule = sim.string("on_contact")
+        if rule not in CONTACT_RULES:
+            raise _fail(where, "sim.on_contact",
+                        f"unknown rule {rule!r} (choose from {', '.join(CONTACT_RULES)})")
+        out["on_contact"] = rule
+    return tuple(sorted(out.items()))
 
 
 def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
@@ -342,6 +415,11 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
     if control < timestep:
         raise _fail(where, "sim.control_period", "must be >= sim.timestep")
     time_limit = sim.number("time_limit", 120.0, positive=True)
+    realism_keys = _realism(where, data, sensing, sim, control, timestep)
+    profile = top.string("profile", "ideal")
+    if profile not in PROFILES:
+        raise _fail(where, "profile",
+                    f"unknown profile {profile!r} (choose from {', '.join(PROFILES)})")
 
     raw_obstacles = data.get("obstacles", [])
     if not isinstance(raw_obstacles, list):
@@ -372,7 +450,7 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
         rays_per_sector=rays, sensing_mode=mode, planner=params, seed=seed,
         timestep=timestep, control_period=control, time_limit=time_limit, bounds=bounds,
         obstacles=obstacles, source=where, perception=prior, max_range=max_range,
-        arena_given="arena" in data,
+        arena_given="arena" in data, profile=profile, realism_keys=realism_keys,
     )
 
 
