@@ -40,6 +40,10 @@ class WorldSpec:
     time_limit: float = 90.0
 
 
+#: Tags the random worlds' seed sequences, so no world shares a stream with a planner.
+WORLD_STREAM = 0x57_0D_1D
+
+
 def random_world(spec: WorldSpec, seed: int, name: str | None = None,
                  max_draws: int = 100) -> dict[str, Any]:
     """Draw one solvable world: start and goal in opposite corners, obstacles between.
@@ -61,7 +65,9 @@ def random_world(spec: WorldSpec, seed: int, name: str | None = None,
     Raises:
         ValueError: no solvable world in ``max_draws`` draws.
     """
-    rng = np.random.default_rng(seed)
+    # The world's own stream, independent of the planners' (which draw from their
+    # seeds 0, 1, 2, ... too): a child of SeedSequence([WORLD_STREAM, seed]).
+    rng = np.random.default_rng(np.random.SeedSequence([WORLD_STREAM, seed]))
     for _ in range(max_draws):
         world = _draw(spec, rng, seed, name)
         if oracle_length(world) is not None:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from perception.belief import BeliefMap
+from planners.ablation import random_ls
 from planners.baselines import StraightLineNavigator, tangent_graph_path
 from planners.global_path import make_global_planner
 from planners.ompl_planner import OMPL_PLANNERS, make_ompl_planner
@@ -74,8 +75,8 @@ class Entry:
 
     Attributes:
         name: the name ``--planner`` and ``[planner].algorithm`` take.
-        kind: ``"paper"`` (the paper's method), ``"ours"`` (beyond the paper) or
-            ``"baseline"``.
+        kind: ``"paper"`` (the paper's method), ``"ours"`` (beyond the paper),
+            ``"baseline"``, ``"ablation"`` or ``"oracle"``.
         summary: one line for the README and ``--help``.
         build: ``(params, config, rng, rays_per_sector, world) -> navigator``.
         oracle: the planner is given the true obstacles (a reference, not a robot).
@@ -91,6 +92,11 @@ class Entry:
 def _paper(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
            rays_per_sector: int, world: WorldModel) -> Navigator:
     return Navigator(params, config, rng, world)
+
+
+def _random_ls(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
+               rays_per_sector: int, world: WorldModel) -> Navigator:
+    return Navigator(params, config, rng, world, plan=random_ls)
 
 
 def _global(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
@@ -113,8 +119,8 @@ def _ompl(kind: str) -> Factory:
     def build(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
               rays_per_sector: int, world: WorldModel) -> Navigator:
         seed = int(rng.integers(0, 2**31 - 1))
-        return PathNavigator(params, config, rng, make_ompl_planner(kind, params.budget, seed),
-                             world)
+        planner = make_ompl_planner(kind, params.ompl_iterations, seed, params.budget)
+        return PathNavigator(params, config, rng, planner, world)
 
     return build
 
@@ -123,6 +129,8 @@ REGISTRY: dict[str, Entry] = {e.name: e for e in (
     Entry("pso-mfb", "paper", "the paper's Algorithm 3: PSO-MFB waypoints, Local Search, ODA",
           _paper),
     Entry("mfb", "paper", "Algorithm 3 with MFB alone (the paper's Table 4 baseline)", _paper),
+    Entry("random-ls", "ablation", "Algorithm 3 with uniform samples in the window + Local "
+          "Search instead of the swarm (the equal-budget ablation)", _random_ls),
     Entry("pso-mfb-global", "ours", "whole paths in several homotopy classes from the "
           "paper's parts, motion-aware ODA", _global),
     Entry("oda-only", "baseline", "straight to the goal, ODA reacting to every obstacle",

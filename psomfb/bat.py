@@ -43,8 +43,10 @@ class PlanningProblem:
         Returns:
             The problem, its bounds the window clipped to the arena.
         """
-        lo = np.maximum(current - search_radius, arena[:2])
-        hi = np.minimum(current + search_radius, arena[2:])
+        # A robot outside the arena (pushed out, or started there) keeps a window
+        # around itself: the arena is widened to hold it, never inverted.
+        lo = np.maximum(current - search_radius, np.minimum(arena[:2], current))
+        hi = np.minimum(current + search_radius, np.maximum(arena[2:], current))
         # Candidates and their segments from ``current`` stay in the window, which
         # holds ``current``: circles that miss the window cannot matter.
         near = np.clip(obstacles.centers, lo, hi)
@@ -67,11 +69,13 @@ class MfbResult:
         best_points: (P, 2) each run's best feasible point (NaN where none was found).
         best_fitness: (P,) its fitness (0 where none was found).
         candidates: (K, 2) every feasible candidate evaluated, for recording.
+        evaluations: fitness evaluations spent (candidates scored, feasible or not).
     """
 
     best_points: np.ndarray
     best_fitness: np.ndarray
     candidates: np.ndarray
+    evaluations: int = 0
 
 
 def repairer_for(problem: PlanningProblem, params: PlannerParams) -> Repairer:
@@ -110,6 +114,57 @@ def _toward_goal(problem: PlanningProblem) -> np.ndarray:
     return problem.current + max(s, 0.0) * (problem.goal - problem.current)
 
 
+def frequency(t: int, r: np.ndarray, params: PlannerParams) -> np.ndarray:
+    """Eq. 13: ``f_i = f_min + (f_max - f_min) beta_i``, ``beta_i = t exp(-rho r)``.
+
+    Args:
+        t: the iteration (1-based).
+        r: uniform draws in [0, 1), one per bat.
+        params: f range and rho.
+
+    Returns:
+        The frequencies.
+    """
+    return params.f_min + (params.f_max - params.f_min) * (t * np.exp(-params.rho * r))
+
+
+def bat_velocity(v: np.ndarray, z: np.ndarray, best: np.ndarray, f: np.ndarray,
+                 clamp: float = 0.0) -> np.ndarray:
+    """Eq. 14: ``v_i <- v_i + (z_i(t) - z*) f_i``, optionally clamped in length.
+
+    Args:
+        v: (..., 2) velocities.
+        z: (..., 2) positions z_i(t).
+        best: (..., 2) the run's best point z*.
+        f: (...) frequencies (eq. 13).
+        clamp: largest velocity length (0: none, the paper's rule).
+
+    Returns:
+        The new velocities.
+    """
+    v = v + (z - best) * f[..., None]
+    if clamp > 0.0:
+        length = np.linalg.norm(v, axis=-1, keepdims=True)
+        v = v * np.minimum(1.0, clamp / np.maximum(length, 1e-300))
+    return v
+
+
+def local_walk(best: np.ndarray, loudness: np.ndarray, eps: np.ndarray,
+               sigma: float) -> np.ndarray:
+    """Eq. 16: ``z_new = z* + sigma eps <A>``, <A> the run's mean loudness.
+
+    Args:
+        best: (P, 2) each run's best point.
+        loudness: (P, B) loudness of every bat.
+        eps: (P, B, 2) uniform draws in [-1, 1].
+        sigma: the walk's scale.
+
+    Returns:
+        (P, B, 2) the walked points.
+    """
+    return best[:, None, :] + (sigma * loudness.mean(axis=1))[:, None, None] * eps
+
+
 def run_mfb(
     problem: PlanningProblem,
     alpha: np.ndarray,
@@ -117,6 +172,7 @@ def run_mfb(
     params: PlannerParams,
     rng: np.random.Generator,
     repairer: Repairer | None = None,
+    trace: list[dict[str, np.ndarray]] | None = None,
 ) -> MfbResult:
     """Run one MFB search per (alpha, gamma) pair, all at once.
 
@@ -141,6 +197,9 @@ def run_mfb(
         params: planner parameters (bats, iterations, f range, sigma, rho, ...).
         rng: the only source of randomness.
         repairer: the problem's Local Search, if already built (see :func:`repairer_for`).
+        trace: if given, one dict per iteration is appended with the state the
+            equations produced (draws, frequencies, velocities, moves, acceptances,
+            loudness, pulse rates): tests check each equation against it.
 
     Returns:
         The best point and fitness of each run, and all feasible candidates.
@@ -164,31 +223,40 @@ def run_mfb(
     best_fit = fit[runs, best_idx]
     alpha_b = alpha[:, None]
     gamma_b = gamma[:, None]
-    span = params.f_max - params.f_min
+    clamp = params.velocity_clamp * params.search_radius
+    evaluations = n_runs * n_bats
     for t in range(1, params.mfb_iterations + 1):
         draws = rng.random((4, n_runs, n_bats))
         eps = rng.uniform(-1.0, 1.0, size=z.shape)
-        beta = t * np.exp(-params.rho * draws[0])  # eq. 13
-        freq = params.f_min + span * beta  # eq. 13
-        v += (z - best_z[:, None, :]) * freq[..., None]  # eq. 14
+        freq = frequency(t, draws[0], params)  # eq. 13
+        v_before, z_before, best_before = v, z.copy(), best_z.copy()
+        v = bat_velocity(v, z, best_z[:, None, :], freq, clamp)  # eq. 14
         z_new = z + v  # eq. 15
         walk = draws[1] > pulse
-        # eq. 16: z_new = z* + sigma eps <A>, where a draw exceeds the pulse rate.
-        local = best_z[:, None, :] + (params.sigma * loud.mean(axis=1))[:, None, None] * eps
-        z_new[walk] = local[walk]
+        # eq. 16 where a draw exceeds the pulse rate
+        z_new[walk] = local_walk(best_z, loud, eps, params.sigma)[walk]
         np.minimum(np.maximum(z_new, lo, out=z_new), hi, out=z_new)
+        moved = z_new.copy()
         z_new, fit_new = _evaluate(problem, z_new, params, repairer)
+        evaluations += n_runs * n_bats
         seen.append(z_new[fit_new > 0])
         accept = (draws[2] < loud) & (fit_new > fit)
         z[accept] = z_new[accept]
         fit[accept] = fit_new[accept]
+        loud_before, pulse_before = loud, pulse
         loud = np.where(accept, alpha_b * loud, loud)  # eq. 17
         pulse = np.where(accept, params.pulse_rate0 * (1.0 - np.exp(-gamma_b * t)),
                          pulse)  # eq. 18
+        if trace is not None:
+            trace.append({"t": t, "draws": draws, "eps": eps, "freq": freq, "v_before": v_before,
+                          "v": v, "z_before": z_before, "best_before": best_before,
+                          "walk": walk, "moved": moved, "accept": accept,
+                          "loud_before": loud_before, "loud": loud,
+                          "pulse_before": pulse_before, "pulse": pulse})
         cand_idx = np.argmax(fit_new, axis=1)
         cand_fit = fit_new[runs, cand_idx]
         better = cand_fit > best_fit
         best_z[better] = z_new[runs[better], cand_idx[better]]
         best_fit[better] = cand_fit[better]
     best_z[best_fit <= 0] = np.nan
-    return MfbResult(best_z, best_fit, np.concatenate(seen, axis=0))
+    return MfbResult(best_z, best_fit, np.concatenate(seen, axis=0), evaluations)

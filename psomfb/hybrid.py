@@ -24,6 +24,7 @@ class WaypointChoice:
         candidates: (K, 2) feasible candidates the swarm evaluated.
         alpha: the (alpha, gamma) of the run that found it (gbest for PSO-MFB).
         gamma: see ``alpha``.
+        evaluations: fitness evaluations spent on the choice.
     """
 
     point: np.ndarray | None
@@ -31,19 +32,54 @@ class WaypointChoice:
     candidates: np.ndarray
     alpha: float
     gamma: float
+    evaluations: int = 0
 
 
 def _choice(best_points: np.ndarray, best_fit: np.ndarray, cands: np.ndarray,
-            ag: np.ndarray) -> WaypointChoice:
+            ag: np.ndarray, evaluations: int) -> WaypointChoice:
     k = int(np.argmax(best_fit))
     if best_fit[k] <= 0.0:
-        return WaypointChoice(None, 0.0, cands, float(ag[k, 0]), float(ag[k, 1]))
+        return WaypointChoice(None, 0.0, cands, float(ag[k, 0]), float(ag[k, 1]), evaluations)
     return WaypointChoice(best_points[k].copy(), float(best_fit[k]), cands,
-                          float(ag[k, 0]), float(ag[k, 1]))
+                          float(ag[k, 0]), float(ag[k, 1]), evaluations)
+
+
+def pso_velocity(v: np.ndarray, x: np.ndarray, pbest: np.ndarray, gbest: np.ndarray,
+                 r1: np.ndarray, r2: np.ndarray, c1: float, c2: float) -> np.ndarray:
+    """Eq. 11: ``v <- v + c1 r1 (pbest - x) + c2 r2 (gbest - x)`` (no inertia weight).
+
+    Args:
+        v: (N, 2) particle velocities.
+        x: (N, 2) particle positions (alpha, gamma).
+        pbest: (N, 2) each particle's best position.
+        gbest: (2,) the swarm's best position.
+        r1: (N, 1) uniform draws.
+        r2: (N, 1) uniform draws.
+        c1: cognitive constant.
+        c2: social constant.
+
+    Returns:
+        The new velocities.
+    """
+    return v + c1 * r1 * (pbest - x) + c2 * r2 * (gbest - x)
+
+
+def pso_position(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Eq. 12: ``x <- x + v``, clipped so that alpha stays in (0, 1) and gamma > 0.
+
+    Args:
+        x: (N, 2) positions.
+        v: (N, 2) new velocities (eq. 11).
+
+    Returns:
+        The new positions.
+    """
+    return np.clip(x + v, [ALPHA_RANGE[0], GAMMA_RANGE[0]], [ALPHA_RANGE[1], GAMMA_RANGE[1]])
 
 
 def pso_mfb(problem: PlanningProblem, params: PlannerParams,
-            rng: np.random.Generator) -> WaypointChoice:
+            rng: np.random.Generator, trace: list[dict[str, np.ndarray]] | None = None
+            ) -> WaypointChoice:
     """Choose the next waypoint with the hybrid PSO-MFB of Algorithm 1.
 
     A particle is ``x = [alpha, gamma]``. Every iteration each particle runs a whole
@@ -56,12 +92,15 @@ def pso_mfb(problem: PlanningProblem, params: PlannerParams,
         problem: the current point, goal, inflated obstacles and bounds.
         params: Table 2 parameters (iterations, particles, bats, c1, c2, ...).
         rng: the only source of randomness.
+        trace: if given, one dict per PSO iteration is appended (positions, draws,
+            bests, velocities) so that tests can check eq. 11-12.
 
     Returns:
         The chosen waypoint (or None) with its fitness and the swarm's candidates.
+        ``params.freeze_pso`` (an ablation, not the paper) skips eq. 11-12: the
+        particles keep their first (alpha, gamma).
     """
     lo = np.array([ALPHA_RANGE[0], GAMMA_RANGE[0]])
-    hi = np.array([ALPHA_RANGE[1], GAMMA_RANGE[1]])
     n = params.particles
     x = rng.uniform(lo, [ALPHA_RANGE[1], 2.0], size=(n, 2))  # line 2
     v = np.zeros_like(x)
@@ -72,9 +111,11 @@ def pso_mfb(problem: PlanningProblem, params: PlannerParams,
     best_point: np.ndarray | None = None
     best_ag = x[0].copy()
     all_cands = []
+    evaluations = 0
     repairer = repairer_for(problem, params)
     for _ in range(params.iterations):
         result = run_mfb(problem, x[:, 0], x[:, 1], params, rng, repairer)  # lines 3-5
+        evaluations += result.evaluations
         all_cands.append(result.candidates)
         better = result.best_fitness > pbest_fit
         pbest[better] = x[better]
@@ -88,17 +129,28 @@ def pso_mfb(problem: PlanningProblem, params: PlannerParams,
                 best_ag = x[k].copy()
         r1 = rng.uniform(size=(n, 1))
         r2 = rng.uniform(size=(n, 1))
-        v = v + params.c1 * r1 * (pbest - x) + params.c2 * r2 * (gbest - x)  # eq. 11
-        x = np.clip(x + v, lo, hi)  # eq. 12
+        x_before, v_before = x, v
+        if not params.freeze_pso:
+            v = pso_velocity(v, x, pbest, gbest, r1, r2, params.c1, params.c2)  # eq. 11
+            x = pso_position(x, v)  # eq. 12
+        if trace is not None:
+            trace.append({"x_before": x_before, "v_before": v_before, "pbest": pbest.copy(),
+                          "gbest": gbest.copy(), "r1": r1, "r2": r2, "v": v, "x": x,
+                          "fitness": result.best_fitness.copy()})
     cands = np.concatenate(all_cands, axis=0)
     if best_point is None:
-        return WaypointChoice(None, 0.0, cands, float(best_ag[0]), float(best_ag[1]))
-    return WaypointChoice(best_point, gbest_fit, cands, float(best_ag[0]), float(best_ag[1]))
+        return WaypointChoice(None, 0.0, cands, float(best_ag[0]), float(best_ag[1]),
+                              evaluations)
+    return WaypointChoice(best_point, gbest_fit, cands, float(best_ag[0]), float(best_ag[1]),
+                          evaluations)
 
 
 def mfb_only(problem: PlanningProblem, params: PlannerParams,
              rng: np.random.Generator) -> WaypointChoice:
     """Choose the next waypoint with MFB alone, fixed (alpha, gamma): Table 4's baseline.
+
+    ``params.restarts`` (an ablation, 1 in the paper) runs that many independent MFB
+    searches at once and keeps the best: MFB alone at a larger evaluation budget.
 
     Args:
         problem: the current point, goal, inflated obstacles and bounds.
@@ -108,6 +160,7 @@ def mfb_only(problem: PlanningProblem, params: PlannerParams,
     Returns:
         The chosen waypoint (or None) with its fitness and candidates.
     """
-    ag = np.array([[params.alpha, params.gamma]])
+    ag = np.repeat([[params.alpha, params.gamma]], params.restarts, axis=0)
     result = run_mfb(problem, ag[:, 0], ag[:, 1], params, rng)
-    return _choice(result.best_points, result.best_fitness, result.candidates, ag)
+    return _choice(result.best_points, result.best_fitness, result.candidates, ag,
+                   result.evaluations)

@@ -20,6 +20,7 @@ waypoint is not overshot within one period.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -169,6 +170,10 @@ class Decision:
     planning_time: float = 0.0
 
 
+#: ``(problem, params, rng) -> choice``: PSO-MFB, MFB alone, or an ablation.
+WaypointPlanner = Callable[[PlanningProblem, PlannerParams, np.random.Generator], WaypointChoice]
+
+
 @dataclass
 class NavigatorConfig:
     """The robot- and world-facing settings the navigator needs.
@@ -194,7 +199,8 @@ class Navigator:
     """The paper's Algorithm 3 with PSO-MFB (or MFB alone) as the waypoint generator."""
 
     def __init__(self, params: PlannerParams, config: NavigatorConfig,
-                 rng: np.random.Generator, world: WorldModel | None = None) -> None:
+                 rng: np.random.Generator, world: WorldModel | None = None,
+                 plan: WaypointPlanner | None = None) -> None:
         """Create a navigator.
 
         Args:
@@ -203,13 +209,18 @@ class Navigator:
             rng: the only source of randomness.
             world: what turns observations into the obstacle map (default: the prior
                 map as given, the paper's assumption).
+            plan: the waypoint generator (default: PSO-MFB, or MFB alone for ``mfb``).
         """
         self.world: WorldModel = GivenMap() if world is None else world
         self.map = ObstacleMap.given(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=bool))
         self.params = params
         self.config = config
         self.rng = rng
-        self._plan = mfb_only if params.algorithm == "mfb" else pso_mfb
+        if plan is None:
+            plan = mfb_only if params.algorithm == "mfb" else pso_mfb
+        self._plan = plan
+        self.evaluations = 0
+        self.chosen_fitness: list[float] = []
         self.waypoint: np.ndarray | None = None
         self.planned_path: list[np.ndarray] = []
         self.planning_time = 0.0
@@ -231,6 +242,8 @@ class Navigator:
         self.plan_times = []
         self.plans = 0
         self.failed_plans = 0
+        self.evaluations = 0
+        self.chosen_fitness = []
         self.last = None
         self._planned_at = -np.inf
         self.virtual = []
@@ -347,8 +360,12 @@ class Navigator:
             if avoidance.target is None:
                 self.last = Decision("hold", None, None, avoidance=avoidance)
                 return Command(0.0, 0.0)
-            self.last = Decision("oda", avoidance.target, None, avoidance=avoidance)
-            return self._velocity_to(p, avoidance.target)
+            # ODA's step is kept in the arena (widened to hold the robot itself).
+            b = self.config.bounds
+            target = np.clip(avoidance.target, np.minimum(b[:2], p), np.maximum(b[2:], p))
+            avoidance.target = target
+            self.last = Decision("oda", target, None, avoidance=avoidance)
+            return self._velocity_to(p, target)
         return self._follow(obs, p, goal)
 
     def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
@@ -382,7 +399,9 @@ class Navigator:
                 # No feasible point in the window: let the bats fly twice as far.
                 problem = PlanningProblem.around(p, goal, obstacles, self.config.bounds, radius)
                 choice = self._plan(problem, self.params, self.rng)
+                self.evaluations += choice.evaluations
                 if choice.point is not None:
+                    self.chosen_fitness.append(choice.fitness)
                     break
                 radius *= 2.0
             elapsed = time.perf_counter() - t0

@@ -156,7 +156,9 @@ def avoid(
     q = robot_radius + obstacle_radius + sensing_range  # line 6
     vg = gap_vector(vs)
     free = np.flatnonzero(~vg)  # line 7, 0-based
-    step = 1.5 * d_sh if d_sh < q / 2.0 else d_sh  # lines 10-14
+    # lines 10-14; d_sh == Q/2 (Table 1's case) takes line 13 whatever the order in which
+    # Q's three terms were summed: equality is judged to within rounding.
+    step = 1.5 * d_sh if d_sh < q / 2.0 - 1e-9 else d_sh
     psi = gap_angles()
     all_positions = position + step * np.stack([np.cos(psi), np.sin(psi)], axis=1)  # 11/13
     positions = all_positions[free]
@@ -167,9 +169,14 @@ def avoid(
         usable = segments_clear(position, positions, sensed_centers, inflated)
         if not usable.any():
             # No free gap keeps the body clear: back away along the clearest bearing.
+            # When the robot is already inside the margin every bearing ties on the
+            # clearance along its move (it is least at the start): the one that ends
+            # farthest from the obstacles (straight away from the nearest) wins.
             gap = point_segment_distance(sensed_centers[None, :, :], position,
                                          all_positions[:, None, :]) - inflated
-            k = int(np.argmax(gap.min(axis=1)))
+            end = (np.linalg.norm(all_positions[:, None, :] - sensed_centers[None], axis=2)
+                   - inflated).min(axis=1)
+            k = int(np.lexsort((-end, -np.round(gap.min(axis=1), 9)))[0])
             return Avoidance(vg, free + 1, positions, distances, k + 1,
                              all_positions[k].copy(), step, q)
     if len(free) == 0:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 #: The paper's planners: Algorithm 3 with PSO-MFB, and with MFB alone (Table 4). The
@@ -67,14 +68,31 @@ class PlannerParams:
     escape_after: float = 2.0
     #: Radius (m) of those virtual obstacles.
     escape_radius: float = 0.8
-    #: Planning time (s) of each call of an OMPL baseline.
-    budget: float = 0.5
+    #: Optional wall-clock limit (s) on each call of an OMPL baseline (0: none, so runs
+    #: repeat; > 0 makes them depend on the machine).
+    budget: float = 0.0
+    #: Iterations of each call of an OMPL baseline (its reproducible budget).
+    ompl_iterations: int = 2000
     #: ODA also reacts to static obstacles (the paper's static results show it did not).
     oda_static: bool = False
+    #: Ablations (not the paper's method; defaults leave it as published):
+    #: keep the particles' first (alpha, gamma), skipping eq. 11-12;
+    freeze_pso: bool = False
+    #: cap eq. 14's velocity at this many search radii (0: no cap, the paper's rule);
+    velocity_clamp: float = 0.0
+    #: independent MFB runs per choice for ``mfb`` (1: the paper's MFB alone);
+    restarts: int = 1
+    #: candidates per choice for the ``random-ls`` ablation (uniform in the window + LS).
+    samples: int = 750
 
     def __post_init__(self) -> None:
-        """Reject values outside the ranges the method is defined on."""
-        positive_ints = ("iterations", "particles", "bats", "mfb_iterations", "max_repairs")
+        """Reject values outside the ranges the method is defined on (NaN included)."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"{f.name}: must be finite")
+        positive_ints = ("iterations", "particles", "bats", "mfb_iterations", "max_repairs",
+                         "ompl_iterations", "restarts", "samples")
         for name in positive_ints:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1")
@@ -89,10 +107,11 @@ class PlannerParams:
         if self.f_max < self.f_min:
             raise ValueError("f_max: must be >= f_min")
         for name in ("sigma", "eps", "safety_distance", "delta", "loudness0", "search_radius",
-                     "escape_radius", "budget"):
+                     "escape_radius"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name}: must be > 0")
-        for name in ("margin", "rho", "c1", "c2", "replan_period", "oda_margin", "escape_after"):
+        for name in ("margin", "rho", "c1", "c2", "replan_period", "oda_margin", "escape_after",
+                     "budget", "velocity_clamp"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be >= 0")
         if not 0.0 <= self.pulse_rate0 <= 1.0:

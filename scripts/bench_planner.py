@@ -3,7 +3,8 @@
 
 Runs Algorithm 3 geometrically (no physics) on the paper's static scene for each seed
 and planner, and reports the planning time per call of the planner (median, p99), for
-the whole scene, and the path lengths. Writes logs/bench_planner.json.
+the whole scene, and the path lengths completed to the goal (``length_to_goal``: the
+run stops within 5 cm of it). Writes logs/bench_planner.json.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         runs = [run_kinematic(sc, seed=s) for s in range(args.seeds)]
         per_plan = np.concatenate([r.plan_times for r in runs]) * 1000.0
         scene = np.array([r.planning_time for r in runs])
-        lengths = np.array([r.path_length for r in runs])
+        lengths = np.array([r.length_to_goal for r in runs])
         row = {
             "median_ms_per_plan": float(np.median(per_plan)),
             "p99_ms_per_plan": float(np.percentile(per_plan, 99)),

@@ -12,6 +12,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("RERUN_ANALYTICS", "0")
+os.environ.setdefault("RUST_LOG", "off")  # a bad file is reported here, in one line
 
 from sim.reading import RecordingError, read_recording  # noqa: E402
 
@@ -21,7 +22,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="inspect_rrd.py", description=__doc__)
     parser.add_argument("recording", type=Path, help="an .rrd written by run_dynamic.py")
     parser.add_argument("--json", action="store_true",
-                        help="print the run-summary fields as JSON, trajectory included")
+                        help="print the run-summary fields as JSON (one line), trajectory "
+                             "included")
+    parser.add_argument("--indent", type=int, default=None, metavar="N",
+                        help="with --json: pretty-print with N spaces")
     args = parser.parse_args(argv)
     try:
         s = read_recording(args.recording)
@@ -29,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.json:
-        print(json.dumps(s, indent=1))
+        print(json.dumps(s, indent=args.indent, separators=None if args.indent else (",", ":")))
         return 0
     clear = s["min_clearance"]
     print(f"scenario       {s['scenario']}")

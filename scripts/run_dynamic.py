@@ -10,18 +10,40 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import warnings
 from pathlib import Path
+
+
+def _stopped_during_startup(signum: int, frame: object) -> None:
+    """A signal before the episode has begun: nothing written yet, one line, exit 1."""
+    os.write(2, f"error: stopped by {signal.Signals(signum).name} during start-up; "
+                f"nothing written\n".encode())
+    os._exit(1)
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+for _sig in STOP_SIGNALS:
+    signal.signal(_sig, _stopped_during_startup)
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("RERUN_ANALYTICS", "0")
+os.environ.setdefault("RUST_LOG", "off")  # failures are reported here, in one line
 
 from planners.registry import PERCEPTIONS, PLANNERS  # noqa: E402
 from sim.episode import run_loop, start_episode  # noqa: E402
-from sim.outputs import OutputPathError, check_output_path, write_json_atomic  # noqa: E402
-from sim.recorder import RerunRecorder  # noqa: E402
+from sim.outputs import (  # noqa: E402
+    OutputPathError,
+    check_output_path,
+    same_file,
+    write_json_atomic,
+)
+from sim.recorder import RecordingWriteError, RerunRecorder  # noqa: E402
 from world.realism import PROFILES  # noqa: E402
 from world.scenario import SENSING_MODES, ScenarioError, load_scenario  # noqa: E402
 
@@ -104,47 +126,86 @@ def human_summary(summary: dict, rrd: Path | None) -> str:
     return "\n".join(lines)
 
 
+class Stopped(BaseException):
+    """SIGINT, SIGTERM or SIGHUP arrived while the episode ran."""
+
+
+def _stop(signum: int, frame: object) -> None:
+    # Further signals are ignored while the recording is closed and moved into place.
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+    raise Stopped(signal.Signals(signum).name)
+
+
+def outputs(args: argparse.Namespace, scenario_name: str) -> tuple[Path | None, Path | None]:
+    """The recording and summary paths, checked: writable regular files, all distinct.
+
+    Raises:
+        OutputPathError: naming the option and what is wrong.
+    """
+    rrd: Path | None = None
+    if not args.no_rrd:
+        if args.rrd is None:
+            (ROOT / "logs").mkdir(exist_ok=True)
+            rrd = check_output_path(ROOT / "logs" / f"{scenario_name}.rrd", "--rrd (default)")
+        else:
+            rrd = check_output_path(args.rrd, "--rrd")
+    summary = None if args.summary is None else check_output_path(args.summary, "--summary")
+    for path, option in ((rrd, "--rrd"), (summary, "--summary")):
+        if path is not None and same_file(path, args.scenario):
+            raise OutputPathError(f"{option} {path}: is the scenario file")
+    if rrd is not None and summary is not None and same_file(rrd, summary):
+        raise OutputPathError(f"--rrd and --summary name the same file {rrd}")
+    return rrd, summary
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the episode; return the exit code."""
     args = parse_args(argv)
+    if args.quiet:
+        warnings.simplefilter("ignore")
+        np.seterr(all="ignore")
     try:
         scenario = load_scenario(args.scenario)
-    except ScenarioError as exc:
+        rrd, summary_path = outputs(args, scenario.name)
+    except (ScenarioError, OutputPathError) as exc:
         return fail(str(exc))
-    rrd: Path | None = None
-    try:
-        if not args.no_rrd:
-            if args.rrd is None:
-                (ROOT / "logs").mkdir(exist_ok=True)
-                rrd = ROOT / "logs" / f"{scenario.name}.rrd"
-            else:
-                rrd = check_output_path(args.rrd, "--rrd")
-        if args.summary is not None:
-            check_output_path(args.summary, "--summary")
-    except OutputPathError as exc:
-        return fail(str(exc))
-
     scenario = scenario.with_planner(profile=args.profile)
     episode = start_episode(scenario, args.seed, args.planner, args.sensing,
                             args.perception)
     recorder = None
-    if rrd is not None:
-        recorder = RerunRecorder(rrd, episode)
     try:
+        if rrd is not None:
+            recorder = RerunRecorder(rrd, episode)
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, _stop)
         run_loop(episode, recorder)
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
         summary = episode.summary()
-    except KeyboardInterrupt:
+        try:
+            if recorder is not None:
+                recorder.close(summary)
+        finally:
+            if summary_path is not None:
+                write_json_atomic(summary_path, summary)
+    except Stopped as exc:
         if recorder is not None:
-            recorder.close(None, "interrupted (SIGINT)")
-        return fail("interrupted; the recording holds the episode up to here", 1)
+            recorder.close(None, f"stopped by {exc}")
+        where = f"; the recording {rrd} holds the episode up to here" if recorder else ""
+        return fail(f"stopped by {exc} at t = {episode.task.log.times[-1]:.2f} s{where}", 1)
+    except RecordingWriteError as exc:  # the earlier recording at the path stays as it was
+        recorder.discard()
+        kept = "; the summary was written" if summary_path is not None else ""
+        return fail(f"{exc}{kept}", 1)
+    except OSError as exc:  # a full disk, a vanished folder: the earlier files stay
+        if recorder is not None:
+            recorder.discard()
+        return fail(f"cannot write the outputs: {exc.strerror or exc}", 1)
     except Exception as exc:  # an internal fault: keep what was recorded
         if recorder is not None:
             recorder.close(None, f"internal fault: {exc!r}")
         return fail(f"internal fault: {exc!r}", 1)
-    if recorder is not None:
-        recorder.close(summary)
-    if args.summary is not None:
-        write_json_atomic(args.summary, summary)
     if not args.quiet:
         print(human_summary(summary, rrd))
     return 0

@@ -127,6 +127,10 @@ class Episode:
             "near_misses": [{"time": t, "obstacle": i, "clearance": c}
                             for t, i, c in log.near_misses],
             "contact_mismatches": len(log.mismatches),
+            "fitness_evaluations": self.navigator.evaluations,
+            "plans": self.navigator.plans,
+            "mean_chosen_fitness": (float(np.mean(self.navigator.chosen_fitness))
+                                    if self.navigator.chosen_fitness else None),
             "mujoco_warnings": self.task.warnings(self.physics),
         }
 

@@ -28,22 +28,27 @@ class KinematicRun:
         trajectory: (K, 3) rows ``[t, x, y]``, one per control tick.
         planned_path: (W, 2) start, then every waypoint chosen.
         path_length: length of the executed trajectory (m).
+        length_to_goal: ``path_length`` plus the distance from its last point to the goal.
         min_clearance: smallest surface-to-surface robot-obstacle distance (m).
         planning_time: wall seconds spent in the planner.
         wall_time: wall seconds of the whole run.
         modes: the navigator's mode at each tick.
         plan_times: wall seconds of each call of the planner.
+        plan_segments: (S, 2, 2) every waypoint the swarm chose, with the point it was
+            chosen from.
     """
 
     outcome: str
     trajectory: np.ndarray
     planned_path: np.ndarray
     path_length: float
+    length_to_goal: float
     min_clearance: float
     planning_time: float
     wall_time: float
     modes: list[str]
     plan_times: list[float]
+    plan_segments: np.ndarray
 
 
 def cast_rays(position: np.ndarray, directions: np.ndarray, centers: np.ndarray,
@@ -94,6 +99,7 @@ def run_kinematic(scenario: Scenario, seed: int | None = None,
     directions = np.stack([np.cos(b), np.sin(b)], axis=1)
     p = scenario.start.astype(float).copy()
     v = np.zeros(2)
+    segments: list[tuple[np.ndarray, np.ndarray]] = []
     dt = scenario.control_period
     n_ticks = int(round(scenario.time_limit / dt))
     rows = [(0.0, p[0], p[1])]
@@ -122,6 +128,9 @@ def run_kinematic(scenario: Scenario, seed: int | None = None,
         hand_truth(nav, scenario, centers)
         cmd = nav.act(obs)
         modes.append(nav.last.mode)
+        choice = nav.last.choice
+        if choice is not None and choice.point is not None:
+            segments.append((p.copy(), choice.point.copy()))
         if nav.last.mode == "goal":
             outcome = "goal"
             break
@@ -143,9 +152,12 @@ def run_kinematic(scenario: Scenario, seed: int | None = None,
         trajectory=traj,
         planned_path=np.array(nav.planned_path),
         path_length=path_length(traj[:, 1:]),
+        length_to_goal=path_length(traj[:, 1:]) + float(np.linalg.norm(scenario.goal
+                                                                       - traj[-1, 1:])),
         min_clearance=float(min_clear),
         planning_time=nav.planning_time,
         wall_time=time.perf_counter() - t0,
         modes=modes,
         plan_times=list(nav.plan_times),
+        plan_segments=np.array(segments).reshape(-1, 2, 2),
     )

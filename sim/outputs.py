@@ -13,28 +13,72 @@ class OutputPathError(ValueError):
     """An output path that cannot be written; the message names the option."""
 
 
+#: Longest file name most file systems take.
+NAME_MAX = 255
+
+
 def check_output_path(path: str | Path, option: str) -> Path:
-    """Reject an output path whose folder is missing or that names a folder.
+    """Reject an output path that cannot be written as a regular file.
+
+    A symlink is followed: the file it points to is what gets (atomically) replaced.
 
     Args:
         path: the file to be written.
         option: the command-line option that named it (for the message).
 
     Returns:
-        The path.
+        The path to write (a symlink's target).
 
     Raises:
         OutputPathError: with a one-line reason.
     """
     p = Path(path)
+    shown = str(p).encode("unicode_escape").decode("ascii")
+    if len(os.fsencode(p.name)) > NAME_MAX:
+        raise OutputPathError(f"{option} {shown}: file name longer than {NAME_MAX} bytes")
+    if p.is_symlink():
+        p = p.resolve()
     if p.is_dir():
-        raise OutputPathError(f"{option} {p}: is a directory")
+        raise OutputPathError(f"{option} {shown}: is a directory")
+    if p.exists() and not p.is_file():
+        raise OutputPathError(f"{option} {shown}: not a regular file")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
-        raise OutputPathError(f"{option} {p}: folder {parent} does not exist")
+        raise OutputPathError(f"{option} {shown}: folder {parent} does not exist")
     if not os.access(parent, os.W_OK):
-        raise OutputPathError(f"{option} {p}: folder {parent} is not writable")
+        raise OutputPathError(f"{option} {shown}: folder {parent} is not writable")
     return p
+
+
+def same_file(a: str | Path, b: str | Path) -> bool:
+    """Whether two paths name one file (through symlinks and relative paths).
+
+    Args:
+        a: a path.
+        b: another path.
+
+    Returns:
+        True if writing one would overwrite the other.
+    """
+    a, b = Path(a), Path(b)
+    if a.exists() and b.exists():
+        return os.path.samefile(a, b)
+    return a.resolve() == b.resolve()
+
+
+def temporary_beside(path: Path) -> Path:
+    """A fresh, unique, hidden name in the target's folder, to write before moving in.
+
+    Args:
+        path: the final file.
+
+    Returns:
+        The temporary path (created empty, so no other run can take it).
+    """
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name[:200]}.", suffix=".tmp",
+                               dir=path.parent or ".")
+    os.close(fd)
+    return Path(tmp)
 
 
 def write_json_atomic(path: str | Path, data: Any) -> None:

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 os.environ.setdefault("RERUN_ANALYTICS", "0")
+
+#: The recording format this reader understands (written to ``/meta`` by the recorder).
+FORMAT = "psomfb-testbed/1"
 
 from rerun.chunk import RrdReader  # noqa: E402
 
@@ -51,29 +55,41 @@ def read_recording(path: str | Path) -> dict[str, Any]:
         RecordingError: the file is missing or cannot be read as a recording.
     """
     p = Path(path)
+    shown = str(p).encode("unicode_escape").decode("ascii")
+    if not p.exists():
+        raise RecordingError(f"{shown}: no such file")
+    if p.is_dir():
+        raise RecordingError(f"{shown}: is a directory, not a recording")
     if not p.is_file():
-        raise RecordingError(f"{p}: no such file")
-    try:
-        chunks = list(RrdReader(str(p)).stream())
-    except Exception as exc:  # the reader raises several kinds for a bad file
-        raise RecordingError(f"{p}: not a readable recording ({exc})") from None
+        raise RecordingError(f"{shown}: not a regular file")
     static: dict[str, dict[str, Any]] = {}
     series: dict[str, dict[str, list[Any]]] = {}
-    for chunk in chunks:
-        batch = chunk.to_record_batch()
-        names = batch.schema.names
-        entity = chunk.entity_path
-        for name in names:
-            if name.startswith("rerun.") or name in ("log_time", "sim_time", "tick"):
-                continue
-            values = _values(batch, name)
-            if chunk.is_static:
-                static.setdefault(entity, {})[name] = values
-            else:
-                series.setdefault(entity, {}).setdefault(name, []).extend(values)
+    metas = 0
+    try:
+        with warnings.catch_warnings():  # a damaged file is reported in one line, below
+            warnings.simplefilter("ignore")
+            reader = RrdReader(str(p))
+        for chunk in reader.stream():  # one chunk at a time: memory stays small
+            batch = chunk.to_record_batch()
+            entity = chunk.entity_path
+            if chunk.is_static and entity == "/meta" and "format" in batch.schema.names:
+                metas += 1
+            for name in batch.schema.names:
+                if name.startswith("rerun.") or name in ("log_time", "sim_time", "tick"):
+                    continue
+                values = _values(batch, name)
+                if chunk.is_static:
+                    static.setdefault(entity, {})[name] = values
+                else:
+                    series.setdefault(entity, {}).setdefault(name, []).extend(values)
+    except Exception as exc:  # the reader raises several kinds for a bad file
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise RecordingError(f"{shown}: not a readable recording ({first})") from None
     meta = static.get("/meta")
-    if meta is None:
-        raise RecordingError(f"{p}: not a recording of this testbed (no /meta)")
+    if meta is None or meta.get("format", [None])[0] != FORMAT:
+        raise RecordingError(f"{shown}: not a recording of this testbed (no {FORMAT} /meta)")
+    if metas != 1:
+        raise RecordingError(f"{shown}: holds {metas} recordings, not one (files joined?)")
 
     def one(entity: str, key: str, default: Any = None) -> Any:
         vals = static.get(entity, {}).get(key)

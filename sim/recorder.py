@@ -45,6 +45,8 @@ from psomfb.navigator import Navigator  # noqa: E402
 from psomfb.oda import gap_vector  # noqa: E402
 from psomfb.sectors import ray_bearings  # noqa: E402
 from sim.episode import Episode  # noqa: E402
+from sim.outputs import temporary_beside  # noqa: E402
+from sim.reading import FORMAT  # noqa: E402
 
 APP_ID = "psomfb_testbed"
 MODE_CODE = {"pso": 1.0, "oda": 2.0, "hold": 0.0, "goal": 0.0}
@@ -94,6 +96,10 @@ class _Columns:
         return index, fields
 
 
+class RecordingWriteError(OSError):
+    """The recording could not be written (a full disk, a file too large, ...)."""
+
+
 class RerunRecorder:
     """Streams an episode to an .rrd file.
 
@@ -111,12 +117,15 @@ class RerunRecorder:
             flush_ticks: control ticks between sends.
         """
         self.path = Path(path)
+        # Written beside the target under a temporary name, moved into place on close:
+        # a reader never sees half a file, and a killed run leaves the earlier one.
+        self.partial = temporary_beside(self.path)
         self.episode = episode
         self.flush_ticks = flush_ticks
         s = episode.scenario
         self.rec = rr.RecordingStream(APP_ID, recording_id=f"{s.name}-{episode.planner}-"
                                                            f"{episode.seed}")
-        self.rec.save(str(self.path), default_blueprint=blueprint())
+        self.rec.save(str(self.partial), default_blueprint=blueprint())
         self._events_done = 0
         self._near_done = 0
         self._last_mode: str | None = None
@@ -159,7 +168,8 @@ class RerunRecorder:
             radii=[0.06], colors=[[250, 200, 0]]), static=True)
         params = dict(s.planner.__dict__)
         rec.log("/meta", rr.AnyValues(
-            scenario=s.name, description=s.description, planner=ep.planner, seed=ep.seed,
+            format=FORMAT, scenario=s.name, description=s.description, planner=ep.planner,
+            seed=ep.seed,
             sensing=ep.task.sensing, perception=s.perception,
             perception_note=PERCEPTION_NOTE[s.perception], robot_radius=s.robot_radius,
             sensing_range=s.sensing_range, max_speed=s.max_speed, timestep=s.timestep,
@@ -339,5 +349,21 @@ class RerunRecorder:
                          if k not in ("planned_path", "collision_events", "near_misses"))
         rec.log("/meta/report", rr.TextDocument(f"# {summary['scenario']}\n\n{text}",
                                                 media_type=rr.MediaType.MARKDOWN), static=True)
-        rec.flush()
+        try:
+            rec.flush()
+        except RuntimeError as exc:  # Rerun's file writer stopped: the write failed
+            raise RecordingWriteError(f"the recording could not be written ({exc})") from None
         rec.disconnect()
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(self.partial, 0o666 & ~umask)
+        os.replace(self.partial, self.path)
+
+    def discard(self) -> None:
+        """Drop the partial file (the earlier file at the path stays as it was)."""
+        try:
+            self.rec.disconnect()
+        except RuntimeError:
+            pass  # the writer had already failed
+        finally:
+            self.partial.unlink(missing_ok=True)

@@ -100,3 +100,25 @@ def test_body_check_rejects_a_free_gap_that_grazes_an_obstacle():
     assert checked.chosen != 1
     seg_end = checked.target
     assert segments_clear(np.zeros(2), seg_end[None], centre, np.array([0.7]))[0]
+
+
+def test_q_boundary_does_not_depend_on_the_order_of_q_terms():
+    # Table 1 sits exactly on d_sh = Q/2; 0.8 + 0.3 + 0.3 rounds above 1.4 in floating
+    # point where 0.3 + 0.3 + 0.8 does not: line 13 (step = d_sh) either way.
+    for r_mr, r_obs, sr in ((0.3, 0.3, 0.8), (0.8, 0.3, 0.3), (0.3, 0.8, 0.3)):
+        result = avoid(np.zeros(2), np.array([7.0, 7.0]), np.zeros(12, bool), 0.7, r_obs,
+                       r_mr, sr)
+        assert result.step == 0.7
+
+
+def test_fallback_inside_the_margin_backs_straight_away():
+    # every bearing is blocked (the robot is already within r_MR + margin of the
+    # obstacle): the move must head away from it, not sideways
+    centre = np.array([[0.5, 0.3]])
+    vs = np.ones(12, bool)
+    vs[[0, 6]] = False  # gaps 12/1 and 6/7 look free to the paper's point robot
+    result = avoid(np.zeros(2), np.array([10.0, 0.0]), vs, 0.58, 0.3, 0.3, 0.8, centre,
+                   np.array([0.3]), 0.05)
+    away = -centre[0] / np.linalg.norm(centre[0])
+    move = result.target / np.linalg.norm(result.target)
+    assert move @ away > np.cos(np.radians(31.0))

@@ -36,13 +36,13 @@ def test_static_scene_reaches_goal_clear_over_ten_seeds(static_scenario):
     assert max(lengths) <= 15.0
 
 
-def test_planned_segments_are_feasible(static_scenario):
+def test_each_planned_segment_is_feasible_from_where_it_was_planned(static_scenario):
     run = run_kinematic(static_scenario, seed=3)
     centers, radii = inflated(static_scenario)
-    # each waypoint was planned from where the robot stood, so test the executed path
-    # through the waypoints: every waypoint lies outside every inflated obstacle
-    d = np.linalg.norm(run.planned_path[:, None, :] - centers[None], axis=2)
-    assert (d > radii[None]).all()
+    radii = radii + static_scenario.planner.margin  # the map the planner plans on
+    assert len(run.plan_segments) > 20
+    for origin, waypoint in run.plan_segments:
+        assert segments_clear(origin, waypoint[None], centers, radii)[0]
 
 
 def test_same_seed_same_run_bit_for_bit_and_seeds_differ(static_scenario):
@@ -96,3 +96,13 @@ def test_oda_static_flag_engages_avoidance_on_static_scene(static_scenario):
     run = run_kinematic(scenario, seed=0)
     assert "oda" in run.modes
     assert "oda" not in run_kinematic(static_scenario, seed=0).modes
+
+
+def test_a_robot_outside_the_arena_keeps_a_window_around_itself():
+    arena = np.array([0.0, 0.0, 10.0, 10.0])
+    empty = Obstacles(np.zeros((0, 2)), np.zeros(0))
+    p = PlanningProblem.around(np.array([12.0, -1.0]), np.array([5.0, 5.0]), empty, arena, 2.0)
+    lo, hi = p.bounds[:2], p.bounds[2:]
+    assert np.all(lo <= [12.0, -1.0]) and np.all(hi >= [12.0, -1.0]) and np.all(lo < hi)
+    choice = pso_mfb(p, PlannerParams(), np.random.default_rng(0))
+    assert choice.point is not None

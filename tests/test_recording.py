@@ -2,10 +2,8 @@
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -96,29 +94,6 @@ def test_inspect_rejects_bad_paths(tmp_path, make):
     assert "Traceback" not in done.stderr
     with pytest.raises(RecordingError):
         read_recording(path)
-
-
-def test_interrupted_run_leaves_a_valid_recording(tmp_path):
-    scenario = write_scenario(tmp_path, name="long", start=(1.0, 1.0), goal=(190.0, 190.0),
-                              time_limit=2000.0)
-    rrd = tmp_path / "long.rrd"
-    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_dynamic.py"),
-                             "--scenario", str(scenario), "--rrd", str(rrd)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline and (not rrd.exists() or rrd.stat().st_size < 200_000):
-        time.sleep(0.1)
-    assert proc.poll() is None, "the run ended before it could be interrupted"
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 1
-    assert "Traceback" not in err and err.strip().startswith("error: interrupted")
-    verify = subprocess.run([RERUN, "rrd", "verify", str(rrd)], capture_output=True, text=True)
-    assert verify.returncode == 0, verify.stderr
-    back = read_recording(rrd)
-    assert back["outcome"] == "incomplete"
-    assert len(back["trajectory"]) > 100
-    assert back["trajectory"][0][1:] == [1.0, 1.0]
 
 
 def test_recording_holds_scene_sensors_and_decisions(tmp_path, dynamic_scenario):

@@ -1,8 +1,12 @@
 """The paper's two scenes give the reference trajectories, bit for bit.
 
 ``tests/data/reference_trajectories.json`` holds the SHA-256 of the float64 ``[t, x, y]``
-trajectory of each episode, recorded before the packages were reorganised; any change
-of behaviour under the paper's idealisation (``perception = "all"``) shows here.
+trajectory of each episode under the paper's idealisation (``perception = "all"``,
+``profile = "ideal"``). The hashes were recorded before the packages were reorganised
+and held through it and through the perception and physics work; the dynamic scene's
+``pso-mfb`` and ``mfb`` rows were recorded again when ODA's fallback learnt to back
+straight away from an obstacle it is already too close to (it used to take the first
+of many tied bearings). Any other change of behaviour shows here.
 """
 
 import hashlib

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import os
 import re
+import stat
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +21,19 @@ from world.realism import CONTACT_RULES, PROFILES, Realism, resolve
 __all__ = ["MOTIONS", "Obstacle", "ObstacleMotion", "Scenario", "ScenarioError",
            "load_scenario", "parse_scenario"]
 SENSING_MODES = ("rangefinder", "geometric")
+#: Limits beyond which the testbed cannot honour a value (bad input, exit 2).
+COORDINATE_LIMIT = 1e4
+MAX_OBSTACLES = 200
+PLANNER_INT_LIMITS = {"iterations": 100, "particles": 100, "bats": 100, "mfb_iterations": 100,
+                      "max_repairs": 20, "ompl_iterations": 1_000_000, "restarts": 1000,
+                      "samples": 100_000}
+PLANNER_FLOAT_LIMITS = {"search_radius": 100.0, "budget": 60.0, "escape_radius": 10.0,
+                        "f_max": 1e3, "f_min": 1e3, "sigma": 100.0, "replan_period": 60.0,
+                        "escape_after": 1e3, "margin": 1.0, "safety_distance": 1.0,
+                        "oda_margin": 1.0, "c1": 10.0, "c2": 10.0, "rho": 10.0, "delta": 10.0,
+                        "loudness0": 10.0, "gamma": 100.0}
+MAX_SEED = 2**63 - 1
+MAX_FILE_BYTES = 1024 * 1024
 _NAME = re.compile(r"[a-z0-9_-]+")
 
 
@@ -138,8 +153,14 @@ class Scenario:
 # ----------------------------------------------------------------------------- loading
 
 
+def _printable(text: str) -> str:
+    """Text with control characters escaped, so that a message stays on one line."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                   for c in text)
+
+
 def _fail(where: str, key: str, what: str) -> ScenarioError:
-    return ScenarioError(f"{where}: {key}: {what}")
+    return ScenarioError(_printable(f"{where}: {key}: {what}"))
 
 
 class _Reader:
@@ -162,7 +183,8 @@ class _Reader:
         return key in self.table
 
     def number(self, key: str, default: float | None = None, *, positive: bool = False,
-               nonnegative: bool = False) -> float:
+               nonnegative: bool = False, lo: float | None = None,
+               hi: float | None = None) -> float:
         if key not in self.table:
             if default is None:
                 raise _fail(self.where, self._key(key), "required key is missing")
@@ -177,9 +199,14 @@ class _Reader:
             raise _fail(self.where, self._key(key), f"must be > 0, got {value:g}")
         if nonnegative and value < 0:
             raise _fail(self.where, self._key(key), f"must be >= 0, got {value:g}")
+        if lo is not None and value < lo:
+            raise _fail(self.where, self._key(key), f"must be >= {lo:g}, got {value:g}")
+        if hi is not None and value > hi:
+            raise _fail(self.where, self._key(key), f"must be <= {hi:g}, got {value:g}")
         return value
 
-    def integer(self, key: str, default: int, *, minimum: int | None = None) -> int:
+    def integer(self, key: str, default: int, *, minimum: int | None = None,
+                maximum: int | None = None) -> int:
         if key not in self.table:
             return default
         value = self.table[key]
@@ -187,6 +214,8 @@ class _Reader:
             raise _fail(self.where, self._key(key), f"must be an integer, not {_kind(value)}")
         if minimum is not None and value < minimum:
             raise _fail(self.where, self._key(key), f"must be >= {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            raise _fail(self.where, self._key(key), f"must be <= {maximum}, got {value}")
         return value
 
     def string(self, key: str, default: str | None = None) -> str:
@@ -221,6 +250,9 @@ class _Reader:
                 raise _fail(self.where, self._key(key), f"must be an array of {length} numbers")
             if not math.isfinite(float(item)):
                 raise _fail(self.where, self._key(key), "must be finite")
+            if abs(float(item)) > COORDINATE_LIMIT:
+                raise _fail(self.where, self._key(key),
+                            f"coordinates must be within +-{COORDINATE_LIMIT:g} m")
             out.append(float(item))
         return tuple(out)
 
@@ -255,15 +287,16 @@ def _planner(where: str, table: Any) -> tuple[PlannerParams, int]:
         if kind is bool:
             values[key] = reader.boolean(key, getattr(defaults, key))
         elif kind is int:
-            values[key] = reader.integer(key, getattr(defaults, key), minimum=1)
+            values[key] = reader.integer(key, getattr(defaults, key), minimum=1,
+                                         maximum=PLANNER_INT_LIMITS.get(key))
         elif kind is str:
             values[key] = reader.string(key)
         else:
-            values[key] = reader.number(key)
+            values[key] = reader.number(key, hi=PLANNER_FLOAT_LIMITS.get(key))
     if "algorithm" in values and values["algorithm"] not in PLANNERS:
         raise _fail(where, "planner.algorithm",
                     f"unknown planner {values['algorithm']!r} (choose from {', '.join(PLANNERS)})")
-    seed = reader.integer("seed", 0, minimum=0)
+    seed = reader.integer("seed", 0, minimum=0, maximum=MAX_SEED)
     try:
         params = PlannerParams(**values)
     except ValueError as exc:
@@ -290,10 +323,10 @@ def _obstacle(where: str, index: int, table: Any) -> Obstacle:
             raise _fail(where, prefix + key, what)
     r = _Reader(where, table, prefix, allowed)
     center = r.vector("center")
-    radius = r.number("radius", positive=True)
+    radius = r.number("radius", positive=True, lo=0.01, hi=50.0)
     if motion == "static":
         return Obstacle((center[0], center[1]), radius)
-    speed = r.number("speed", nonnegative=True)
+    speed = r.number("speed", nonnegative=True, hi=1000.0)
     if motion == "linear":
         heading = r.number("heading_deg")
         return Obstacle((center[0], center[1]), radius, "linear", speed, heading)
@@ -374,14 +407,14 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
     robot = _Reader(where, data["robot"], "robot.", _ROBOT)
     start = np.array(robot.vector("start"))
     goal = np.array(robot.vector("goal"))
-    radius = robot.number("radius", positive=True)
-    max_speed = robot.number("max_speed", 0.5, positive=True)
-    goal_tol = robot.number("goal_tolerance", 0.05, positive=True)
+    radius = robot.number("radius", positive=True, lo=0.01, hi=10.0)
+    max_speed = robot.number("max_speed", 0.5, positive=True, hi=20.0)
+    goal_tol = robot.number("goal_tolerance", 0.05, positive=True, lo=1e-4, hi=10.0)
     if np.array_equal(start, goal):
         raise _fail(where, "robot.goal", "equals robot.start")
 
     sensing = _Reader(where, data.get("sensing", {}), "sensing.", _SENSING)
-    sensing_range = sensing.number("range", 0.8, positive=True)
+    sensing_range = sensing.number("range", 0.8, positive=True, hi=50.0)
     rays = sensing.integer("rays_per_sector", 9, minimum=1)
     if rays > 64:
         raise _fail(where, "sensing.rays_per_sector", f"must be <= 64, got {rays}")
@@ -406,7 +439,7 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
     params, seed = _planner(where, data.get("planner", {}))
 
     sim = _Reader(where, data.get("sim", {}), "sim.", _SIM)
-    timestep = sim.number("timestep", 0.005, positive=True)
+    timestep = sim.number("timestep", 0.005, positive=True, lo=1e-4)
     if timestep > 0.01:
         raise _fail(where, "sim.timestep", f"must be <= 0.01, got {timestep:g}")
     control = sim.number("control_period", 0.05, positive=True)
@@ -414,7 +447,14 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
         raise _fail(where, "sim.control_period", f"must be <= 0.1, got {control:g}")
     if control < timestep:
         raise _fail(where, "sim.control_period", "must be >= sim.timestep")
-    time_limit = sim.number("time_limit", 120.0, positive=True)
+    steps = control / timestep
+    if abs(steps - round(steps)) > 1e-9 * steps:
+        raise _fail(where, "sim.control_period",
+                    f"must be a multiple of sim.timestep ({timestep:g}), got {control:g}")
+    time_limit = sim.number("time_limit", 120.0, positive=True, hi=1e6)
+    if time_limit < control:
+        raise _fail(where, "sim.time_limit",
+                    f"must be >= sim.control_period ({control:g}), got {time_limit:g}")
     realism_keys = _realism(where, data, sensing, sim, control, timestep)
     profile = top.string("profile", "ideal")
     if profile not in PROFILES:
@@ -424,6 +464,8 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
     raw_obstacles = data.get("obstacles", [])
     if not isinstance(raw_obstacles, list):
         raise _fail(where, "obstacles", "must be an array of tables ([[obstacles]])")
+    if len(raw_obstacles) > MAX_OBSTACLES:
+        raise _fail(where, "obstacles", f"at most {MAX_OBSTACLES}, got {len(raw_obstacles)}")
     obstacles = tuple(_obstacle(where, i, t) for i, t in enumerate(raw_obstacles))
     for i, o in enumerate(obstacles):
         for label, point in (("robot.start", start), ("robot.goal", goal)):
@@ -469,19 +511,27 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     where = str(path)
     try:
+        info = os.stat(path)
+        if stat.S_ISDIR(info.st_mode):
+            raise IsADirectoryError
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError(_printable(f"{where}: not a regular file"))
+        if info.st_size > MAX_FILE_BYTES:
+            raise ScenarioError(_printable(
+                f"{where}: larger than {MAX_FILE_BYTES // 1024} KiB, not a scenario file"))
         raw = Path(path).read_bytes()
     except FileNotFoundError:
-        raise ScenarioError(f"{where}: no such file") from None
+        raise ScenarioError(_printable(f"{where}: no such file")) from None
     except IsADirectoryError:
-        raise ScenarioError(f"{where}: is a directory, not a scenario file") from None
+        raise ScenarioError(_printable(f"{where}: is a directory, not a scenario file")) from None
     except OSError as exc:
-        raise ScenarioError(f"{where}: cannot read: {exc.strerror}") from None
+        raise ScenarioError(_printable(f"{where}: cannot read: {exc.strerror}")) from None
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")  # a byte-order mark is allowed
     except UnicodeDecodeError:
-        raise ScenarioError(f"{where}: not a TOML file (not UTF-8 text)") from None
+        raise ScenarioError(_printable(f"{where}: not a TOML file (not UTF-8 text)")) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{where}: not valid TOML: {exc}") from None
+        raise ScenarioError(_printable(f"{where}: not valid TOML: {exc}")) from None
     return parse_scenario(data, where)

@@ -1,0 +1,173 @@
+"""MFB (eq. 13-18) and PSO-MFB (Algorithm 1, eq. 11-12), equation by equation.
+
+The searches record what each equation produced (``trace``); these tests recompute every
+equation from the recorded draws and inputs, so that any equation switched off, or
+changed, fails here. Each branch (a frequency move, a local walk, an acceptance) is
+checked to occur, so no check passes vacuously.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from psomfb.bat import PlanningProblem, bat_velocity, frequency, local_walk, run_mfb
+from psomfb.hybrid import ALPHA_RANGE, GAMMA_RANGE, mfb_only, pso_mfb
+from psomfb.local_search import Obstacles
+from psomfb.params import PlannerParams
+
+PARAMS = PlannerParams()
+OBSTACLES = Obstacles(np.array([[3.0, 3.2], [4.2, 2.4]]), np.array([0.6, 0.5]))
+
+
+def problem(current=(2.0, 2.0)):
+    return PlanningProblem.around(np.array(current), np.array([10.0, 10.0]), OBSTACLES,
+                                  np.array([0.0, 0.0, 11.0, 11.0]), PARAMS.search_radius)
+
+
+def mfb_trace(seed, alpha=(0.9, 0.5, 0.2), gamma=(0.9, 3.0, 0.3), params=PARAMS):
+    trace = []
+    result = run_mfb(problem(), np.array(alpha), np.array(gamma), params,
+                     np.random.default_rng(seed), trace=trace)
+    return trace, result, np.array(alpha)[:, None], np.array(gamma)[:, None]
+
+
+SEEDS = range(12)
+
+
+def test_eq13_frequencies():
+    for seed in SEEDS:
+        trace, *_ = mfb_trace(seed)
+        for it in trace:
+            beta = it["t"] * np.exp(-PARAMS.rho * it["draws"][0])
+            assert np.array_equal(it["freq"], PARAMS.f_min + (PARAMS.f_max - PARAMS.f_min) * beta)
+    f = frequency(3, np.array([0.0, 0.5, 0.999]), PARAMS)
+    assert f[0] == pytest.approx(30.0) and np.all(np.diff(f) < 0) and f[-1] > 29.7
+
+
+def test_eq14_velocities():
+    moved = 0
+    for seed in SEEDS:
+        trace, *_ = mfb_trace(seed)
+        for it in trace:
+            expected = it["v_before"] + (it["z_before"] - it["best_before"][:, None, :]) \
+                * it["freq"][..., None]
+            assert np.allclose(it["v"], expected, rtol=0, atol=1e-12)
+            moved += int(np.any(np.abs(it["v"] - it["v_before"]) > 1e-9))
+    assert moved > 0
+
+
+def test_eq15_moves_where_no_walk():
+    lo, hi = problem().bounds[:2], problem().bounds[2:]
+    count = 0
+    for seed in SEEDS:
+        trace, *_ = mfb_trace(seed)
+        for it in trace:
+            fly = ~it["walk"]
+            expected = np.clip(it["z_before"] + it["v"], lo, hi)
+            assert np.array_equal(it["moved"][fly], expected[fly])
+            count += int(fly.sum())
+    assert count > 50
+
+
+def test_eq16_local_walk_where_the_draw_exceeds_the_pulse_rate():
+    lo, hi = problem().bounds[:2], problem().bounds[2:]
+    count = 0
+    for seed in SEEDS:
+        trace, *_ = mfb_trace(seed)
+        for it in trace:
+            assert np.array_equal(it["walk"], it["draws"][1] > it["pulse_before"])
+            walked = np.clip(local_walk(it["best_before"], it["loud_before"], it["eps"],
+                                        PARAMS.sigma), lo, hi)
+            w = it["walk"]
+            assert np.array_equal(it["moved"][w], walked[w])
+            # the walk stays within sigma <A> of the best point
+            spread = np.abs(it["moved"][w] - np.repeat(it["best_before"][:, None], 5, 1)[w])
+            assert np.all(spread <= PARAMS.sigma * PARAMS.loudness0 + 1e-12)
+            count += int(w.sum())
+    assert count > 50
+
+
+def test_eq17_eq18_loudness_and_pulse_rate_on_acceptance():
+    accepted = 0
+    for seed in SEEDS:
+        trace, _, alpha, gamma = mfb_trace(seed)
+        for it in trace:
+            acc = it["accept"]
+            assert np.array_equal(it["loud"], np.where(acc, alpha * it["loud_before"],
+                                                       it["loud_before"]))
+            pulse = PARAMS.pulse_rate0 * (1.0 - np.exp(-gamma * it["t"]))
+            assert np.array_equal(it["pulse"], np.where(acc, pulse, it["pulse_before"]))
+            accepted += int(acc.sum())
+    assert accepted > 10
+
+
+def test_acceptance_needs_the_loudness_draw_and_a_better_fitness():
+    trace, result, *_ = mfb_trace(4)
+    for it in trace:
+        assert not np.any(it["accept"] & (it["draws"][2] >= it["loud_before"]))
+
+
+def test_mfb_result_is_the_best_feasible_candidate():
+    for seed in SEEDS:
+        _, result, *_ = mfb_trace(seed)
+        assert np.all(result.best_fitness > 0)
+        assert result.evaluations == 3 * PARAMS.bats * (1 + PARAMS.mfb_iterations)
+
+
+def test_velocity_clamp_caps_the_length():
+    v = bat_velocity(np.zeros((2, 2)), np.array([[5.0, 0.0], [0.1, 0.0]]), np.zeros((2, 2)),
+                     np.array([10.0, 10.0]), clamp=0.5)
+    assert np.linalg.norm(v[0]) == pytest.approx(0.5) and v[1] == pytest.approx([0.5, 0.0])
+    assert np.array_equal(bat_velocity(np.zeros(2), np.ones(2), np.zeros(2), np.array(2.0)),
+                          [2.0, 2.0])
+
+
+def pso_trace(seed, params=PARAMS):
+    trace = []
+    choice = pso_mfb(problem(), params, np.random.default_rng(seed), trace=trace)
+    return trace, choice
+
+
+def test_eq11_eq12_particle_updates():
+    changed = 0
+    for seed in SEEDS:
+        trace, choice = pso_trace(seed)
+        assert len(trace) == PARAMS.iterations
+        for it in trace:
+            v = it["v_before"] + PARAMS.c1 * it["r1"] * (it["pbest"] - it["x_before"]) \
+                + PARAMS.c2 * it["r2"] * (it["gbest"] - it["x_before"])
+            assert np.allclose(it["v"], v, rtol=0, atol=1e-12)
+            x = np.clip(it["x_before"] + it["v"], [ALPHA_RANGE[0], GAMMA_RANGE[0]],
+                        [ALPHA_RANGE[1], GAMMA_RANGE[1]])
+            assert np.array_equal(it["x"], x)
+            changed += int(not np.array_equal(it["x"], it["x_before"]))
+        assert choice.evaluations == PARAMS.iterations * PARAMS.particles * PARAMS.bats * (
+            1 + PARAMS.mfb_iterations)
+    assert changed > len(SEEDS)
+
+
+def test_pbest_and_gbest_follow_the_fitness():
+    for seed in SEEDS:
+        trace, choice = pso_trace(seed)
+        best_so_far = -np.inf
+        for it in trace:
+            j = int(np.argmax(it["fitness"]))
+            if it["fitness"][j] > best_so_far:
+                best_so_far = it["fitness"][j]
+                assert np.array_equal(it["gbest"], it["x_before"][j])
+        assert choice.fitness == pytest.approx(best_so_far)
+
+
+def test_frozen_pso_keeps_its_particles():
+    trace, _ = pso_trace(1, dataclasses.replace(PARAMS, freeze_pso=True))
+    assert all(np.array_equal(it["x"], trace[0]["x_before"]) for it in trace)
+
+
+def test_swarm_choice_is_at_least_mfb_alone_on_average():
+    # a measured margin, not a guess: over 40 seeds PSO-MFB's choice is better by far more
+    # than the spread between seeds (its budget is 25 times larger)
+    p = problem()
+    hybrid = [pso_mfb(p, PARAMS, np.random.default_rng(s)).fitness for s in range(40)]
+    alone = [mfb_only(p, PARAMS, np.random.default_rng(s)).fitness for s in range(40)]
+    assert np.mean(hybrid) > np.mean(alone)

@@ -1,0 +1,344 @@
+"""Outputs that survive: atomic files, signals, bounded memory, hostile files and values.
+
+Each case: the input, the exit code, the one ``error:`` line, and what is on disk after
+(earlier files byte-identical where they must survive).
+"""
+
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from sim.episode import run_episode
+from sim.reading import RecordingError, read_recording
+from tests.conftest import ROOT, SCENARIOS
+from tests.helpers import scenario_text
+from world.scenario import ScenarioError, load_scenario
+
+SCRIPT = ROOT / "scripts" / "run_dynamic.py"
+INSPECT = ROOT / "scripts" / "inspect_rrd.py"
+RERUN = os.path.join(os.path.dirname(sys.executable), "rerun")
+ENV = {**os.environ, "RERUN_ANALYTICS": "0", "MUJOCO_GL": "disable"}
+
+
+def run(*args, script=SCRIPT, **kw):
+    return subprocess.run([sys.executable, str(script), *map(str, args)], capture_output=True,
+                          text=True, timeout=300, env=ENV, **kw)
+
+
+def one_error_line(proc):
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    assert "Traceback" not in proc.stderr
+    return lines[0]
+
+
+def small(d, name="ok.toml", **kw):
+    path = d / name
+    path.write_text(scenario_text(start=(1.0, 1.0), goal=(2.0, 1.0), time_limit=10.0, **kw))
+    return path
+
+
+def long_run(d):
+    """A scenario whose episode lasts long enough to be stopped mid-run."""
+    path = d / "long.toml"
+    path.write_text(scenario_text(name="long", start=(1.0, 1.0), goal=(2000.0, 2000.0),
+                                  time_limit=10000.0))
+    return path
+
+
+# --------------------------------------------------------------------------- bad paths
+
+def _fifo(d):
+    path = d / "pipe"
+    os.mkfifo(path)
+    return path
+
+
+PATH_CASES = [
+    ("rrd and summary the same file", lambda d: ["--scenario", small(d), "--rrd", d / "x",
+                                                 "--summary", d / "x"], "same file"),
+    ("rrd is the scenario", lambda d: ["--scenario", small(d), "--rrd", d / "ok.toml"],
+     "is the scenario file"),
+    ("summary is the scenario", lambda d: ["--scenario", small(d), "--summary", d / "ok.toml",
+                                           "--no-rrd"], "is the scenario file"),
+    ("scenario is a FIFO", lambda d: ["--scenario", _fifo(d)], "not a regular file"),
+    ("scenario is /dev/zero", lambda d: ["--scenario", "/dev/zero"], "not a regular file"),
+    ("rrd is a FIFO", lambda d: ["--scenario", small(d), "--rrd", _fifo(d)],
+     "not a regular file"),
+    ("rrd name too long", lambda d: ["--scenario", small(d), "--rrd", d / ("r" * 300)],
+     "longer than 255"),
+]
+
+
+@pytest.mark.parametrize("label, make_args, message", PATH_CASES, ids=[c[0] for c in PATH_CASES])
+def test_bad_paths_exit_2_and_leave_everything_as_it_was(tmp_path, label, make_args, message):
+    args = make_args(tmp_path)
+    before = {p: (p.read_bytes() if p.is_file() else None) for p in tmp_path.rglob("*")}
+    proc = run(*args)
+    assert proc.returncode == 2
+    assert message in one_error_line(proc)
+    after = {p: (p.read_bytes() if p.is_file() else None) for p in tmp_path.rglob("*")}
+    assert after == before
+
+
+def test_default_recording_path_that_is_a_folder(tmp_path):
+    name = "clash-with-folder"
+    folder = ROOT / "logs" / f"{name}.rrd"
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        proc = run("--scenario", _named(tmp_path, name))
+        assert proc.returncode == 2 and "is a directory" in one_error_line(proc)
+    finally:
+        folder.rmdir()
+
+
+def _named(d, name):
+    path = d / f"{name}.toml"
+    path.write_text(scenario_text(name=name, start=(1.0, 1.0), goal=(2.0, 1.0), time_limit=5.0))
+    return path
+
+
+def test_summary_symlink_is_written_through(tmp_path):
+    target = tmp_path / "real.json"
+    target.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    proc = run("--scenario", small(tmp_path), "--no-rrd", "--summary", link, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert link.is_symlink() and json.loads(target.read_text())["outcome"] == "goal"
+
+
+# --------------------------------------------------------------------------- bad values
+
+VALUE_CASES = [
+    ("iterations = 1000000", "[planner]\niterations = 1000000\n", "planner.iterations"),
+    ("particles = 100000000", "[planner]\nparticles = 100000000\n", "planner.particles"),
+    ("timestep = 5e-324", "timestep = 5e-324\n", "sim.timestep"),
+    ("control not a multiple", "timestep = 0.004\ncontrol_period = 0.05\n",
+     "sim.control_period"),
+    ("time_limit below a tick", "time_limit = 0.01\n", "sim.time_limit"),
+    ("seed too large", "[planner]\nseed = 9223372036854775807\nmfb_iterations = 5\n"
+                       "[perception]\nprior = \"static\"\n", None),
+]
+
+
+@pytest.mark.parametrize("label, extra, key", VALUE_CASES, ids=[c[0] for c in VALUE_CASES])
+def test_values_the_testbed_cannot_honour_are_bad_input(tmp_path, label, extra, key):
+    text = scenario_text(start=(1.0, 1.0), goal=(2.0, 1.0), time_limit=10.0)
+    if "time_limit" in extra:
+        text = text.replace("time_limit = 10.0", "")
+    path = tmp_path / "v.toml"
+    path.write_text(text + extra if extra.startswith("[") else
+                    text.replace("[sim]\n", "[sim]\n" + extra))
+    if key is None:  # the largest seed is fine
+        load_scenario(path)
+        return
+    with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
+        load_scenario(path)
+    proc = run("--scenario", path, "--no-rrd")
+    assert proc.returncode == 2 and key in one_error_line(proc)
+
+
+def test_tiny_radius_and_too_many_obstacles_are_rejected(tmp_path):
+    path = tmp_path / "r.toml"
+    path.write_text(scenario_text(radius=1e-7))
+    with pytest.raises(ScenarioError, match=r"robot\.radius: must be >= 0\.01"):
+        load_scenario(path)
+    many = [{"center": (20.0 + i % 50, 20.0 + i // 50), "radius": 0.1} for i in range(2000)]
+    path.write_text(scenario_text(obstacles=many))
+    with pytest.raises(ScenarioError, match="obstacles: at most 200"):
+        load_scenario(path)
+
+
+def test_the_largest_allowed_world_runs(tmp_path):
+    many = [{"center": (20.0 + 0.5 * (i % 20), 20.0 + 0.5 * (i // 20)), "radius": 0.1}
+            for i in range(200)]
+    path = tmp_path / "m.toml"
+    path.write_text(scenario_text(obstacles=many, time_limit=1.0))
+    assert run_episode(load_scenario(path)).outcome == "timeout"
+
+
+def test_newline_in_a_key_keeps_the_error_on_one_line(tmp_path):
+    path = tmp_path / "n.toml"
+    path.write_text('"bad\\nkey" = 1\n' + scenario_text())
+    proc = run("--scenario", path, "--no-rrd")
+    assert proc.returncode == 2
+    assert "\\n" in one_error_line(proc)
+
+
+def test_byte_order_mark_is_accepted(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + scenario_text().encode())
+    assert load_scenario(path).name == "t"
+
+
+def test_quiet_prints_nothing(tmp_path):
+    proc = run("--scenario", small(tmp_path), "--no-rrd", "--quiet")
+    assert proc.returncode == 0 and proc.stdout == "" and proc.stderr == ""
+
+
+# --------------------------------------------------------------------------- signals
+
+def _partial(rrd):
+    return list(rrd.parent.glob(f".{rrd.name}.*.tmp"))
+
+
+def _start_long(tmp_path, rrd):
+    proc = subprocess.Popen([sys.executable, str(SCRIPT), "--scenario", str(long_run(tmp_path)),
+                             "--rrd", str(rrd)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=ENV)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        parts = _partial(rrd)
+        if parts and parts[0].stat().st_size > 100_000:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be stopped"
+    return proc
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_mid_run_ends_with_exit_1_and_a_valid_recording(tmp_path, sig):
+    rrd = tmp_path / "long.rrd"
+    proc = _start_long(tmp_path, rrd)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    line = err.strip()
+    assert "\n" not in line and line.startswith(f"error: stopped by {sig.name}")
+    verify = subprocess.run([RERUN, "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stderr
+    back = read_recording(rrd)
+    assert back["outcome"] == "incomplete" and len(back["trajectory"]) > 100
+    assert back["trajectory"][0][1:] == [1.0, 1.0]
+    assert not _partial(rrd)
+
+
+def test_sigint_during_start_up_prints_one_line(tmp_path):
+    proc = subprocess.Popen([sys.executable, str(SCRIPT), "--scenario", str(small(tmp_path)),
+                             "--rrd", str(tmp_path / "s.rrd")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=ENV)
+    time.sleep(0.3)  # importing MuJoCo and dm_control
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:
+        pytest.skip("this machine started up and finished within 0.3 s")
+    assert proc.returncode == 1
+    assert err.strip().startswith("error: stopped by SIGINT") and "\n" not in err.strip()
+    assert not (tmp_path / "s.rrd").exists()
+
+
+def test_sigkill_leaves_the_earlier_recording_intact(tmp_path):
+    rrd = tmp_path / "long.rrd"
+    first = run("--scenario", small(tmp_path), "--rrd", rrd, "--quiet")
+    assert first.returncode == 0
+    earlier = rrd.read_bytes()
+    proc = _start_long(tmp_path, rrd)
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert rrd.read_bytes() == earlier
+    assert read_recording(rrd)["outcome"] == "goal"
+
+
+def test_a_failed_recording_write_keeps_the_earlier_file(tmp_path):
+    rrd = tmp_path / "r.rrd"
+    assert run("--scenario", small(tmp_path), "--rrd", rrd, "--quiet").returncode == 0
+    earlier = rrd.read_bytes()
+
+    def limit():  # a file-size limit stands in for a full disk
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--scenario",
+                           str(SCENARIOS / "paper_dynamic.toml"), "--rrd", str(rrd)],
+                          capture_output=True, text=True, env=ENV, preexec_fn=limit, timeout=300)
+    assert proc.returncode == 1
+    assert "could not be written" in one_error_line(proc)
+    assert rrd.read_bytes() == earlier and not _partial(rrd)
+
+
+# --------------------------------------------------------------------------- memory
+
+def _peak_kib(time_limit):
+    code = ("import resource, sys; sys.path.insert(0, {!r})\n"
+            "from world.scenario import load_scenario\n"
+            "from sim.episode import run_episode\n"
+            "import dataclasses\n"
+            "s = load_scenario({!r})\n"
+            "s = dataclasses.replace(s, time_limit={!r})\n"
+            "e = run_episode(s, seed=0)\n"
+            "assert e.outcome == 'goal', e.outcome\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n".format(str(ROOT), str(SCENARIOS / "paper_dynamic.toml"), time_limit))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=ENV, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return int(out.stdout.strip())
+
+
+def test_memory_follows_the_episode_not_the_time_limit():
+    default, day = _peak_kib(120.0), _peak_kib(86400.0)
+    assert day <= 1.10 * default, (default, day)
+
+
+# --------------------------------------------------------------------------- inspect_rrd
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rec")
+    rrd = d / "r.rrd"
+    assert run("--scenario", small(d), "--rrd", rrd, "--quiet").returncode == 0
+    return rrd
+
+
+def _foreign(d):
+    path = d / "foreign.rrd"
+    code = (f"import rerun as rr; r = rr.RecordingStream('other_app'); r.save({str(path)!r}); "
+            "r.log('/meta', rr.AnyValues(scenario='x', planner='y', seed=1), static=True); "
+            "r.flush(); r.disconnect()")
+    subprocess.run([sys.executable, "-c", code], check=True, env=ENV)
+    return path
+
+
+INSPECT_CASES = [
+    ("missing", lambda d, r: d / "nope.rrd", "no such file"),
+    ("a directory", lambda d, r: d, "is a directory"),
+    ("a FIFO", lambda d, r: _fifo(d), "not a regular file"),
+    ("truncated", lambda d, r: (d / "t.rrd").write_bytes(r.read_bytes()[:len(r.read_bytes()) // 2])
+     and d / "t.rrd", "not a readable recording"),
+    ("another program's", lambda d, r: _foreign(d), "not a recording of this testbed"),
+    ("two joined", lambda d, r: (d / "j.rrd").write_bytes(r.read_bytes() * 2) and d / "j.rrd",
+     "holds 2 recordings"),
+]
+
+
+@pytest.mark.parametrize("label, make, message", INSPECT_CASES, ids=[c[0] for c in INSPECT_CASES])
+def test_inspect_rejects_what_is_not_one_of_our_recordings(tmp_path, recording, label, make,
+                                                           message):
+    path = make(tmp_path, recording)
+    with pytest.raises(RecordingError, match=message):
+        read_recording(path)
+    proc = run(path, script=INSPECT)
+    assert proc.returncode == 2 and message in one_error_line(proc) and proc.stdout == ""
+
+
+def test_inspect_json_is_one_line_unless_indented(recording):
+    compact = run(recording, "--json", script=INSPECT)
+    assert compact.returncode == 0 and compact.stdout.count("\n") == 1
+    pretty = run(recording, "--json", "--indent", "1", script=INSPECT)
+    assert json.loads(pretty.stdout) == json.loads(compact.stdout)
+    assert pretty.stdout.count("\n") > 100
+
+
+# --------------------------------------------------------------------------- OMPL
+
+@pytest.mark.parametrize("planner", ["ompl-rrtstar", "ompl-bitstar", "ompl-prmstar"])
+def test_ompl_baselines_repeat_bit_for_bit(static_scenario, planner):
+    a = run_episode(static_scenario, seed=2, planner=planner).trajectory()
+    b = run_episode(static_scenario, seed=2, planner=planner).trajectory()
+    assert np.array_equal(a, b)
