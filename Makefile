@@ -5,7 +5,7 @@ STAMP := $(VENV)/.installed
 export RERUN_ANALYTICS := 0
 export MUJOCO_GL := disable
 
-.PHONY: setup run test bench lint clean
+.PHONY: setup run test bench lint mutation clean
 
 setup: $(STAMP)
 
@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: setup
-	$(PY) scripts/run_dynamic.py
+	$(PY) scripts/run_dynamic.py $(ARGS)
 
 test: setup
 	$(PY) -m pytest
@@ -25,10 +25,20 @@ bench: setup
 	$(PY) scripts/bench_planner.py
 	$(PY) scripts/bench_loop.py
 	$(PY) scripts/bench_stress.py
+	$(PY) scripts/bench_stress.py --planner pso-mfb-global --out logs/bench_stress_global.json
+	$(PY) scripts/bench_ablation.py
 	$(PY) scripts/benchmark.py --no-progress
+	$(PY) scripts/benchmark.py --no-progress --suites paper-dynamic,dynamic --paper-seeds 3 \
+		--seeds 1 --perceptions static --rungs ideal,drive,sensors,latency,realistic \
+		--out logs/bench/ladder.csv
 
 lint: setup
 	$(VENV)/bin/ruff check .
+
+mutation: setup
+	$(PY) -m pip install --quiet "mutmut>=3.3"
+	rm -rf mutants
+	$(VENV)/bin/mutmut run; $(VENV)/bin/mutmut results | grep -c survived
 
 clean:
 	rm -rf $(VENV) logs/*.rrd logs/*.json

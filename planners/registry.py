@@ -159,9 +159,21 @@ def is_oracle(name: str) -> bool:
     return REGISTRY[name].oracle
 
 
+def is_ablation(name: str) -> bool:
+    """Whether the planner of this name is an ablation of the paper's method.
+
+    Args:
+        name: a planner name.
+
+    Returns:
+        True for ablations (left out of the default benchmark sweep).
+    """
+    return REGISTRY[name].kind == "ablation"
+
+
 def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
                    rays_per_sector: int, perception: str = "all",
-                   max_range: float = 4.0) -> Navigator:
+                   max_range: float = 4.0, noise_std: float = 0.0) -> Navigator:
     """The navigator of the planner ``params.algorithm`` names.
 
     Args:
@@ -172,6 +184,8 @@ def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.rando
         perception: ``"all"`` (the map is the prior as given), ``"static"`` or
             ``"none"`` (the map is believed from the rays and the prior).
         max_range: the rangefinders' cutoff (m).
+        noise_std: the rangefinders' noise (m), from their data sheet: the belief's
+            tolerances and its velocity window grow with it.
 
     Returns:
         The navigator (not yet reset).
@@ -191,5 +205,6 @@ def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.rando
     elif perception == "all":
         world = GivenMap()
     else:
-        world = BeliefMap(rays_per_sector, max_range)
+        world = BeliefMap(rays_per_sector, max_range, tolerance=0.03 + 3.0 * noise_std,
+                          window=6 if noise_std == 0.0 else 15)
     return entry.build(params, config, rng, rays_per_sector, world)

@@ -197,9 +197,10 @@ def run_mfb(
         params: planner parameters (bats, iterations, f range, sigma, rho, ...).
         rng: the only source of randomness.
         repairer: the problem's Local Search, if already built (see :func:`repairer_for`).
-        trace: if given, one dict per iteration is appended with the state the
-            equations produced (draws, frequencies, velocities, moves, acceptances,
-            loudness, pulse rates): tests check each equation against it.
+        trace: if given, the bats' starting points (``{"t": 0, "z0": ...}``), then one
+            dict per iteration with the state the equations produced (draws,
+            frequencies, velocities, moves, acceptances, loudness, pulse rates), are
+            appended: tests check each equation against it.
 
     Returns:
         The best point and fitness of each run, and all feasible candidates.
@@ -215,6 +216,8 @@ def run_mfb(
     v = np.zeros_like(z)
     loud = np.full(shape, params.loudness0)
     pulse = np.zeros(shape)
+    if trace is not None:
+        trace.append({"t": 0, "z0": z.copy()})
     z, fit = _evaluate(problem, z, params, repairer)
     seen = [z[fit > 0]]
     runs = np.arange(n_runs)

@@ -26,7 +26,7 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 from bench.ladder import RUNGS, on_rung  # noqa: E402
 from bench.worlds import WorldSpec, random_world, world_scenario  # noqa: E402
-from planners.registry import PERCEPTIONS, PLANNERS, is_oracle  # noqa: E402
+from planners.registry import PERCEPTIONS, PLANNERS, is_ablation, is_oracle  # noqa: E402
 from planners.tangent_graph import shortest_path  # noqa: E402
 from psomfb.objective import path_fitness  # noqa: E402
 from sim.episode import run_episode  # noqa: E402
@@ -309,15 +309,16 @@ def path_figures(planners: list[str], folder: Path) -> list[Path]:
 def main(argv: list[str] | None = None) -> int:
     """Parse the command line, run the sweep, print tables."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--planners", default=",".join(PLANNERS))
+    parser.add_argument("--planners", default=",".join(p for p in PLANNERS
+                                                         if not is_ablation(p)))
     parser.add_argument("--suites", default="paper,static,dynamic")
     parser.add_argument("--perceptions", default=",".join(PERCEPTIONS),
                         help="perception modes to sweep (oracles run once, under 'all')")
     parser.add_argument("--rungs", default="ideal",
                         help=f"realism ladder rungs to sweep ({', '.join(RUNGS)})")
-    parser.add_argument("--seeds", type=int, default=3, help="planner seeds per world")
-    parser.add_argument("--paper-seeds", type=int, default=10, help="seeds on the paper scenes")
-    parser.add_argument("--worlds", type=int, default=10, help="random worlds per suite")
+    parser.add_argument("--seeds", type=int, default=2, help="planner seeds per world")
+    parser.add_argument("--paper-seeds", type=int, default=5, help="seeds on the paper scenes")
+    parser.add_argument("--worlds", type=int, default=8, help="random worlds per suite")
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench" / "results.csv")
     parser.add_argument("--backend", choices=("process", "ray"), default="process")
     parser.add_argument("--ray-address", default=None)
@@ -358,6 +359,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"written {args.out} ({len(rows)} rows)")
     return 0
 
+
+
+def entry() -> None:
+    """The console command installed by ``pip install``: exit with main's code."""
+    sys.exit(main())
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -77,5 +77,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+
+def entry() -> None:
+    """The console command installed by ``pip install``: exit with main's code."""
+    sys.exit(main())
+
 if __name__ == "__main__":
     sys.exit(main())

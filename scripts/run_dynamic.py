@@ -24,8 +24,8 @@ def _stopped_during_startup(signum: int, frame: object) -> None:
 
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-for _sig in STOP_SIGNALS:
-    signal.signal(_sig, _stopped_during_startup)
+# Importing MuJoCo and dm_control takes a while: a signal meanwhile ends the run cleanly.
+_PREVIOUS = {sig: signal.signal(sig, _stopped_during_startup) for sig in STOP_SIGNALS}
 
 import numpy as np  # noqa: E402
 
@@ -161,6 +161,8 @@ def outputs(args: argparse.Namespace, scenario_name: str) -> tuple[Path | None, 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the episode; return the exit code."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, _stopped_during_startup)
     args = parse_args(argv)
     if args.quiet:
         warnings.simplefilter("ignore")
@@ -211,5 +213,13 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+
+def entry() -> None:
+    """The console command installed by ``pip install``: exit with main's code."""
+    sys.exit(main())
+
 if __name__ == "__main__":
     sys.exit(main())
+else:  # imported as a library (or by the psomfb-run entry point, which calls main())
+    for _sig, _handler in _PREVIOUS.items():
+        signal.signal(_sig, _handler)

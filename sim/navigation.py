@@ -36,7 +36,8 @@ def navigator_for(scenario: Scenario, rng: np.random.Generator) -> Navigator:
         bounds=scenario.known_bounds(),
     )
     nav = make_navigator(scenario.planner, config, rng, scenario.rays_per_sector,
-                         scenario.perception, scenario.max_range)
+                         scenario.perception, scenario.max_range,
+                         scenario.realism.noise_std)
     nav.reset(scenario.start)
     return nav
 

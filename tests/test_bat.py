@@ -29,7 +29,8 @@ def mfb_trace(seed, alpha=(0.9, 0.5, 0.2), gamma=(0.9, 3.0, 0.3), params=PARAMS)
     trace = []
     result = run_mfb(problem(), np.array(alpha), np.array(gamma), params,
                      np.random.default_rng(seed), trace=trace)
-    return trace, result, np.array(alpha)[:, None], np.array(gamma)[:, None]
+    assert trace[0]["t"] == 0
+    return trace[1:], result, np.array(alpha)[:, None], np.array(gamma)[:, None]
 
 
 SEEDS = range(12)
@@ -171,3 +172,94 @@ def test_swarm_choice_is_at_least_mfb_alone_on_average():
     hybrid = [pso_mfb(p, PARAMS, np.random.default_rng(s)).fitness for s in range(40)]
     alone = [mfb_only(p, PARAMS, np.random.default_rng(s)).fitness for s in range(40)]
     assert np.mean(hybrid) > np.mean(alone)
+
+
+def test_bats_start_in_the_window_and_bat_zero_on_the_way_to_the_goal():
+    p = problem()
+    lo, hi = p.bounds[:2], p.bounds[2:]
+    trace = []
+    run_mfb(p, np.array([0.9, 0.9]), np.array([0.9, 0.9]), PARAMS, np.random.default_rng(0),
+            trace=trace)
+    z0 = trace[0]["z0"]
+    assert np.all(z0 >= lo) and np.all(z0 <= hi)
+    assert np.allclose(z0[:, 0], [4.0, 4.0])  # the window's corner on the diagonal
+    spread = z0[:, 1:].reshape(-1, 2)
+    assert np.ptp(spread[:, 0]) > 1.0 and np.ptp(spread[:, 1]) > 1.0
+
+
+@pytest.mark.parametrize("current, expected", [
+    ((2.0, 2.0), (4.0, 4.0)),      # the window's edge on the way to the goal
+    ((9.0, 9.5), (10.0, 10.0)),    # the goal itself, in reach
+    ((2.0, 9.0), (4.0, 9.25)),     # leaving the window through its right side
+    ((10.5, 10.5), (10.0, 10.0)),  # moving down-left
+])
+def test_the_first_bat_starts_where_the_segment_to_the_goal_leaves_the_window(current,
+                                                                             expected):
+    p = problem(current)
+    trace = []
+    run_mfb(p, np.array([0.9]), np.array([0.9]), PARAMS, np.random.default_rng(0), trace=trace)
+    assert trace[0]["z0"][0, 0] == pytest.approx(expected)
+
+
+def test_walk_draws_are_symmetric_within_one():
+    trace, *_ = mfb_trace(0)
+    eps = np.concatenate([it["eps"].ravel() for it in trace])
+    assert eps.min() < -0.8 and eps.max() > 0.8 and np.all(np.abs(eps) <= 1.0)
+
+
+def test_candidates_are_the_feasible_points_evaluated():
+    _, result, *_ = mfb_trace(2)
+    assert result.candidates.ndim == 2 and result.candidates.shape[1] == 2
+    assert len(result.candidates) > 20
+    d = np.linalg.norm(result.candidates[:, None] - OBSTACLES.centers[None], axis=2)
+    assert np.all(d > OBSTACLES.radii)
+
+
+# a window wholly inside an obstacle: Local Search pushes every candidate out of it, and
+# the window clips it back in
+ENCLOSED = Obstacles(np.array([[5.5, 5.5]]), np.array([2.0]))
+
+
+def test_no_feasible_point_gives_no_waypoint():
+    inside = PlanningProblem(np.array([2.0, 2.0]), np.array([10.0, 10.0]), ENCLOSED,
+                             np.array([5.0, 5.0, 6.0, 6.0]))
+    for choose in (pso_mfb, mfb_only):
+        c = choose(inside, PARAMS, np.random.default_rng(0))
+        assert c.point is None and c.fitness == 0.0 and len(c.candidates) == 0
+        assert ALPHA_RANGE[0] <= c.alpha <= ALPHA_RANGE[1]
+        assert GAMMA_RANGE[0] <= c.gamma <= GAMMA_RANGE[1]
+        assert c.evaluations in (750, 30)
+    r = run_mfb(inside, np.array([0.9]), np.array([0.9]), PARAMS, np.random.default_rng(0))
+    assert np.all(np.isnan(r.best_points)) and np.all(r.best_fitness == 0.0)
+
+
+def test_choice_reports_the_gbest_particle_and_its_candidates():
+    trace, choice = pso_trace(3)
+    assert choice.point is not None and choice.candidates.shape[1] == 2
+    best = max(trace, key=lambda it: it["fitness"].max())
+    k = int(np.argmax(best["fitness"]))
+    assert (choice.alpha, choice.gamma) == pytest.approx(tuple(best["x_before"][k]))
+    first = trace[0]["x_before"]
+    assert np.all(first[:, 0] >= ALPHA_RANGE[0]) and np.all(first[:, 0] <= ALPHA_RANGE[1])
+    assert np.all(first[:, 1] >= GAMMA_RANGE[0]) and np.all(first[:, 1] <= 2.0)
+    assert np.ptp(first[:, 0]) > 0.05 and np.ptp(first[:, 1]) > 0.05
+
+
+def test_each_particle_runs_an_mfb_with_its_own_alpha_and_gamma(monkeypatch):
+    import psomfb.hybrid as hybrid
+
+    calls = []
+    real = hybrid.run_mfb
+
+    def spy(problem, alpha, gamma, *args, **kw):
+        calls.append((alpha.copy(), gamma.copy()))
+        return real(problem, alpha, gamma, *args, **kw)
+
+    monkeypatch.setattr(hybrid, "run_mfb", spy)
+    trace, _ = pso_trace(5)
+    for (alpha, gamma), it in zip(calls, trace, strict=True):
+        assert np.array_equal(alpha, it["x_before"][:, 0])
+        assert np.array_equal(gamma, it["x_before"][:, 1])
+    mfb_only(problem(), dataclasses.replace(PARAMS, alpha=0.3, gamma=4.0),
+             np.random.default_rng(0))
+    assert calls[-1][0].tolist() == [0.3] and calls[-1][1].tolist() == [4.0]

@@ -122,3 +122,38 @@ def test_fallback_inside_the_margin_backs_straight_away():
     away = -centre[0] / np.linalg.norm(centre[0])
     move = result.target / np.linalg.norm(result.target)
     assert move @ away > np.cos(np.radians(31.0))
+
+
+def _check_gaps(result, vs, goal, position, step):
+    vg = gap_vector(vs)
+    assert np.array_equal(result.vg, vg)
+    free = np.flatnonzero(~vg) + 1
+    assert np.array_equal(result.free_gaps, free)
+    psi = np.radians(30.0 * free)
+    expected = position + step * np.stack([np.cos(psi), np.sin(psi)], axis=1)
+    assert np.allclose(result.positions, expected)
+    assert np.allclose(result.distances, np.linalg.norm(expected - goal, axis=1))
+
+
+def test_every_branch_reports_its_gaps_step_and_q():
+    p, goal = np.zeros(2), np.array([10.0, 0.0])
+    # all sectors occupied: no gap, nothing chosen
+    full = avoid(p, goal, np.ones(12, bool), 0.5, 0.3, 0.3, 0.8)
+    assert full.chosen is None and full.target is None and len(full.free_gaps) == 0
+    assert full.step == pytest.approx(0.75) and full.q == pytest.approx(1.4)
+    # the body-check fallback: free gaps exist, none keeps the body clear
+    vs = np.ones(12, bool)
+    vs[[0, 6]] = False
+    centre = np.array([[0.5, 0.3]])
+    back = avoid(p, goal, vs, 0.58, 0.3, 0.3, 0.8, centre, np.array([0.3]), 0.05)
+    _check_gaps(back, vs, goal, p, back.step)
+    assert back.step == pytest.approx(0.87) and back.q == pytest.approx(1.4)
+    k = back.chosen - 1
+    assert np.allclose(back.target, 0.87 * np.array([np.cos((k + 1) * np.pi / 6),
+                                                     np.sin((k + 1) * np.pi / 6)]))
+    # the normal branch
+    vs = np.zeros(12, bool)
+    vs[[1, 2]] = True
+    plain = avoid(p, goal, vs, 1.0, 0.3, 0.3, 0.8)
+    _check_gaps(plain, vs, goal, p, 1.0)
+    assert plain.chosen == 12 and np.allclose(plain.target, [1.0, 0.0])

@@ -85,7 +85,7 @@ def test_trap_ends_as_stuck_with_a_reason(tmp_path, moving):
     assert s["collisions"] == 0
 
 
-@pytest.mark.parametrize("world_seed", [1, 5])
+@pytest.mark.parametrize("world_seed", [1, 15])
 def test_stall_memory_gets_out_of_pockets_the_paper_planner_sticks_in(world_seed):
     # Random solvable worlds (8 static obstacles) where the paper's greedy planner
     # stalls in a pocket; with the stall memory (escape_after) it reaches the goal.
