@@ -34,6 +34,9 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 os.environ.setdefault("RUST_LOG", "off")  # failures are reported here, in one line
+if any(a == "--video" or a.startswith("--video=") for a in sys.argv[1:]):
+    # MuJoCo picks its OpenGL backend when imported: EGL renders headless (Mesa).
+    os.environ["MUJOCO_GL"] = "egl"
 
 from planners.registry import PERCEPTIONS, PLANNERS  # noqa: E402
 from sim.episode import run_loop, start_episode  # noqa: E402
@@ -44,6 +47,7 @@ from sim.outputs import (  # noqa: E402
     write_json_atomic,
 )
 from sim.recorder import RecordingWriteError, RerunRecorder  # noqa: E402
+from sim.video import Listeners, VideoRecorder  # noqa: E402
 from world.realism import PROFILES  # noqa: E402
 from world.scenario import SENSING_MODES, ScenarioError, load_scenario  # noqa: E402
 
@@ -80,6 +84,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--rrd", type=Path, help="Rerun recording (default logs/<name>.rrd)")
     parser.add_argument("--no-rrd", action="store_true", help="write no recording")
     parser.add_argument("--summary", type=Path, help="write the run summary as JSON")
+    parser.add_argument("--video", type=Path, metavar="PATH.mp4",
+                        help="render the episode to an MP4 (MuJoCo's renderer, headless EGL)")
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
     args = parser.parse_args(argv)
     if args.rrd is not None and args.no_rrd:
@@ -93,7 +99,7 @@ def fail(message: str, code: int = 2) -> int:
     return code
 
 
-def human_summary(summary: dict, rrd: Path | None) -> str:
+def human_summary(summary: dict, rrd: Path | None, video_path: Path | None = None) -> str:
     """A few lines for a person."""
     rtf = summary.get("real_time_factor")
     clear = summary["min_clearance"]
@@ -111,6 +117,8 @@ def human_summary(summary: dict, rrd: Path | None) -> str:
         if clear is not None else f"collisions   {summary['collisions']}",
         f"recording    {rrd}" if rrd else "recording    none (--no-rrd)",
     ]
+    if video_path is not None:
+        lines.append(f"video        {video_path}")
     if summary.get("contact_time"):
         lines.insert(-1, f"contact      {summary['contact_time']:.3f} s in contact, max "
                          f"penetration {summary['max_penetration'] * 1000:.1f} mm, peak force "
@@ -137,8 +145,9 @@ def _stop(signum: int, frame: object) -> None:
     raise Stopped(signal.Signals(signum).name)
 
 
-def outputs(args: argparse.Namespace, scenario_name: str) -> tuple[Path | None, Path | None]:
-    """The recording and summary paths, checked: writable regular files, all distinct.
+def outputs(args: argparse.Namespace, scenario_name: str
+            ) -> tuple[Path | None, Path | None, Path | None]:
+    """The recording, summary and video paths, checked: writable regular files, distinct.
 
     Raises:
         OutputPathError: naming the option and what is wrong.
@@ -151,12 +160,19 @@ def outputs(args: argparse.Namespace, scenario_name: str) -> tuple[Path | None, 
         else:
             rrd = check_output_path(args.rrd, "--rrd")
     summary = None if args.summary is None else check_output_path(args.summary, "--summary")
-    for path, option in ((rrd, "--rrd"), (summary, "--summary")):
-        if path is not None and same_file(path, args.scenario):
+    video = None if args.video is None else check_output_path(args.video, "--video")
+    if video is not None and video.suffix.lower() != ".mp4":
+        raise OutputPathError(f"--video {video}: must end in .mp4")
+    named = [(p, o) for p, o in ((rrd, "--rrd"), (summary, "--summary"), (video, "--video"))
+             if p is not None]
+    for path, option in named:
+        if same_file(path, args.scenario):
             raise OutputPathError(f"{option} {path}: is the scenario file")
-    if rrd is not None and summary is not None and same_file(rrd, summary):
-        raise OutputPathError(f"--rrd and --summary name the same file {rrd}")
-    return rrd, summary
+    for i, (a, oa) in enumerate(named):
+        for b, ob in named[i + 1:]:
+            if same_file(a, b):
+                raise OutputPathError(f"{oa} and {ob} name the same file {a}")
+    return rrd, summary, video
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -169,22 +185,27 @@ def main(argv: list[str] | None = None) -> int:
         np.seterr(all="ignore")
     try:
         scenario = load_scenario(args.scenario)
-        rrd, summary_path = outputs(args, scenario.name)
+        rrd, summary_path, video_path = outputs(args, scenario.name)
     except (ScenarioError, OutputPathError) as exc:
         return fail(str(exc))
     scenario = scenario.with_planner(profile=args.profile)
     episode = start_episode(scenario, args.seed, args.planner, args.sensing,
                             args.perception)
-    recorder = None
+    recorder = video = None
     try:
         if rrd is not None:
             recorder = RerunRecorder(rrd, episode)
+        if video_path is not None:
+            video = VideoRecorder(video_path, episode)
         for sig in STOP_SIGNALS:
             signal.signal(sig, _stop)
-        run_loop(episode, recorder)
+        run_loop(episode, Listeners(recorder, video))
         for sig in STOP_SIGNALS:
             signal.signal(sig, signal.SIG_IGN)
         summary = episode.summary()
+        if video is not None:
+            video.close()
+            video = None
         try:
             if recorder is not None:
                 recorder.close(summary)
@@ -192,6 +213,8 @@ def main(argv: list[str] | None = None) -> int:
             if summary_path is not None:
                 write_json_atomic(summary_path, summary)
     except Stopped as exc:
+        if video is not None:
+            video.discard()
         if recorder is not None:
             recorder.close(None, f"stopped by {exc}")
         where = f"; the recording {rrd} holds the episode up to here" if recorder else ""
@@ -205,11 +228,13 @@ def main(argv: list[str] | None = None) -> int:
             recorder.discard()
         return fail(f"cannot write the outputs: {exc.strerror or exc}", 1)
     except Exception as exc:  # an internal fault: keep what was recorded
+        if video is not None:
+            video.discard()
         if recorder is not None:
             recorder.close(None, f"internal fault: {exc!r}")
         return fail(f"internal fault: {exc!r}", 1)
     if not args.quiet:
-        print(human_summary(summary, rrd))
+        print(human_summary(summary, rrd, video_path))
     return 0
 
 

@@ -7,3 +7,10 @@ on a machine without a display neither warns nor tries to open one.
 import os
 
 os.environ.setdefault("MUJOCO_GL", "disable")
+
+import gymnasium  # noqa: E402
+
+#: The Gymnasium id of the navigation environment (``sim.gym_env.NavigationEnv``).
+GYM_ID = "psomfb/Navigation-v0"
+if GYM_ID not in gymnasium.registry:
+    gymnasium.register(id=GYM_ID, entry_point="sim.gym_env:NavigationEnv")

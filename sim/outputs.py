@@ -66,16 +66,17 @@ def same_file(a: str | Path, b: str | Path) -> bool:
     return a.resolve() == b.resolve()
 
 
-def temporary_beside(path: Path) -> Path:
+def temporary_beside(path: Path, suffix: str = ".tmp") -> Path:
     """A fresh, unique, hidden name in the target's folder, to write before moving in.
 
     Args:
         path: the final file.
+        suffix: the temporary name's ending (a writer may choose its format by it).
 
     Returns:
         The temporary path (created empty, so no other run can take it).
     """
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name[:200]}.", suffix=".tmp",
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name[:200]}.", suffix=suffix,
                                dir=path.parent or ".")
     os.close(fd)
     return Path(tmp)

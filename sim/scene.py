@@ -52,7 +52,7 @@ def build_scene(scenario: Scenario) -> mjcf.RootElement:
     centre = (lo + hi) / 2.0
     half = (hi - lo) / 2.0 + 2.0
     root.worldbody.add("geom", name="floor", type="plane", pos=[centre[0], centre[1], 0],
-                       size=[half[0], half[1], 0.05], rgba=[0.9, 0.9, 0.88, 1],
+                       size=[half[0], half[1], 0.05], rgba=[0.62, 0.64, 0.62, 1],
                        contype=0, conaffinity=0)
     root.worldbody.add("site", name="goal", type="cylinder",
                        pos=[scenario.goal[0], scenario.goal[1], 0.001],
@@ -65,6 +65,14 @@ def build_scene(scenario: Scenario) -> mjcf.RootElement:
                  size=[obstacle.radius, OBSTACLE_HALF_HEIGHT], contype=2, conaffinity=1,
                  friction=CONTACT_FRICTION, solref=CONTACT_SOLREF,
                  rgba=[0.85, 0.3, 0.2, 1] if obstacle.motion != "static" else [0.4, 0.4, 0.45, 1])
+    # Cameras for --video: one above the arena looking down, one following the robot.
+    span = float(max(hi - lo))
+    root.worldbody.add("light", name="sun", pos=[centre[0], centre[1], span + 5.0],
+                       dir=[0, 0, -1], directional=True, diffuse=[0.5, 0.5, 0.5])
+    root.worldbody.add("camera", name="top", pos=[centre[0], centre[1], 1.05 * span + 1.0],
+                       xyaxes=[1, 0, 0, 0, 1, 0], fovy=60)
+    robot.add("camera", name="follow", mode="trackcom", pos=[0.0, -3.0, 3.0],
+              xyaxes=[1, 0, 0, 0, 0.707, 0.707], fovy=60)
     bearings = ray_bearings(scenario.rays_per_sector)
     for k in range(N_SECTORS):
         for j, angle in enumerate(bearings[k]):

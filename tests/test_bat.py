@@ -263,3 +263,34 @@ def test_each_particle_runs_an_mfb_with_its_own_alpha_and_gamma(monkeypatch):
     mfb_only(problem(), dataclasses.replace(PARAMS, alpha=0.3, gamma=4.0),
              np.random.default_rng(0))
     assert calls[-1][0].tolist() == [0.3] and calls[-1][1].tolist() == [4.0]
+
+
+def test_chosen_fitness_is_eq6_with_the_given_weights():
+    from psomfb.objective import fitness
+
+    params = dataclasses.replace(PARAMS, w1=0.6, w2=0.4, eps=0.01)
+    p = problem()
+    for choose in (pso_mfb, mfb_only):
+        c = choose(p, params, np.random.default_rng(1))
+        expected = fitness(p.current, c.point[None], p.goal, 0.6, 0.4, 0.01)[0]
+        assert c.fitness == pytest.approx(expected, rel=1e-12)
+
+
+def test_mfb_alone_reports_its_parameters_and_budget():
+    params = dataclasses.replace(PARAMS, alpha=0.3, gamma=4.0, restarts=3)
+    c = mfb_only(problem(), params, np.random.default_rng(0))
+    assert (c.alpha, c.gamma) == (0.3, 4.0)
+    assert c.evaluations == 3 * PARAMS.bats * (1 + PARAMS.mfb_iterations)
+    assert c.point is not None and c.candidates.shape[1] == 2 and len(c.candidates) > 10
+
+
+def test_the_window_keeps_only_obstacles_that_reach_into_it():
+    obstacles = Obstacles(np.array([[2.5, 2.5], [4.3, 2.0], [4.5, 2.0], [9.0, 9.0]]),
+                          np.array([0.3, 0.35, 0.4, 1.0]))
+    p = PlanningProblem.around(np.array([2.0, 2.0]), np.array([10.0, 10.0]), obstacles,
+                               np.array([0.0, 0.0, 11.0, 11.0]), 2.0)
+    # window [0, 4] x [0, 4]: the first reaches in, the second reaches in (4.3 - 0.35),
+    # the third just touches the edge from outside (4.5 - 0.4 > 4), the last is far
+    kept = {tuple(c) for c in p.obstacles.centers.tolist()}
+    assert kept == {(2.5, 2.5), (4.3, 2.0)}
+    assert p.bounds.tolist() == [0.0, 0.0, 4.0, 4.0]

@@ -157,3 +157,10 @@ def test_every_branch_reports_its_gaps_step_and_q():
     plain = avoid(p, goal, vs, 1.0, 0.3, 0.3, 0.8)
     _check_gaps(plain, vs, goal, p, 1.0)
     assert plain.chosen == 12 and np.allclose(plain.target, [1.0, 0.0])
+
+
+def test_no_obstacle_gives_an_empty_boolean_vs():
+    vs, ranges = sector_vector_geometric(np.zeros(2), np.zeros((0, 2)), np.zeros(0), 0.3, 0.8)
+    assert vs.dtype == bool and not vs.any() and np.all(np.isinf(ranges))
+    far = sector_vector_geometric(np.zeros(2), np.array([[5.0, 0.0]]), np.array([0.3]), 0.3, 0.8)
+    assert far[0].dtype == bool and not far[0].any()
