@@ -189,16 +189,20 @@ class BeliefMap:
 
     def _associate(self, t: float, fits: list[tuple[np.ndarray, float, float]]) -> None:
         taken: set[int] = set()
+        # Each track's predicted centre now and how far it may have gone: once per tick.
+        ahead, allowance = [], []
+        for tr in self.tracks:
+            v = tr.velocity(self.window)
+            age = t - tr.times[-1]
+            ahead.append(tr.centres[-1] + v * age)
+            allowance.append(self.associate + float(np.hypot(v[0], v[1])) * age)
         for centre, radius, rms in fits:
             best, best_d = -1, np.inf
-            for i, tr in enumerate(self.tracks):
+            for i in range(len(ahead)):
                 if i in taken:
                     continue
-                v = tr.velocity(self.window)
-                ahead = tr.centres[-1] + v * (t - tr.times[-1])
-                d = float(np.linalg.norm(ahead - centre))
-                if d < self.associate + float(np.linalg.norm(v)) * (t - tr.times[-1]) and \
-                        d < best_d:
+                d = float(np.hypot(*(ahead[i] - centre)))
+                if d < allowance[i] and d < best_d:
                     best, best_d = i, d
             if best < 0:
                 self.tracks.append(BeliefTrack())

@@ -154,14 +154,20 @@ class NavigationTask(control.Task):
             self._check_goal(physics, p, t)
             return
         centres = physics.obstacle_positions().copy()
-        if self._prev is None:
-            swept, frac = clear, np.zeros(len(clear))
-        else:
-            swept, frac = self._swept(self._prev[0], p, self._prev[1], centres)
-            swept = np.minimum(swept, clear)
-        t_prev = self._prev[2] if self._prev is not None else t
-        self._prev = (p, centres, t)
         lowest = float(clear.min())
+        swept, frac = clear, self._no_frac
+        if self._prev is not None:
+            # Over a step the distance can dip below both ends' by at most half the
+            # relative displacement L: (d0 + d1 - L) / 2 bounds it from below. Only a
+            # step whose bound could be a collision, or a new minimum, needs the
+            # closed form.
+            p0, c0, _, low0 = self._prev
+            reach = math.hypot(p[0] - p0[0], p[1] - p0[1]) + self._obstacle_step
+            if 0.5 * (low0 + lowest - reach) < min(log.swept_min_clearance, CONTACT_TOLERANCE):
+                swept, frac = self._swept(p0, p, c0, centres)
+                swept = np.minimum(swept, clear)
+        t_prev = self._prev[2] if self._prev is not None else t
+        self._prev = (p, centres, t, lowest)
         log.clearances.append(lowest)
         if lowest < log.min_clearance:
             log.min_clearance = lowest
@@ -256,6 +262,10 @@ class NavigationTask(control.Task):
         self._sagitta = np.where(motion_law.circular,
                                  motion_law.orbit_radius * (1.0 - np.cos(half_turn)), 0.0)
         self._prev = None
+        self._no_frac = np.zeros(len(self.scenario.obstacles))
+        # The farthest any obstacle moves in one step (its speed, a chord at most).
+        speeds = np.array([o.speed for o in self.scenario.obstacles], dtype=float)
+        self._obstacle_step = float(speeds.max(initial=0.0)) * self.scenario.timestep
         realism = self.scenario.realism
         self._end_on_contact = realism.on_contact == "end"
         period = self.scenario.control_period
