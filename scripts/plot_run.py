@@ -8,6 +8,7 @@ same data the Rerun viewer does, in the style of the paper's Fig. 11-12.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -19,43 +20,88 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
+from sim.outputs import OutputPathError, check_output_path, temporary_beside  # noqa: E402
 from sim.reading import RecordingError, read_recording  # noqa: E402
 
 
-def draw(summary: dict, out: Path, robot_radius: float | None = None) -> None:
-    """Render the episode of a recording summary to ``out``."""
-    fig, ax = plt.subplots(figsize=(6.4, 6.4), dpi=110)
+def draw(summary: dict, out: Path, instants: int = 4) -> None:
+    """Render the episode of a recording summary to ``out``.
+
+    The arena, the start and the goal; the robot's path coloured by time; every
+    obstacle's track, and the obstacles and the robot together at a few instants
+    (faint early, solid late, each labelled with its time), so that a path is judged
+    against where the obstacles were when the robot passed, not where they ended.
+
+    Args:
+        summary: what :func:`sim.reading.read_recording` returns.
+        out: the PNG to write.
+        instants: how many moments to draw the obstacles and the robot at.
+    """
+    fig, ax = plt.subplots(figsize=(7.2, 6.4), dpi=110)
     traj = np.array(summary["trajectory"])
+    t = traj[:, 0]
     tracks = np.array(summary.get("obstacle_tracks", []))
     radii = np.array(summary.get("obstacle_radii", []))
+    r_robot = summary.get("robot_radius", 0.3)
+    handles = []
+    if "arena" in summary:
+        x0, y0, x1, y1 = summary["arena"]
+        handles += ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="0.45", lw=1.0,
+                           label="arena")
+    moments = np.linspace(0.0, t[-1], instants)
+    shades = np.linspace(0.25, 0.9, instants)
     if len(tracks):
-        for i, r in enumerate(radii):
-            ax.plot(tracks[:, i, 0], tracks[:, i, 1], color="0.7", lw=0.8, ls=":")
-            start, end = tracks[0, i], tracks[-1, i]
-            ax.add_patch(Circle(start, r, fc="none", ec="0.6", ls="--", lw=0.8))
-            ax.add_patch(Circle(end, r, fc="tab:red", ec="darkred", alpha=0.6))
-            if robot_radius:
-                ax.add_patch(Circle(end, r + robot_radius, fc="none", ec="orange", lw=0.6))
-            ax.annotate(f"obs{i}", end, ha="center", va="center", fontsize=7)
-    ax.plot(traj[:, 1], traj[:, 2], color="tab:blue", lw=1.6, label="robot (MuJoCo)")
+        tick_times = np.linspace(0.0, t[-1], len(tracks))
+        for i in range(len(radii)):
+            ax.plot(tracks[:, i, 0], tracks[:, i, 1], color="0.6", lw=0.8, ls=":")
+        for when, alpha in zip(moments, shades, strict=True):
+            k = int(np.argmin(np.abs(tick_times - when)))
+            for i, r in enumerate(radii):
+                ax.add_patch(Circle(tracks[k, i], r, fc="tab:red", ec="darkred", alpha=alpha))
+            j = int(np.argmin(np.abs(t - when)))
+            ax.add_patch(Circle(traj[j, 1:], r_robot, fc="tab:blue", ec="navy", alpha=alpha))
+            ax.annotate(f"{when:.0f} s", traj[j, 1:], xytext=(6, -10),
+                        textcoords="offset points", fontsize=7, color="navy")
+        handles.append(Circle((0, 0), 0.1, fc="tab:red", ec="darkred", alpha=0.6,
+                              label=f"obstacles at {instants} instants (faint: early)"))
+        handles += ax.plot([], [], color="0.6", lw=0.8, ls=":", label="obstacle tracks")
+    handles.append(Circle((0, 0), 0.1, fc="tab:blue", ec="navy", alpha=0.6,
+                          label="robot at the same instants"))
+    points = traj[:, 1:].reshape(-1, 1, 2)
+    segments = LineCollection(np.concatenate([points[:-1], points[1:]], axis=1),
+                              cmap="viridis", norm=plt.Normalize(0.0, t[-1]), lw=2.0)
+    segments.set_array(t[:-1])
+    ax.add_collection(segments)
+    fig.colorbar(segments, ax=ax, label="time (s)", shrink=0.8)
+    handles += ax.plot([], [], color=plt.get_cmap("viridis")(0.6), lw=2.0,
+                       label="robot path (MuJoCo), coloured by time")
     planned = np.array(summary.get("planned_path", []))
-    if len(planned):
-        ax.plot(planned[:, 0], planned[:, 1], "o", ms=2.5, color="goldenrod",
-                label="PSO-MFB waypoints")
+    if len(planned) > 1:
+        handles += ax.plot(planned[1:, 0], planned[1:, 1], "o", ms=2.5, color="goldenrod",
+                           label=f"waypoints chosen by {summary['planner']}")
     for ev in summary.get("collision_events", []):
-        k = int(np.argmin(np.abs(traj[:, 0] - ev["time"])))
+        k = int(np.argmin(np.abs(t - ev["time"])))
         ax.plot(traj[k, 1], traj[k, 2], "x", color="red", ms=12, mew=2)
-    ax.plot(*traj[0, 1:], "s", color="tab:blue", ms=7, label="start")
-    ax.plot(*traj[-1, 1:], "*", color="green", ms=12, label="end")
+    if summary.get("collision_events"):
+        handles += ax.plot([], [], "x", color="red", ms=9, mew=2, label="collision")
+    start = summary.get("start", traj[0, 1:].tolist())
+    handles += ax.plot(*start, "s", color="black", ms=7, label="start")
+    if "goal" in summary:
+        handles += ax.plot(*summary["goal"], "*", color="limegreen", mec="darkgreen", ms=16,
+                           label="goal")
+    handles += ax.plot(*traj[-1, 1:], "o", mfc="none", mec="black", ms=8,
+                       label=f"end ({summary['outcome']})")
     ax.set_aspect("equal")
+    ax.autoscale_view()
     ax.grid(alpha=0.3)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"{summary['scenario']} / {summary['planner']} / seed {summary['seed']}: "
-                 f"{summary['outcome']}, {summary['path_length']:.3f} m")
-    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(f"{summary['scenario']}: {summary['planner']}, seed {summary['seed']}, "
+                 f"{summary['outcome']}, {summary['path_length']:.3f} m", fontsize=10)
+    ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.85)
     fig.tight_layout()
     fig.savefig(out)
     plt.close(fig)
@@ -68,14 +114,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("png", type=Path)
     args = parser.parse_args(argv)
     try:
+        out = check_output_path(args.png, "png")
         summary = read_recording(args.recording)
-    except RecordingError as exc:
+    except (RecordingError, OutputPathError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    draw(summary, args.png)
-    print(f"written {args.png}")
+    tmp = temporary_beside(out, ".tmp.png")
+    try:
+        draw(summary, tmp)
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    print(f"written {out}")
     return 0
-
 
 
 def entry() -> None:

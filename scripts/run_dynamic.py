@@ -83,6 +83,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                              "sets explicitly still win): ideal (default), realistic")
     parser.add_argument("--rrd", type=Path, help="Rerun recording (default logs/<name>.rrd)")
     parser.add_argument("--no-rrd", action="store_true", help="write no recording")
+    parser.add_argument("--rrd-decimate", type=int, default=1, metavar="N",
+                        help="record the rays and the swarm's candidates every N control "
+                             "ticks only (default 1: every tick)")
     parser.add_argument("--summary", type=Path, help="write the run summary as JSON")
     parser.add_argument("--video", type=Path, metavar="PATH.mp4",
                         help="render the episode to an MP4 (MuJoCo's renderer, headless EGL)")
@@ -90,6 +93,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.rrd is not None and args.no_rrd:
         parser.error("--rrd and --no-rrd cannot be used together")
+    if args.rrd_decimate < 1:
+        parser.error("--rrd-decimate must be >= 1")
     return args
 
 
@@ -194,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     recorder = video = None
     try:
         if rrd is not None:
-            recorder = RerunRecorder(rrd, episode)
+            recorder = RerunRecorder(rrd, episode, decimate=args.rrd_decimate)
         if video_path is not None:
             video = VideoRecorder(video_path, episode)
         for sig in STOP_SIGNALS:

@@ -139,6 +139,17 @@ def read_recording(path: str | Path) -> dict[str, Any]:
         out["obstacle_tracks"] = np.array(obstacle_xy, dtype=float).reshape(
             -1, len(radii), 2).tolist()
         out["obstacle_radii"] = radii
+    for entity, key in (("/world/start", "start"), ("/world/goal", "goal")):
+        pts = static.get(entity, {}).get("Points2D:positions")
+        if pts:
+            out[key] = list(map(float, pts[0]))
+    arena = static.get("/world/arena", {}).get("LineStrips2D:strips")
+    if arena:
+        box = np.array(arena[0], dtype=float).reshape(-1, 2)
+        out["arena"] = [*box.min(axis=0).tolist(), *box.max(axis=0).tolist()]
+    robot_radius = one("/meta", "robot_radius")
+    if robot_radius is not None:
+        out["robot_radius"] = float(robot_radius)
     for key in ("planned_path", "wall_time", "planning_time", "sensing"):
         if key in figures:
             out[key] = figures[key]

@@ -108,14 +108,19 @@ class RerunRecorder:
     a valid file at every moment, and :meth:`close` sends the rest, also after a fault.
     """
 
-    def __init__(self, path: str | Path, episode: Episode, flush_ticks: int = 20) -> None:
+    def __init__(self, path: str | Path, episode: Episode, flush_ticks: int = 20,
+                 decimate: int = 1) -> None:
         """Open the recording and log the scene and metadata.
 
         Args:
             path: the .rrd file to write.
             episode: the episode about to run.
             flush_ticks: control ticks between sends.
+            decimate: record the rays and the swarm's candidates every this many ticks
+                only (the trajectory, the decisions and the events are always whole):
+                long episodes stay small.
         """
+        self.decimate = max(1, int(decimate))
         self.path = Path(path)
         # Written beside the target under a temporary name, moved into place on close:
         # a reader never sees half a file, and a killed run leaves the earlier one.
@@ -207,9 +212,11 @@ class RerunRecorder:
         self._col("/world/robot/velocity").add(t, k, origins=p[None], vectors=velocity[None])
         self._col("/world/robot/command").add(t, k, origins=p[None],
                                               vectors=np.asarray(command)[None])
-        vectors, colors = self._rays(episode, observation)
-        self._col("/world/sensors/rays").add(t, k, origins=np.broadcast_to(p, vectors.shape),
-                                             vectors=vectors, colors=colors)
+        if k % self.decimate == 0:
+            vectors, colors = self._rays(episode, observation)
+            self._col("/world/sensors/rays").add(t, k,
+                                                 origins=np.broadcast_to(p, vectors.shape),
+                                                 vectors=vectors, colors=colors)
         vs = np.asarray(observation["sector_occupied"], dtype=bool)
         vg = gap_vector(vs)
         self._col("/sensing/vs").add(t, k, scalars=np.arange(1, 13) + 0.8 * vs)
@@ -266,7 +273,7 @@ class RerunRecorder:
             self.rec.set_time("tick", sequence=k)
             self.rec.log("/world/planner/path", rr.LineStrips2D(
                 [np.array(nav.planned_path)], colors=[[250, 200, 0]], radii=0.015))
-            if len(d.choice.candidates):
+            if len(d.choice.candidates) and k % self.decimate == 0:
                 self.rec.log("/world/planner/candidates", rr.Points2D(
                     d.choice.candidates, radii=0.02, colors=[[160, 120, 220]]))
         if d.avoidance is not None and d.avoidance.target is not None:

@@ -127,3 +127,39 @@ def test_recording_holds_scene_sensors_and_decisions(tmp_path, dynamic_scenario)
     assert modes <= {0.0, 1.0, 2.0} and {1.0, 2.0} <= modes  # PSO-MFB and ODA both seen
     assert rows.get("/world/oda/gap", 0) > 0 and rows.get("/world/planner/candidates", 0) > 0
     assert {"/meta", "/meta/outcome", "/world/arena", "/world/goal", "/world/trajectory"} <= set(rows)
+
+
+def test_plot_run_draws_a_recording_and_rejects_bad_paths(tmp_path, dynamic_scenario):
+    rrd = tmp_path / "r.rrd"
+    summary = record(dynamic_scenario, rrd, seed=0)
+    back = read_recording(rrd)
+    assert back["goal"] == list(dynamic_scenario.goal) and back["arena"] == [0, 0, 11, 11]
+    assert back["start"] == [1.0, 1.0] and back["robot_radius"] == 0.3
+    script = ROOT / "scripts" / "plot_run.py"
+    png = tmp_path / "out.png"
+    ok = subprocess.run([sys.executable, str(script), str(rrd), str(png)], capture_output=True,
+                        text=True, timeout=300)
+    assert ok.returncode == 0 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for bad in (tmp_path / "missing" / "x.png", tmp_path):
+        proc = subprocess.run([sys.executable, str(script), str(rrd), str(bad)],
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 2 and proc.stderr.startswith("error: ")
+        assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert summary["outcome"] == "goal"
+
+
+def test_decimated_recording_keeps_the_trajectory_and_drops_rays(tmp_path, dynamic_scenario):
+    from rerun.chunk import RrdReader
+
+    def ray_rows(path):
+        return sum(chunk.num_rows for chunk in RrdReader(str(path)).stream()
+                   if chunk.entity_path == "/world/sensors/rays")
+
+    full, thin = tmp_path / "full.rrd", tmp_path / "thin.rrd"
+    record(dynamic_scenario, full, seed=1)
+    episode = start_episode(dynamic_scenario, 1)
+    recorder = RerunRecorder(thin, episode, decimate=10)
+    run_loop(episode, recorder)
+    recorder.close(episode.summary())
+    assert read_recording(thin)["trajectory"] == read_recording(full)["trajectory"]
+    assert ray_rows(thin) * 9 < ray_rows(full) and thin.stat().st_size < full.stat().st_size
