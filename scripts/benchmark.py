@@ -316,9 +316,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="perception modes to sweep (oracles run once, under 'all')")
     parser.add_argument("--rungs", default="ideal",
                         help=f"realism ladder rungs to sweep ({', '.join(RUNGS)})")
-    parser.add_argument("--seeds", type=int, default=2, help="planner seeds per world")
-    parser.add_argument("--paper-seeds", type=int, default=5, help="seeds on the paper scenes")
-    parser.add_argument("--worlds", type=int, default=8, help="random worlds per suite")
+    parser.add_argument("--seeds", type=int, default=1, help="planner seeds per world")
+    parser.add_argument("--paper-seeds", type=int, default=3, help="seeds on the paper scenes")
+    parser.add_argument("--worlds", type=int, default=6, help="random worlds per suite")
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench" / "results.csv")
     parser.add_argument("--backend", choices=("process", "ray"), default="process")
     parser.add_argument("--ray-address", default=None)

@@ -86,3 +86,17 @@ def test_repair_never_returns_an_infeasible_point_as_feasible(circles, current, 
             assert not brute_force_infeasible(p, q, c, r)
             assert (np.linalg.norm(c - q, axis=1) >= r).all()
     assert (infeasible(p, fixed, Obstacles(c, r)) == ~ok).all()
+
+
+@pytest.mark.parametrize("offset", [(3.0, 0.0), (-2.0, 7.0)])
+def test_perpendicular_move_is_the_same_wherever_the_robot_stands(offset):
+    # eq. 25-26 depend on the segment and the centre, not on where the origin is
+    o = np.array(offset)
+    obstacles = Obstacles(np.array([[5.0, 5.2]]) + o, np.array([1.0]))
+    fixed, ok = repair(np.array([0.0, 5.0]) + o, np.array([[10.0, 5.0]]) + o, obstacles,
+                       0.05, 0.6, max_repairs=1)
+    assert fixed[0] == pytest.approx(np.array([10.0, -1.0]) + o)
+    below = Obstacles(np.array([[5.0, 4.8]]) + o, np.array([1.0]))  # centre below: move up
+    fixed, _ = repair(np.array([0.0, 5.0]) + o, np.array([[10.0, 5.0]]) + o, below, 0.05, 0.6,
+                      max_repairs=1)
+    assert fixed[0] == pytest.approx(np.array([10.0, 11.0]) + o)

@@ -28,3 +28,11 @@ def test_path_fitness_as_tables_4_and_7_report_it():
 
 def test_path_length_eq2():
     assert path_length(np.array([[0, 0], [3, 4], [3, 10]])) == pytest.approx(11.0)
+
+
+def test_heading_error_is_measured_from_the_current_point():
+    p, goal = np.array([3.0, 4.0]), np.array([10.0, 4.0])
+    cands = np.array([[4.0, 5.0], [2.0, 4.0], [5.0, 4.0]])
+    assert heading_error(p, cands, goal) == pytest.approx([np.pi / 4, np.pi, 0.0])
+    f = fitness(p, cands[2:], goal, 0.8, 0.2)
+    assert f[0] == pytest.approx(1.0 / (0.8 * 5.0 + 0.001))
