@@ -48,7 +48,7 @@ class NavigationEnv(gym.Env):
         fields: dict[str, spaces.Space] = {
             "time": spaces.Box(0.0, np.inf, (1,), np.float64),
             "position": spaces.Box(-big, big, (2,), np.float64),
-            "velocity": spaces.Box(-np.inf, np.inf, (2,), np.float64),
+            "velocity": spaces.Box(-1e3, 1e3, (2,), np.float64),
             "goal": spaces.Box(-big, big, (2,), np.float64),
             "ray_ranges": spaces.Box(-1.0, s.max_range, (12, n), np.float64),
             "sector_ranges": spaces.Box(0.0, s.max_range, (12,), np.float64),
