@@ -30,6 +30,7 @@ bench: setup
 	$(PY) scripts/benchmark.py --no-progress
 	$(PY) scripts/benchmark.py --no-progress --suites paper-dynamic,dynamic --paper-seeds 3 \
 		--seeds 1 --perceptions static --rungs ideal,drive,sensors,latency,realistic \
+		--planners pso-mfb,mfb,pso-mfb-global,oda-only,tangent-graph,oracle \
 		--out logs/bench/ladder.csv
 
 lint: setup

@@ -47,7 +47,7 @@ class Landmark:
     spread: float
 
 
-@dataclass
+@dataclass(eq=False)  # tracks are told apart by identity, not by value
 class BeliefTrack(Track):
     """A track with the fit residuals that measure its uncertainty.
 

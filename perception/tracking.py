@@ -75,7 +75,7 @@ def cluster_rays(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray,
     return [(g, pts[g]) for g in groups]
 
 
-@dataclass
+@dataclass(eq=False)  # tracks are told apart by identity, not by value
 class Track:
     """One obstacle as the sensors have seen it.
 

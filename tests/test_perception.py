@@ -182,3 +182,24 @@ def test_paper_static_scene_with_no_prior(static_scenario):
     s = run_episode(static_scenario, seed=0, perception="none").summary()
     assert s["outcome"] == "goal" and s["collisions"] == 0
     assert s["perception"] == "none" and s["tracking"]["detected"] >= 5
+
+
+def test_two_tracks_with_the_same_history_stay_two():
+    # two movers seen on the same ticks: tracks compare by identity (a value comparison
+    # of their centre arrays used to raise)
+    from perception.tracking import ObstacleTracker
+
+    tracker = ObstacleTracker(9, 3.0)
+    bearings = ray_bearings(9).ravel()
+    for k in range(4):
+        position = np.zeros(2)
+        ranges = np.full(bearings.shape, -1.0)
+        for centre in (np.array([1.5, 0.0]), np.array([-1.5, 0.0])):
+            rel = centre - position
+            b = np.cos(bearings) * rel[0] + np.sin(bearings) * rel[1]
+            c = rel @ rel - 0.3 ** 2
+            disc = b ** 2 - c
+            hit = (disc > 0) & (b > 0)
+            ranges = np.where(hit, b - np.sqrt(np.maximum(disc, 0)), ranges)
+        seen = tracker.update(0.05 * k, position, ranges.reshape(12, 9))
+    assert len(seen) == 2 and len(tracker.tracks) == 2
