@@ -342,7 +342,7 @@ def main(argv: list[str] | None = None) -> int:
     tasks = []
     for suite in [s for s in args.suites.split(",") if s]:
         for _, name, world in suite_tasks(suite, args.worlds):
-            seeds = args.paper_seeds if suite == "paper" else args.seeds
+            seeds = args.paper_seeds if suite.startswith("paper") else args.seeds
             tasks += [(suite, name, world, p, s, perc, rung) for p in planners
                       for s in range(seeds) for perc in perceptions for rung in rungs
                       if perc == perceptions[0] or not is_oracle(p)]

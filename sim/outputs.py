@@ -66,6 +66,19 @@ def same_file(a: str | Path, b: str | Path) -> bool:
     return a.resolve() == b.resolve()
 
 
+def move_into_place(partial: Path, path: Path) -> None:
+    """Give a finished temporary file the usual permissions and rename it to its target.
+
+    Args:
+        partial: the complete temporary file (from :func:`temporary_beside`).
+        path: the final path; whatever was there is replaced in one step.
+    """
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(partial, 0o666 & ~umask)
+    os.replace(partial, path)
+
+
 def temporary_beside(path: Path, suffix: str = ".tmp") -> Path:
     """A fresh, unique, hidden name in the target's folder, to write before moving in.
 

@@ -45,7 +45,7 @@ from psomfb.navigator import Navigator  # noqa: E402
 from psomfb.oda import gap_vector  # noqa: E402
 from psomfb.sectors import ray_bearings  # noqa: E402
 from sim.episode import Episode  # noqa: E402
-from sim.outputs import temporary_beside  # noqa: E402
+from sim.outputs import move_into_place, temporary_beside  # noqa: E402
 from sim.reading import FORMAT  # noqa: E402
 
 APP_ID = "psomfb_testbed"
@@ -361,10 +361,7 @@ class RerunRecorder:
         except RuntimeError as exc:  # Rerun's file writer stopped: the write failed
             raise RecordingWriteError(f"the recording could not be written ({exc})") from None
         rec.disconnect()
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(self.partial, 0o666 & ~umask)
-        os.replace(self.partial, self.path)
+        move_into_place(self.partial, self.path)
 
     def discard(self) -> None:
         """Drop the partial file (the earlier file at the path stays as it was)."""

@@ -11,7 +11,6 @@ a temporary name beside its target and moved into place when complete.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +20,7 @@ import numpy as np
 
 from psomfb.navigator import Navigator
 from sim.episode import Episode
-from sim.outputs import temporary_beside
+from sim.outputs import move_into_place, temporary_beside
 
 
 class VideoRecorder:
@@ -77,10 +76,7 @@ class VideoRecorder:
         """Finish the file and move it into place."""
         self._writer.close()
         self._renderer.close()
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(self.partial, 0o666 & ~umask)
-        os.replace(self.partial, self.path)
+        move_into_place(self.partial, self.path)
 
     def discard(self) -> None:
         """Drop the partial file (an earlier video at the path stays as it was)."""
