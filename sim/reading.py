@@ -66,9 +66,13 @@ def read_recording(path: str | Path) -> dict[str, Any]:
     series: dict[str, dict[str, list[Any]]] = {}
     metas = 0
     try:
-        with warnings.catch_warnings():  # a damaged file is reported in one line, below
-            warnings.simplefilter("ignore")
+        with warnings.catch_warnings(record=True) as caught:  # reported in one line, below
+            warnings.simplefilter("always")
             reader = RrdReader(str(p))
+        if any("footer" in str(w.message) for w in caught):
+            # every recording this testbed writes ends with Rerun's footer: a file without
+            # one was cut short (or written by something else)
+            raise RecordingError(f"{shown}: not a readable recording (no footer: cut short?)")
         for chunk in reader.stream():  # one chunk at a time: memory stays small
             batch = chunk.to_record_batch()
             entity = chunk.entity_path
@@ -82,6 +86,8 @@ def read_recording(path: str | Path) -> dict[str, Any]:
                     static.setdefault(entity, {})[name] = values
                 else:
                     series.setdefault(entity, {}).setdefault(name, []).extend(values)
+    except RecordingError:
+        raise
     except Exception as exc:  # the reader raises several kinds for a bad file
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise RecordingError(f"{shown}: not a readable recording ({first})") from None

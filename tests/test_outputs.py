@@ -6,6 +6,7 @@ Each case: the input, the exit code, the one ``error:`` line, and what is on dis
 
 import json
 import os
+import re
 import resource
 import signal
 import subprocess
@@ -305,6 +306,8 @@ def _foreign(d):
     return path
 
 
+# A cut or a join is caught by Rerun's reader (a broken frame or footer) or by the identity
+# check (no whole /meta, or two of them), depending on where the chunks fall in the file.
 INSPECT_CASES = [
     ("missing", lambda d, r: d / "nope.rrd", "no such file"),
     ("a directory", lambda d, r: d, "is a directory"),
@@ -313,7 +316,7 @@ INSPECT_CASES = [
      and d / "t.rrd", "not a readable recording"),
     ("another program's", lambda d, r: _foreign(d), "not a recording of this testbed"),
     ("two joined", lambda d, r: (d / "j.rrd").write_bytes(r.read_bytes() * 2) and d / "j.rrd",
-     "holds 2 recordings"),
+     "holds 2 recordings|not a readable recording"),
 ]
 
 
@@ -324,7 +327,8 @@ def test_inspect_rejects_what_is_not_one_of_our_recordings(tmp_path, recording, 
     with pytest.raises(RecordingError, match=message):
         read_recording(path)
     proc = run(path, script=INSPECT)
-    assert proc.returncode == 2 and message in one_error_line(proc) and proc.stdout == ""
+    assert proc.returncode == 2 and re.search(message, one_error_line(proc))
+    assert proc.stdout == ""
 
 
 def test_inspect_json_is_one_line_unless_indented(recording):
