@@ -13,6 +13,20 @@ from psomfb.sectors import N_SECTORS
 _NO_CONTACT = np.zeros(0, dtype=int)
 
 
+def nearest_per_sector(rays: np.ndarray, limit: float) -> np.ndarray:
+    """(12,) nearest hit per sector closer than ``limit``, else ``inf``.
+
+    Args:
+        rays: (12, N) readings (-1: no hit).
+        limit: detection distance from the robot centre, ``r_MR + SR``.
+
+    Returns:
+        The nearest range of each sector.
+    """
+    valid = (rays >= 0.0) & (rays < limit)
+    return np.where(valid, rays, np.inf).min(axis=1)
+
+
 class NavigationPhysics(Physics):
     """Physics of one scene: a disc robot among mocap cylinders, read as named quantities.
 
@@ -118,9 +132,7 @@ class NavigationPhysics(Physics):
         Args:
             limit: detection distance from the robot centre, ``r_MR + SR``.
         """
-        rays = self.ray_ranges()
-        valid = (rays >= 0.0) & (rays < limit)
-        return np.where(valid, rays, np.inf).min(axis=1)
+        return nearest_per_sector(self.ray_ranges(), limit)
 
     def robot_obstacle_contacts(self) -> np.ndarray:
         """Indices of the obstacles MuJoCo reports in contact with the robot now."""

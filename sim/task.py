@@ -22,7 +22,7 @@ from dm_control.rl import control
 from dm_env import specs
 
 from psomfb.oda import sector_vector_geometric
-from sim.physics import NavigationPhysics
+from sim.physics import NavigationPhysics, nearest_per_sector
 from world.scenario import Scenario
 
 #: MuJoCo's contacts and the geometric rule may disagree only this close to touching (m).
@@ -317,9 +317,8 @@ class NavigationTask(control.Task):
                 physics.robot_position(), physics.obstacle_positions(),
                 physics.obstacle_radii, self.scenario.robot_radius,
                 self.scenario.sensing_range)
-        rays = physics.ray_ranges() if rays is None else rays
-        valid = (rays >= 0.0) & (rays < self.detect_limit)
-        ranges = np.where(valid, rays, np.inf).min(axis=1)
+        ranges = nearest_per_sector(physics.ray_ranges() if rays is None else rays,
+                                    self.detect_limit)
         return np.isfinite(ranges), ranges
 
     def _read_sensors(self, physics: NavigationPhysics
@@ -377,8 +376,7 @@ class NavigationTask(control.Task):
 
     def observation_spec(self, physics: NavigationPhysics) -> collections.OrderedDict:
         """Array specs of :meth:`get_observation` (reads nothing, draws nothing)."""
-        n = len(self._prior_radii) if hasattr(self, "_prior_radii") else int(
-            (self.scenario.prior_obstacles()).sum())
+        n = int(self.scenario.prior_obstacles().sum())
         obs = collections.OrderedDict(
             time=np.zeros(()), position=np.zeros(2), velocity=np.zeros(2), goal=np.zeros(2),
             ray_ranges=np.zeros((12, self.scenario.rays_per_sector)),

@@ -125,7 +125,7 @@ VALUE_CASES = [
     ("control not a multiple", "timestep = 0.004\ncontrol_period = 0.05\n",
      "sim.control_period"),
     ("time_limit below a tick", "time_limit = 0.01\n", "sim.time_limit"),
-    ("seed too large", "[planner]\nseed = 9223372036854775807\nmfb_iterations = 5\n"
+    ("largest seed accepted", "[planner]\nseed = 9223372036854775807\nmfb_iterations = 5\n"
                        "[perception]\nprior = \"static\"\n", None),
 ]
 

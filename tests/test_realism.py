@@ -188,7 +188,7 @@ def test_side_swipe_plays_out_with_continue(tmp_path):
             assert np.linalg.norm(shoved) > 0.05  # the obstacle pushed the robot away
 
 
-def test_continue_counts_every_onset_and_never_ends_on_collision(tmp_path, dynamic_scenario):
+def test_continue_counts_every_onset_and_never_ends_on_collision(tmp_path):
     path = write_scenario(tmp_path, start=(5.0, 5.0), goal=(5.0, 9.0),
                           obstacles=[{"center": (2.0, 5.2), "radius": 0.3, "motion": "linear",
                                       "speed": 0.5, "heading_deg": 0.0}],
