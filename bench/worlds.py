@@ -44,6 +44,38 @@ class WorldSpec:
 WORLD_STREAM = 0x57_0D_1D
 
 
+#: The random suites and the offsets of their world seeds (no two suites share a world).
+SUITE_OFFSETS = {"static": 0, "dynamic": 1000, "cluttered": 2000}
+
+
+def suite_spec(suite: str, k: int) -> WorldSpec:
+    """The world family of the k-th world of a random suite.
+
+    ``static``: 8 obstacles of radius 0.3-1.0 m. ``dynamic``: the same, 60 % of them
+    moving at 0.05-0.25 m/s. ``cluttered``: 6 to 14 static obstacles of radius
+    0.3-1.1 m that may overlap into walls and pockets, robot radius 0.2, 0.3 and 0.5 m
+    in turn.
+
+    Args:
+        suite: ``static``, ``dynamic`` or ``cluttered``.
+        k: the world's index in the suite.
+
+    Returns:
+        The family.
+
+    Raises:
+        ValueError: an unknown suite.
+    """
+    if suite == "static":
+        return WorldSpec(obstacles=8)
+    if suite == "dynamic":
+        return WorldSpec(obstacles=8, dynamic=0.6, speed=(0.05, 0.25))
+    if suite == "cluttered":
+        return WorldSpec(obstacles=6 + (k * 5) % 9, radius=(0.3, 1.1),
+                         robot_radius=(0.2, 0.3, 0.5)[k % 3])
+    raise ValueError(f"unknown suite {suite!r}")
+
+
 def random_world(spec: WorldSpec, seed: int, name: str | None = None,
                  max_draws: int = 100) -> dict[str, Any]:
     """Draw one solvable world: start and goal in opposite corners, obstacles between.

@@ -1,16 +1,18 @@
-"""``pso-mfb-global``: whole-path planning from the paper's parts.
+"""``pso-mfb-global``: whole paths in every homotopy class that matters, timed against movers.
 
-1. Routes in several homotopy classes: the straight segment's blocking obstacles are
-   passed on the left or the right (every combination, up to ``max_sides`` of them),
-   each route a vector of via points just outside the obstacles; and the route the
-   paper's own PSO-MFB greedy planner finds (Algorithm 3 without physics).
-2. Local Search repairs every route (eq. 19-26, via point by via point).
-3. Tightening, vectorised over all routes and vertices: the polyline is pulled taut
-   (each vertex toward the midpoint of its neighbours) and any vertex that enters an
-   obstacle is ousted radially to ``r + eps`` (eq. 20-21), at ever finer resolution;
-   then a visibility shortcut keeps only the vertices the path needs. The result hugs
-   the obstacles' tangents and arcs: the locally shortest path of each class.
-4. The shortest feasible route wins.
+1. Homotopy classes from a structure that sees every obstacle: the tangent graph of the
+   believed map (:class:`planners.tangent_graph.TangentGraph`) gives the k shortest
+   routes in different classes, each the locally shortest path of its class (tangent
+   segments and arcs), overlapping circles and pockets included.
+2. Time-indexed feasibility: movers are left out of the graph and each route, started
+   after a wait of 0 to 4 s, is swept against their predicted motion (constant
+   velocity, inflated radii): the robot is at arc length s at t = wait + s / v_max,
+   checked up to a horizon. The earliest arrival among the feasible (route, wait) pairs
+   wins, so the robot passes in front of a mover, behind it, round the other side, or
+   gives way and waits, whichever reaches the goal first.
+3. Where the graph has no route at all (a mover pressing the robot into a pocket), the
+   paper's PSO-MFB chooses the next waypoint (Algorithm 3's step, eq. 6-26) and the
+   follower re-plans from there.
 """
 
 from __future__ import annotations
@@ -20,14 +22,50 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planners.tangent_graph import ShortestPath, TangentGraph
 from psomfb.bat import PlanningProblem
 from psomfb.hybrid import pso_mfb
 from psomfb.local_search import Obstacles, Repairer
 from psomfb.objective import path_length
 from psomfb.params import PlannerParams
 
-#: ``(start, goal, inflated obstacles, bounds) -> (K, 2) path or None``.
+#: ``(start, goal, inflated obstacles, bounds) -> (K, 2) path or None``: a whole-path
+#: planner for :class:`planners.path_follower.PathNavigator` (the baselines).
 PathPlanner = Callable[[np.ndarray, np.ndarray, Obstacles, np.ndarray], np.ndarray | None]
+#: Waits (s) before setting off that the planner considers against movers.
+WAITS = (0.0, 0.5, 1.0, 2.0, 4.0)
+#: Routes (homotopy classes) taken from the tangent graph.
+ROUTES = 6
+#: Predictions of the movers are trusted this far ahead (s).
+HORIZON = 4.0
+#: Movers (closing in fastest) the robot considers stepping aside from.
+SIDE_MOVERS = 2
+#: How far (m) the robot steps aside, perpendicular to a mover's velocity.
+SIDE_STEPS = (0.8, 1.6)
+#: Seconds of arrival a plan pays per metre of predicted overlap with a mover.
+DEFICIT_COST = 200.0
+#: Spacing (m) of the samples along a route in the time-indexed check.
+SAMPLE_SPACING = 0.05
+
+
+@dataclass(frozen=True)
+class Movers:
+    """Obstacles believed to move, as the planner predicts them.
+
+    Attributes:
+        centers: (J, 2) centres now.
+        radii: (J,) inflated radii (the robot's centre must stay outside).
+        velocities: (J, 2) estimated velocities (m/s).
+    """
+
+    centers: np.ndarray
+    radii: np.ndarray
+    velocities: np.ndarray
+
+    @staticmethod
+    def none() -> Movers:
+        """No movers."""
+        return Movers(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)))
 
 
 @dataclass
@@ -35,205 +73,196 @@ class GlobalPlan:
     """A whole path.
 
     Attributes:
-        points: (K, 2) polyline from start to goal.
+        points: (K, 2) polyline from start to goal (or to the paper's next waypoint).
         length: its length (m).
-        routes: number of candidate routes tightened.
+        routes: number of candidate routes considered.
+        wait: seconds to hold before setting off (giving way to a mover).
+        clearance: least predicted gap (m) to a mover over the horizon (inf without).
     """
 
     points: np.ndarray
     length: float
     routes: int
+    wait: float = 0.0
+    clearance: float = np.inf
 
 
-def _blocking(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles) -> np.ndarray:
-    """Indices of the circles the straight segment meets, in order along it."""
-    u = goal - start
-    rel = obstacles.centers - start
-    t = np.clip(rel @ u / (u @ u), 0.0, 1.0)
-    closest = start + t[:, None] * u
-    d = np.linalg.norm(obstacles.centers - closest, axis=1)
-    hit = np.flatnonzero(d <= obstacles.radii)
-    return hit[np.argsort(t[hit])]
-
-
-def _side_routes(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles, eps: float,
-                 max_sides: int) -> list[np.ndarray]:
-    u = goal - start
-    n = np.array([-u[1], u[0]]) / np.linalg.norm(u)
-    hit = _blocking(start, goal, obstacles)[:max_sides]
-    routes = []
-    for mask in range(2 ** len(hit)):
-        vias = []
-        for b, i in enumerate(hit):
-            side = 1.0 if (mask >> b) & 1 else -1.0
-            vias.append(obstacles.centers[i] + side * (obstacles.radii[i] + eps) * n)
-        routes.append(np.vstack([start, *vias, goal]) if vias else np.vstack([start, goal]))
-    return routes
-
-
-def _repair_route(route: np.ndarray, obstacles: Obstacles, ds: float, delta: float,
-                  passes: int) -> np.ndarray:
-    """LS (eq. 19-26) on each via point from its predecessor.
-
-    Via points that stay infeasible are dropped (the tightening and the final check
-    decide).
-    """
-    out = [route[0]]
-    for v in route[1:-1]:
-        fixed, ok = Repairer(out[-1], obstacles, ds, delta, passes)(v[None, :])
-        if ok[0]:
-            out.append(fixed[0])
-    out.append(route[-1])
-    return np.array(out)
-
-
-def _resample(route: np.ndarray, n: int) -> np.ndarray:
-    """N points evenly spaced by arc length along a polyline."""
+def _samples(route: np.ndarray, spacing: float, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points every ``spacing`` along a polyline up to arc length ``reach``, and their s."""
     seg = np.linalg.norm(np.diff(route, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    q = np.linspace(0.0, s[-1], n)
-    return np.column_stack([np.interp(q, s, route[:, 0]), np.interp(q, s, route[:, 1])])
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    s = np.arange(0.0, min(reach, cum[-1]) + 1e-12, spacing)
+    s = np.append(s, min(reach, cum[-1]))
+    return np.column_stack([np.interp(s, cum, route[:, 0]), np.interp(s, cum, route[:, 1])]), s
 
 
-def _oust(x: np.ndarray, obstacles: Obstacles, r_out: np.ndarray) -> np.ndarray:
-    """Eq. 20-21 for every vertex inside a circle of radius ``r_out``: push it radially out."""
-    diff = x[..., None, :] - obstacles.centers  # (..., M, 2)
-    d = np.linalg.norm(diff, axis=-1)
-    gain = np.where(d < r_out, (r_out - d) / np.maximum(d, 1e-12), 0.0)
-    j = np.argmax(gain, axis=-1)
-    g = np.take_along_axis(gain, j[..., None], axis=-1)
-    dj = np.take_along_axis(diff, j[..., None, None].repeat(2, axis=-1), axis=-2)[..., 0, :]
-    return x + g * dj
+def mover_clearance(route: np.ndarray, movers: Movers, speed: float,
+                    waits: np.ndarray, horizon: float = HORIZON,
+                    spacing: float = SAMPLE_SPACING) -> np.ndarray:
+    """Least predicted gap between the robot on a route and the movers, per wait.
+
+    The robot holds at ``route[0]`` for the wait, then drives the route at ``speed``;
+    each mover keeps its velocity. The first ``horizon`` seconds of driving are
+    checked (so a long wait does not hide the route behind the horizon).
+
+    Args:
+        route: (K, 2) polyline.
+        movers: the movers now.
+        speed: the robot's speed along the route (m/s).
+        waits: (W,) waits (s).
+        horizon: seconds of driving that are checked.
+        spacing: metres between samples along the route.
+
+    Returns:
+        (W,) min over samples and movers of ``distance - inflated radius`` (m); inf
+        without movers.
+    """
+    waits = np.asarray(waits, dtype=float)
+    if len(movers.radii) == 0:
+        return np.full(len(waits), np.inf)
+    pts, s = _samples(route, spacing, speed * horizon)
+    dt = spacing / speed
+    out = np.empty(len(waits))
+    for k, w in enumerate(waits):
+        hold_t = np.arange(0.0, w + 1e-12, dt)
+        t = np.concatenate([hold_t, w + s / speed])
+        x = np.concatenate([np.repeat(route[:1], len(hold_t), axis=0), pts])
+        keep = t <= w + horizon
+        t, x = t[keep], x[keep]
+        future = movers.centers[None] + t[:, None, None] * movers.velocities[None]  # (T, J, 2)
+        gap = np.linalg.norm(x[:, None, :] - future, axis=-1) - movers.radii[None]
+        out[k] = gap.min() if gap.size else np.inf
+    return out
 
 
-def _tighten(routes: np.ndarray, obstacles: Obstacles, eps: float, levels: int,
-             iters: int) -> np.ndarray:
-    """Pull (R, N, 2) polylines taut around the circles, doubling the resolution each level."""
-    r_out = obstacles.radii + eps
-    x = routes
-    for level in range(levels):
-        for _ in range(iters):
-            mid = 0.5 * (x[:, :-2] + x[:, 2:])
-            inner = x[:, 1:-1] + 0.9 * (mid - x[:, 1:-1])
-            x = np.concatenate([x[:, :1], _oust(inner, obstacles, r_out), x[:, -1:]], axis=1)
-        if level < levels - 1:
-            halfway = 0.5 * (x[:, :-1] + x[:, 1:])
-            dense = np.empty((x.shape[0], 2 * x.shape[1] - 1, 2))
-            dense[:, 0::2] = x
-            dense[:, 1::2] = halfway
-            x = dense
-    return x
+def _side_steps(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
+                movers: Movers) -> list[ShortestPath]:
+    """Routes that first step off the way of the nearest approaching movers.
 
-
-def _shortcut(route: np.ndarray, obstacles: Obstacles) -> np.ndarray:
-    """Keep, from each kept vertex, the farthest later vertex in plain sight."""
-    out = [0]
-    i = 0
-    n = len(route)
-    while i < n - 1:
-        clear = Repairer(route[i], obstacles, 0.05, 0.6, 1).clear(route[i + 1:])
-        blocked = np.flatnonzero(~clear)
-        j = i + 1 + (blocked[0] - 1 if len(blocked) else n - 2 - i)
-        j = max(j, i + 1)
-        out.append(j)
-        i = j
-    return route[out]
+    For each of the ``SIDE_MOVERS`` movers closing in fastest, the robot steps
+    perpendicular to the mover's velocity (either side, ``SIDE_STEPS`` metres beyond
+    its inflated radius) and goes on to the goal by the static map's shortest path:
+    the way out when a mover overtakes from behind or comes head on.
+    """
+    rel = start - movers.centers
+    closing = np.einsum("ij,ij->i", rel, movers.velocities) / np.maximum(
+        np.linalg.norm(rel, axis=1), 1e-9)
+    out: list[ShortestPath] = []
+    for j in np.argsort(-closing)[:SIDE_MOVERS]:
+        speed = float(np.linalg.norm(movers.velocities[j]))
+        if closing[j] <= 0.0 or speed < 1e-6:
+            continue
+        n = np.array([-movers.velocities[j, 1], movers.velocities[j, 0]]) / speed
+        for side in (1.0, -1.0):
+            for step in SIDE_STEPS:
+                via = start + side * n * step
+                if np.any(np.linalg.norm(obstacles.centers - via, axis=1) <= obstacles.radii):
+                    continue
+                if not Repairer(start, obstacles, 0.0, 0.6, 1).clear(via[None])[0]:
+                    continue
+                rest = TangentGraph(via, goal, obstacles.centers, obstacles.radii).shortest()
+                if rest is None:
+                    continue
+                pts = np.vstack([start, rest.points])
+                out.append(ShortestPath(path_length(pts), pts, np.vstack([start, rest.waypoints])))
+    return out
 
 
 def plan_global(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
-                seeds: list[np.ndarray] | None = None, eps: float = 0.004,
-                ds: float = 0.05, delta: float = 0.6, max_sides: int = 5,
-                levels: int = 5, iters: int = 60) -> GlobalPlan | None:
-    """The shortest of the tightened routes, or None if none is feasible.
+                movers: Movers | None = None, speed: float = 0.5, routes: int = ROUTES,
+                waits: tuple[float, ...] = WAITS) -> GlobalPlan | None:
+    """The route (and wait) that reaches the goal first without meeting a mover.
 
     Args:
         start: (2,) start, outside every obstacle.
         goal: (2,) goal.
-        obstacles: inflated obstacles (the path must not enter them).
-        seeds: extra routes (e.g. the paper's greedy PSO-MFB path).
-        eps: vertices are ousted to ``r + eps`` (keeps the chords outside ``r``).
-        ds: LS safety distance for the route repair.
-        delta: LS perpendicular step factor.
-        max_sides: blocking obstacles whose sides are enumerated (2^k routes).
-        levels: resolution doublings in the tightening.
-        iters: tightening iterations per level.
+        obstacles: inflated static obstacles (the path must not enter them).
+        movers: inflated movers with their velocities (default none).
+        speed: the robot's cruising speed (m/s).
+        routes: homotopy classes taken from the tangent graph (of the static map, and
+            of the static map with the movers where they are now).
+        waits: waits considered before setting off (s).
 
     Returns:
-        The plan.
+        The plan (``clearance < 0`` when every pair meets a mover), or None if the
+        static map has no path.
     """
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
+    movers = movers or Movers.none()
     # An obstacle standing on the goal (a mover passing over it) is left out of the
     # route: the last leg is re-planned when it has moved on.
     off_goal = np.linalg.norm(obstacles.centers - goal, axis=1) > obstacles.radii
-    obstacles = Obstacles(obstacles.centers[off_goal], obstacles.radii[off_goal])
-    sight = Repairer(start, obstacles, ds, delta, 1)
-    if sight.clear(goal[None, :])[0]:
-        pts = np.vstack([start, goal])
-        return GlobalPlan(pts, path_length(pts), 1)
-    candidates = _side_routes(start, goal, obstacles, eps + ds, max_sides) + list(seeds or [])
-    repaired = [_repair_route(c, obstacles, ds, delta, 4) for c in candidates]
-    coarse = np.stack([_resample(r, 9) for r in repaired])
-    taut = _tighten(coarse, obstacles, eps, levels, iters)
-    best: np.ndarray | None = None
-    best_len = np.inf
-    for route in taut:
-        short = _shortcut(route, obstacles)
-        ok = all(Repairer(a, obstacles, ds, delta, 1).clear(b[None, :])[0]
-                 for a, b in zip(short[:-1], short[1:], strict=False))
-        length = path_length(short)
-        if ok and length < best_len:
-            best, best_len = short, length
-    if best is None:
+    graph = TangentGraph(start, goal, obstacles.centers[off_goal], obstacles.radii[off_goal])
+    found = graph.routes(routes)
+    if not found:
         return None
-    return GlobalPlan(best, best_len, len(repaired))
+    if len(movers.radii):
+        # Also the classes round the movers where they stand now (in front of, behind).
+        dist = np.linalg.norm(movers.centers - start, axis=1)
+        here = Obstacles(np.vstack([obstacles.centers, movers.centers]),
+                         np.concatenate([obstacles.radii,
+                                         np.minimum(movers.radii, dist - 1e-6)]))
+        off_goal = np.linalg.norm(here.centers - goal, axis=1) > here.radii
+        found += TangentGraph(start, goal, here.centers[off_goal],
+                              here.radii[off_goal]).routes(routes)
+        found += _side_steps(start, goal, obstacles, movers)
+    w = np.asarray(waits, dtype=float)
+    clear = np.stack([mover_clearance(r.points, movers, speed, w) for r in found])  # (R, W)
+    arrival = w[None, :] + np.array([r.length for r in found])[:, None] / speed
+    # Earliest arrival; a pair that meets a mover pays DEFICIT_COST seconds per metre
+    # of predicted overlap, so a slight, far-off conflict (ODA's business) beats a
+    # long detour, and no pair is ever refused outright.
+    cost = arrival + DEFICIT_COST * np.maximum(-clear, 0.0)
+    i, k = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    best_clear = float(clear[i, k])
+    pts = found[i].points
+    return GlobalPlan(pts, path_length(pts), len(found), float(w[k]), best_clear)
 
 
-def pso_mfb_chain(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
-                  bounds: np.ndarray, params: PlannerParams, rng: np.random.Generator,
-                  max_steps: int = 25) -> np.ndarray | None:
-    """The paper's greedy route without a robot: PSO-MFB waypoint after waypoint.
+class GlobalPlanner:
+    """The ``pso-mfb-global`` planner: :func:`plan_global`, the paper's step where it fails."""
 
-    Args:
-        start: (2,) start.
-        goal: (2,) goal.
-        obstacles: inflated obstacles.
-        bounds: (4,) arena.
-        params: planner parameters (Table 2 and the window size).
-        rng: random generator.
-        max_steps: waypoints before giving up.
+    def __init__(self, params: PlannerParams, rng: np.random.Generator, speed: float) -> None:
+        """Create the planner.
 
-    Returns:
-        (K, 2) route from start to goal, or None.
-    """
-    route = [np.asarray(start, dtype=float)]
-    for _ in range(max_steps):
-        p = route[-1]
-        if Repairer(p, obstacles, params.safety_distance, params.delta, 1).clear(goal[None])[0]:
-            route.append(np.asarray(goal, dtype=float))
-            return np.array(route)
-        problem = PlanningProblem.around(p, goal, obstacles, bounds, params.search_radius)
-        choice = pso_mfb(problem, params, rng)
+        Args:
+            params: planner parameters (Table 2, the window size).
+            rng: random generator (the swarm's).
+            speed: the robot's cruising speed (m/s).
+        """
+        self.params = params
+        self.rng = rng
+        self.speed = speed
+        self.evaluations = 0
+
+    def __call__(self, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
+                 bounds: np.ndarray, movers: Movers | None = None) -> GlobalPlan | None:
+        """Plan from start to goal.
+
+        Args:
+            start: (2,) the robot.
+            goal: (2,) the goal.
+            obstacles: inflated static obstacles.
+            bounds: (4,) the arena.
+            movers: inflated movers with velocities.
+
+        Returns:
+            The plan, or None when neither the graph nor the swarm finds a way.
+        """
+        plan = plan_global(start, goal, obstacles, movers, self.speed)
+        if plan is not None:
+            return plan
+        # No route in the graph (a mover or the stall memory closes every way): take the
+        # paper's next waypoint, one PSO-MFB step, and re-plan from there.
+        every = obstacles
+        if movers is not None and len(movers.radii):
+            every = Obstacles(np.vstack([obstacles.centers, movers.centers]),
+                              np.concatenate([obstacles.radii, movers.radii]))
+        problem = PlanningProblem.around(start, goal, every, bounds, self.params.search_radius)
+        choice = pso_mfb(problem, self.params, self.rng)
+        self.evaluations += choice.evaluations
         if choice.point is None:
             return None
-        route.append(choice.point)
-    return None
-
-
-def make_global_planner(params: PlannerParams, rng: np.random.Generator) -> PathPlanner:
-    """The ``pso-mfb-global`` path planner ``(start, goal, obstacles, bounds) -> path``."""
-
-    def plan(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
-             bounds: np.ndarray) -> np.ndarray | None:
-        seed = pso_mfb_chain(start, goal, obstacles, bounds, params, rng)
-        result = plan_global(start, goal, obstacles, seeds=[] if seed is None else [seed],
-                             ds=params.safety_distance, delta=params.delta)
-        if result is not None:
-            return result.points
-        # No tightened route is clear (a mover in the way): take the paper's next
-        # waypoint, one PSO-MFB step, and try again from there.
-        problem = PlanningProblem.around(start, goal, obstacles, bounds, params.search_radius)
-        choice = pso_mfb(problem, params, rng)
-        return None if choice.point is None else np.vstack([start, choice.point])
-
-    return plan
+        pts = np.vstack([start, choice.point])
+        return GlobalPlan(pts, path_length(pts), 0)

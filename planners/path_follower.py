@@ -7,11 +7,12 @@ import time
 import numpy as np
 
 from perception.tracking import ObstacleTracker
-from planners.global_path import PathPlanner
+from planners.global_path import GlobalPlanner, Movers, PathPlanner, mover_clearance
 from psomfb.local_search import Obstacles, Repairer
 from psomfb.navigator import (
     Command,
     Decision,
+    GivenMap,
     Navigator,
     NavigatorConfig,
     Observation,
@@ -22,6 +23,8 @@ from psomfb.params import PlannerParams
 
 #: Extra clearance (m) global planners keep from the inflated circles, for tracking.
 PATH_MARGIN = 0.03
+#: A mover whose closest approach comes within this many seconds engages ODA.
+TTC_HORIZON = 1.5
 
 
 
@@ -54,12 +57,7 @@ class PathNavigator(Navigator):
 
     def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
         base = self._planning_obstacles(obs)
-        # Plan PATH_MARGIN wider than the map; call the path blocked only when the
-        # map itself (not the margin band the robot follows) cuts its next leg.
-        wide = Obstacles(base.centers, base.radii + PATH_MARGIN)
-        dist = np.linalg.norm(wide.centers - p, axis=1)
-        obstacles = Obstacles(wide.centers, np.where(dist <= wide.radii,
-                                                     np.maximum(dist - 1e-6, 0.0), wide.radii))
+        obstacles = _widen(base, p)
         while self.path and np.linalg.norm(self.path[0] - p) <= self.config.goal_tolerance:
             self.path.pop(0)  # reached; an emptied path (a partial one) is re-planned
         blocked = bool(self.path) and not Repairer(p, base, 0.05, 0.6, 1).clear(
@@ -90,18 +88,33 @@ class PathNavigator(Navigator):
         return self._velocity_to(p, target)
 
 
-class MotionAwareNavigator(PathNavigator):
-    """A path follower whose ODA looks ahead: sensed obstacles move as they have moved.
+def _widen(base: Obstacles, p: np.ndarray) -> Obstacles:
+    """Circles PATH_MARGIN wider, shrunk to just below the robot's distance where it is in one.
 
-    The obstacles' velocities come from the rangefinders alone (:mod:`perception.tracking`).
-    When ODA engages, a free gap counts only if the straight move to its position, at
-    full speed, keeps ``r_MR + oda_margin`` from every tracked obstacle extrapolated
-    along its velocity for the move's duration; if none does, the bearing (of the twelve)
-    with the most predicted clearance is taken.
+    Paths are planned PATH_MARGIN wider than the map; a path is called blocked only when
+    the map itself (not the margin band the robot follows) cuts its next leg.
+    """
+    wide = base.radii + PATH_MARGIN
+    dist = np.linalg.norm(base.centers - p, axis=1)
+    return Obstacles(base.centers, np.where(dist <= wide, np.maximum(dist - 1e-6, 0.0), wide))
+
+
+class MotionAwareNavigator(PathNavigator):
+    """The ``pso-mfb-global`` navigator: routes timed against the movers, ODA by time to contact.
+
+    Movers (obstacles the map believes move) are left out of the route graph and
+    predicted instead (:func:`planners.global_path.plan_global`): the planner picks the
+    route and the wait that reach the goal first without meeting one. The follower
+    re-plans every half ``replan_period`` while a mover threatens the route ahead or
+    while it gives way, and whenever the static map cuts the next leg. ODA
+    (Algorithm 2) engages when a mover's closest approach, at the present relative
+    velocity, comes within ``TTC_HORIZON`` seconds and ``r_MR + oda_margin / 2``;
+    its free gaps then count only if the move to them keeps clear of every tracked
+    obstacle extrapolated along its velocity (:mod:`perception.tracking`).
     """
 
     def __init__(self, params: PlannerParams, config: NavigatorConfig,
-                 rng: np.random.Generator, planner: PathPlanner, rays_per_sector: int = 9,
+                 rng: np.random.Generator, planner: GlobalPlanner, rays_per_sector: int = 9,
                  horizon_steps: int = 8, world: WorldModel | None = None) -> None:
         """Create the navigator (see :class:`PathNavigator`).
 
@@ -115,20 +128,113 @@ class MotionAwareNavigator(PathNavigator):
             world: the world model (default: the prior map as given).
         """
         super().__init__(params, config, rng, planner, world)
+        self.global_planner = planner
         self.tracker = ObstacleTracker(rays_per_sector,
                                        config.robot_radius + config.sensing_range)
         self.horizon_steps = horizon_steps
+        self.hold_until = -np.inf
+        self._previous: tuple[float, np.ndarray] | None = None
+        self._velocities = np.zeros((0, 2))
 
     def reset(self, start: np.ndarray) -> None:
         """Forget the path and the tracks."""
         super().reset(start)
         self.tracker.tracks = []
+        self.global_planner.evaluations = 0
+        self.hold_until = -np.inf
+        self._previous = None
+        self._velocities = np.zeros((0, 2))
 
     def act(self, obs: Observation) -> Command:
         """Update the tracks from the rays, then decide as a path follower."""
         if obs.ray_ranges is not None:
             self.tracker.update(obs.time, obs.position, obs.ray_ranges)
         return super().act(obs)
+
+    def _mover_velocities(self, obs: Observation) -> np.ndarray:
+        """(M, 2) velocities of the map's obstacles: the map's estimates where it has them.
+
+        The prior handed over every tick as given (:class:`GivenMap`, which has no
+        estimates) is differenced against the previous tick's, entry by entry, when it
+        has the same entries. Computed once per tick.
+        """
+        if self._previous is not None and self._previous[0] == obs.time:
+            return self._velocities
+        m = self.map
+        vel = np.array(m.velocities, dtype=float)
+        if self._previous is not None and isinstance(self.world, GivenMap):
+            t0, c0 = self._previous
+            dt = obs.time - t0
+            if dt > 0 and c0.shape == m.centers.shape:
+                guess = (m.centers - c0) / dt
+                unknown = m.moving & ~np.any(vel != 0.0, axis=1)
+                vel[unknown] = guess[unknown]
+        self._previous = (obs.time, m.centers.copy())
+        self._velocities = vel
+        return vel
+
+    def _oda_engaged(self, obs: Observation) -> bool:
+        if not np.any(obs.sector_occupied):
+            return False
+        m = self.map
+        if not m.moving.any():
+            return False
+        p = np.asarray(obs.position, dtype=float)
+        own = np.zeros(2) if obs.velocity is None else np.asarray(obs.velocity, dtype=float)
+        d = m.centers[m.moving] - p
+        w = self._mover_velocities(obs)[m.moving] - own
+        need = (m.radii + m.margins)[m.moving] + self.config.robot_radius \
+            + 0.5 * self.params.oda_margin
+        ww = np.einsum("ij,ij->i", w, w)
+        t = np.clip(-np.einsum("ij,ij->i", d, w) / np.maximum(ww, 1e-12), 0.0, TTC_HORIZON)
+        gap = np.linalg.norm(d + t[:, None] * w, axis=1) - need
+        return bool(np.any(gap < 0.0))
+
+    def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
+        vel = self._mover_velocities(obs)
+        base = self._planning_obstacles(obs)
+        wide = _widen(base, p)
+        moving = self.map.moving
+        static = Obstacles(wide.centers[~moving], wide.radii[~moving])
+        movers = Movers(wide.centers[moving], wide.radii[moving], vel[moving])
+        while self.path and np.linalg.norm(self.path[0] - p) <= self.config.goal_tolerance:
+            self.path.pop(0)  # reached; an emptied path (a partial one) is re-planned
+        ahead = np.vstack([p, *self.path]) if self.path else None
+        blocked = ahead is not None and not Repairer(
+            p, Obstacles(base.centers[~moving], base.radii[~moving]), 0.05, 0.6, 1
+        ).clear(ahead[1:2])[0]
+        threatened = (ahead is not None and len(movers.radii) > 0
+                      and mover_clearance(ahead, movers, self.config.max_speed,
+                                          np.zeros(1))[0] < 0.0)
+        holding = obs.time < self.hold_until - 1e-9
+        due = obs.time - self._planned_at >= 0.5 * self.params.replan_period - 1e-9
+        elapsed = 0.0
+        if not self.path or ((blocked or threatened or holding) and due):
+            self._planned_at = obs.time
+            t0 = time.perf_counter()
+            plan = self.global_planner(p, goal, static, self.config.bounds, movers)
+            elapsed = time.perf_counter() - t0
+            self.planning_time += elapsed
+            self.plan_times.append(elapsed)
+            self.plans += 1
+            self.evaluations = self.global_planner.evaluations
+            if plan is None:
+                self.failed_plans += 1
+                self.path = []
+                self.last = Decision("hold", None, None, planning_time=elapsed)
+                return Command(0.0, 0.0)
+            self.failed_plans = 0
+            self.hold_until = obs.time + plan.wait
+            self.path = [np.asarray(q, dtype=float) for q in plan.points[1:]] or [goal.copy()]
+            self.planned_path.extend(q.copy() for q in self.path)
+        if obs.time < self.hold_until - 1e-9:
+            # Giving way to a mover: the plan says it is quicker to wait than to go.
+            self.last = Decision("hold", None, self.path[0], planning_time=elapsed)
+            return Command(0.0, 0.0)
+        target = self.path[0]
+        self.waypoint = target
+        self.last = Decision("pso", target, target, planning_time=elapsed)
+        return self._velocity_to(p, target)
 
     def _avoid(self, obs: Observation):
         avoidance = super()._avoid(obs)

@@ -18,7 +18,7 @@ import numpy as np
 from perception.belief import BeliefMap
 from planners.ablation import random_ls
 from planners.baselines import StraightLineNavigator, tangent_graph_path
-from planners.global_path import make_global_planner
+from planners.global_path import GlobalPlanner
 from planners.ompl_planner import OMPL_PLANNERS, make_ompl_planner
 from planners.path_follower import MotionAwareNavigator, PathNavigator
 from psomfb.navigator import (
@@ -101,7 +101,8 @@ def _random_ls(params: PlannerParams, config: NavigatorConfig, rng: np.random.Ge
 
 def _global(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
             rays_per_sector: int, world: WorldModel) -> Navigator:
-    return MotionAwareNavigator(params, config, rng, make_global_planner(params, rng),
+    return MotionAwareNavigator(params, config, rng,
+                                GlobalPlanner(params, rng, config.max_speed),
                                 rays_per_sector, world=world)
 
 
@@ -131,8 +132,9 @@ REGISTRY: dict[str, Entry] = {e.name: e for e in (
     Entry("mfb", "paper", "Algorithm 3 with MFB alone (the paper's Table 4 baseline)", _paper),
     Entry("random-ls", "ablation", "Algorithm 3 with uniform samples in the window + Local "
           "Search instead of the swarm (the equal-budget ablation)", _random_ls),
-    Entry("pso-mfb-global", "ours", "whole paths in several homotopy classes from the "
-          "paper's parts, motion-aware ODA", _global),
+    Entry("pso-mfb-global", "ours", "the tangent graph's shortest routes in several "
+          "homotopy classes, timed against the tracked movers (go, wait or step aside), "
+          "the paper's PSO-MFB step where no route exists, ODA by time to contact", _global),
     Entry("oda-only", "baseline", "straight to the goal, ODA reacting to every obstacle",
           _straight),
     Entry("tangent-graph", "baseline", "the exact shortest path among the inflated "

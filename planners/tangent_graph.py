@@ -3,10 +3,12 @@
 The shortest collision-free path from a point to a point among disjoint or
 overlapping circles consists of straight segments tangent to circles and arcs along
 their boundaries. The graph's nodes are the tangent points (from start and goal to each
-circle, and the four bitangents of each pair); its edges are the tangent segments that
-cross no circle and the arcs between consecutive tangent points on a circle that no
-other circle covers. This is the oracle of the benchmarks: for the paper's static
-scene (circles inflated by r_MR = 0.5) it gives 14.5249 m.
+circle, and the four bitangents of each pair) that no other circle covers; its edges
+are the tangent segments that cross no circle and the arcs between consecutive tangent
+points on a circle that no other circle covers. Built once, the graph answers the
+shortest path and the shortest paths that keep off chosen circles (other homotopy
+classes, :meth:`TangentGraph.routes`). This is the oracle of the benchmarks: for the
+paper's static scene (circles inflated by r_MR = 0.5) it gives 14.5249 m.
 """
 
 from __future__ import annotations
@@ -19,7 +21,10 @@ import numpy as np
 
 from psomfb.geometry import point_segment_distance
 
-_EPS = 1e-9
+#: Arcs are drawn as chords of at most this angle (rad) in :attr:`ShortestPath.points`.
+ARC_STEP = math.radians(2.0)
+#: Samples along each arc tested against the other circles.
+ARC_SAMPLES = 15
 
 
 @dataclass
@@ -31,56 +36,244 @@ class ShortestPath:
         points: (K, 2) polyline, arcs drawn as chords every ~2 degrees (so it cuts
             inside a circle by at most r (1 - cos 1 deg) = 1.5e-4 r).
         waypoints: (W, 2) the graph nodes visited, start and goal included.
+        circles: indices of the circles the path touches, in order (repeats removed).
     """
 
     length: float
     points: np.ndarray
     waypoints: np.ndarray
+    circles: tuple[int, ...] = ()
 
 
-def _segment_clear(a: np.ndarray, b: np.ndarray, centers: np.ndarray, radii: np.ndarray,
-                   tol: float) -> bool:
+def _inside_others(p: np.ndarray, own: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+                   tol: float) -> np.ndarray:
+    """(N,) True where point p[n] lies inside a circle other than ``own[n]``."""
     if len(radii) == 0:
-        return True
-    d = point_segment_distance(centers, a[None, :], b[None, :])
-    return bool(np.all(d >= radii - tol))
+        return np.zeros(len(p), dtype=bool)
+    d = np.linalg.norm(p[:, None, :] - centers[None], axis=-1) - radii[None]
+    rows = np.flatnonzero(own >= 0)
+    d[rows, own[rows]] = np.inf
+    return np.any(d < -tol, axis=1)
 
 
-def _inside_any(p: np.ndarray, centers: np.ndarray, radii: np.ndarray, skip: int,
-                tol: float) -> bool:
-    if len(radii) == 0:
-        return False
-    d = np.linalg.norm(centers - p, axis=1) - radii
-    if skip >= 0:
-        d[skip] = np.inf
-    return bool(np.any(d < -tol))
+def _clear(a: np.ndarray, b: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+           tol: float) -> np.ndarray:
+    """(E,) True where segment a[e]-b[e] enters no circle."""
+    if len(radii) == 0 or len(a) == 0:
+        return np.ones(len(a), dtype=bool)
+    d = point_segment_distance(centers[None], a[:, None], b[:, None])  # (E, M)
+    return np.all(d >= radii[None] - tol, axis=1)
 
 
-def _point_tangents(p: np.ndarray, c: np.ndarray, r: float) -> list[float]:
-    """Angles (on the circle) of the tangent points from p; [] if p is inside."""
-    d = float(np.hypot(*(p - c)))
-    if d <= r:
-        return []
-    base = math.atan2(p[1] - c[1], p[0] - c[0])
-    off = math.acos(r / d)
-    return [base + off, base - off]
+class TangentGraph:
+    """The tangent visibility graph of start, goal and circles."""
 
+    def __init__(self, start: np.ndarray, goal: np.ndarray, centers: np.ndarray,
+                 radii: np.ndarray, tol: float = 1e-7) -> None:
+        """Build the graph.
 
-def _bitangents(c1: np.ndarray, r1: float, c2: np.ndarray, r2: float
-                ) -> list[tuple[float, float]]:
-    """(angle on circle 1, angle on circle 2) of the (up to four) common tangents."""
-    d = float(np.hypot(*(c2 - c1)))
-    if d <= _EPS:
-        return []
-    base = math.atan2(c2[1] - c1[1], c2[0] - c1[0])
-    out = []
-    if d > abs(r1 - r2):  # external tangents
-        phi = math.acos((r1 - r2) / d)
-        out += [(base + phi, base + phi), (base - phi, base - phi)]
-    if d > r1 + r2:  # internal tangents
-        phi = math.acos((r1 + r2) / d)
-        out += [(base + phi, base + phi + math.pi), (base - phi, base - phi + math.pi)]
-    return out
+        Args:
+            start: (2,) start point.
+            goal: (2,) goal point.
+            centers: (M, 2) circle centres.
+            radii: (M,) radii (already inflated by the robot radius).
+            tol: slack allowed for tangency (m).
+        """
+        self.start = np.asarray(start, dtype=float)
+        self.goal = np.asarray(goal, dtype=float)
+        self.centers = c = np.asarray(centers, dtype=float).reshape(-1, 2)
+        self.radii = r = np.asarray(radii, dtype=float).reshape(-1)
+        self.tol = tol
+        m = len(r)
+        ends = np.stack([self.start, self.goal])
+        self.blocked_ends = _inside_others(ends, np.array([-1, -1]), c, r, tol)
+        circle = [np.array([-1, -1])]
+        angle = [np.zeros(2)]
+        seg_u: list[np.ndarray] = []  # candidate straight edges, as node indices
+        seg_v: list[np.ndarray] = []
+        n = 2
+        # Tangents from start and goal to every circle they are outside of.
+        if m:
+            rel = ends[:, None, :] - c[None]  # (2, M, 2)
+            d = np.linalg.norm(rel, axis=-1)
+            out = d > r[None]
+            base = np.arctan2(rel[..., 1], rel[..., 0])
+            off = np.arccos(np.clip(r[None] / np.maximum(d, 1e-300), -1.0, 1.0))
+            e_idx, i_idx = np.nonzero(out)
+            for sign in (1.0, -1.0):
+                a = base[e_idx, i_idx] + sign * off[e_idx, i_idx]
+                circle.append(i_idx)
+                angle.append(a)
+                seg_u.append(e_idx)
+                seg_v.append(n + np.arange(len(a)))
+                n += len(a)
+            # Bitangents of every pair.
+            i, j = np.triu_indices(m, 1)
+            dc = c[j] - c[i]
+            dd = np.linalg.norm(dc, axis=1)
+            bb = np.arctan2(dc[:, 1], dc[:, 0])
+            ext = dd > np.abs(r[i] - r[j])
+            phi_e = np.arccos(np.clip((r[i] - r[j]) / np.maximum(dd, 1e-300), -1.0, 1.0))
+            inn = dd > r[i] + r[j]
+            phi_i = np.arccos(np.clip((r[i] + r[j]) / np.maximum(dd, 1e-300), -1.0, 1.0))
+            for ok, a1, a2 in ((ext, bb + phi_e, bb + phi_e), (ext, bb - phi_e, bb - phi_e),
+                               (inn, bb + phi_i, bb + phi_i + math.pi),
+                               (inn, bb - phi_i, bb - phi_i + math.pi)):
+                k = np.flatnonzero(ok)
+                circle += [i[k], j[k]]
+                angle += [a1[k], a2[k]]
+                seg_u.append(n + np.arange(len(k)))
+                seg_v.append(n + len(k) + np.arange(len(k)))
+                n += 2 * len(k)
+        self.circle_of = np.concatenate(circle).astype(int)
+        self.angle_of = np.concatenate(angle)
+        cc = c[np.maximum(self.circle_of, 0)] if m else np.zeros((n, 2))
+        unit = np.stack([np.cos(self.angle_of), np.sin(self.angle_of)], axis=1)
+        coords = cc + (r[np.maximum(self.circle_of, 0)] if m else np.zeros(n))[:, None] * unit
+        coords[:2] = ends
+        self.coords = coords
+        self.valid = ~_inside_others(coords, self.circle_of, c, r, tol)
+        self.valid[:2] = True
+        self.adj: list[list[tuple[int, float]]] = [[] for _ in range(n)]
+        self.arcs: dict[tuple[int, int], tuple[int, float, float]] = {}
+        u = np.concatenate(seg_u + [np.array([0])]).astype(int)
+        v = np.concatenate(seg_v + [np.array([1])]).astype(int)
+        keep = self.valid[u] & self.valid[v]
+        u, v = u[keep], v[keep]
+        ok = _clear(coords[u], coords[v], c, r, tol)
+        w = np.linalg.norm(coords[u] - coords[v], axis=1)
+        for a, b, length in zip(u[ok].tolist(), v[ok].tolist(), w[ok].tolist(), strict=True):
+            self.adj[a].append((b, length))
+            self.adj[b].append((a, length))
+        self._add_arcs()
+
+    def _add_arcs(self) -> None:
+        """Edges along each circle between consecutive tangent points."""
+        nodes = np.flatnonzero(self.valid & (self.circle_of >= 0))
+        if len(nodes) == 0:
+            return
+        two_pi = 2.0 * math.pi
+        ang = self.angle_of[nodes] % two_pi
+        order = np.lexsort((ang, self.circle_of[nodes]))
+        nodes, ang = nodes[order], ang[order]
+        circ = self.circle_of[nodes]
+        # successor on the same circle (wrapping around)
+        first = np.r_[True, circ[1:] != circ[:-1]]
+        group_start = np.maximum.accumulate(np.where(first, np.arange(len(nodes)), 0))
+        last = np.r_[circ[1:] != circ[:-1], True]
+        nxt = np.where(last, group_start, np.arange(len(nodes)) + 1)
+        pair = nxt != np.arange(len(nodes))
+        a_idx = np.flatnonzero(pair)
+        b_idx = nxt[a_idx]
+        span = (ang[b_idx] - ang[a_idx]) % two_pi
+        ci = circ[a_idx]
+        frac = np.linspace(0.0, 1.0, ARC_SAMPLES + 2)[1:-1]
+        th = ang[a_idx, None] + span[:, None] * frac[None]  # (A, S)
+        pts = self.centers[ci][:, None, :] + self.radii[ci][:, None, None] * np.stack(
+            [np.cos(th), np.sin(th)], axis=-1)
+        covered = _inside_others(pts.reshape(-1, 2), np.repeat(ci, ARC_SAMPLES),
+                                 self.centers, self.radii, self.tol).reshape(len(ci), -1)
+        free = ~covered.any(axis=1)
+        for k in np.flatnonzero(free).tolist():
+            uu, vv = int(nodes[a_idx[k]]), int(nodes[b_idx[k]])
+            length = float(self.radii[ci[k]] * span[k])
+            self.adj[uu].append((vv, length))
+            self.adj[vv].append((uu, length))
+            self.arcs[(uu, vv)] = (int(ci[k]), float(ang[a_idx[k]]), float(span[k]))
+            self.arcs[(vv, uu)] = (int(ci[k]), float(ang[b_idx[k]]), -float(span[k]))
+
+    def shortest(self, avoid: frozenset[int] = frozenset()) -> ShortestPath | None:
+        """Dijkstra from start to goal.
+
+        Args:
+            avoid: circles whose tangent points the path may not use (it keeps off them,
+                passing them on either side at a distance or going round another way).
+
+        Returns:
+            The path, or None where none exists (or start or goal lies in a circle).
+        """
+        if self.blocked_ends.any():
+            return None
+        dist = {0: 0.0}
+        prev: dict[int, int] = {}
+        heap = [(0.0, 0)]
+        circle_of = self.circle_of
+        while heap:
+            d, u = heapq.heappop(heap)
+            if u == 1:
+                break
+            if d > dist.get(u, math.inf):
+                continue
+            for v, w in self.adj[u]:
+                if circle_of[v] in avoid:
+                    continue
+                nd = d + w
+                if nd < dist.get(v, math.inf) - 1e-12:
+                    dist[v] = nd
+                    prev[v] = u
+                    heapq.heappush(heap, (nd, v))
+        if 1 not in dist:
+            return None
+        order = [1]
+        while order[-1] != 0:
+            order.append(prev[order[-1]])
+        order.reverse()
+        return self._path(order, dist[1])
+
+    def _path(self, order: list[int], length: float) -> ShortestPath:
+        points = [self.coords[order[0]]]
+        for u, v in zip(order, order[1:], strict=False):
+            arc = self.arcs.get((u, v))  # a chord between two points of one circle is never clear
+            if arc is not None:
+                i, a0, span = arc
+                steps = max(2, math.ceil(abs(span) / ARC_STEP) + 1)
+                th = np.linspace(a0, a0 + span, steps)[1:-1]
+                points.extend(self.centers[i] + self.radii[i] * np.stack(
+                    [np.cos(th), np.sin(th)], axis=1))
+            points.append(self.coords[v])
+        touched: list[int] = []
+        for k in order:
+            ci = int(self.circle_of[k])
+            if ci >= 0 and (not touched or touched[-1] != ci):
+                touched.append(ci)
+        return ShortestPath(float(length), np.array(points),
+                            np.array([self.coords[k] for k in order]), tuple(touched))
+
+    def routes(self, k: int) -> list[ShortestPath]:
+        """Up to k short routes in different homotopy classes, shortest first.
+
+        The shortest path, then, for every circle it touches, the shortest path that
+        keeps off that circle (passing it on the other side or round another
+        obstacle), then the same for the new routes, until k distinct routes are found.
+
+        Args:
+            k: most routes returned.
+
+        Returns:
+            Routes ordered by length (empty if none exists).
+        """
+        best = self.shortest()
+        if best is None:
+            return []
+        found = [best]
+        frontier = [(frozenset(), best)]
+        tried: set[frozenset[int]] = {frozenset()}
+        while frontier and len(found) < k:
+            avoid, route = frontier.pop(0)
+            for ci in route.circles:
+                key = avoid | {ci}
+                if key in tried:
+                    continue
+                tried.add(key)
+                alt = self.shortest(key)
+                if alt is None:
+                    continue
+                if all(abs(alt.length - f.length) > 1e-6 for f in found):
+                    found.append(alt)
+                    frontier.append((key, alt))
+                if len(found) >= k:
+                    break
+        return sorted(found, key=lambda s: s.length)
 
 
 def shortest_path(start: np.ndarray, goal: np.ndarray, centers: np.ndarray,
@@ -97,107 +290,4 @@ def shortest_path(start: np.ndarray, goal: np.ndarray, centers: np.ndarray,
     Returns:
         The path, or None where no path exists (or start/goal lie inside a circle).
     """
-    start = np.asarray(start, dtype=float)
-    goal = np.asarray(goal, dtype=float)
-    centers = np.asarray(centers, dtype=float).reshape(-1, 2)
-    radii = np.asarray(radii, dtype=float).reshape(-1)
-    if _inside_any(start, centers, radii, -1, tol) or _inside_any(goal, centers, radii, -1, tol):
-        return None
-    if _segment_clear(start, goal, centers, radii, tol):
-        pts = np.array([start, goal])
-        return ShortestPath(float(np.hypot(*(goal - start))), pts, pts)
-
-    # nodes: 0 = start, 1 = goal, then tangent points (circle index, angle)
-    coords: list[np.ndarray] = [start, goal]
-    circle_of: list[int] = [-1, -1]
-    angle_of: list[float] = [0.0, 0.0]
-    edges: dict[int, list[tuple[int, float]]] = {0: [], 1: []}
-
-    def add_node(i: int, a: float) -> int | None:
-        p = centers[i] + radii[i] * np.array([math.cos(a), math.sin(a)])
-        if _inside_any(p, centers, radii, i, tol):
-            return None
-        coords.append(p)
-        circle_of.append(i)
-        angle_of.append(a)
-        edges[len(coords) - 1] = []
-        return len(coords) - 1
-
-    def link(u: int, v: int) -> None:
-        if _segment_clear(coords[u], coords[v], centers, radii, tol):
-            w = float(np.hypot(*(coords[u] - coords[v])))
-            edges[u].append((v, w))
-            edges[v].append((u, w))
-
-    m = len(radii)
-    for i in range(m):
-        for end in (0, 1):
-            for a in _point_tangents(coords[end], centers[i], radii[i]):
-                k = add_node(i, a)
-                if k is not None:
-                    link(end, k)
-    for i in range(m):
-        for j in range(i + 1, m):
-            for a1, a2 in _bitangents(centers[i], radii[i], centers[j], radii[j]):
-                u = add_node(i, a1)
-                v = add_node(j, a2)
-                if u is not None and v is not None:
-                    link(u, v)
-    # arcs between consecutive tangent points on each circle
-    arcs: dict[tuple[int, int], tuple[int, float, float]] = {}
-    by_circle: dict[int, list[int]] = {}
-    for k in range(2, len(coords)):
-        by_circle.setdefault(circle_of[k], []).append(k)
-    for i, nodes in by_circle.items():
-        nodes.sort(key=lambda k: angle_of[k] % (2 * math.pi))
-        for a_idx in range(len(nodes)):
-            u, v = nodes[a_idx], nodes[(a_idx + 1) % len(nodes)]
-            if u == v:
-                continue
-            a0 = angle_of[u] % (2 * math.pi)
-            a1 = angle_of[v] % (2 * math.pi)
-            span = (a1 - a0) % (2 * math.pi)
-            samples = a0 + np.linspace(0.0, span, 17)[1:-1]
-            arc = centers[i] + radii[i] * np.stack([np.cos(samples), np.sin(samples)], axis=1)
-            if len(samples) and any(_inside_any(q, centers, radii, i, tol) for q in arc):
-                continue
-            w = radii[i] * span
-            edges[u].append((v, w))
-            edges[v].append((u, w))
-            arcs[(u, v)] = (i, a0, span)
-            arcs[(v, u)] = (i, a1, -span)
-
-    # Dijkstra
-    dist = {0: 0.0}
-    prev: dict[int, int] = {}
-    heap = [(0.0, 0)]
-    while heap:
-        d, u = heapq.heappop(heap)
-        if u == 1:
-            break
-        if d > dist.get(u, math.inf):
-            continue
-        for v, w in edges[u]:
-            nd = d + w
-            if nd < dist.get(v, math.inf) - 1e-12:
-                dist[v] = nd
-                prev[v] = u
-                heapq.heappush(heap, (nd, v))
-    if 1 not in dist:
-        return None
-    order = [1]
-    while order[-1] != 0:
-        order.append(prev[order[-1]])
-    order.reverse()
-    points = [coords[order[0]]]
-    for u, v in zip(order, order[1:], strict=False):
-        arc = arcs.get((u, v))  # a chord between two points of one circle is never clear
-        if arc is not None:
-            i, a0, span = arc
-            steps = max(2, int(abs(span) / math.radians(2)) + 1)
-            for a in np.linspace(a0, a0 + span, steps)[1:]:
-                points.append(centers[i] + radii[i] * np.array([math.cos(a), math.sin(a)]))
-            points[-1] = coords[v]
-        else:
-            points.append(coords[v])
-    return ShortestPath(dist[1], np.array(points), np.array([coords[k] for k in order]))
+    return TangentGraph(start, goal, centers, radii, tol).shortest()

@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 from bench.ladder import RUNGS, on_rung  # noqa: E402
-from bench.worlds import WorldSpec, random_world, world_scenario  # noqa: E402
+from bench.worlds import SUITE_OFFSETS, random_world, suite_spec, world_scenario  # noqa: E402
 from planners.registry import PERCEPTIONS, PLANNERS, is_ablation, is_oracle  # noqa: E402
 from planners.tangent_graph import shortest_path  # noqa: E402
 from psomfb.objective import path_fitness  # noqa: E402
@@ -37,6 +37,9 @@ FIELDS = ["suite", "scenario", "planner", "perception", "rung", "seed", "outcome
           "collisions", "sim_time", "wall_time", "planning_time", "fitness",
           "swept_min_clearance", "contact_mismatches"]
 TIMING = ("wall_time", "planning_time")
+#: The optimum is the shortest path among the obstacles inflated by r_MR plus the
+#: clearance the path planners keep (m): the planner margin 2 cm + the path margin 3 cm.
+CLEARANCE = 0.05
 
 
 def suite_tasks(suite: str, worlds: int) -> list[tuple[str, str, dict[str, Any] | None]]:
@@ -45,17 +48,15 @@ def suite_tasks(suite: str, worlds: int) -> list[tuple[str, str, dict[str, Any] 
         return [("paper", "paper-static", None), ("paper", "paper-dynamic", None)]
     if suite in ("paper-static", "paper-dynamic"):
         return [("paper", suite, None)]
-    if suite == "static":
-        spec = WorldSpec(obstacles=8)
-    elif suite == "dynamic":
-        spec = WorldSpec(obstacles=8, dynamic=0.6, speed=(0.05, 0.25))
-    else:
+    if suite not in SUITE_OFFSETS:
         raise ValueError(f"unknown suite {suite!r}")
     out = []
     for k in range(worlds):
-        world = random_world(spec, 1000 * (suite == "dynamic") + k, name=f"{suite}-{k}")
+        world = random_world(suite_spec(suite, k), SUITE_OFFSETS[suite] + k,
+                             name=f"{suite}-{k}")
         out.append((suite, world["name"], world))
     return out
+
 
 
 def run_one(task: tuple) -> dict[str, Any]:
@@ -75,7 +76,7 @@ def run_one(task: tuple) -> dict[str, Any]:
     optimum = None
     if not scenario.motion.moving.any():
         sp = shortest_path(scenario.start, scenario.goal, scenario.motion.center0,
-                           scenario.motion.radii + scenario.robot_radius)
+                           scenario.motion.radii + scenario.robot_radius + CLEARANCE)
         optimum = None if sp is None else sp.length
     scenario = on_rung(scenario, rung)
     s = run_episode(scenario, seed=seed, planner=planner, perception=perception).summary()
@@ -311,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--planners", default=",".join(p for p in PLANNERS
                                                          if not is_ablation(p)))
-    parser.add_argument("--suites", default="paper,static,dynamic")
+    parser.add_argument("--suites", default="paper,static,cluttered,dynamic")
     parser.add_argument("--perceptions", default=",".join(PERCEPTIONS),
                         help="perception modes to sweep (oracles run once, under 'all')")
     parser.add_argument("--rungs", default="ideal",

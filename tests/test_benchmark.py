@@ -4,6 +4,7 @@ import csv
 
 import pytest
 
+from planners.tangent_graph import shortest_path
 from scripts.benchmark import TIMING, read_rows, run_sweep, suite_tasks
 from sim.episode import run_episode
 
@@ -28,7 +29,12 @@ def test_one_row_per_episode_with_the_summary_values(swept, static_scenario):
     assert float(row["path_length"]) == s["path_length"]
     assert float(row["length_to_goal"]) == s["length_to_goal"] > s["path_length"]
     assert row["outcome"] == s["outcome"] and float(row["min_clearance"]) == s["min_clearance"]
-    assert float(row["optimum"]) == pytest.approx(14.5249, abs=1e-3)
+    # the optimum keeps the planners' 5 cm clearance beyond r_MR
+    sc = static_scenario
+    exact = shortest_path(sc.start, sc.goal, sc.motion.center0,
+                          sc.motion.radii + sc.robot_radius + 0.05).length
+    assert float(row["optimum"]) == pytest.approx(exact, abs=1e-9)
+    assert 14.5249 + 0.03 < exact < 14.5249 + 0.04
     assert float(row["length_ratio"]) == pytest.approx(s["length_to_goal"] / float(row["optimum"]))
     assert float(row["fitness"]) == pytest.approx(1 / (s["length_to_goal"] + 0.001))
     dyn = next(r for r in rows if r["scenario"] == "paper-dynamic")

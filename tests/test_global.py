@@ -1,33 +1,75 @@
-"""pso-mfb-global: whole paths near the exact optimum, never infeasible."""
+"""pso-mfb-global: whole paths at the exact optimum, followed to the millimetre, timed
+against movers."""
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planners.global_path import make_global_planner, plan_global
-from planners.path_follower import PathNavigator
-from planners.tangent_graph import shortest_path
+from bench.worlds import random_world, suite_spec, world_scenario
+from planners.global_path import GlobalPlanner, Movers, mover_clearance, plan_global
+from planners.path_follower import PATH_MARGIN, PathNavigator
+from planners.tangent_graph import TangentGraph, shortest_path
 from psomfb.geometry import path_min_clearance
 from psomfb.local_search import Obstacles
 from psomfb.navigator import NavigatorConfig, Observation
 from psomfb.objective import path_length
 from psomfb.params import PlannerParams
 from sim.episode import run_episode
+from tests.helpers import write_scenario
+from world.scenario import load_scenario
 
 EXACT = 14.5249
+#: Arcs are drawn as 2-degree chords: a chord is shorter than its arc by this factor
+#: and dips inside the circle by at most r (1 - cos 1 deg).
+CHORD = np.sin(np.radians(1.0)) / np.radians(1.0)
+DIP = 1.0 - np.cos(np.radians(1.0))
 
 
-@pytest.mark.parametrize("seed", range(5))
-def test_paper_static_path_within_half_a_percent_of_the_optimum(static_scenario, seed):
+def _planner(seed=0):
+    return GlobalPlanner(PlannerParams(), np.random.default_rng(seed), 0.5)
+
+
+def test_paper_static_plan_is_the_exact_optimum(static_scenario):
     s = static_scenario
     obstacles = Obstacles(s.motion.center0, s.motion.radii + s.robot_radius)
-    plan = make_global_planner(s.planner, np.random.default_rng(seed))
-    path = plan(s.start, s.goal, obstacles, s.bounds)
-    length = path_length(path)
-    assert EXACT - 1e-6 <= length <= EXACT * 1.005
-    assert path_min_clearance(path, obstacles.centers, obstacles.radii) > 0.0
-    assert path[0].tolist() == s.start.tolist() and path[-1].tolist() == s.goal.tolist()
+    plan = _planner()(s.start, s.goal, obstacles, s.bounds)
+    exact = shortest_path(s.start, s.goal, obstacles.centers, obstacles.radii).length
+    assert round(exact, 4) == EXACT
+    assert exact * CHORD - 1e-9 <= plan.length <= exact + 1e-9
+    assert path_min_clearance(plan.points, obstacles.centers, obstacles.radii) \
+        >= -DIP * obstacles.radii.max()
+    assert plan.points[0].tolist() == s.start.tolist()
+    assert plan.points[-1].tolist() == s.goal.tolist()
+
+
+@pytest.mark.parametrize("k", range(20))
+def test_cluttered_world_plan_is_feasible_and_within_one_percent(k):
+    world = world_scenario(random_world(suite_spec("cluttered", k), 2000 + k))
+    inflated = world.motion.radii + world.robot_radius + 0.02 + PATH_MARGIN
+    obstacles = Obstacles(world.motion.center0, inflated)
+    plan = _planner(k)(world.start, world.goal, obstacles, world.bounds)
+    exact = shortest_path(world.start, world.goal, obstacles.centers, obstacles.radii)
+    assert plan is not None and exact is not None
+    assert path_min_clearance(plan.points, obstacles.centers, obstacles.radii) \
+        >= -DIP * inflated.max()
+    assert exact.length * CHORD - 1e-9 <= plan.length <= exact.length * 1.01
+
+
+def test_routes_are_distinct_feasible_and_shortest_first():
+    # Two circles stacked across the way: the shortest passes between them; keeping off
+    # the lower circle gives another route.
+    c = np.array([[5.0, 4.5], [5.0, 7.0]])
+    r = np.array([1.0, 1.0])
+    routes = TangentGraph([1.0, 5.0], [9.0, 5.0], c, r).routes(6)
+    lengths = [x.length for x in routes]
+    assert len(routes) >= 2 and lengths == sorted(lengths)
+    assert len(set(np.round(lengths, 6))) == len(lengths)
+    assert lengths[0] == pytest.approx(shortest_path([1.0, 5.0], [9.0, 5.0], c, r).length)
+    assert 0 not in routes[1].circles
+    for x in routes:
+        assert path_min_clearance(x.points, c, r) >= -DIP * 1.0
+        assert x.length == pytest.approx(path_length(x.points), rel=1e-3)
 
 
 circles = st.lists(st.tuples(st.floats(1.5, 8.5), st.floats(1.5, 8.5), st.floats(0.2, 1.2)),
@@ -41,20 +83,46 @@ def test_never_returns_an_infeasible_path(circles):
     r = np.array([rad for _, _, rad in circles])
     start, goal = np.array([0.3, 0.3]), np.array([9.7, 9.7])
     plan = plan_global(start, goal, Obstacles(c, r))
+    exact = shortest_path(start, goal, c, r)
+    assert (plan is None) == (exact is None)
     if plan is None:
         return
-    assert path_min_clearance(plan.points, c, r) > 0.0
-    # it is a path in the same world as the oracle's, and no shorter than it
-    exact = shortest_path(start, goal, c, r)
-    assert exact is not None
-    assert plan.length >= exact.length - 1e-6
+    assert path_min_clearance(plan.points, c, r) >= -DIP * r.max()
+    assert exact.length * CHORD - 1e-9 <= plan.length <= exact.length + 1e-6
 
 
-def test_executes_in_mujoco_without_contact(static_scenario):
-    s = run_episode(static_scenario, seed=0, planner="pso-mfb-global").summary()
+def test_waits_for_a_mover_crossing_the_way():
+    # A wall of movers crosses the straight way: waiting beats every detour.
+    movers = Movers(np.array([[3.0, 3.0]]), np.array([0.8]), np.array([[0.0, 0.5]]))
+    plan = plan_global(np.array([1.0, 5.0]), np.array([9.0, 5.0]), Obstacles(
+        np.zeros((0, 2)), np.zeros(0)), movers, 0.5)
+    assert plan.clearance >= 0.0
+    # crossing at full speed now would meet it; the chosen (route, wait) does not
+    straight = np.array([[1.0, 5.0], [9.0, 5.0]])
+    assert mover_clearance(straight, movers, 0.5, np.zeros(1))[0] < 0.0
+    assert mover_clearance(plan.points, movers, 0.5, np.array([plan.wait]))[0] >= 0.0
+
+
+def test_follower_executes_the_plan_within_half_a_permille(static_scenario):
+    episode = run_episode(static_scenario, seed=0, planner="pso-mfb-global")
+    s = episode.summary()
     assert s["outcome"] == "goal" and s["collisions"] == 0 and s["min_clearance"] > 0
-    # the robot stops within goal_tolerance of the goal, so it may end short of the optimum
-    assert s["path_length"] <= EXACT * 1.01
+    plan = np.vstack([static_scenario.start, *episode.navigator.planned_path])
+    assert abs(s["length_to_goal"] / path_length(plan) - 1.0) <= 5e-4
+
+
+def test_a_mover_overtaking_from_behind_is_avoided(tmp_path):
+    # A mover 40 % faster than the robot comes up behind it on its own line.
+    mover = [{"center": (0.9, 5.0), "radius": 0.3, "motion": "linear", "speed": 0.7,
+              "heading_deg": 0.0}]
+    scenario = load_scenario(write_scenario(
+        tmp_path, start=(2.0, 5.0), goal=(9.0, 5.0), obstacles=mover,
+        extra="[arena]\nbounds = [0.0, 0.0, 10.0, 10.0]\n"))
+    s = run_episode(scenario, seed=0, planner="pso-mfb-global").summary()
+    assert s["outcome"] == "goal" and s["collisions"] == 0
+    # a follower that does not predict the mover is caught: the test has teeth
+    caught = run_episode(scenario, seed=0, planner="tangent-graph").summary()
+    assert caught["outcome"] == "collision"
 
 
 def test_follower_replans_when_a_partial_path_is_used_up():

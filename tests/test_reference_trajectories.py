@@ -6,7 +6,9 @@ trajectory of each episode under the paper's idealisation (``perception = "all"`
 and held through it and through the perception and physics work; the dynamic scene's
 ``pso-mfb`` and ``mfb`` rows were recorded again when ODA's fallback learnt to back
 straight away from an obstacle it is already too close to (it used to take the first
-of many tied bearings). Any other change of behaviour shows here.
+of many tied bearings), and the ``pso-mfb-global`` rows when that planner became the
+tangent graph's routes timed against the movers. Any other change of behaviour shows
+here.
 """
 
 import hashlib
