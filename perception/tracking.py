@@ -25,11 +25,18 @@ def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
     Returns:
         ``(centre, radius)``.
     """
-    a = np.column_stack([points, np.ones(len(points))])
-    b = -(points ** 2).sum(axis=1)
-    (d, e, f), *_ = np.linalg.lstsq(a, b, rcond=None)
+    # Centred for conditioning, then the 3x3 normal equations solved in closed form
+    # (the same least-squares solution as an SVD, a fraction of the cost).
+    mean = points.mean(axis=0)
+    q = points - mean
+    a = np.column_stack([q, np.ones(len(q))])
+    b = -(q * q).sum(axis=1)
+    try:
+        d, e, f = np.linalg.solve(a.T @ a, a.T @ b)
+    except np.linalg.LinAlgError:
+        (d, e, f), *_ = np.linalg.lstsq(a, b, rcond=None)
     centre = np.array([-d / 2.0, -e / 2.0])
-    return centre, float(np.sqrt(max(centre @ centre - f, 0.0)))
+    return centre + mean, float(np.sqrt(max(centre @ centre - f, 0.0)))
 
 
 def clusters(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray, limit: float,
@@ -88,16 +95,29 @@ class Track:
     times: list[float] = field(default_factory=list)
     centres: list[np.ndarray] = field(default_factory=list)
     radius: float = 0.0
+    _velocities: dict = field(default_factory=dict, repr=False)
 
     def velocity(self, window: int) -> np.ndarray:
-        """Least-squares velocity over the last ``window`` fixes (0 with fewer than 2)."""
+        """Least-squares velocity over the last ``window`` fixes (0 with fewer than 2).
+
+        Computed once per fix and window (fixes are only ever appended).
+        """
+        key = (len(self.times), window)
+        cached = self._velocities.get(key)
+        if cached is not None:
+            return cached.copy()
         if len(self.times) < 2:
-            return np.zeros(2)
-        t = np.array(self.times[-window:])
-        c = np.array(self.centres[-window:])
-        tc = t - t.mean()
-        denom = float(tc @ tc)
-        return (tc @ (c - c.mean(axis=0))) / denom if denom > 0 else np.zeros(2)
+            v = np.zeros(2)
+        else:
+            t = np.array(self.times[-window:])
+            c = np.array(self.centres[-window:])
+            tc = t - t.mean()
+            denom = float(tc @ tc)
+            v = (tc @ (c - c.mean(axis=0))) / denom if denom > 0 else np.zeros(2)
+        if len(self._velocities) > 8:
+            self._velocities.clear()
+        self._velocities[key] = v
+        return v.copy()
 
 
 class ObstacleTracker:

@@ -1,10 +1,14 @@
 #!/usr/bin/env python3
-"""Closed-loop speed (make bench): real-time factor of the paper's dynamic episode.
+"""Closed-loop speed (make bench): the loop against MuJoCo's bare step, side by side.
 
-Measures, on models/scenarios/paper_dynamic.toml:
-- physics + sensing alone: physics steps per second with a fixed command (no planner);
-- the whole loop (physics + sensing + planner), with and without the Rerun recording:
-  real-time factor (sim_time / wall_time), steps per second and the planner's share.
+Measures, in one process on models/scenarios/paper_dynamic.toml:
+- bare ``mj_step`` of the compiled model with its rangefinders (the reference);
+- physics + sensing + task alone (a fixed command, no planner);
+- the whole loop per planner (``mfb``, ``pso-mfb``, ``pso-mfb-global``): microseconds
+  per physics step, loop / bare, real-time factor, plan times (median, p99) and the
+  planner's share of the wall time;
+- the Rerun recording's overhead on top of the ``pso-mfb`` loop;
+- the planning time of a whole episode on the paper's static scene.
 Writes logs/bench_loop.json.
 """
 
@@ -26,14 +30,18 @@ os.environ.setdefault("RERUN_ANALYTICS", "0")
 
 from sim.episode import make_environment, run_loop, start_episode  # noqa: E402
 from sim.outputs import write_json_atomic  # noqa: E402
+from sim.physics import bare_step_rate  # noqa: E402
 from sim.recorder import RerunRecorder  # noqa: E402
 from world.scenario import load_scenario  # noqa: E402
 
+PLANNERS = ("mfb", "pso-mfb", "pso-mfb-global")
 
-def physics_only(scenario, seconds: float) -> float:
-    """Physics steps per second of the environment driven by a fixed command."""
+
+def physics_only(scenario, seconds: float) -> tuple[float, float]:
+    """Steps per second of the environment driven by a fixed command, and of bare mj_step."""
     env, task = make_environment(scenario)
     env.reset()
+    bare = bare_step_rate(env.physics)
     command = np.array([0.2, 0.2])
     t0 = time.perf_counter()
     ticks = int(seconds / scenario.control_period)
@@ -41,52 +49,73 @@ def physics_only(scenario, seconds: float) -> float:
         if env.step(command).last():
             break
     wall = time.perf_counter() - t0
-    return task.log.physics_steps / wall
+    return task.log.physics_steps / wall, bare
+
+
+def loop(scenario, planner: str, seed: int, recording: bool) -> dict[str, float | list]:
+    """One episode's timings."""
+    episode = start_episode(scenario, seed, planner)
+    with tempfile.TemporaryDirectory() as tmp:
+        recorder = RerunRecorder(Path(tmp) / "b.rrd", episode) if recording else None
+        run_loop(episode, recorder)
+        if recorder is not None:
+            t0 = time.perf_counter()
+            recorder.close(episode.summary())
+            episode.wall_time += time.perf_counter() - t0
+    s = episode.summary()
+    return {"us_per_step": 1e6 * episode.wall_time / s["physics_steps"],
+            "rtf": s["sim_time"] / episode.wall_time,
+            "share": s["planning_time"] / episode.wall_time,
+            "plan_times": list(episode.navigator.plan_times),
+            "planning_time": s["planning_time"]}
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_loop.json")
     args = parser.parse_args(argv)
     scenario = load_scenario(ROOT / "models" / "scenarios" / "paper_dynamic.toml")
+    static = load_scenario(ROOT / "models" / "scenarios" / "paper_static.toml")
     rays = 12 * scenario.rays_per_sector
-    steps_alone = float(np.median([physics_only(scenario, 20.0) for _ in range(3)]))
-    rows = {}
-    for label, recording in (("no recording", False), ("with recording", True)):
-        rtf, sps, share, walls = [], [], [], []
-        for seed in range(args.seeds):
-            episode = start_episode(scenario, seed)
-            with tempfile.TemporaryDirectory() as tmp:
-                recorder = RerunRecorder(Path(tmp) / "b.rrd", episode) if recording else None
-                run_loop(episode, recorder)
-                if recorder is not None:
-                    t0 = time.perf_counter()
-                    recorder.close(episode.summary())
-                    episode.wall_time += time.perf_counter() - t0
-            s = episode.summary()
-            rtf.append(s["sim_time"] / episode.wall_time)
-            sps.append(s["physics_steps"] / episode.wall_time)
-            share.append(s["planning_time"] / episode.wall_time)
-            walls.append(episode.wall_time)
-        rows[label] = {"real_time_factor_median": float(np.median(rtf)),
-                       "real_time_factor_min": float(np.min(rtf)),
-                       "steps_per_second_median": float(np.median(sps)),
-                       "planner_share_median": float(np.median(share)),
-                       "wall_time_median": float(np.median(walls))}
+    pairs = [physics_only(scenario, 20.0) for _ in range(3)]
+    alone = float(np.median([a for a, _ in pairs]))
+    bare = float(np.median([b for _, b in pairs]))
+    bare_us = 1e6 / bare
+    rows: dict[str, dict[str, float]] = {}
+    for label, planner, recording in [(p, p, False) for p in PLANNERS] + [
+            ("pso-mfb + recording", "pso-mfb", True)]:
+        runs = [loop(scenario, planner, seed, recording) for seed in range(args.seeds)]
+        plans = np.concatenate([r["plan_times"] for r in runs]) if runs else np.zeros(0)
+        us = float(np.median([r["us_per_step"] for r in runs]))
+        rows[label] = {"us_per_step": us, "loop_over_bare": us / bare_us,
+                       "real_time_factor": float(np.median([r["rtf"] for r in runs])),
+                       "plan_ms_median": 1e3 * float(np.median(plans)) if len(plans) else 0.0,
+                       "plan_ms_p99": 1e3 * float(np.percentile(plans, 99)) if len(plans) else 0.0,
+                       "planner_share": float(np.median([r["share"] for r in runs]))}
+    rows["pso-mfb + recording"]["recording_overhead"] = (
+        rows["pso-mfb + recording"]["us_per_step"] / rows["pso-mfb"]["us_per_step"] - 1.0)
+    static_planning = {p: float(np.median([loop(static, p, s, False)["planning_time"]
+                                           for s in range(args.seeds)]))
+                       for p in ("pso-mfb", "pso-mfb-global")}
     print(f"paper dynamic scene, {rays} rays, timestep {scenario.timestep} s, "
           f"control period {scenario.control_period} s, {args.seeds} seeds")
-    print(f"physics + sensing alone: {steps_alone:,.0f} steps/s")
-    print(f"{'loop':16} {'RTF median':>11} {'RTF min':>8} {'steps/s':>9} {'planner share':>14} "
-          f"{'wall s':>7}")
+    print(f"bare mj_step: {bare_us:.1f} us ({bare:,.0f} steps/s); physics + sensing + task "
+          f"alone: {1e6 / alone:.1f} us ({alone / bare:.2f} of bare's rate)")
+    print(f"{'loop':22} {'us/step':>8} {'/ bare':>7} {'RTF':>6} {'plan med ms':>12} "
+          f"{'plan p99 ms':>12} {'planner':>8}")
     for label, r in rows.items():
-        print(f"{label:16} {r['real_time_factor_median']:11.1f} {r['real_time_factor_min']:8.1f} "
-              f"{r['steps_per_second_median']:9,.0f} {r['planner_share_median']:14.0%} "
-              f"{r['wall_time_median']:7.3f}")
+        print(f"{label:22} {r['us_per_step']:8.1f} {r['loop_over_bare']:7.1f} "
+              f"{r['real_time_factor']:6.1f} {r['plan_ms_median']:12.2f} "
+              f"{r['plan_ms_p99']:12.2f} {r['planner_share']:8.0%}")
+    print(f"recording overhead on pso-mfb: {rows['pso-mfb + recording']['recording_overhead']:.0%}")
+    print("paper static scene, planning per episode: " + ", ".join(
+        f"{p} {t * 1e3:.1f} ms" for p, t in static_planning.items()))
     args.out.parent.mkdir(exist_ok=True)
-    write_json_atomic(args.out, {"physics_only_steps_per_second": steps_alone, "rays": rays,
-                                 "loops": rows})
+    write_json_atomic(args.out, {"bare_steps_per_second": bare, "physics_only_steps_per_second":
+                                 alone, "rays": rays, "loops": rows,
+                                 "paper_static_planning_s": static_planning})
     print(f"written {args.out}")
     return 0
 

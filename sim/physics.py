@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import mujoco
@@ -224,3 +225,26 @@ class NavigationPhysics(Physics):
                         break
             finally:
                 model.opt.disableflags = flags
+
+
+def bare_step_rate(physics: NavigationPhysics, steps: int = 20000) -> float:
+    """Steps per second of MuJoCo's own ``mj_step`` on a copy of this physics' state.
+
+    The reference of the loop benchmark: the compiled model with its rangefinders,
+    nothing of Python around it (no obstacle motion, no checks, no planner).
+
+    Args:
+        physics: a physics whose model is timed (its own state is left untouched).
+        steps: steps timed.
+
+    Returns:
+        Steps per second.
+    """
+    model = physics.model.ptr
+    data = mujoco.MjData(model)
+    mujoco.mj_copyData(data, model, physics.data.ptr)
+    mujoco.mj_step(model, data)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+    return steps / (time.perf_counter() - t0)
