@@ -141,7 +141,7 @@ class BeliefMap:
             lr = np.array([lm.radius for lm in self.landmarks])
             keep &= ~self._explained(pts, lc, lr)
             self._forget_contradicted(p, ranges, hit, lc, lr)
-        fits = self._fits(p, ranges, keep)
+        fits = self._consistent(p, ranges, hit, self._fits(p, ranges, keep))
         self._associate(t, fits)
         self._settle(t)
         self.tracks = [tr for tr in self.tracks if t - tr.times[-1] <= self.forget]
@@ -186,6 +186,25 @@ class BeliefMap:
             if np.all(np.isfinite(centre)) and 0.01 < radius <= 3.0:
                 out.append((centre, radius, rms))
         return out
+
+    def _consistent(self, p: np.ndarray, ranges: np.ndarray, hit: np.ndarray,
+                    fits: list[tuple[np.ndarray, float, float]]
+                    ) -> list[tuple[np.ndarray, float, float]]:
+        """The fits no two rays pass through, and that leave the robot outside.
+
+        A circle fitted to a few hits of two surfaces can be far larger than either; the
+        rays of the same tick that run on through it show it is not there.
+        """
+        if not fits:
+            return fits
+        centres = np.array([f[0] for f in fits])
+        radii = np.array([f[1] for f in fits])
+        entry = _ray_circle_entry(p, self.dirs, centres, radii)  # (R, L)
+        reach = entry < self.max_range - self.tolerance
+        beyond = np.where(hit, ranges, np.inf)[:, None] > entry + self.tolerance
+        through = (reach & beyond).sum(axis=0) >= 2
+        outside = np.linalg.norm(centres - p, axis=1) > radii
+        return [f for f, bad, out in zip(fits, through, outside, strict=True) if out and not bad]
 
     def _associate(self, t: float, fits: list[tuple[np.ndarray, float, float]]) -> None:
         taken: set[int] = set()

@@ -44,6 +44,8 @@ SIDE_MOVERS = 2
 SIDE_STEPS = (0.8, 1.6)
 #: Seconds of arrival a plan pays per metre of predicted overlap with a mover.
 DEFICIT_COST = 200.0
+#: Seconds of arrival a new route must save to replace the one being followed.
+HYSTERESIS = 1.0
 #: Spacing (m) of the samples along a route in the time-indexed check.
 SAMPLE_SPACING = 0.05
 
@@ -170,7 +172,8 @@ def _side_steps(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
 
 def plan_global(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
                 movers: Movers | None = None, speed: float = 0.5, routes: int = ROUTES,
-                waits: tuple[float, ...] = WAITS) -> GlobalPlan | None:
+                waits: tuple[float, ...] = WAITS, keep: np.ndarray | None = None
+                ) -> GlobalPlan | None:
     """The route (and wait) that reaches the goal first without meeting a mover.
 
     Args:
@@ -182,6 +185,8 @@ def plan_global(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
         routes: homotopy classes taken from the tangent graph (of the static map, and
             of the static map with the movers where they are now).
         waits: waits considered before setting off (s).
+        keep: (K, 2) the route being followed, from ``start``: kept unless another
+            arrives ``HYSTERESIS`` seconds sooner (no dithering between classes).
 
     Returns:
         The plan (``clearance < 0`` when every pair meets a mover), or None if the
@@ -207,13 +212,18 @@ def plan_global(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
         found += TangentGraph(start, goal, here.centers[off_goal],
                               here.radii[off_goal]).routes(routes)
         found += _side_steps(start, goal, obstacles, movers)
+    bonus = np.zeros(len(found))
+    if keep is not None and len(keep) >= 2:
+        found.append(ShortestPath(path_length(keep), np.asarray(keep, dtype=float),
+                                  np.asarray(keep, dtype=float)))
+        bonus = np.append(bonus, HYSTERESIS)
     w = np.asarray(waits, dtype=float)
     clear = np.stack([mover_clearance(r.points, movers, speed, w) for r in found])  # (R, W)
     arrival = w[None, :] + np.array([r.length for r in found])[:, None] / speed
     # Earliest arrival; a pair that meets a mover pays DEFICIT_COST seconds per metre
     # of predicted overlap, so a slight, far-off conflict (ODA's business) beats a
     # long detour, and no pair is ever refused outright.
-    cost = arrival + DEFICIT_COST * np.maximum(-clear, 0.0)
+    cost = arrival + DEFICIT_COST * np.maximum(-clear, 0.0) - bonus[:, None]
     i, k = np.unravel_index(int(np.argmin(cost)), cost.shape)
     best_clear = float(clear[i, k])
     pts = found[i].points
@@ -237,7 +247,8 @@ class GlobalPlanner:
         self.evaluations = 0
 
     def __call__(self, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
-                 bounds: np.ndarray, movers: Movers | None = None) -> GlobalPlan | None:
+                 bounds: np.ndarray, movers: Movers | None = None,
+                 keep: np.ndarray | None = None) -> GlobalPlan | None:
         """Plan from start to goal.
 
         Args:
@@ -246,11 +257,12 @@ class GlobalPlanner:
             obstacles: inflated static obstacles.
             bounds: (4,) the arena.
             movers: inflated movers with velocities.
+            keep: the route being followed (see :func:`plan_global`).
 
         Returns:
             The plan, or None when neither the graph nor the swarm finds a way.
         """
-        plan = plan_global(start, goal, obstacles, movers, self.speed)
+        plan = plan_global(start, goal, obstacles, movers, self.speed, keep=keep)
         if plan is not None:
             return plan
         # No route in the graph (a mover or the stall memory closes every way): take the

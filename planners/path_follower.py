@@ -23,6 +23,8 @@ from psomfb.params import PlannerParams
 
 #: Extra clearance (m) global planners keep from the inflated circles, for tracking.
 PATH_MARGIN = 0.03
+#: Part of ODA's step judged when no full step is clear (the robot re-decides each tick).
+NEAR_PART = 0.35
 #: A mover whose closest approach comes within this many seconds engages ODA.
 TTC_HORIZON = 1.5
 
@@ -110,7 +112,8 @@ class MotionAwareNavigator(PathNavigator):
     (Algorithm 2) engages when a mover's closest approach, at the present relative
     velocity, comes within ``TTC_HORIZON`` seconds and ``r_MR + oda_margin / 2``;
     its free gaps then count only if the move to them keeps clear of every tracked
-    obstacle extrapolated along its velocity (:mod:`perception.tracking`).
+    obstacle extrapolated along its velocity (:mod:`perception.tracking`) and of the
+    map's still obstacles (a sector free within SR may still end in one).
     """
 
     def __init__(self, params: PlannerParams, config: NavigatorConfig,
@@ -212,7 +215,9 @@ class MotionAwareNavigator(PathNavigator):
         if not self.path or ((blocked or threatened or holding) and due):
             self._planned_at = obs.time
             t0 = time.perf_counter()
-            plan = self.global_planner(p, goal, static, self.config.bounds, movers)
+            # The route being followed competes too, if the static map still lets it.
+            keep = ahead if ahead is not None and not blocked else None
+            plan = self.global_planner(p, goal, static, self.config.bounds, movers, keep)
             elapsed = time.perf_counter() - t0
             self.planning_time += elapsed
             self.plan_times.append(elapsed)
@@ -239,12 +244,18 @@ class MotionAwareNavigator(PathNavigator):
     def _avoid(self, obs: Observation):
         avoidance = super()._avoid(obs)
         tracks = [t for t in self.tracker.tracks if t.times and t.times[-1] >= obs.time - 1e-9]
-        if not tracks:
+        m = self.map
+        still = ~m.moving
+        if not tracks and not still.any():
             return avoidance
         p = np.asarray(obs.position, dtype=float)
-        centres = np.array([t.centres[-1] for t in tracks])
-        radii = np.array([t.radius for t in tracks])
-        vel = np.array([t.velocity(self.tracker.window) for t in tracks])
+        # The tracked obstacles move as they have moved; the map's still obstacles stay.
+        centres = np.array([t.centres[-1] for t in tracks] + list(m.centers[still]),
+                           dtype=float).reshape(-1, 2)
+        radii = np.array([t.radius for t in tracks] + list((m.radii + m.margins)[still]),
+                         dtype=float)
+        vel = np.array([t.velocity(self.tracker.window) for t in tracks]
+                       + [np.zeros(2)] * int(still.sum()), dtype=float).reshape(-1, 2)
         need = radii + self.config.robot_radius + self.params.oda_margin
         psi = gap_angles()
         ends = p + avoidance.step * np.stack([np.cos(psi), np.sin(psi)], axis=1)  # (12, 2)
@@ -268,8 +279,12 @@ class MotionAwareNavigator(PathNavigator):
         safe = free[clearance[free] >= 0.0]
         if len(safe):
             k = int(safe[np.argmin(np.linalg.norm(ends[safe] - obs.goal, axis=1))])
+            avoidance.target = ends[k].copy()
         else:
-            k = int(np.argmax(clearance))
+            # No move of a full step stays clear: take the first part of the step with
+            # the most clearance (the way out of a squeeze, never the late collision).
+            near = frac <= NEAR_PART + 1e-9
+            k = int(np.argmax(gap[:, near].min(axis=(1, 2))))
+            avoidance.target = p + NEAR_PART * (ends[k] - p)
         avoidance.chosen = k + 1
-        avoidance.target = ends[k].copy()
         return avoidance
