@@ -60,6 +60,13 @@ class BeliefTrack(Track):
     radii: list[float] = field(default_factory=list)
 
 
+def _median(values: list[float]) -> float:
+    """The median of a short list (as ``np.median``: the mean of the middle two if even)."""
+    v = sorted(values)
+    m = len(v) // 2
+    return float(v[m]) if len(v) % 2 else float((v[m - 1] + v[m]) / 2.0)
+
+
 def _ray_circle_entry(origin: np.ndarray, dirs: np.ndarray, centres: np.ndarray,
                       radii: np.ndarray) -> np.ndarray:
     """(R, L) distance along each ray to where it enters each circle (inf: misses)."""
@@ -244,7 +251,7 @@ class BeliefMap:
                 if speed <= self.still_speed:
                     spread = float(np.linalg.norm(c.std(axis=0)))
                     self.landmarks.append(Landmark(c.mean(axis=0),
-                                                   float(np.median(tr.radii[-self.settle_fixes:])),
+                                                   _median(tr.radii[-self.settle_fixes:]),
                                                    spread))
                     still.append(tr)
         if still:
@@ -266,14 +273,14 @@ class BeliefMap:
             v = tr.velocity(self.window)
             age = t - tr.times[-1]
             k = min(n, self.window)
-            noise = 2.0 * float(np.mean(tr.residuals[-k:])) + 0.01
+            noise = 2.0 * float(np.add.reduce(np.array(tr.residuals[-k:])) / k) + 0.01
             if n >= 3:
                 span = np.array(tr.times[-k:])
-                sv = noise / max(float(np.sqrt(((span - span.mean()) ** 2).sum())), 1e-3)
+                sv = noise / max(float(np.sqrt(((span - span.sum() / k) ** 2).sum())), 1e-3)
             else:
                 sv = 0.5  # velocity unknown: a generous allowance for its motion
             centres.append(tr.centres[-1] + v * age)
-            radii.append(float(np.median(tr.radii[-k:])))
+            radii.append(_median(tr.radii[-k:]))
             moving.append(n < 3 or float(np.linalg.norm(v)) > self.moving_speed)
             vel.append(v)
             margin.append(min(noise + sv * (age + 0.05), 0.5))

@@ -25,16 +25,24 @@ def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
     Returns:
         ``(centre, radius)``.
     """
-    # Centred for conditioning, then the 3x3 normal equations solved in closed form
-    # (the same least-squares solution as an SVD, a fraction of the cost).
-    mean = points.mean(axis=0)
+    # Centred, the normal equations of the least-squares problem decouple: the column
+    # of ones is orthogonal to the centred coordinates, so F comes alone and (D, E)
+    # from a 2x2 system, solved in closed form (the SVD's answer, a fraction of the cost).
+    n = len(points)
+    mean = points.sum(axis=0) / n
     q = points - mean
-    a = np.column_stack([q, np.ones(len(q))])
-    b = -(q * q).sum(axis=1)
-    try:
-        d, e, f = np.linalg.solve(a.T @ a, a.T @ b)
-    except np.linalg.LinAlgError:
+    x, y = q[:, 0], q[:, 1]
+    b = -(x * x + y * y)
+    sxx, sxy, syy = float(x @ x), float(x @ y), float(y @ y)
+    sxb, syb = float(x @ b), float(y @ b)
+    det = sxx * syy - sxy * sxy
+    if abs(det) <= 1e-18 * max(sxx * syy, 1e-300):
+        a = np.column_stack([q, np.ones(n)])
         (d, e, f), *_ = np.linalg.lstsq(a, b, rcond=None)
+    else:
+        d = (syy * sxb - sxy * syb) / det
+        e = (sxx * syb - sxy * sxb) / det
+        f = float(b.sum()) / n
     centre = np.array([-d / 2.0, -e / 2.0])
     return centre + mean, float(np.sqrt(max(centre @ centre - f, 0.0)))
 
@@ -111,9 +119,10 @@ class Track:
         else:
             t = np.array(self.times[-window:])
             c = np.array(self.centres[-window:])
-            tc = t - t.mean()
+            n = len(t)
+            tc = t - t.sum() / n  # the same sums as .mean(), without its overhead
             denom = float(tc @ tc)
-            v = (tc @ (c - c.mean(axis=0))) / denom if denom > 0 else np.zeros(2)
+            v = (tc @ (c - c.sum(axis=0) / n)) / denom if denom > 0 else np.zeros(2)
         if len(self._velocities) > 8:
             self._velocities.clear()
         self._velocities[key] = v

@@ -89,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
         "over_time_limit": sum(not r["within_limit"] for r in ok),
         "mujoco_warnings": sum(bool(r["warnings"]) for r in ok),
         "crashes": len(crashes), "crash_details": crashes[:5],
+        "failures": [{"seed": r["seed"], "outcome": r["outcome"], "reason": r["reason"]}
+                     for r in ok if r["outcome"] != "goal"],
     }
     print(f"stress: {len(rows)} random dynamic episodes, planner {args.planner}, profile "
           f"{args.profile}, in "
@@ -99,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
           f"mismatch steps {report['contact_mismatch_steps']}, over time limit "
           f"{report['over_time_limit']}, episodes with MuJoCo warnings "
           f"{report['mujoco_warnings']}, crashes {report['crashes']}")
+    for f in report["failures"]:
+        print(f"  seed {f['seed']}: {f['outcome']}: {f['reason']}")
     args.out.parent.mkdir(exist_ok=True)
     write_json_atomic(args.out, report)
     print(f"written {args.out}")

@@ -216,6 +216,13 @@ def summarise(rows: list[dict[str, Any]]) -> str:
             lines.append(f"| {planner} | {perception} | {len(rs)} | {max(fit):.5f} | "
                          f"{min(fit):.5f} | {np.mean(fit):.5f} | {min(ln):.4f} | "
                          f"{np.mean(ln):.4f} |")
+    failed = [r for r in rows if r["outcome"] != "goal"]
+    if failed:
+        lines += ["", "| failure | planner | perception | rung | seed | outcome | reason |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in sorted(failed, key=lambda r: (r["planner"], r["suite"], r["scenario"])):
+            lines.append(f"| {r['scenario']} | {r['planner']} | {r['perception']} | "
+                         f"{r['rung']} | {r['seed']} | {r['outcome']} | {r['reason']} |")
     return "\n".join(lines)
 
 
