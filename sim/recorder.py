@@ -56,20 +56,40 @@ PERCEPTION_NOTE = {
     "none": "the planner is given nothing; every obstacle only through its rays",
 }
 def blueprint() -> rrb.Blueprint:
-    """The layout the recording opens with: map, time series, sensors, event log."""
+    """The layout the recording opens with: the map (y up), one plot per unit, sensors, events.
+
+    Rerun's 2D views grow y downward; ``/world`` carries a static transform that mirrors
+    y (:data:`Y_UP`), and the map view looks at it from the root, so the arena appears as
+    in the paper's figures, start at the bottom left. The data keep their coordinates.
+    """
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(origin="/world", name="map"),
+            rrb.Spatial2DView(origin="/", contents="/world/**", name="map (x right, y up)"),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="/plots", name="clearance, distance, speed, mode"),
-                rrb.TimeSeriesView(origin="/sensing", name="Vs and Vg (index i at height i)"),
+                rrb.TimeSeriesView(origin="/plots", name="distances (m)",
+                                   contents=["/plots/distance_to_goal", "/plots/clearance"]),
+                rrb.TimeSeriesView(origin="/plots", name="speed (m/s)",
+                                   contents=["/plots/speed"]),
+                rrb.TimeSeriesView(origin="/plots", name="mode (1 PSO-MFB, 2 ODA, 0 hold/goal)",
+                                   contents=["/plots/mode"]),
+                rrb.TimeSeriesView(origin="/sensing", name="Vs (sector i at i, +0.8 occupied)",
+                                   contents=["/sensing/vs"]),
+                rrb.TimeSeriesView(origin="/sensing", name="Vg (gap i at i, +0.4 occupied)",
+                                   contents=["/sensing/vg"]),
                 rrb.TextLogView(origin="/events", name="events"),
-                row_shares=[3, 2, 2],
+                row_shares=[3, 2, 1, 2, 2, 2],
             ),
             column_shares=[3, 2],
         ),
         collapse_panels=False,
     )
+
+
+#: The static transform of ``/world``: y mirrored, so the map view shows y up.
+Y_UP = rr.Transform3D(scale=[1.0, -1.0, 1.0])
+#: Draw order of the map's layers (higher on top): rays under everything.
+LAYERS = {"rays": 5.0, "inflated": 10.0, "belief": 15.0, "obstacles": 20.0, "paths": 25.0,
+          "robot": 30.0, "markers": 40.0}
 
 
 class _Columns:
@@ -148,29 +168,43 @@ class RerunRecorder:
         lo, hi = s.bounds[:2], s.bounds[2:]
         box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]],
                         [lo[0], lo[1]]])
-        rec.log("/world/arena", rr.LineStrips2D([box], colors=[[120, 120, 120]]), static=True)
-        rec.log("/world/start", rr.Points2D([s.start], radii=0.08, colors=[[40, 90, 220]],
-                                            labels=["start"]), static=True)
+        rec.log("/world", Y_UP, static=True)
+        rec.log("/world/arena", rr.LineStrips2D([box], colors=[[150, 150, 150]],
+                                                draw_order=LAYERS["paths"]), static=True)
+        rec.log("/world/start", rr.Points2D([s.start], radii=0.08, colors=[[90, 150, 255]],
+                                            labels=["start"], draw_order=LAYERS["markers"]),
+                static=True)
         rec.log("/world/goal", rr.Points2D([s.goal], radii=max(s.goal_tolerance, 0.08),
-                                           colors=[[30, 180, 60]], labels=["goal"]),
+                                           colors=[[60, 220, 90]], labels=["goal"],
+                                           draw_order=LAYERS["markers"]),
                 static=True)
         m = len(s.obstacles)
         if m:
             labels = [f"obs{i} ({o.motion})" for i, o in enumerate(s.obstacles)]
-            colors = [[210, 80, 60] if mv else [110, 110, 120] for mv in s.motion.moving]
+            colors = [[240, 140, 60] if mv else [150, 165, 190] for mv in s.motion.moving]
             rec.log("/world/obstacles", rr.Points2D.from_fields(
-                radii=s.motion.radii, labels=labels, colors=colors), static=True)
+                radii=s.motion.radii, labels=labels, colors=colors,
+                draw_order=LAYERS["obstacles"]), static=True)
             rec.log("/world/obstacles/inflated", rr.Points2D.from_fields(
-                radii=s.motion.radii + s.robot_radius, colors=[[230, 160, 60, 60]] * m),
-                static=True)
+                radii=s.motion.radii + s.robot_radius, colors=[[255, 225, 160, 85]] * m,
+                draw_order=LAYERS["inflated"]), static=True)
         rec.log("/world/robot", rr.Points2D.from_fields(
-            radii=[s.robot_radius], colors=[[40, 90, 220, 170]]), static=True)
-        rec.log("/world/robot/velocity", rr.Arrows2D.from_fields(colors=[[40, 90, 220]]),
-                static=True)
-        rec.log("/world/robot/command", rr.Arrows2D.from_fields(colors=[[250, 200, 0]]),
+            radii=[s.robot_radius], colors=[[90, 150, 255, 200]], draw_order=LAYERS["robot"]),
+            static=True)
+        rec.log("/world/robot/velocity", rr.Arrows2D.from_fields(
+            colors=[[90, 150, 255]], draw_order=LAYERS["robot"]), static=True)
+        rec.log("/world/robot/command", rr.Arrows2D.from_fields(
+            colors=[[250, 200, 0]], draw_order=LAYERS["robot"]), static=True)
+        rec.log("/world/sensors/rays", rr.Arrows2D.from_fields(
+            radii=0.003, draw_order=LAYERS["rays"]), static=True)
+        rec.log("/world/belief", rr.Points2D.from_fields(draw_order=LAYERS["belief"]),
                 static=True)
         rec.log("/world/planner/waypoint", rr.Points2D.from_fields(
-            radii=[0.06], colors=[[250, 200, 0]]), static=True)
+            radii=[0.06], colors=[[250, 200, 0]], draw_order=LAYERS["markers"]), static=True)
+        rec.log("/sensing/vs", rr.SeriesLines(names=[f"Vs sector {i}" for i in range(1, 13)]),
+                static=True)
+        rec.log("/sensing/vg", rr.SeriesLines(names=[f"Vg gap {i}" for i in range(1, 13)]),
+                static=True)
         params = dict(s.planner.__dict__)
         rec.log("/meta", rr.AnyValues(
             format=FORMAT, scenario=s.name, description=s.description, planner=ep.planner,
@@ -238,7 +272,8 @@ class RerunRecorder:
         hit = (rays >= 0.0) & (rays < limit)
         length = np.where(hit, rays, limit)
         vectors = length[:, None] * self._ray_dirs
-        colors = np.where(hit[:, None], [[220, 40, 40]], [[60, 170, 90]]).astype(np.uint8)
+        colors = np.where(hit[:, None], [[235, 70, 70, 150]],
+                          [[80, 190, 110, 40]]).astype(np.uint8)
         return vectors, colors
 
     def _belief(self, nav: Navigator, t: float, k: int) -> None:
@@ -247,8 +282,8 @@ class RerunRecorder:
         if sensed is None:
             return
         n = len(sensed.radii)
-        colors = np.where(sensed.moving[:, None], [[150, 60, 220, 200]],
-                          [[60, 120, 200, 200]]).astype(np.uint8).reshape(n, 4)
+        colors = np.where(sensed.moving[:, None], [[190, 110, 255, 90]],
+                          [[110, 170, 255, 90]]).astype(np.uint8).reshape(n, 4)
         self._col("/world/belief").add(t, k, positions=sensed.centers,
                                        radii=sensed.radii + sensed.margins, colors=colors)
         self._col("/world/belief/velocity").add(t, k, origins=sensed.centers,
@@ -272,10 +307,12 @@ class RerunRecorder:
             self.rec.set_time("sim_time", duration=t)
             self.rec.set_time("tick", sequence=k)
             self.rec.log("/world/planner/path", rr.LineStrips2D(
-                [np.array(nav.planned_path)], colors=[[250, 200, 0]], radii=0.015))
+                [np.array(nav.planned_path)], colors=[[250, 200, 0]], radii=0.015,
+                draw_order=LAYERS["paths"]))
             if len(d.choice.candidates) and k % self.decimate == 0:
                 self.rec.log("/world/planner/candidates", rr.Points2D(
-                    d.choice.candidates, radii=0.02, colors=[[160, 120, 220]]))
+                    d.choice.candidates, radii=0.02, colors=[[190, 150, 255]],
+                    draw_order=LAYERS["paths"]))
         if d.avoidance is not None and d.avoidance.target is not None:
             self._col("/world/oda/gap").add(t, k, origins=p[None],
                                             vectors=(d.avoidance.target - p)[None])
@@ -343,8 +380,9 @@ class RerunRecorder:
         self.flush()
         traj = self.episode.trajectory()
         if len(traj) > 1:
-            rec.log("/world/trajectory", rr.LineStrips2D([traj[:, 1:]], colors=[[40, 90, 220]],
-                                                         radii=0.01), static=True)
+            rec.log("/world/trajectory", rr.LineStrips2D([traj[:, 1:]], colors=[[90, 150, 255]],
+                                                         radii=0.01, draw_order=LAYERS["paths"]),
+                    static=True)
         if summary is None:
             summary = self.episode.summary()
             summary["outcome"] = "incomplete"

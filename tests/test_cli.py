@@ -71,3 +71,25 @@ def test_quiet_run_prints_nothing_and_writes_summary(tmp_path):
     assert traj[0] == [0.0, 1.0, 1.0]
     assert all(b[0] - a[0] <= 0.02 + 1e-9 for a, b in zip(traj, traj[1:], strict=False))
     assert traj[-1][0] == s["sim_time"]
+
+
+SHOT = ROOT / "scripts" / "viewer_screenshot.py"
+
+
+@pytest.mark.parametrize("label", ["not a recording", "output folder missing"])
+def test_viewer_screenshot_rejects_bad_input_before_starting_anything(tmp_path, label):
+    recording = tmp_path / "x.rrd"
+    if label == "not a recording":
+        recording.write_text("not a recording")
+        out = tmp_path / "shot.png"
+    else:
+        done = run("--scenario", good(tmp_path), "--rrd", recording, "--summary",
+                   tmp_path / "s.json", "--quiet")
+        assert done.returncode == 0, done.stderr
+        out = tmp_path / "no" / "shot.png"
+    before = set(tmp_path.rglob("*"))
+    done = subprocess.run([sys.executable, str(SHOT), str(recording), str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert len([ln for ln in done.stderr.splitlines() if ln.startswith("error:")]) == 1
+    assert set(tmp_path.rglob("*")) == before

@@ -103,10 +103,13 @@ def test_recording_holds_scene_sensors_and_decisions(tmp_path, dynamic_scenario)
     summary = record(dynamic_scenario, path, seed=0)
     rows: dict[str, int] = {}
     values: dict[str, list] = {}
+    statics: dict[str, dict] = {}
     for chunk in RrdReader(str(path)).stream():
         batch = chunk.to_record_batch()
         rows.setdefault(chunk.entity_path, 0)
         if chunk.is_static:
+            for name in batch.schema.names:
+                statics.setdefault(chunk.entity_path, {})[name] = batch.column(name).to_pylist()
             continue
         rows[chunk.entity_path] += chunk.num_rows
         for name in batch.schema.names:
@@ -127,6 +130,12 @@ def test_recording_holds_scene_sensors_and_decisions(tmp_path, dynamic_scenario)
     assert modes <= {0.0, 1.0, 2.0} and {1.0, 2.0} <= modes  # PSO-MFB and ODA both seen
     assert rows.get("/world/oda/gap", 0) > 0 and rows.get("/world/planner/candidates", 0) > 0
     assert {"/meta", "/meta/outcome", "/world/arena", "/world/goal", "/world/trajectory"} <= set(rows)
+    # the map is shown y up: /world mirrors y, and nothing else is scaled
+    scale = next(v for k, v in statics["/world"].items() if k.endswith(":scale"))
+    assert np.allclose(np.ravel(scale), [1.0, -1.0, 1.0])
+    # Vs and Vg have one named series per sector / gap
+    names = next(v for k, v in statics["/sensing/vs"].items() if k.endswith(":names"))
+    assert np.ravel(names).tolist() == [f"Vs sector {i}" for i in range(1, 13)]
 
 
 def test_plot_run_draws_a_recording_and_rejects_bad_paths(tmp_path, dynamic_scenario):
