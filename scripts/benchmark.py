@@ -226,7 +226,7 @@ def summarise(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def plots(rows: list[dict[str, Any]], folder: Path) -> list[Path]:
+def plots(rows: list[dict[str, Any]], folder: Path, prefix: str = "") -> list[Path]:
     """Distributions of length / optimum per planner on the static suites."""
     import matplotlib
 
@@ -244,14 +244,14 @@ def plots(rows: list[dict[str, Any]], folder: Path) -> list[Path]:
         ax.set_title("static scenes: executed length over the optimum (successful runs)")
         ax.tick_params(axis="x", rotation=20)
         fig.tight_layout()
-        path = folder / "length_ratio.png"
+        path = folder / f"{prefix}length_ratio.png"
         fig.savefig(path)
         plt.close(fig)
         out.append(path)
     return out
 
 
-def ladder_figure(rows: list[dict[str, Any]], folder: Path) -> Path:
+def ladder_figure(rows: list[dict[str, Any]], folder: Path, prefix: str = "") -> Path:
     """Success rate (goal, no collision) against the rung, one line per planner."""
     import matplotlib
 
@@ -272,7 +272,7 @@ def ladder_figure(rows: list[dict[str, Any]], folder: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    path = folder / "realism_ladder.png"
+    path = folder / f"{prefix}realism_ladder.png"
     fig.savefig(path)
     plt.close(fig)
     return path
@@ -357,10 +357,13 @@ def main(argv: list[str] | None = None) -> int:
     rows = run_sweep(tasks, args.out, args.backend, args.workers, args.ray_address,
                      not args.no_progress)
     print(summarise(rows))
-    figures = plots(rows, args.out.parent)
+    # Figures are named after the results file (results.csv: length_ratio.png, ...;
+    # ladder.csv: ladder_realism_ladder.png), so the sweeps of make bench keep theirs.
+    prefix = "" if args.out.stem == "results" else f"{args.out.stem}_"
+    figures = plots(rows, args.out.parent, prefix)
     if len(rungs) > 1:
-        figures.append(ladder_figure(rows, args.out.parent))
-    if "paper" in args.suites.split(","):
+        figures.append(ladder_figure(rows, args.out.parent, prefix))
+    if "paper" in args.suites.split(",") and not prefix:
         figures += path_figures(planners, args.out.parent)
     for p in figures:
         print(f"written {p}")
