@@ -107,8 +107,9 @@ class MotionAwareNavigator(PathNavigator):
     Movers (obstacles the map believes move) are left out of the route graph and
     predicted instead (:func:`planners.global_path.plan_global`): the planner picks the
     route and the wait that reach the goal first without meeting one. The follower
-    re-plans every half ``replan_period`` while a mover threatens the route ahead or
-    while it gives way, and whenever the static map cuts the next leg. ODA
+    keeps a chosen wait while the route, driven after it, stays clear; it re-plans every
+    half ``replan_period`` while a mover threatens the route ahead, and whenever the
+    static map cuts the next leg. ODA
     (Algorithm 2) engages when a mover's closest approach, at the present relative
     velocity, comes within ``TTC_HORIZON`` seconds and ``r_MR + oda_margin / 2``;
     its free gaps then count only if the move to them keeps clear of every tracked
@@ -206,13 +207,16 @@ class MotionAwareNavigator(PathNavigator):
         blocked = ahead is not None and not Repairer(
             p, Obstacles(base.centers[~moving], base.radii[~moving]), 0.05, 0.6, 1
         ).clear(ahead[1:2])[0]
+        # A wait the plan chose is kept while it still works: the route is judged as it
+        # will be driven, after the rest of the wait (re-deciding every tick would put
+        # off the start for ever behind a mover whose prediction keeps moving).
+        wait_left = max(self.hold_until - obs.time, 0.0)
         threatened = (ahead is not None and len(movers.radii) > 0
                       and mover_clearance(ahead, movers, self.config.max_speed,
-                                          np.zeros(1))[0] < 0.0)
-        holding = obs.time < self.hold_until - 1e-9
+                                          np.array([wait_left]))[0] < 0.0)
         due = obs.time - self._planned_at >= 0.5 * self.params.replan_period - 1e-9
         elapsed = 0.0
-        if not self.path or ((blocked or threatened or holding) and due):
+        if not self.path or ((blocked or threatened) and due):
             self._planned_at = obs.time
             t0 = time.perf_counter()
             # The route being followed competes too, if the static map still lets it.
