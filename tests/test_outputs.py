@@ -253,8 +253,10 @@ def test_a_failed_recording_write_keeps_the_earlier_file(tmp_path):
     assert run("--scenario", small(tmp_path), "--rrd", rrd, "--quiet").returncode == 0
     earlier = rrd.read_bytes()
 
-    def limit():  # a file-size limit stands in for a full disk
-        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+    def limit():  # a file-size limit stands in for a disk that fills up mid-run
+        # (100 kB: past the recording's first write; Rerun's save() can hang when the
+        # very first write of the file already fails)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))
 
     proc = subprocess.run([sys.executable, str(SCRIPT), "--scenario",
                            str(SCENARIOS / "paper_dynamic.toml"), "--rrd", str(rrd)],
