@@ -57,6 +57,30 @@ class PathNavigator(Navigator):
     def _note_progress(self, obs: Observation) -> None:
         """No stall memory: a global planner does not fall into the greedy's pockets."""
 
+    def _adopt(self, points: np.ndarray | None, goal: np.ndarray, elapsed: float) -> bool:
+        """Count a plan and its time; follow its points (False, and hold, if there are none).
+
+        Args:
+            points: (K, 2) the planned path from the robot, or None.
+            goal: (2,) the goal (the path when the plan is only the robot's position).
+            elapsed: wall seconds the plan took.
+
+        Returns:
+            Whether there is a path to follow.
+        """
+        self.planning_time += elapsed
+        self.plan_times.append(elapsed)
+        self.plans += 1
+        if points is None:
+            self.failed_plans += 1
+            self.path = []
+            self.last = Decision("hold", None, None, planning_time=elapsed)
+            return False
+        self.failed_plans = 0
+        self.path = [np.asarray(q, dtype=float) for q in points[1:]] or [goal.copy()]
+        self.planned_path.extend(q.copy() for q in self.path)
+        return True
+
     def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
         base = self._planning_obstacles(obs)
         obstacles = _widen(base, p)
@@ -73,17 +97,8 @@ class PathNavigator(Navigator):
             t0 = time.perf_counter()
             path = self.path_planner(p, goal, obstacles, self.config.bounds)
             elapsed = time.perf_counter() - t0
-            self.planning_time += elapsed
-            self.plan_times.append(elapsed)
-            self.plans += 1
-            if path is None:
-                self.failed_plans += 1
-                self.path = []
-                self.last = Decision("hold", None, None, planning_time=elapsed)
+            if not self._adopt(path, goal, elapsed):
                 return Command(0.0, 0.0)
-            self.failed_plans = 0
-            self.path = [np.asarray(q, dtype=float) for q in path[1:]] or [goal.copy()]
-            self.planned_path.extend(q.copy() for q in self.path)
         target = self.path[0]
         self.waypoint = target
         self.last = Decision("pso", target, target, planning_time=elapsed)
@@ -223,19 +238,10 @@ class MotionAwareNavigator(PathNavigator):
             keep = ahead if ahead is not None and not blocked else None
             plan = self.global_planner(p, goal, static, self.config.bounds, movers, keep)
             elapsed = time.perf_counter() - t0
-            self.planning_time += elapsed
-            self.plan_times.append(elapsed)
-            self.plans += 1
             self.evaluations = self.global_planner.evaluations
-            if plan is None:
-                self.failed_plans += 1
-                self.path = []
-                self.last = Decision("hold", None, None, planning_time=elapsed)
+            if not self._adopt(None if plan is None else plan.points, goal, elapsed):
                 return Command(0.0, 0.0)
-            self.failed_plans = 0
             self.hold_until = obs.time + plan.wait
-            self.path = [np.asarray(q, dtype=float) for q in plan.points[1:]] or [goal.copy()]
-            self.planned_path.extend(q.copy() for q in self.path)
         if obs.time < self.hold_until - 1e-9:
             # Giving way to a mover: the plan says it is quicker to wait than to go.
             self.last = Decision("hold", None, self.path[0], planning_time=elapsed)

@@ -91,8 +91,8 @@ def test_never_returns_an_infeasible_path(circles):
     assert exact.length * CHORD - 1e-9 <= plan.length <= exact.length + 1e-6
 
 
-def test_waits_for_a_mover_crossing_the_way():
-    # A wall of movers crosses the straight way: waiting beats every detour.
+def test_a_mover_crossing_the_way_is_not_met():
+    # A mover crosses the straight way: the chosen route and wait pass clear of it.
     movers = Movers(np.array([[3.0, 3.0]]), np.array([0.8]), np.array([[0.0, 0.5]]))
     plan = plan_global(np.array([1.0, 5.0]), np.array([9.0, 5.0]), Obstacles(
         np.zeros((0, 2)), np.zeros(0)), movers, 0.5)
