@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from psomfb import compiled
 from psomfb.local_search import Obstacles, Repairer
 from psomfb.objective import fitness
 from psomfb.params import PlannerParams
@@ -173,6 +174,7 @@ def run_mfb(
     rng: np.random.Generator,
     repairer: Repairer | None = None,
     trace: list[dict[str, np.ndarray]] | None = None,
+    reference: bool = False,
 ) -> MfbResult:
     """Run one MFB search per (alpha, gamma) pair, all at once.
 
@@ -201,10 +203,15 @@ def run_mfb(
             dict per iteration with the state the equations produced (draws,
             frequencies, velocities, moves, acceptances, loudness, pulse rates), are
             appended: tests check each equation against it.
+        reference: run this NumPy code, equation by equation, rather than its compiled
+            form (``psomfb.compiled``: the same arithmetic on the same draws, much
+            faster). A trace implies it.
 
     Returns:
         The best point and fitness of each run, and all feasible candidates.
     """
+    if trace is None and not reference:
+        return compiled_mfb(problem, alpha, gamma, params, rng)
     n_runs = len(alpha)
     n_bats = params.bats
     shape = (n_runs, n_bats)
@@ -263,3 +270,110 @@ def run_mfb(
         best_fit[better] = cand_fit[better]
     best_z[best_fit <= 0] = np.nan
     return MfbResult(best_z, best_fit, np.concatenate(seen, axis=0), evaluations)
+
+
+def compiled_problem(problem: PlanningProblem) -> tuple:
+    """A planning problem as the compiled kernels take it.
+
+    Args:
+        problem: where the next waypoint is sought.
+
+    Returns:
+        ``(current, goal, theta_goal, centres, radii, bounds)``, contiguous float64;
+        ``theta_goal`` is eq. 3's bearing of the goal, computed as ``heading_error`` does.
+    """
+    current = np.ascontiguousarray(problem.current, dtype=float)
+    goal = np.ascontiguousarray(problem.goal, dtype=float)
+    to_goal = goal - current
+    return (current, goal, float(np.arctan2(to_goal[1], to_goal[0])),
+            np.ascontiguousarray(problem.obstacles.centers, dtype=float).reshape(-1, 2),
+            np.ascontiguousarray(problem.obstacles.radii, dtype=float),
+            np.ascontiguousarray(problem.bounds, dtype=float))
+
+
+def compiled_settings(params: PlannerParams) -> np.ndarray:
+    """The scalar parameters of :func:`psomfb.compiled.mfb`, in its order.
+
+    Args:
+        params: planner parameters.
+
+    Returns:
+        ``[w1, w2, eps, ds, delta, sigma, velocity clamp (m), A(0), r(0)]``.
+    """
+    return np.array([params.w1, params.w2, params.eps, params.safety_distance, params.delta,
+                     params.sigma, params.velocity_clamp * params.search_radius,
+                     params.loudness0, params.pulse_rate0])
+
+
+def mfb_draw_count(n_runs: int, params: PlannerParams) -> int:
+    """How many uniform doubles one call of :func:`run_mfb` draws.
+
+    Args:
+        n_runs: parallel runs P.
+        params: bats B and iterations T.
+
+    Returns:
+        ``P B 2`` starting points plus, per iteration, ``4 P B`` draws and ``2 P B`` walks.
+    """
+    pb = n_runs * params.bats
+    return 2 * pb + params.mfb_iterations * 6 * pb
+
+
+def split_mfb_draws(problem: PlanningProblem, block: np.ndarray, n_runs: int,
+                    params: PlannerParams) -> tuple[np.ndarray, ...]:
+    """Cut uniform doubles into what :func:`run_mfb` would have drawn, in its order.
+
+    ``rng.uniform(lo, hi)`` is ``lo + (hi - lo) u`` of the stream's next double ``u``, so
+    one ``rng.random`` of the right length, cut like this, reproduces the reference.
+
+    Args:
+        problem: where to search (bounds, and the first bat's start on the way to the goal).
+        block: (I, L) doubles, L >= :func:`mfb_draw_count`; row i feeds the i-th call.
+        n_runs: parallel runs P.
+        params: bats B, iterations T and eq. 13's frequency range and rho.
+
+    Returns:
+        ``(z0 (I, P, B, 2), draws (I, T, 4, P, B), freq (I, T, P, B), eps (I, T, P, B, 2))``.
+    """
+    n_it, n_bats, n_t = len(block), params.bats, params.mfb_iterations
+    pb = n_runs * n_bats
+    lo, hi = problem.bounds[:2], problem.bounds[2:]
+    z0 = lo + (hi - lo) * block[:, :2 * pb].reshape(n_it, n_runs, n_bats, 2)
+    z0[:, :, 0, :] = _toward_goal(problem)
+    rest = block[:, 2 * pb:2 * pb + n_t * 6 * pb].reshape(n_it, n_t, 6 * pb)
+    draws = np.ascontiguousarray(rest[:, :, :4 * pb]).reshape(n_it, n_t, 4, n_runs, n_bats)
+    eps = -1.0 + 2.0 * rest[:, :, 4 * pb:].reshape(n_it, n_t, n_runs, n_bats, 2)
+    t = np.arange(1, n_t + 1)[None, :, None, None]
+    freq = frequency(t, draws[:, :, 0], params)  # eq. 13, by NumPy as in the reference
+    return z0, draws, np.ascontiguousarray(freq), eps
+
+
+def compiled_mfb(problem: PlanningProblem, alpha: np.ndarray, gamma: np.ndarray,
+                 params: PlannerParams, rng: np.random.Generator) -> MfbResult:
+    """:func:`run_mfb` by the compiled kernel: the same result from the same stream.
+
+    Args:
+        problem: where to search.
+        alpha: (P,) loudness decay per run.
+        gamma: (P,) pulse-rate growth per run.
+        params: planner parameters.
+        rng: the only source of randomness.
+
+    Returns:
+        As :func:`run_mfb`.
+    """
+    n_runs = len(alpha)
+    block = rng.random((1, mfb_draw_count(n_runs, params)))
+    z0, draws, freq, eps = split_mfb_draws(problem, block, n_runs, params)
+    best_z = np.empty((n_runs, 2))
+    best_fit = np.empty(n_runs)
+    seen = np.empty((n_runs * params.bats * (1 + params.mfb_iterations), 2))
+    used = compiled.mfb(compiled_problem(problem), np.ascontiguousarray(alpha, dtype=float),
+                        np.ascontiguousarray(gamma, dtype=float), compiled_settings(params),
+                        params.max_repairs, z0[0], draws[0], freq[0], eps[0], best_z,
+                        best_fit, seen, 0)
+    found = best_fit > 0.0
+    # the kernel's atan2 may differ from NumPy's in the last bit: report NumPy's eq. 6
+    best_fit[found] = fitness(problem.current, best_z[found], problem.goal, params.w1,
+                              params.w2, params.eps)
+    return MfbResult(best_z, best_fit, seen[:used].copy(), len(seen))

@@ -6,7 +6,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from psomfb.bat import PlanningProblem, repairer_for, run_mfb
+from psomfb import compiled
+from psomfb.bat import (
+    PlanningProblem,
+    compiled_problem,
+    compiled_settings,
+    mfb_draw_count,
+    repairer_for,
+    run_mfb,
+    split_mfb_draws,
+)
+from psomfb.objective import fitness
 from psomfb.params import PlannerParams
 
 #: alpha is kept in (0, 1) and gamma > 0 (eq. 17-18) by clipping to these ranges.
@@ -78,8 +88,8 @@ def pso_position(x: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def pso_mfb(problem: PlanningProblem, params: PlannerParams,
-            rng: np.random.Generator, trace: list[dict[str, np.ndarray]] | None = None
-            ) -> WaypointChoice:
+            rng: np.random.Generator, trace: list[dict[str, np.ndarray]] | None = None,
+            reference: bool = False) -> WaypointChoice:
     """Choose the next waypoint with the hybrid PSO-MFB of Algorithm 1.
 
     A particle is ``x = [alpha, gamma]``. Every iteration each particle runs a whole
@@ -94,12 +104,17 @@ def pso_mfb(problem: PlanningProblem, params: PlannerParams,
         rng: the only source of randomness.
         trace: if given, one dict per PSO iteration is appended (positions, draws,
             bests, velocities) so that tests can check eq. 11-12.
+        reference: run this NumPy code rather than its compiled form
+            (``psomfb.compiled``: the same arithmetic on the same draws, one call per
+            choice). A trace implies it.
 
     Returns:
         The chosen waypoint (or None) with its fitness and the swarm's candidates.
         ``params.freeze_pso`` (an ablation, not the paper) skips eq. 11-12: the
         particles keep their first (alpha, gamma).
     """
+    if trace is None and not reference:
+        return _compiled_pso_mfb(problem, params, rng)
     lo = np.array([ALPHA_RANGE[0], GAMMA_RANGE[0]])
     n = params.particles
     x = rng.uniform(lo, [ALPHA_RANGE[1], 2.0], size=(n, 2))  # line 2
@@ -114,7 +129,8 @@ def pso_mfb(problem: PlanningProblem, params: PlannerParams,
     evaluations = 0
     repairer = repairer_for(problem, params)
     for _ in range(params.iterations):
-        result = run_mfb(problem, x[:, 0], x[:, 1], params, rng, repairer)  # lines 3-5
+        result = run_mfb(problem, x[:, 0], x[:, 1], params, rng, repairer,
+                         reference=True)  # lines 3-5
         evaluations += result.evaluations
         all_cands.append(result.candidates)
         better = result.best_fitness > pbest_fit
@@ -143,6 +159,34 @@ def pso_mfb(problem: PlanningProblem, params: PlannerParams,
                               evaluations)
     return WaypointChoice(best_point, gbest_fit, cands, float(best_ag[0]), float(best_ag[1]),
                           evaluations)
+
+
+def _compiled_pso_mfb(problem: PlanningProblem, params: PlannerParams,
+                      rng: np.random.Generator) -> WaypointChoice:
+    """:func:`pso_mfb` by one call of the compiled kernel, on the same draws."""
+    n, n_it = params.particles, params.iterations
+    per_mfb = mfb_draw_count(n, params)
+    u = rng.random(2 * n + n_it * (per_mfb + 2 * n))
+    lo = np.array([ALPHA_RANGE[0], GAMMA_RANGE[0]])
+    x0 = lo + (np.array([ALPHA_RANGE[1], 2.0]) - lo) * u[:2 * n].reshape(n, 2)  # line 2
+    block = u[2 * n:].reshape(n_it, per_mfb + 2 * n)
+    z0, draws, freq, eps = split_mfb_draws(problem, block, n, params)
+    r1 = np.ascontiguousarray(block[:, per_mfb:per_mfb + n])
+    r2 = np.ascontiguousarray(block[:, per_mfb + n:])
+    pso = np.array([params.c1, params.c2, ALPHA_RANGE[0], GAMMA_RANGE[0], ALPHA_RANGE[1],
+                    GAMMA_RANGE[1]])
+    evaluations = n_it * n * params.bats * (1 + params.mfb_iterations)
+    seen = np.empty((evaluations, 2))
+    found, point, ag, used = compiled.pso_mfb(
+        compiled_problem(problem), compiled_settings(params), params.max_repairs, pso,
+        params.freeze_pso, x0, z0, draws, freq, eps, r1, r2, seen)
+    cands = seen[:used].copy()
+    if not found:
+        return WaypointChoice(None, 0.0, cands, float(ag[0]), float(ag[1]), evaluations)
+    # eq. 6 by NumPy: the kernel's atan2 may differ from NumPy's in the last bit
+    fit = float(fitness(problem.current, point[None], problem.goal, params.w1, params.w2,
+                        params.eps)[0])
+    return WaypointChoice(point, fit, cands, float(ag[0]), float(ag[1]), evaluations)
 
 
 def mfb_only(problem: PlanningProblem, params: PlannerParams,

@@ -84,6 +84,8 @@ def main(argv: list[str] | None = None) -> int:
     bare = float(np.median([b for _, b in pairs]))
     bare_us = 1e6 / bare
     rows: dict[str, dict[str, float]] = {}
+    for planner in PLANNERS:  # warm-up: loads (or compiles) the numba kernels, untimed
+        loop(scenario, planner, 0, False)
     for label, planner, recording in [(p, p, False) for p in PLANNERS] + [
             ("pso-mfb + recording", "pso-mfb", True)]:
         runs = [loop(scenario, planner, seed, recording) for seed in range(args.seeds)]

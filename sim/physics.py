@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
 import mujoco
+import numba
 import numpy as np
 from dm_control.mujoco import Physics
 
@@ -26,6 +28,24 @@ def nearest_per_sector(rays: np.ndarray, limit: float) -> np.ndarray:
     """
     valid = (rays >= 0.0) & (rays < limit)
     return np.where(valid, rays, np.inf).min(axis=1)
+
+
+@numba.njit(cache=True)
+def _surface_gaps(centres: np.ndarray, robot: np.ndarray, offset: np.ndarray,
+                  out: np.ndarray) -> float:
+    """Fill ``out`` with centre distances minus ``offset``; return the smallest (inf if none).
+
+    Compiled: it runs after every physics step, where NumPy's per-call cost would exceed
+    the arithmetic many times over.
+    """
+    lowest = math.inf
+    for i in range(centres.shape[0]):
+        dx = centres[i, 0] - robot[0]
+        dy = centres[i, 1] - robot[1]
+        out[i] = math.sqrt(dx * dx + dy * dy) - offset[i]
+        if out[i] < lowest:
+            lowest = out[i]
+    return lowest
 
 
 class NavigationPhysics(Physics):
@@ -79,41 +99,37 @@ class NavigationPhysics(Physics):
         # MuJoCo clamps a rangefinder's reading to its cutoff: that reading means no hit.
         self.max_range = float(model.sensor_cutoff[0]) if model.nsensor else 0.0
 
-    @property
-    def ids_ready(self) -> bool:
-        """Whether the name lookups have been cached."""
-        return hasattr(self, "_robot_body")
-
-    def _ensure_ids(self) -> None:
-        if not self.ids_ready:
-            self._cache_ids()
+    def _reload_from_data(self, data: object) -> None:
+        # dm_control builds (and rebuilds) the model and data here: the name lookups and
+        # buffer views are taken once for them, not on every access.
+        super()._reload_from_data(data)
+        self._cache_ids()
 
     # ------------------------------------------------------------------ accessors
 
     def now(self) -> float:
         """Simulated time (s), read straight from MjData."""
-        self._ensure_ids()
         return float(self._raw.time)
 
     def robot_position(self) -> np.ndarray:
         """The robot centre's (x, y) in the world (m)."""
-        self._ensure_ids()
         return self._robot_xpos[:2].copy()
 
     def robot_velocity(self) -> np.ndarray:
         """The robot's planar velocity (m/s)."""
-        self._ensure_ids()
         return np.array([self._qvel[self._dof_x], self._qvel[self._dof_y]])
 
     def obstacle_positions(self) -> np.ndarray:
-        """(M, 2) obstacle centres as the mocap bodies stand now."""
-        self._ensure_ids()
+        """(M, 2) obstacle centres as the mocap bodies stand now (a copy)."""
+        if self._obstacle_xy is not None:
+            return self._obstacle_xy.copy()
         return self._mocap_pos[self._obstacle_mocap, :2]
 
     def set_obstacle_positions(self, positions: np.ndarray) -> None:
         """Move the mocap obstacles to (M, 2) centres (kinematically, no dynamics)."""
-        self._ensure_ids()
-        if len(self._obstacle_mocap):
+        if self._obstacle_xy is not None:
+            self._obstacle_xy[:] = positions
+        elif len(self._obstacle_mocap):
             self._mocap_pos[self._obstacle_mocap, :2] = positions
 
     def ray_ranges(self) -> np.ndarray:
@@ -121,7 +137,6 @@ class NavigationPhysics(Physics):
 
         A ray reports no hit beyond the model's cutoff (``[sensing] max_range``).
         """
-        self._ensure_ids()
         rays = self.data.sensordata.reshape(N_SECTORS, self.rays_per_sector).copy()
         if self.max_range > 0.0:
             rays[rays >= self.max_range] = -1.0
@@ -137,7 +152,6 @@ class NavigationPhysics(Physics):
 
     def robot_obstacle_contacts(self) -> np.ndarray:
         """Indices of the obstacles MuJoCo reports in contact with the robot now."""
-        self._ensure_ids()
         ncon = self._raw.ncon
         if ncon == 0:
             return _NO_CONTACT
@@ -155,7 +169,6 @@ class NavigationPhysics(Physics):
         Returns:
             ``(penetration, force)``, both 0 without contact.
         """
-        self._ensure_ids()
         ncon = self._raw.ncon
         if ncon == 0:
             return 0.0, 0.0
@@ -173,12 +186,19 @@ class NavigationPhysics(Physics):
 
     def clearances(self) -> np.ndarray:
         """(M,) surface-to-surface distances from the robot to each obstacle (m)."""
-        self._ensure_ids()
+        return self.clearances_and_lowest()[0]
+
+    def clearances_and_lowest(self) -> tuple[np.ndarray, float]:
+        """The clearances of :meth:`clearances` and the smallest of them.
+
+        Returns:
+            ``(clearances (M,), smallest)``; the smallest is ``inf`` without obstacles.
+        """
         xy = self._obstacle_xy
         if xy is None:
             xy = self._mocap_pos[self._obstacle_mocap, :2]
-        gap = xy - self._robot_xpos[:2]
-        return np.sqrt(np.einsum("ij,ij->i", gap, gap)) - self._clear_offset
+        out = np.empty(len(self._clear_offset))
+        return out, _surface_gaps(xy, self._robot_xpos, self._clear_offset, out)
 
     def set_command(self, velocity: np.ndarray) -> None:
         """Set the velocity actuators' targets (vx, vy) in m/s."""
@@ -188,7 +208,6 @@ class NavigationPhysics(Physics):
 
     def settle(self) -> None:
         """Recompute positions, contacts and sensors for the current state and time."""
-        self._ensure_ids()
         if self.substep_before is not None:
             self.substep_before(self, float(self.data.time))
         mujoco.mj_step1(self.model.ptr, self.data.ptr)
@@ -204,27 +223,29 @@ class NavigationPhysics(Physics):
         Args:
             nstep: number of physics steps.
         """
-        self._ensure_ids()
         model, data = self.model.ptr, self.data.ptr
         before, after = self.substep_before, self.substep_after
-        flags = model.opt.disableflags
-        no_sensor = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        opt = model.opt
+        flags = opt.disableflags
+        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         with self.check_invalid_state():
             try:
+                # Rangefinders are read once per control period: cast the rays on the
+                # last step only.
+                opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
                 for i in range(nstep):
-                    # Rangefinders are read once per control period: cast the rays on
-                    # the last step only.
-                    model.opt.disableflags = flags if i == nstep - 1 else no_sensor
-                    mujoco.mj_step2(model, data)
+                    if i == nstep - 1:
+                        opt.disableflags = flags
+                    step2(model, data)
                     if before is not None:
-                        before(self, float(data.time))
-                    mujoco.mj_step1(model, data)
+                        before(self, data.time)
+                    step1(model, data)
                     if after is not None:
                         after(self)
                     if self.halt:
                         break
             finally:
-                model.opt.disableflags = flags
+                opt.disableflags = flags
 
 
 def bare_step_rate(physics: NavigationPhysics, steps: int = 20000) -> float:

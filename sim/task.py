@@ -29,6 +29,7 @@ from world.scenario import Scenario
 CONTACT_TOLERANCE = 1e-6
 #: Progress toward the goal smaller than this over ``stuck_window`` seconds is "stuck".
 PROGRESS_EPS = 0.05
+_NONE = np.zeros(0, dtype=int)
 
 
 @dataclass
@@ -114,8 +115,18 @@ class NavigationTask(control.Task):
         # The motion laws at the step's nominal time k * timestep (MuJoCo's clock adds
         # the step up and drifts in the last bits), computed per step: memory and time
         # follow the episode, not the time limit.
+        # They are computed a control period of steps at a time, with the same
+        # arithmetic as one at a time (``MotionLaws.track``); still worlds are placed once.
         k = round(t / self.scenario.timestep)
-        physics.set_obstacle_positions(self.scenario.motion.positions(k * self.scenario.timestep))
+        i = k - self._placed_from
+        if 0 <= i < len(self._placed):
+            if self._any_moving or i == 0:
+                physics.set_obstacle_positions(self._placed[i])
+            return
+        steps = k + np.arange(self._steps_per_tick)
+        self._placed = self.scenario.motion.track(steps * self.scenario.timestep)
+        self._placed_from = k
+        physics.set_obstacle_positions(self._placed[0])
 
     def _swept(self, p0: np.ndarray, p1: np.ndarray, c0: np.ndarray, c1: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
@@ -148,13 +159,12 @@ class NavigationTask(control.Task):
         log.times.append(t)
         log.positions.append(p)
         log.physics_steps += 1
-        clear = physics.clearances()
+        clear, lowest = physics.clearances_and_lowest()
         if len(clear) == 0:
             log.clearances.append(float("inf"))
             self._check_goal(physics, p, t)
             return
-        centres = physics.obstacle_positions().copy()
-        lowest = float(clear.min())
+        centres = physics.obstacle_positions()
         swept, frac = clear, self._no_frac
         if self._prev is not None:
             # Over a step the distance can dip below both ends' by at most half the
@@ -183,7 +193,7 @@ class NavigationTask(control.Task):
             log.peak_contact_force = max(log.peak_contact_force, force)
         # Tunnelling: the continuous rule dips below the radii sum between two steps at
         # neither of which MuJoCo reports the contact.
-        tunnel = np.zeros(0, dtype=int)
+        tunnel = _NONE
         if lowest_swept < -CONTACT_TOLERANCE:
             dipped = np.flatnonzero(swept < -CONTACT_TOLERANCE)
             tunnel = np.setdiff1d(dipped, np.union1d(touching, self._touching))
@@ -194,12 +204,13 @@ class NavigationTask(control.Task):
                 log.mismatches.append((when, False, True))
         if mujoco_contact and lowest > CONTACT_TOLERANCE:
             log.mismatches.append((t, True, False))
-        if lowest < self.near_miss or self._was_close.any():
+        if lowest < self.near_miss or self._any_close:
             close = clear < self.near_miss
             for i in np.flatnonzero(close & ~self._was_close):
                 if clear[i] >= 0.0:
                     log.near_misses.append((t, int(i), float(clear[i])))
             self._was_close = close
+            self._any_close = bool(close.any())
         if mujoco_contact or self._touching.size:
             for i in np.setdiff1d(touching, self._touching):
                 log.contact_onsets.append((t, int(i)))
@@ -247,6 +258,7 @@ class NavigationTask(control.Task):
         self.log = EpisodeLog()
         self._touching = np.zeros(0, dtype=int)
         self._was_close = np.zeros(len(self.scenario.obstacles), dtype=bool)
+        self._any_close = False
         self._best_dist = float("inf")
         self._goal = (float(self.scenario.goal[0]), float(self.scenario.goal[1]))
         given = self.scenario.prior_obstacles()
@@ -277,6 +289,10 @@ class NavigationTask(control.Task):
         # The sensors' own random stream, independent of the planner's (same seed).
         self._sensor_rng = np.random.default_rng(
             np.random.SeedSequence(self.scenario.seed).spawn(1)[0])
+        self._steps_per_tick = max(1, round(period / self.scenario.timestep))
+        self._placed = np.zeros((0, len(self.scenario.obstacles), 2))
+        self._placed_from = 0
+        self._any_moving = bool(motion.moving.any())
         physics.substep_before = self._place_obstacles
         physics.substep_after = self._monitor
         physics.settle()
