@@ -27,6 +27,12 @@ PATH_MARGIN = 0.03
 NEAR_PART = 0.35
 #: A mover whose closest approach comes within this many seconds engages ODA.
 TTC_HORIZON = 1.5
+#: Seconds without 5 cm of progress toward the goal (waits included) after which the
+#: routes give way to the paper's navigator for ``LOCAL_FOR`` seconds.
+STALL_AFTER = 6.0
+#: Seconds the paper's navigator (Algorithm 3: PSO-MFB steps and ODA) drives out of a
+#: stall before the routes are planned afresh.
+LOCAL_FOR = 4.0
 
 
 
@@ -130,6 +136,12 @@ class MotionAwareNavigator(PathNavigator):
     its free gaps then count only if the move to them keeps clear of every tracked
     obstacle extrapolated along its velocity (:mod:`perception.tracking`) and of the
     map's still obstacles (a sector free within SR may still end in one).
+
+    Where the routes make no progress for ``STALL_AFTER`` seconds (movers circling the
+    robot can keep every route and wait failing in turn), the paper's navigator drives
+    for ``LOCAL_FOR`` seconds: PSO-MFB's next waypoints and Algorithm 2 as ``pso-mfb``
+    uses them, which react tick by tick instead of predicting; then the routes are
+    planned afresh from wherever it got to.
     """
 
     def __init__(self, params: PlannerParams, config: NavigatorConfig,
@@ -154,6 +166,10 @@ class MotionAwareNavigator(PathNavigator):
         self.hold_until = -np.inf
         self._previous: tuple[float, np.ndarray] | None = None
         self._velocities = np.zeros((0, 2))
+        self.local_until = -np.inf
+        self.handovers = 0
+        self._stall = (np.inf, 0.0)
+        self._fresh_routes = False
 
     def reset(self, start: np.ndarray) -> None:
         """Forget the path and the tracks."""
@@ -163,6 +179,36 @@ class MotionAwareNavigator(PathNavigator):
         self.hold_until = -np.inf
         self._previous = None
         self._velocities = np.zeros((0, 2))
+        self.local_until = -np.inf
+        self.handovers = 0
+        self._stall = (np.inf, 0.0)
+        self._fresh_routes = False
+
+    def _local(self, obs: Observation) -> bool:
+        """Whether the paper's navigator is driving out of a stall now."""
+        return obs.time < self.local_until - 1e-9
+
+    def _note_progress(self, obs: Observation) -> None:
+        """Hand over to the paper's navigator after ``STALL_AFTER`` s without progress."""
+        dist = float(np.linalg.norm(obs.goal - obs.position))
+        best, since = self._stall
+        if dist < best - 0.05:
+            self._stall = (dist, obs.time)
+        if self._local(obs):
+            Navigator._note_progress(self, obs)  # the paper's navigator's stall memory
+            return
+        if self._fresh_routes:
+            self.path = []  # back from a stall: plan the routes afresh
+            self.virtual = []
+            self._fresh_routes = False
+        if dist >= best - 0.05 and obs.time - since >= STALL_AFTER:
+            self.local_until = obs.time + LOCAL_FOR
+            self._stall = (min(best, dist), obs.time)  # the paper's navigator's own chance
+            self.handovers += 1
+            self.waypoint = None
+            self._best_dist, self._best_time = np.inf, obs.time
+            self.hold_until = -np.inf
+            self._fresh_routes = True
 
     def act(self, obs: Observation) -> Command:
         """Update the tracks from the rays, then decide as a path follower."""
@@ -193,6 +239,8 @@ class MotionAwareNavigator(PathNavigator):
         return vel
 
     def _oda_engaged(self, obs: Observation) -> bool:
+        if self._local(obs):
+            return Navigator._oda_engaged(self, obs)
         if not np.any(obs.sector_occupied):
             return False
         m = self.map
@@ -210,6 +258,11 @@ class MotionAwareNavigator(PathNavigator):
         return bool(np.any(gap < 0.0))
 
     def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
+        if self._local(obs):
+            spent = self.evaluations
+            command = Navigator._follow(self, obs, p, goal)
+            self.global_planner.evaluations += self.evaluations - spent
+            return command
         vel = self._mover_velocities(obs)
         base = self._planning_obstacles(obs)
         wide = _widen(base, p)
@@ -253,6 +306,8 @@ class MotionAwareNavigator(PathNavigator):
 
     def _avoid(self, obs: Observation):
         avoidance = super()._avoid(obs)
+        if self._local(obs):
+            return avoidance
         tracks = [t for t in self.tracker.tracks if t.times and t.times[-1] >= obs.time - 1e-9]
         m = self.map
         still = ~m.moving

@@ -146,3 +146,41 @@ def test_follower_replans_when_a_partial_path_is_used_up():
             break
         p = p + cmd.as_array() * 0.05
     assert nav.last.mode == "goal" and len(calls) == 2
+
+
+def test_a_stalled_route_follower_hands_over_to_the_papers_navigator():
+    # routes that only ever dither sideways (as among circling movers) make no progress;
+    # after STALL_AFTER seconds the paper's navigator drives for LOCAL_FOR seconds
+    from planners.global_path import GlobalPlan
+    from planners.path_follower import LOCAL_FOR, STALL_AFTER, MotionAwareNavigator
+
+    class Dithering(GlobalPlanner):
+        calls = 0
+
+        def __call__(self, start, goal, obstacles, bounds, movers=None, keep=None):
+            self.calls += 1
+            side = 0.3 if self.calls % 2 else -0.3
+            return GlobalPlan(np.vstack([start, start + [0.0, side]]), 0.3, 1)
+
+    config = NavigatorConfig(0.3, 0.8, 0.5, 0.05, 0.05, np.array([0.0, 0.0, 10.0, 10.0]))
+    planner = Dithering(PlannerParams(), np.random.default_rng(0), 0.5)
+    nav = MotionAwareNavigator(PlannerParams(), config, np.random.default_rng(0), planner)
+    p, goal = np.array([1.0, 5.0]), np.array([6.0, 5.0])
+    nav.reset(p)
+    local_ticks, arrived = [], None
+    for k in range(2000):
+        t = k * 0.05
+        obs = Observation(t, p.copy(), goal, np.zeros((0, 2)), np.zeros(0),
+                          np.zeros(0, bool), np.zeros(12, bool), np.full(12, np.inf))
+        cmd = nav.act(obs)
+        if nav.last.mode == "goal":
+            arrived = t
+            break
+        if nav._local(obs):
+            local_ticks.append(t)
+            assert np.array_equal(nav.last.waypoint, goal)  # the goal in plain sight
+        p = p + cmd.as_array() * 0.05
+    assert arrived is not None and nav.handovers >= 2 and planner.calls > 10
+    assert min(local_ticks) >= STALL_AFTER - 1e-9
+    # the paper's navigator drove only in its windows, and the routes resumed between
+    assert len(local_ticks) <= nav.handovers * round(LOCAL_FOR / 0.05) + 1
