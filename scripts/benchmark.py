@@ -3,7 +3,9 @@
 
 Suites: ``paper`` (the two paper scenes), ``static`` and ``dynamic`` (seeded random
 worlds, solvable by the oracle). Rows go to a CSV (rewritten atomically after every
-episode); an interrupted sweep resumes without redoing finished rows. Episodes run on
+episode); an interrupted sweep resumes without redoing finished rows of the same code
+(each row carries a fingerprint of the sources and models it ran, ``code``; rows of
+other code are run again). Episodes run on
 local processes (default) or on a Ray cluster (``--backend ray [--ray-address ADDR]``,
 a local Ray when no address is given): the rows are the same. Then summary tables are
 printed and plots written under the results folder.
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import os
 import sys
 import tempfile
@@ -35,8 +38,28 @@ from world.scenario import load_scenario  # noqa: E402
 FIELDS = ["suite", "scenario", "planner", "perception", "rung", "seed", "outcome", "reason",
           "path_length", "length_to_goal", "optimum", "length_ratio", "min_clearance",
           "collisions", "sim_time", "wall_time", "planning_time", "fitness",
-          "swept_min_clearance", "contact_mismatches"]
+          "swept_min_clearance", "contact_mismatches", "code"]
 TIMING = ("wall_time", "planning_time")
+#: What an episode's result depends on: the fingerprint ``code`` of a row hashes them.
+CODE_DIRS = ("psomfb", "perception", "planners", "world", "sim", "bench", "models")
+
+
+def code_fingerprint(root: Path = ROOT) -> str:
+    """A short hash of the sources and models an episode runs (``.py``, ``.xml``, ``.toml``).
+
+    Args:
+        root: the repository.
+
+    Returns:
+        12 hex digits; any change to the code or the models changes it.
+    """
+    h = hashlib.sha256()
+    for d in CODE_DIRS:
+        for f in sorted((root / d).rglob("*")):
+            if f.is_file() and f.suffix in (".py", ".xml", ".toml"):
+                h.update(f.relative_to(root).as_posix().encode())
+                h.update(f.read_bytes())
+    return h.hexdigest()[:12]
 #: The optimum is the shortest path among the obstacles inflated by r_MR plus the
 #: clearance the path planners keep (m): the planner margin 2 cm + the path margin 3 cm.
 CLEARANCE = 0.05
@@ -145,7 +168,12 @@ def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
     """
     from tqdm import tqdm
 
-    rows = read_rows(out)
+    code = code_fingerprint()
+    # rows of other code are not results of this code: they are run again
+    found = read_rows(out)
+    rows = [r for r in found if r.get("code") == code]
+    if len(rows) < len(found):
+        write_rows(out, rows)
     done = {key(r) for r in rows}
     todo = [t for t in tasks if (t[1], t[3], t[5], t[6], t[4]) not in done]
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), disable=not progress,
@@ -159,14 +187,14 @@ def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
         pending = [remote.remote(t) for t in todo]
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)
-            rows.append(ray.get(ready[0]))
+            rows.append({**ray.get(ready[0]), "code": code})
             write_rows(out, rows)
             bar.update(1)
     else:
         with ProcessPoolExecutor(workers) as pool:
             futures = [pool.submit(run_one, t) for t in todo]
             for future in as_completed(futures):
-                rows.append(future.result())
+                rows.append({**future.result(), "code": code})
                 write_rows(out, rows)
                 bar.update(1)
     bar.close()

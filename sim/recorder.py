@@ -128,14 +128,15 @@ class RerunRecorder:
     a valid file at every moment, and :meth:`close` sends the rest, also after a fault.
     """
 
-    def __init__(self, path: str | Path, episode: Episode, flush_ticks: int = 20,
+    def __init__(self, path: str | Path, episode: Episode, flush_ticks: int = 100,
                  decimate: int = 1) -> None:
         """Open the recording and log the scene and metadata.
 
         Args:
             path: the .rrd file to write.
             episode: the episode about to run.
-            flush_ticks: control ticks between sends.
+            flush_ticks: control ticks between sends (each send costs Rerun a fixed
+                overhead per entity: 100 ticks, 5 s of an episode, keep it small).
             decimate: record the rays and the swarm's candidates every this many ticks
                 only (the trajectory, the decisions and the events are always whole):
                 long episodes stay small.

@@ -5,7 +5,7 @@ import csv
 import pytest
 
 from planners.tangent_graph import shortest_path
-from scripts.benchmark import TIMING, read_rows, run_sweep, suite_tasks
+from scripts.benchmark import TIMING, code_fingerprint, read_rows, run_sweep, suite_tasks
 from sim.episode import run_episode
 
 TASKS = [(suite, name, world, planner, 0, "static", "ideal")
@@ -54,6 +54,20 @@ def test_resume_skips_finished_rows(swept):
     for r in again:
         if (r["scenario"], r["planner"]) in before:  # not re-run: timing unchanged
             assert r["wall_time"] == before[(r["scenario"], r["planner"])]
+
+
+def test_rows_of_other_code_are_run_again(swept):
+    # a results file from before a code change must not pass for this code's results
+    out, rows = swept
+    stale = [dict(r, code="0" * 12) if r["planner"] == "oda-only" else r for r in rows]
+    with out.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(stale)
+    again = run_sweep(TASKS, out, "process", 2, progress=False)
+    assert len(again) == len(TASKS)
+    assert {r["code"] for r in again} == {code_fingerprint()}
+    assert code_fingerprint() == rows[0]["code"] != "0" * 12
 
 
 def test_ray_backend_gives_the_same_rows(swept, tmp_path):
