@@ -199,6 +199,27 @@ def _score(px: float, py: float, gx: float, gy: float, theta_goal: float, w1: fl
 
 
 @numba.njit(cache=True)
+def _evaluate(problem: tuple, settings: np.ndarray, max_repairs: int, cx: np.ndarray,
+              cy: np.ndarray, x: np.ndarray, y: np.ndarray, ok: np.ndarray, fit: np.ndarray,
+              seen: np.ndarray, n_seen: int) -> int:
+    """Repair (eq. 19-26) and score (eq. 6) candidates in place; append the feasible ones.
+
+    As ``bat._evaluate``; returns the rows of ``seen`` used after appending.
+    """
+    current, goal, theta_goal, _, radii, bounds = problem
+    repair(current[0], current[1], cx, cy, radii, settings[3], settings[4], max_repairs,
+           bounds, x, y, ok)
+    _score(current[0], current[1], goal[0], goal[1], theta_goal, settings[0], settings[1],
+           settings[2], x, y, ok, fit)
+    for i in range(x.size):
+        if fit[i] > 0.0:
+            seen[n_seen, 0] = x[i]
+            seen[n_seen, 1] = y[i]
+            n_seen += 1
+    return n_seen
+
+
+@numba.njit(cache=True)
 def mfb(problem: tuple, alpha: np.ndarray, gamma: np.ndarray, settings: np.ndarray,
         max_repairs: int, z0: np.ndarray, draws: np.ndarray, freq: np.ndarray,
         eps: np.ndarray, best_z: np.ndarray, best_fit: np.ndarray, seen: np.ndarray,
@@ -223,12 +244,8 @@ def mfb(problem: tuple, alpha: np.ndarray, gamma: np.ndarray, settings: np.ndarr
     Returns:
         The rows of ``seen`` used after the runs.
     """
-    current, goal, theta_goal, centres, radii, bounds = problem
-    w1, w2, feps, safety, delta, sigma, clamp, loud0, pulse0 = (
-        settings[0], settings[1], settings[2], settings[3], settings[4], settings[5],
-        settings[6], settings[7], settings[8])
-    px, py = current[0], current[1]
-    gx, gy = goal[0], goal[1]
+    centres, bounds = problem[3], problem[5]
+    sigma, clamp, loud0, pulse0 = settings[5], settings[6], settings[7], settings[8]
     cx = np.ascontiguousarray(centres[:, 0])
     cy = np.ascontiguousarray(centres[:, 1])
     n_runs, n_bats = z0.shape[0], z0.shape[1]
@@ -241,13 +258,7 @@ def mfb(problem: tuple, alpha: np.ndarray, gamma: np.ndarray, settings: np.ndarr
             y[p * n_bats + b] = z0[p, b, 1]
     ok = np.empty(n, dtype=np.bool_)
     fit = np.empty(n)
-    repair(px, py, cx, cy, radii, safety, delta, max_repairs, bounds, x, y, ok)
-    _score(px, py, gx, gy, theta_goal, w1, w2, feps, x, y, ok, fit)
-    for i in range(n):
-        if fit[i] > 0.0:
-            seen[n_seen, 0] = x[i]
-            seen[n_seen, 1] = y[i]
-            n_seen += 1
+    n_seen = _evaluate(problem, settings, max_repairs, cx, cy, x, y, ok, fit, seen, n_seen)
     for p in range(n_runs):
         k = p * n_bats
         for b in range(1, n_bats):
@@ -284,13 +295,8 @@ def mfb(problem: tuple, alpha: np.ndarray, gamma: np.ndarray, settings: np.ndarr
                     yn[i] = y[i] + vy[i]
                 xn[i] = _clip(xn[i], bounds[0], bounds[2])
                 yn[i] = _clip(yn[i], bounds[1], bounds[3])
-        repair(px, py, cx, cy, radii, safety, delta, max_repairs, bounds, xn, yn, ok)
-        _score(px, py, gx, gy, theta_goal, w1, w2, feps, xn, yn, ok, fit_new)
-        for i in range(n):
-            if fit_new[i] > 0.0:
-                seen[n_seen, 0] = xn[i]
-                seen[n_seen, 1] = yn[i]
-                n_seen += 1
+        n_seen = _evaluate(problem, settings, max_repairs, cx, cy, xn, yn, ok, fit_new, seen,
+                           n_seen)
         for p in range(n_runs):
             k = p * n_bats
             for b in range(n_bats):

@@ -41,13 +41,17 @@ def test_one_row_per_episode_with_the_summary_values(swept, static_scenario):
     assert dyn["optimum"] == "" and dyn["length_ratio"] == ""
 
 
-def test_resume_skips_finished_rows(swept):
-    out, rows = swept
-    kept = [r for r in rows if not (r["scenario"] == "paper-dynamic" and r["planner"] == "oda-only")]
+def _write(out, rows):
     with out.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
-        writer.writerows(kept)
+        writer.writerows(rows)
+
+
+def test_resume_skips_finished_rows(swept):
+    out, rows = swept
+    kept = [r for r in rows if not (r["scenario"] == "paper-dynamic" and r["planner"] == "oda-only")]
+    _write(out, kept)
     again = run_sweep(TASKS, out, "process", 2, progress=False)
     assert len(again) == len(TASKS)
     before = {(r["scenario"], r["planner"]): r["wall_time"] for r in kept}
@@ -59,11 +63,7 @@ def test_resume_skips_finished_rows(swept):
 def test_rows_of_other_code_are_run_again(swept):
     # a results file from before a code change must not pass for this code's results
     out, rows = swept
-    stale = [dict(r, code="0" * 12) if r["planner"] == "oda-only" else r for r in rows]
-    with out.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(stale)
+    _write(out, [dict(r, code="0" * 12) if r["planner"] == "oda-only" else r for r in rows])
     again = run_sweep(TASKS, out, "process", 2, progress=False)
     assert len(again) == len(TASKS)
     assert {r["code"] for r in again} == {code_fingerprint()}
