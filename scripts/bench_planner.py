@@ -43,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{'scene s (mean)':>15} {'length mean':>12} {'min':>8} {'max':>8} {'fitness':>8}")
     for planner in ("pso-mfb", "mfb"):
         sc = scenario.with_planner(planner)
+        run_kinematic(sc, seed=0)  # warm-up: loads (or compiles) the numba kernels, untimed
         runs = [run_kinematic(sc, seed=s) for s in range(args.seeds)]
         per_plan = np.concatenate([r.plan_times for r in runs]) * 1000.0
         scene = np.array([r.planning_time for r in runs])
