@@ -124,3 +124,14 @@ def test_paper_scenes_match_tables(static_scenario, dynamic_scenario):
     assert dynamic_scenario.robot_radius == 0.3
     assert dynamic_scenario.motion.orbit_radius[2:].tolist() == [1.0, 1.0, 2.5, 2.5]
     assert dynamic_scenario.motion.moving.all()
+
+
+def test_motion_laws_at_many_times_are_those_at_each_time(dynamic_scenario):
+    # the task places the obstacles a control period at a time (track); the trajectory
+    # must be the very one of placing them step by step (positions), to the bit
+    motion = dynamic_scenario.motion
+    assert motion.circular.any() and motion.linear.any()
+    steps = 1234 + np.arange(10)
+    many = motion.track(steps * dynamic_scenario.timestep)
+    for k, row in zip(steps, many, strict=True):
+        assert np.array_equal(row, motion.positions(k * dynamic_scenario.timestep))
