@@ -191,9 +191,9 @@ class MotionAwareNavigator(PathNavigator):
     def _note_progress(self, obs: Observation) -> None:
         """Hand over to the paper's navigator after ``STALL_AFTER`` s without progress."""
         dist = float(np.linalg.norm(obs.goal - obs.position))
-        best, since = self._stall
-        if dist < best - 0.05:
+        if dist < self._stall[0] - 0.05:
             self._stall = (dist, obs.time)
+        best, since = self._stall
         if self._local(obs):
             Navigator._note_progress(self, obs)  # the paper's navigator's stall memory
             return
@@ -201,7 +201,7 @@ class MotionAwareNavigator(PathNavigator):
             self.path = []  # back from a stall: plan the routes afresh
             self.virtual = []
             self._fresh_routes = False
-        if dist >= best - 0.05 and obs.time - since >= STALL_AFTER:
+        if obs.time - since >= STALL_AFTER:
             self.local_until = obs.time + LOCAL_FOR
             self._stall = (min(best, dist), obs.time)  # the paper's navigator's own chance
             self.handovers += 1

@@ -43,6 +43,10 @@ TIMING = ("wall_time", "planning_time")
 #: What an episode's result depends on: the fingerprint ``code`` of a row hashes them.
 CODE_DIRS = ("psomfb", "perception", "planners", "world", "sim", "bench", "models")
 
+#: The optimum is the shortest path among the obstacles inflated by r_MR plus the
+#: clearance the path planners keep (m): the planner margin 2 cm + the path margin 3 cm.
+CLEARANCE = 0.05
+
 
 def code_fingerprint(root: Path = ROOT) -> str:
     """A short hash of the sources and models an episode runs (``.py``, ``.xml``, ``.toml``).
@@ -60,9 +64,6 @@ def code_fingerprint(root: Path = ROOT) -> str:
                 h.update(f.relative_to(root).as_posix().encode())
                 h.update(f.read_bytes())
     return h.hexdigest()[:12]
-#: The optimum is the shortest path among the obstacles inflated by r_MR plus the
-#: clearance the path planners keep (m): the planner margin 2 cm + the path margin 3 cm.
-CLEARANCE = 0.05
 
 
 def suite_tasks(suite: str, worlds: int) -> list[tuple[str, str, dict[str, Any] | None]]:

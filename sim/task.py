@@ -113,20 +113,18 @@ class NavigationTask(control.Task):
 
     def _place_obstacles(self, physics: NavigationPhysics, t: float) -> None:
         # The motion laws at the step's nominal time k * timestep (MuJoCo's clock adds
-        # the step up and drifts in the last bits), computed per step: memory and time
-        # follow the episode, not the time limit.
-        # They are computed a control period of steps at a time, with the same
-        # arithmetic as one at a time (``MotionLaws.track``); still worlds are placed once.
+        # the step up and drifts in the last bits), computed a control period of steps at
+        # a time with the arithmetic of one at a time (``MotionLaws.track``): memory and
+        # time follow the episode, not the time limit. A still world is placed once.
+        if not self._any_moving and len(self._placed):
+            return
         k = round(t / self.scenario.timestep)
         i = k - self._placed_from
-        if 0 <= i < len(self._placed):
-            if self._any_moving or i == 0:
-                physics.set_obstacle_positions(self._placed[i])
-            return
-        steps = k + np.arange(self._steps_per_tick)
-        self._placed = self.scenario.motion.track(steps * self.scenario.timestep)
-        self._placed_from = k
-        physics.set_obstacle_positions(self._placed[0])
+        if not 0 <= i < len(self._placed):
+            steps = k + np.arange(self._steps_per_tick)
+            self._placed = self.scenario.motion.track(steps * self.scenario.timestep)
+            self._placed_from, i = k, 0
+        physics.set_obstacle_positions(self._placed[i])
 
     def _swept(self, p0: np.ndarray, p1: np.ndarray, c0: np.ndarray, c1: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:

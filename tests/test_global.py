@@ -176,7 +176,7 @@ def test_a_stalled_route_follower_hands_over_to_the_papers_navigator():
         if nav.last.mode == "goal":
             arrived = t
             break
-        if nav._local(obs):
+        if t < nav.local_until - 1e-9:  # the paper's navigator is driving
             local_ticks.append(t)
             assert np.array_equal(nav.last.waypoint, goal)  # the goal in plain sight
         p = p + cmd.as_array() * 0.05
