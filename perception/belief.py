@@ -54,10 +54,13 @@ class BeliefTrack(Track):
     Attributes:
         residuals: RMS distance of each fix's hit points to its circle (m).
         radii: every fix's radius (m).
+        moved: a full window of fixes has shown it faster than ``moving_speed`` (it is
+            believed to move from then on).
     """
 
     residuals: list[float] = field(default_factory=list)
     radii: list[float] = field(default_factory=list)
+    moved: bool = False
 
 
 def _median(values: list[float]) -> float:
@@ -281,7 +284,12 @@ class BeliefMap:
                 sv = 0.5  # velocity unknown: a generous allowance for its motion
             centres.append(tr.centres[-1] + v * age)
             radii.append(_median(tr.radii[-k:]))
-            moving.append(n < 3 or float(np.linalg.norm(v)) > self.moving_speed)
+            # A mover once a full window of fixes has shown it faster than moving_speed,
+            # and from then on: a slow one's noisy estimate dipping under the threshold
+            # does not make it still. Before (3 to window - 1 fixes) the short baseline's
+            # estimate is not trusted and the track stands where it was seen.
+            tr.moved |= n >= self.window and float(np.linalg.norm(v)) > self.moving_speed
+            moving.append(n < 3 or tr.moved)
             vel.append(v)
             margin.append(min(noise + sv * (age + 0.05), 0.5))
         n = len(centres)

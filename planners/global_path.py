@@ -170,9 +170,35 @@ def _side_steps(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
     return out
 
 
+def _turning(found: list[ShortestPath], velocity: np.ndarray, speed: float, accel: float,
+             waits: np.ndarray) -> np.ndarray:
+    """(R, W) seconds of arrival lost while the drive turns onto each route.
+
+    Setting off at once, the velocity changes from ``velocity`` to ``speed`` along the
+    route's first leg at ``accel``: half the change's duration is lost. After a wait
+    the robot first stops (within the wait, or losing half of what is left) and then
+    starts from rest, the same for every route.
+    """
+    v = np.asarray(velocity, dtype=float)
+    heads = []
+    for r in found:
+        d = np.diff(r.points, axis=0)
+        n = np.linalg.norm(d, axis=1)
+        k = np.flatnonzero(n > 1e-9)
+        heads.append(d[k[0]] / n[k[0]] if len(k) else np.zeros(2))
+    dv = np.linalg.norm(speed * np.array(heads) - v, axis=1)  # (R,)
+    out = np.empty((len(found), len(waits)))
+    out[:, waits <= 0.0] = (dv / (2.0 * accel))[:, None]
+    stop = float(np.linalg.norm(v)) / accel
+    later = waits > 0.0
+    out[:, later] = (speed / (2.0 * accel) + 0.5 * np.maximum(stop - waits[later], 0.0))[None]
+    return out
+
+
 def plan_global(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
                 movers: Movers | None = None, speed: float = 0.5, routes: int = ROUTES,
-                waits: tuple[float, ...] = WAITS, keep: np.ndarray | None = None
+                waits: tuple[float, ...] = WAITS, keep: np.ndarray | None = None,
+                velocity: np.ndarray | None = None, accel: float = np.inf
                 ) -> GlobalPlan | None:
     """The route (and wait) that reaches the goal first without meeting a mover.
 
@@ -187,6 +213,9 @@ def plan_global(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
         waits: waits considered before setting off (s).
         keep: (K, 2) the route being followed, from ``start``: kept unless another
             arrives ``HYSTERESIS`` seconds sooner (no dithering between classes).
+        velocity: (2,) the robot's velocity now; with a finite ``accel`` each pair pays
+            the time the drive needs to turn onto its route (a reversal costs most).
+        accel: the drive's acceleration limit (m/s^2).
 
     Returns:
         The plan (``clearance < 0`` when every pair meets a mover), or None if the
@@ -224,6 +253,8 @@ def plan_global(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
     # of predicted overlap, so a slight, far-off conflict (ODA's business) beats a
     # long detour, and no pair is ever refused outright.
     cost = arrival + DEFICIT_COST * np.maximum(-clear, 0.0) - bonus[:, None]
+    if velocity is not None and np.isfinite(accel):
+        cost = cost + _turning(found, velocity, speed, accel, w)
     i, k = np.unravel_index(int(np.argmin(cost)), cost.shape)
     best_clear = float(clear[i, k])
     pts = found[i].points
@@ -233,22 +264,26 @@ def plan_global(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
 class GlobalPlanner:
     """The ``pso-mfb-global`` planner: :func:`plan_global`, the paper's step where it fails."""
 
-    def __init__(self, params: PlannerParams, rng: np.random.Generator, speed: float) -> None:
+    def __init__(self, params: PlannerParams, rng: np.random.Generator, speed: float,
+                 accel: float = np.inf) -> None:
         """Create the planner.
 
         Args:
             params: planner parameters (Table 2, the window size).
             rng: random generator (the swarm's).
             speed: the robot's cruising speed (m/s).
+            accel: the drive's acceleration limit (m/s^2), for the cost of turning.
         """
         self.params = params
         self.rng = rng
         self.speed = speed
+        self.accel = accel
         self.evaluations = 0
 
     def __call__(self, start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
                  bounds: np.ndarray, movers: Movers | None = None,
-                 keep: np.ndarray | None = None) -> GlobalPlan | None:
+                 keep: np.ndarray | None = None, velocity: np.ndarray | None = None
+                 ) -> GlobalPlan | None:
         """Plan from start to goal.
 
         Args:
@@ -258,11 +293,13 @@ class GlobalPlanner:
             bounds: (4,) the arena.
             movers: inflated movers with velocities.
             keep: the route being followed (see :func:`plan_global`).
+            velocity: (2,) the robot's velocity now (None: at rest).
 
         Returns:
             The plan, or None when neither the graph nor the swarm finds a way.
         """
-        plan = plan_global(start, goal, obstacles, movers, self.speed, keep=keep)
+        plan = plan_global(start, goal, obstacles, movers, self.speed, keep=keep,
+                           velocity=velocity, accel=self.accel)
         if plan is not None:
             return plan
         # No route in the graph (a mover or the stall memory closes every way): take the

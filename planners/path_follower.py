@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from perception.tracking import ObstacleTracker
+from planners.drive_shield import Drive, shield
 from planners.global_path import GlobalPlanner, Movers, PathPlanner, mover_clearance
 from psomfb.local_search import Obstacles, Repairer
 from psomfb.navigator import (
@@ -170,6 +171,7 @@ class MotionAwareNavigator(PathNavigator):
         self.handovers = 0
         self._stall = (np.inf, 0.0)
         self._fresh_routes = False
+        self._sent = np.zeros(2)
 
     def reset(self, start: np.ndarray) -> None:
         """Forget the path and the tracks."""
@@ -183,6 +185,7 @@ class MotionAwareNavigator(PathNavigator):
         self.handovers = 0
         self._stall = (np.inf, 0.0)
         self._fresh_routes = False
+        self._sent = np.zeros(2)
 
     def _local(self, obs: Observation) -> bool:
         """Whether the paper's navigator is driving out of a stall now."""
@@ -211,10 +214,20 @@ class MotionAwareNavigator(PathNavigator):
             self._fresh_routes = True
 
     def act(self, obs: Observation) -> Command:
-        """Update the tracks from the rays, then decide as a path follower."""
+        """Update the tracks from the rays, decide as a path follower, shield the command."""
         if obs.ray_ranges is not None:
             self.tracker.update(obs.time, obs.position, obs.ray_ranges)
-        return super().act(obs)
+        command = super().act(obs)
+        if obs.velocity is None:
+            return command
+        m = self.map
+        c = self.config
+        drive = Drive(c.max_accel, c.lag, c.latency, c.control_period, c.max_speed)
+        u = shield(drive, np.asarray(obs.position, float), np.asarray(obs.velocity, float),
+                   self._sent, np.array([command.vx, command.vy]), m.centers,
+                   m.radii + m.margins + c.robot_radius, self._mover_velocities(obs))
+        self._sent = u
+        return Command(float(u[0]), float(u[1]))
 
     def _mover_velocities(self, obs: Observation) -> np.ndarray:
         """(M, 2) velocities of the map's obstacles: the map's estimates where it has them.
@@ -289,7 +302,8 @@ class MotionAwareNavigator(PathNavigator):
             t0 = time.perf_counter()
             # The route being followed competes too, if the static map still lets it.
             keep = ahead if ahead is not None and not blocked else None
-            plan = self.global_planner(p, goal, static, self.config.bounds, movers, keep)
+            plan = self.global_planner(p, goal, static, self.config.bounds, movers, keep,
+                                       obs.velocity)
             elapsed = time.perf_counter() - t0
             self.evaluations = self.global_planner.evaluations
             if not self._adopt(None if plan is None else plan.points, goal, elapsed):

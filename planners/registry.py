@@ -102,7 +102,7 @@ def _random_ls(params: PlannerParams, config: NavigatorConfig, rng: np.random.Ge
 def _global(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
             rays_per_sector: int, world: WorldModel) -> Navigator:
     return MotionAwareNavigator(params, config, rng,
-                                GlobalPlanner(params, rng, config.max_speed),
+                                GlobalPlanner(params, rng, config.max_speed, config.max_accel),
                                 rays_per_sector, world=world)
 
 

@@ -185,6 +185,9 @@ class NavigatorConfig:
         goal_tolerance: a waypoint or the goal is reached within this distance (m).
         control_period: seconds between commands.
         bounds: (4,) ``[xmin, ymin, xmax, ymax]`` of the arena.
+        max_accel: the drive's acceleration limit (m/s^2; inf: it follows at once).
+        lag: the drive's velocity time constant (s).
+        latency: seconds from a decision to its command acting.
     """
 
     robot_radius: float
@@ -193,6 +196,9 @@ class NavigatorConfig:
     goal_tolerance: float
     control_period: float
     bounds: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 10.0, 10.0]))
+    max_accel: float = np.inf
+    lag: float = 0.0
+    latency: float = 0.0
 
 
 class Navigator:

@@ -34,6 +34,9 @@ def navigator_for(scenario: Scenario, rng: np.random.Generator) -> Navigator:
         goal_tolerance=scenario.goal_tolerance,
         control_period=scenario.control_period,
         bounds=scenario.known_bounds(),
+        max_accel=scenario.realism.max_accel,
+        lag=scenario.realism.lag,
+        latency=scenario.realism.planner_latency,
     )
     nav = make_navigator(scenario.planner, config, rng, scenario.rays_per_sector,
                          scenario.perception, scenario.max_range,

@@ -157,7 +157,8 @@ def test_a_stalled_route_follower_hands_over_to_the_papers_navigator():
     class Dithering(GlobalPlanner):
         calls = 0
 
-        def __call__(self, start, goal, obstacles, bounds, movers=None, keep=None):
+        def __call__(self, start, goal, obstacles, bounds, movers=None, keep=None,
+                     velocity=None):
             self.calls += 1
             side = 0.3 if self.calls % 2 else -0.3
             return GlobalPlan(np.vstack([start, start + [0.0, side]]), 0.3, 1)

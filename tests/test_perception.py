@@ -116,14 +116,15 @@ def test_rays_report_no_hit_beyond_max_range(tmp_path):
         assert (geometric[0] == -1.0) == (max_range < 3.0)
 
 
-def _watch(tmp_path, mover, seconds, max_range=4.0, static=()):
+def _watch(tmp_path, mover, seconds, max_range=4.0, static=(), noise=0.0):
     """Robot standing still; the belief map fed with MuJoCo's rays each tick."""
     path = write_scenario(tmp_path, start=(5.0, 5.0), goal=(9.0, 9.0),
                           obstacles=list(static) + [mover],
-                          extra=f"[sensing]\nmax_range = {max_range}\n")
+                          extra=f"[sensing]\nmax_range = {max_range}\nnoise_std = {noise}\n")
     scenario = load_scenario(path)
     env, _ = make_environment(scenario)
-    belief = BeliefMap(scenario.rays_per_sector, scenario.max_range)
+    belief = BeliefMap(scenario.rays_per_sector, scenario.max_range,
+                       tolerance=0.03 + 3.0 * noise)
     ts = env.reset()
     rows = []
     for _ in range(int(seconds / scenario.control_period)):
@@ -152,6 +153,24 @@ def test_tracks_follow_movers_seen_by_mujoco_rays(tmp_path, mover):
     assert len(pos_err) > 100
     assert max(pos_err) < 0.05
     assert np.percentile(vel_err, 95) < 0.10
+
+
+def test_a_slow_mover_seen_through_noise_stays_a_mover(tmp_path):
+    # 0.07 m/s, just over moving_speed: with 1 cm ranging noise the estimate dips under
+    # it now and then. Once a full window has shown it moving it stays a mover, so the
+    # planners do not take it for a still obstacle where it stands.
+    mover = {"center": (7.0, 4.0), "radius": 0.4, "motion": "linear", "speed": 0.07,
+             "heading_deg": 90.0}
+    _, rows = _watch(tmp_path, mover, 20.0, noise=0.01)
+    flags, speeds = [], []
+    for _, sensed, fixes, _, _ in rows:
+        if len(sensed.radii) == 1 and fixes[0] >= 6:
+            flags.append(bool(sensed.moving[0]))
+            speeds.append(float(np.linalg.norm(sensed.velocities[0])))
+    assert len(flags) > 200
+    assert min(speeds) < 0.05  # the noisy estimate does dip under the threshold
+    first = flags.index(True)
+    assert first < 20 and all(flags[first:])
 
 
 def test_a_hidden_mover_is_not_believed_until_a_ray_reaches_it(tmp_path):

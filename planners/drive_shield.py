@@ -1,0 +1,190 @@
+"""A velocity command the drive can take back: sent only if braking after it stays clear.
+
+The robot knows its own drive (its acceleration limit, the servo's time constant and
+the command latency; the realism keys of the scenario). A command is safe when the
+drive, taking the command already in flight for the latency, then this one for a
+control period, then a stop command until it has stopped, keeps the robot's disc
+``SHIELD_MARGIN`` clear of every still obstacle on the map, and when the command kept
+for ``MOVER_HOLD`` seconds keeps it as clear of the movers, each moving on along its
+estimated velocity (a stop does not save the robot from a mover). An unsafe command is
+replaced by the safe one nearest to it among turned and slowed versions of it (and
+the stop); if none is safe, by the one that keeps the most clearance. Under an
+instant drive the stop is immediate and the shield lets every command through that
+does not already overlap; under a lagging one it keeps a route change from carrying
+the robot into the obstacle it was passing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+#: Clearance (m) the braking trajectory must keep from the still obstacles.
+SHIELD_MARGIN = 0.01
+#: Integration step (s) of the drive's rollout.
+ROLLOUT_DT = 0.01
+#: Turns (degrees) of the wanted command the shield tries, nearest first.
+TURNS = (0.0, 20.0, -20.0, 40.0, -40.0, 60.0, -60.0, 90.0, -90.0, 120.0, -120.0,
+         150.0, -150.0, 180.0)
+#: Seconds a command is held against the movers' predicted motion (no stop after).
+MOVER_HOLD = 0.5
+#: Fractions of the wanted speed the shield tries.
+SPEEDS = (1.0, 0.5)
+
+
+@dataclass(frozen=True)
+class Drive:
+    """The robot's drive as the robot knows it.
+
+    Attributes:
+        max_accel: per-axis acceleration limit (m/s^2; inf: instant).
+        lag: velocity servo time constant (s): ``dv/dt = (u - v) / lag``, clipped.
+        latency: seconds from a decision to the command acting (the previous command
+            acts meanwhile).
+        period: control period (s).
+        max_speed: speed cap (m/s).
+    """
+
+    max_accel: float
+    lag: float
+    latency: float
+    period: float
+    max_speed: float
+
+
+def rollout(drive: Drive, velocity: np.ndarray, in_flight: np.ndarray,
+            commands: np.ndarray, hold: float | None = None) -> np.ndarray:
+    """Displacements of the robot under each candidate command, then a stop.
+
+    Args:
+        drive: the drive.
+        velocity: (2,) the robot's velocity now.
+        in_flight: (2,) the command acting during the latency.
+        commands: (K, 2) candidate commands, each held for one period.
+        hold: hold each command this long instead, with no stop after (s).
+
+    Returns:
+        (K, S, 2) displacement from the robot's position after each rollout step.
+    """
+    a = drive.max_accel if np.isfinite(drive.max_accel) else 1e9
+    lag = max(drive.lag, ROLLOUT_DT)
+    n_lat = int(round(drive.latency / ROLLOUT_DT))
+    if hold is None:
+        n_cmd = max(1, int(round(drive.period / ROLLOUT_DT)))
+        n_stop = int(np.ceil((drive.max_speed / a + 4.0 * lag) / ROLLOUT_DT))
+    else:
+        n_cmd, n_stop = max(1, int(round(hold / ROLLOUT_DT))), 0
+    return _rollout(np.asarray(velocity, dtype=float), np.asarray(in_flight, dtype=float),
+                    np.ascontiguousarray(commands, dtype=float), a, lag, n_lat, n_cmd,
+                    n_stop, ROLLOUT_DT)
+
+
+@numba.njit(cache=True)
+def _rollout(velocity: np.ndarray, in_flight: np.ndarray, commands: np.ndarray, accel: float,
+             lag: float, n_lat: int, n_cmd: int, n_stop: int, dt: float) -> np.ndarray:
+    """The drive integrated per axis: ``dv/dt = clip((u - v) / lag, -accel, accel)``."""
+    k = commands.shape[0]
+    steps = n_lat + n_cmd + n_stop
+    out = np.empty((k, steps, 2))
+    for c in range(k):
+        for ax in range(2):
+            v = velocity[ax]
+            x = 0.0
+            for s in range(steps):
+                if s < n_lat:
+                    u = in_flight[ax]
+                elif s < n_lat + n_cmd:
+                    u = commands[c, ax]
+                else:
+                    u = 0.0
+                dv = min(max((u - v) / lag, -accel), accel) * dt
+                x += (v + 0.5 * dv) * dt
+                v += dv
+                out[c, s, ax] = x
+    return out
+
+
+@numba.njit(cache=True)
+def _least_gaps(path: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+                velocities: np.ndarray, dt: float) -> np.ndarray:
+    """(K,) least ``distance - radius`` over each candidate's path and the obstacles."""
+    k, steps = path.shape[0], path.shape[1]
+    out = np.full(k, np.inf)
+    for c in range(k):
+        best = np.inf
+        for s in range(steps):
+            t = (s + 1) * dt
+            for j in range(len(radii)):
+                dx = path[c, s, 0] - centers[j, 0] - t * velocities[j, 0]
+                dy = path[c, s, 1] - centers[j, 1] - t * velocities[j, 1]
+                g = np.sqrt(dx * dx + dy * dy) - radii[j]
+                if g < best:
+                    best = g
+        out[c] = best
+    return out
+
+
+def candidates(wanted: np.ndarray, max_speed: float) -> np.ndarray:
+    """(K, 2) the wanted command first, then turned and slowed versions of it, then stop."""
+    speed = float(np.hypot(wanted[0], wanted[1]))
+    if speed <= 1e-9:
+        wanted, speed = np.array([max_speed, 0.0]), max_speed  # holding: any way out
+        first = [np.zeros(2)]
+    else:
+        first = [np.asarray(wanted, float)]
+    heading = np.arctan2(wanted[1], wanted[0])
+    turns = np.deg2rad(np.array(TURNS))
+    out = []
+    for f in SPEEDS:
+        ang = heading + turns
+        out.append(f * speed * np.stack([np.cos(ang), np.sin(ang)], axis=1))
+    return np.vstack([np.array(first), *out, np.zeros((1, 2))])
+
+
+def shield(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: np.ndarray,
+           wanted: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+           velocities: np.ndarray | None = None) -> np.ndarray:
+    """The wanted command if braking after it stays clear, else the nearest safe one.
+
+    Args:
+        drive: the robot's drive.
+        position: (2,) the robot's centre.
+        velocity: (2,) its velocity.
+        in_flight: (2,) the command acting until this one does.
+        wanted: (2,) the command the navigator wants.
+        centers: (N, 2) the map's obstacles.
+        radii: (N,) their radii (and margins) plus the robot's radius.
+        velocities: (N, 2) their velocities (default: all still); the ones with a
+            velocity are movers, judged along it.
+
+    Returns:
+        (2,) the command to send.
+    """
+    wanted = np.asarray(wanted, dtype=float)
+    if len(radii) == 0:
+        return wanted
+    cands = candidates(wanted, drive.max_speed)
+    centers = np.ascontiguousarray(centers, dtype=float)
+    radii = np.ascontiguousarray(radii, dtype=float)
+    velocities = (np.zeros_like(centers) if velocities is None
+                  else np.ascontiguousarray(velocities, dtype=float))
+    still = ~np.any(velocities != 0.0, axis=1)
+    gap = np.full(len(cands), np.inf)
+    if still.any():  # the command, then the stop: the still obstacles must stay clear
+        path = position + rollout(drive, velocity, in_flight, cands)  # (K, S, 2)
+        gap = _least_gaps(path, centers[still], radii[still], velocities[still], ROLLOUT_DT)
+    if (~still).any():  # the command kept for MOVER_HOLD: clear of the movers as predicted
+        path = position + rollout(drive, velocity, in_flight, cands, MOVER_HOLD)
+        gap = np.minimum(gap, _least_gaps(path, centers[~still], radii[~still],
+                                          velocities[~still], ROLLOUT_DT))
+    now = float((np.linalg.norm(centers - position, axis=1) - radii).min())
+    # Where the robot is already within the margin, not getting closer is safe enough.
+    need = min(SHIELD_MARGIN, now - 1e-6)
+    safe = np.flatnonzero(gap >= need)
+    if len(safe) and safe[0] == 0:
+        return wanted
+    if len(safe):
+        return cands[safe[np.argmin(np.linalg.norm(cands[safe] - wanted, axis=1))]]
+    return cands[int(np.argmax(gap))]
