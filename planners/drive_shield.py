@@ -126,6 +126,22 @@ def _least_gaps(path: np.ndarray, centers: np.ndarray, radii: np.ndarray,
     return out
 
 
+def _reach(drive: Drive, velocity: np.ndarray, in_flight: np.ndarray,
+           velocities: np.ndarray) -> float:
+    """A bound (m) on how much nearer any candidate's rollout can bring robot and obstacle.
+
+    Each axis's velocity stays between its value now and the commands', so the speed
+    stays under sqrt(2) times the largest of them; a mover goes on at its own speed.
+    """
+    a = drive.max_accel if np.isfinite(drive.max_accel) else 1e9
+    lag = max(drive.lag, ROLLOUT_DT)
+    stop = np.ceil((drive.max_speed / a + 4.0 * lag) / ROLLOUT_DT) * ROLLOUT_DT
+    span = drive.latency + max(drive.period + stop, MOVER_HOLD) + 2.0 * ROLLOUT_DT
+    speed = max(float(np.hypot(*velocity)), float(np.hypot(*in_flight)), drive.max_speed)
+    mover = float(np.sqrt((velocities ** 2).sum(axis=1)).max(initial=0.0))
+    return np.sqrt(2.0) * speed * span + mover * MOVER_HOLD
+
+
 def candidates(wanted: np.ndarray, max_speed: float) -> np.ndarray:
     """(K, 2) the wanted command first, then turned and slowed versions of it, then stop."""
     speed = float(np.hypot(wanted[0], wanted[1]))
@@ -165,11 +181,14 @@ def shield(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: 
     wanted = np.asarray(wanted, dtype=float)
     if len(radii) == 0:
         return wanted
-    cands = candidates(wanted, drive.max_speed)
     centers = np.ascontiguousarray(centers, dtype=float)
     radii = np.ascontiguousarray(radii, dtype=float)
     velocities = (np.zeros_like(centers) if velocities is None
                   else np.ascontiguousarray(velocities, dtype=float))
+    now = float((np.linalg.norm(centers - position, axis=1) - radii).min())
+    if now - _reach(drive, velocity, in_flight, velocities) > SHIELD_MARGIN:
+        return wanted  # nothing within reach of any candidate: every one is safe
+    cands = candidates(wanted, drive.max_speed)
     still = ~np.any(velocities != 0.0, axis=1)
     gap = np.full(len(cands), np.inf)
     if still.any():  # the command, then the stop: the still obstacles must stay clear
@@ -179,7 +198,6 @@ def shield(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: 
         path = position + rollout(drive, velocity, in_flight, cands, MOVER_HOLD)
         gap = np.minimum(gap, _least_gaps(path, centers[~still], radii[~still],
                                           velocities[~still], ROLLOUT_DT))
-    now = float((np.linalg.norm(centers - position, axis=1) - radii).min())
     # Where the robot is already within the margin, not getting closer is safe enough.
     need = min(SHIELD_MARGIN, now - 1e-6)
     safe = np.flatnonzero(gap >= need)
