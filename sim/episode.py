@@ -78,7 +78,8 @@ class Episode:
         log = self.task.log
         if not log.times:
             return np.zeros((0, 3))
-        return np.column_stack([np.array(log.times), np.array(log.positions)])
+        n = min(len(log.times), len(log.positions))  # a signal may land between the two
+        return np.column_stack([np.array(log.times[:n]), np.array(log.positions[:n])])
 
     def summary(self) -> dict[str, Any]:
         """The run summary of CONTRACT.md section 3 (plus extra fields)."""

@@ -107,11 +107,14 @@ class _Columns:
             self.fields.setdefault(k, []).append(np.asarray(v))
 
     def take(self) -> tuple[list[Any], dict[str, list[np.ndarray]]] | None:
-        if not self.times:
+        # A signal can stop the run inside add(): only ticks complete in every list go.
+        n = min([len(self.times), len(self.ticks)] + [len(v) for v in self.fields.values()])
+        if n == 0:
+            self.times, self.ticks, self.fields = [], [], {}
             return None
-        index = [rr.TimeColumn("sim_time", duration=np.array(self.times)),
-                 rr.TimeColumn("tick", sequence=np.array(self.ticks))]
-        fields = self.fields
+        index = [rr.TimeColumn("sim_time", duration=np.array(self.times[:n])),
+                 rr.TimeColumn("tick", sequence=np.array(self.ticks[:n]))]
+        fields = {k: v[:n] for k, v in self.fields.items()}
         self.times, self.ticks, self.fields = [], [], {}
         return index, fields
 
@@ -322,7 +325,9 @@ class RerunRecorder:
         """Send the buffered ticks and physics steps."""
         rec = self.rec
         log = self.episode.task.log
-        start, end = self._steps_sent, len(log.times)
+        # A signal can stop the run between a step's appends: only whole steps go.
+        start = self._steps_sent
+        end = min(len(log.times), len(log.positions), len(log.clearances))
         if end > start:
             times = np.array(log.times[start:end])
             pos = np.array(log.positions[start:end])

@@ -10,7 +10,7 @@ import pytest
 
 from sim.episode import run_loop, start_episode
 from sim.reading import RecordingError, read_recording
-from sim.recorder import RerunRecorder
+from sim.recorder import RerunRecorder, _Columns
 from tests.conftest import ROOT
 from tests.helpers import write_scenario
 from world.scenario import load_scenario
@@ -172,3 +172,16 @@ def test_decimated_recording_keeps_the_trajectory_and_drops_rays(tmp_path, dynam
     recorder.close(episode.summary())
     assert read_recording(thin)["trajectory"] == read_recording(full)["trajectory"]
     assert ray_rows(thin) * 9 < ray_rows(full) and thin.stat().st_size < full.stat().st_size
+
+
+def test_a_tick_cut_short_by_a_signal_is_left_out_of_the_columns():
+    # A signal can stop the run inside a tick's appends; the flush at close then sends
+    # only the ticks complete in every column (Rerun warns on columns of unequal length).
+    col = _Columns()
+    for k in range(3):
+        col.add(0.05 * k, k, positions=np.array([[k, 0.0]]))
+    col.times.append(0.15)  # the fourth tick's time, then the signal
+    index, fields = col.take()
+    assert len(fields["positions"]) == 3
+    assert [len(c.as_arrow_array()) for c in index] == [3, 3]
+    assert col.take() is None
