@@ -68,17 +68,22 @@ def rollout(drive: Drive, velocity: np.ndarray, in_flight: np.ndarray,
     Returns:
         (K, S, 2) displacement from the robot's position after each rollout step.
     """
-    a = drive.max_accel if np.isfinite(drive.max_accel) else 1e9
-    lag = max(drive.lag, ROLLOUT_DT)
-    n_lat = int(round(drive.latency / ROLLOUT_DT))
-    if hold is None:
-        n_cmd = max(1, int(round(drive.period / ROLLOUT_DT)))
-        n_stop = int(np.ceil((drive.max_speed / a + 4.0 * lag) / ROLLOUT_DT))
-    else:
-        n_cmd, n_stop = max(1, int(round(hold / ROLLOUT_DT))), 0
+    a, lag, n_lat, n_cmd, n_stop = _phases(drive, hold)
     return _rollout(np.asarray(velocity, dtype=float), np.asarray(in_flight, dtype=float),
                     np.ascontiguousarray(commands, dtype=float), a, lag, n_lat, n_cmd,
                     n_stop, ROLLOUT_DT)
+
+
+def _phases(drive: Drive, hold: float | None) -> tuple[float, float, int, int, int]:
+    """The rollout's acceleration, lag and its steps of latency, command and stop."""
+    a = drive.max_accel if np.isfinite(drive.max_accel) else 1e9
+    lag = max(drive.lag, ROLLOUT_DT)
+    n_lat = int(round(drive.latency / ROLLOUT_DT))
+    if hold is not None:
+        return a, lag, n_lat, max(1, int(round(hold / ROLLOUT_DT))), 0
+    n_cmd = max(1, int(round(drive.period / ROLLOUT_DT)))
+    n_stop = int(np.ceil((drive.max_speed / a + 4.0 * lag) / ROLLOUT_DT))
+    return a, lag, n_lat, n_cmd, n_stop
 
 
 @numba.njit(cache=True)
@@ -133,10 +138,9 @@ def _reach(drive: Drive, velocity: np.ndarray, in_flight: np.ndarray,
     Each axis's velocity stays between its value now and the commands', so the speed
     stays under sqrt(2) times the largest of them; a mover goes on at its own speed.
     """
-    a = drive.max_accel if np.isfinite(drive.max_accel) else 1e9
-    lag = max(drive.lag, ROLLOUT_DT)
-    stop = np.ceil((drive.max_speed / a + 4.0 * lag) / ROLLOUT_DT) * ROLLOUT_DT
-    span = drive.latency + max(drive.period + stop, MOVER_HOLD) + 2.0 * ROLLOUT_DT
+    _, _, n_lat, n_cmd, n_stop = _phases(drive, None)
+    n_hold = _phases(drive, MOVER_HOLD)[3]
+    span = (n_lat + max(n_cmd + n_stop, n_hold) + 2) * ROLLOUT_DT
     speed = max(float(np.hypot(*velocity)), float(np.hypot(*in_flight)), drive.max_speed)
     mover = float(np.sqrt((velocities ** 2).sum(axis=1)).max(initial=0.0))
     return np.sqrt(2.0) * speed * span + mover * MOVER_HOLD
