@@ -143,6 +143,9 @@ class MotionAwareNavigator(PathNavigator):
     for ``LOCAL_FOR`` seconds: PSO-MFB's next waypoints and Algorithm 2 as ``pso-mfb``
     uses them, which react tick by tick instead of predicting; then the routes are
     planned afresh from wherever it got to.
+
+    Every route pays the time the drive needs to turn onto it, and every command, from
+    whichever part decided it, passes the drive shield (:mod:`planners.drive_shield`).
     """
 
     def __init__(self, params: PlannerParams, config: NavigatorConfig,
@@ -172,6 +175,8 @@ class MotionAwareNavigator(PathNavigator):
         self._stall = (np.inf, 0.0)
         self._fresh_routes = False
         self._sent = np.zeros(2)
+        self.drive = Drive(config.max_accel, config.lag, config.latency,
+                           config.control_period, config.max_speed)
 
     def reset(self, start: np.ndarray) -> None:
         """Forget the path and the tracks."""
@@ -221,11 +226,10 @@ class MotionAwareNavigator(PathNavigator):
         if obs.velocity is None:
             return command
         m = self.map
-        c = self.config
-        drive = Drive(c.max_accel, c.lag, c.latency, c.control_period, c.max_speed)
-        u = shield(drive, np.asarray(obs.position, float), np.asarray(obs.velocity, float),
-                   self._sent, np.array([command.vx, command.vy]), m.centers,
-                   m.radii + m.margins + c.robot_radius, self._mover_velocities(obs))
+        u = shield(self.drive, np.asarray(obs.position, float),
+                   np.asarray(obs.velocity, float), self._sent,
+                   np.array([command.vx, command.vy]), m.centers,
+                   m.radii + m.margins + self.config.robot_radius, self._mover_velocities(obs))
         self._sent = u
         return Command(float(u[0]), float(u[1]))
 
