@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from perception.tracking import Track, cluster_rays, fit_circle
+from perception.tracking import Track, cluster_rays, fit_centre, fit_circle
 from psomfb.navigator import Observation, ObstacleMap
 from psomfb.sectors import ray_bearings
 
@@ -88,7 +88,8 @@ class BeliefMap:
     def __init__(self, rays_per_sector: int, max_range: float, tolerance: float = 0.03,
                  window: int = 6, associate: float = 0.4, forget: float = 1.0,
                  moving_speed: float = 0.05, settle_fixes: int = 12,
-                 still_speed: float = 0.02, gap: float = 0.25) -> None:
+                 still_speed: float = 0.02, gap: float = 0.25,
+                 known_radius: bool = False, latency: float = 0.0) -> None:
         """Create an empty belief.
 
         Args:
@@ -103,6 +104,13 @@ class BeliefMap:
             settle_fixes: fixes before a still track becomes a landmark.
             still_speed: a track slower than this over ``settle_fixes`` is still (m/s).
             gap: neighbouring hits farther apart than this belong to different obstacles.
+            known_radius: once a track has three fixes, fit its centre with the
+                median of its radii (:func:`perception.tracking.fit_centre`) instead of
+                freely: for noisy readings, where a free fit's centre slides along the
+                line of sight.
+            latency: the rangefinders' latency (s), from their data sheet: the rays
+                delivered now were taken this long ago, from where the robot was then
+                (its own past positions, remembered), and their fixes are dated then.
         """
         bearings = ray_bearings(rays_per_sector).ravel()
         self.dirs = np.stack([np.cos(bearings), np.sin(bearings)], axis=1)
@@ -116,6 +124,8 @@ class BeliefMap:
         self.settle_fixes = settle_fixes
         self.still_speed = still_speed
         self.gap = gap
+        self.known_radius = known_radius
+        self.latency = latency
         self.reset()
 
     def reset(self) -> None:
@@ -124,6 +134,17 @@ class BeliefMap:
         self.landmarks: list[Landmark] = []
         self.sensed = ObstacleMap.given(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=bool))
         self.sensed_fixes = np.zeros(0, dtype=int)
+        self._poses: list[tuple[float, np.ndarray]] = []
+
+    def _scan_pose(self, now: float, position: np.ndarray) -> tuple[float, np.ndarray]:
+        """When and from where the rays delivered now were taken (the latency back)."""
+        if self.latency <= 0.0:
+            return now, position
+        self._poses.append((now, position))
+        taken = now - self.latency
+        while len(self._poses) > 1 and self._poses[1][0] <= taken + 1e-9:
+            self._poses.pop(0)  # the pose at (or the last before) the scan is the first
+        return self._poses[0]
 
     # ------------------------------------------------------------------ per tick
 
@@ -136,8 +157,8 @@ class BeliefMap:
         Returns:
             The believed map: the prior, then the landmarks, then the live tracks.
         """
-        t = float(obs.time)
-        p = np.asarray(obs.position, dtype=float)
+        now = float(obs.time)
+        t, p = self._scan_pose(now, np.asarray(obs.position, dtype=float))
         ranges = np.asarray(obs.ray_ranges, dtype=float).ravel()
         hit = (ranges >= 0.0) & (ranges < self.max_range)
         pts = p + np.where(hit, ranges, 0.0)[:, None] * self.dirs
@@ -152,10 +173,10 @@ class BeliefMap:
             keep &= ~self._explained(pts, lc, lr)
             self._forget_contradicted(p, ranges, hit, lc, lr)
         fits = self._consistent(p, ranges, hit, self._fits(p, ranges, keep))
-        self._associate(t, fits)
+        self._associate(t, p, fits)
         self._settle(t)
-        self.tracks = [tr for tr in self.tracks if t - tr.times[-1] <= self.forget]
-        self.sensed = self._sensed_map(t)
+        self.tracks = [tr for tr in self.tracks if now - tr.times[-1] <= self.forget]
+        self.sensed = self._sensed_map(now)
         prior = ObstacleMap.given(prior_c, prior_r, obs.prior_moving)
         return _concat(prior, self.sensed)
 
@@ -176,8 +197,8 @@ class BeliefMap:
                               if not bad]
 
     def _fits(self, p: np.ndarray, ranges: np.ndarray, keep: np.ndarray
-              ) -> list[tuple[np.ndarray, float, float]]:
-        """(centre, radius, rms residual) of every circle the kept hits show."""
+              ) -> list[tuple[np.ndarray, float, float, np.ndarray]]:
+        """(centre, radius, rms residual, hit points) of every circle the kept hits show."""
         out = []
         stack = [pts for _, pts in cluster_rays(p, self.bearings, ranges, self.max_range,
                                                 self.gap, keep)]
@@ -194,12 +215,12 @@ class BeliefMap:
                 stack.extend([pts[:k + 1], pts[k:]])
                 continue
             if np.all(np.isfinite(centre)) and 0.01 < radius <= 3.0:
-                out.append((centre, radius, rms))
+                out.append((centre, radius, rms, pts))
         return out
 
     def _consistent(self, p: np.ndarray, ranges: np.ndarray, hit: np.ndarray,
-                    fits: list[tuple[np.ndarray, float, float]]
-                    ) -> list[tuple[np.ndarray, float, float]]:
+                    fits: list[tuple[np.ndarray, float, float, np.ndarray]]
+                    ) -> list[tuple[np.ndarray, float, float, np.ndarray]]:
         """The fits no two rays pass through, and that leave the robot outside.
 
         A circle fitted to a few hits of two surfaces can be far larger than either; the
@@ -216,7 +237,8 @@ class BeliefMap:
         outside = np.linalg.norm(centres - p, axis=1) > radii
         return [f for f, bad, out in zip(fits, through, outside, strict=True) if out and not bad]
 
-    def _associate(self, t: float, fits: list[tuple[np.ndarray, float, float]]) -> None:
+    def _associate(self, t: float, p: np.ndarray,
+                   fits: list[tuple[np.ndarray, float, float, np.ndarray]]) -> None:
         taken: set[int] = set()
         # Each track's predicted centre now and how far it may have gone: once per tick.
         ahead, allowance = [], []
@@ -225,7 +247,7 @@ class BeliefMap:
             age = t - tr.times[-1]
             ahead.append(tr.centres[-1] + v * age)
             allowance.append(self.associate + float(np.hypot(v[0], v[1])) * age)
-        for centre, radius, rms in fits:
+        for centre, radius, rms, pts in fits:
             best, best_d = -1, np.inf
             for i in range(len(ahead)):
                 if i in taken:
@@ -237,6 +259,10 @@ class BeliefMap:
                 self.tracks.append(BeliefTrack())
                 best = len(self.tracks) - 1
             tr = self.tracks[best]
+            if self.known_radius and len(tr.radii) >= 3:
+                known = _median(tr.radii[-self.window:])
+                centre = fit_centre(pts, known, p)
+                rms = float(np.sqrt(np.mean((np.linalg.norm(pts - centre, axis=1) - known) ** 2)))
             tr.times.append(t)
             tr.centres.append(centre)
             tr.radius = radius

@@ -47,6 +47,41 @@ def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
     return centre + mean, float(np.sqrt(max(centre @ centre - f, 0.0)))
 
 
+def fit_centre(points: np.ndarray, radius: float, viewpoint: np.ndarray,
+               iterations: int = 6) -> np.ndarray:
+    """Least-squares centre of a circle of known radius through points seen from a viewpoint.
+
+    With the radius known, a short noisy arc fixes the centre far better than a free fit
+    (whose centre slides along the line of sight with the radius). Gauss-Newton on
+    ``sum (|p_i - c| - radius)^2``, started ``radius`` beyond the points' centroid as
+    seen from ``viewpoint`` (the side the rays came from).
+
+    Args:
+        points: (K, 2), K >= 2, hits on the circle.
+        radius: the circle's radius (m).
+        viewpoint: (2,) where the rays came from (the robot).
+        iterations: Gauss-Newton steps.
+
+    Returns:
+        (2,) centre.
+    """
+    mean = points.sum(axis=0) / len(points)
+    look = mean - viewpoint
+    c = mean + radius * look / max(float(np.hypot(look[0], look[1])), 1e-9)
+    for _ in range(iterations):
+        diff = points - c
+        dist = np.maximum(np.hypot(diff[:, 0], diff[:, 1]), 1e-12)
+        u = diff / dist[:, None]  # -Jacobian of the residuals dist - radius
+        e = dist - radius
+        a, b, d = float(u[:, 0] @ u[:, 0]), float(u[:, 0] @ u[:, 1]), float(u[:, 1] @ u[:, 1])
+        g0, g1 = float(u[:, 0] @ e), float(u[:, 1] @ e)
+        det = a * d - b * b
+        if det <= 1e-12:
+            break
+        c = c + np.array([d * g0 - b * g1, a * g1 - b * g0]) / det
+    return c
+
+
 def clusters(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray, limit: float,
              gap: float = 0.25, keep: np.ndarray | None = None) -> list[np.ndarray]:
     """Hit points grouped by obstacle: runs of neighbouring rays with close hits.

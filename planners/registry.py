@@ -175,7 +175,8 @@ def is_ablation(name: str) -> bool:
 
 def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
                    rays_per_sector: int, perception: str = "all",
-                   max_range: float = 4.0, noise_std: float = 0.0) -> Navigator:
+                   max_range: float = 4.0, noise_std: float = 0.0,
+                   sensing_latency: float = 0.0) -> Navigator:
     """The navigator of the planner ``params.algorithm`` names.
 
     Args:
@@ -188,6 +189,8 @@ def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.rando
         max_range: the rangefinders' cutoff (m).
         noise_std: the rangefinders' noise (m), from their data sheet: the belief's
             tolerances and its velocity window grow with it.
+        sensing_latency: the rangefinders' latency (s), from their data sheet: the
+            belief places each scan where and when it was taken.
 
     Returns:
         The navigator (not yet reset).
@@ -208,5 +211,6 @@ def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.rando
         world = GivenMap()
     else:
         world = BeliefMap(rays_per_sector, max_range, tolerance=0.03 + 3.0 * noise_std,
-                          window=6 if noise_std == 0.0 else 15)
+                          window=6 if noise_std == 0.0 else 15,
+                          known_radius=noise_std > 0.0, latency=sensing_latency)
     return entry.build(params, config, rng, rays_per_sector, world)

@@ -40,7 +40,7 @@ def navigator_for(scenario: Scenario, rng: np.random.Generator) -> Navigator:
     )
     nav = make_navigator(scenario.planner, config, rng, scenario.rays_per_sector,
                          scenario.perception, scenario.max_range,
-                         scenario.realism.noise_std)
+                         scenario.realism.noise_std, scenario.realism.sensing_latency)
     nav.reset(scenario.start)
     return nav
 

@@ -222,3 +222,64 @@ def test_two_tracks_with_the_same_history_stay_two():
             ranges = np.where(hit, b - np.sqrt(np.maximum(disc, 0)), ranges)
         seen = tracker.update(0.05 * k, position, ranges.reshape(12, 9))
     assert len(seen) == 2 and len(tracker.tracks) == 2
+
+
+def _feed(tmp_path, obstacles, seconds, command, beliefs, extra=""):
+    """Drive the robot at a constant command; feed every belief MuJoCo's rays each tick.
+
+    Returns:
+        ``[(time, [sensed map per belief], [fixes per belief], true centres)]``.
+    """
+    path = write_scenario(tmp_path, start=(2.0, 5.0), goal=(9.0, 9.0), obstacles=obstacles,
+                          extra='[perception]\nprior = "none"\n' + extra)
+    scenario = load_scenario(path)
+    env, _ = make_environment(scenario)
+    ts = env.reset()
+    rows = []
+    for _ in range(int(seconds / scenario.control_period)):
+        obs = robot_observation(ts.observation)
+        for b in beliefs:
+            b.update(obs)
+        rows.append((obs.time, [b.sensed for b in beliefs], [b.sensed_fixes for b in beliefs],
+                     env.physics.obstacle_positions().copy()))
+        ts = env.step(np.asarray(command, dtype=float))
+    return scenario, rows
+
+
+def test_a_known_radius_places_a_noisy_mover_better_than_a_free_fit(tmp_path):
+    # 1 cm ranging noise on a 0.4 m mover seen from 2-3 m: a free circle fit's centre
+    # slides along the line of sight with its radius; with the track's radius known the
+    # centre is pinned. Both beliefs see the same rays.
+    mover = {"center": (4.5, 3.0), "radius": 0.4, "motion": "linear", "speed": 0.15,
+             "heading_deg": 90.0}
+    free = BeliefMap(9, 4.0, tolerance=0.06, window=15)
+    known = BeliefMap(9, 4.0, tolerance=0.06, window=15, known_radius=True)
+    _, rows = _feed(tmp_path, [mover], 20.0, (0.0, 0.0), [free, known],
+                    extra="[sensing]\nnoise_std = 0.01\n")
+    err = {0: [], 1: []}
+    for _, sensed, fixes, truth in rows:
+        for k in (0, 1):
+            if len(sensed[k].radii) == 1 and fixes[k][0] >= 15:
+                err[k].append(np.linalg.norm(sensed[k].centers[0] - truth[0]))
+    assert len(err[0]) > 200 and len(err[1]) > 200
+    assert np.median(err[1]) < 0.6 * np.median(err[0])
+    assert np.median(err[1]) < 0.015
+
+
+def test_delayed_rays_are_placed_where_the_robot_took_them(tmp_path):
+    # 50 ms sensing latency while driving at 0.5 m/s: the rays delivered now were taken
+    # 2.5 cm back. A belief told the latency places a still obstacle where it is; one
+    # that takes the rays from where the robot is now sees it 2.5 cm ahead.
+    obstacle = {"center": (6.0, 5.8), "radius": 0.5}
+    told = BeliefMap(9, 4.0, latency=0.05)
+    untold = BeliefMap(9, 4.0)
+    scenario, rows = _feed(tmp_path, [obstacle], 4.0, (0.5, 0.0), [told, untold],
+                           extra="[sensing]\nlatency = 0.05\n")
+    err = {0: [], 1: []}
+    for t, sensed, _, truth in rows:
+        for k in (0, 1):
+            if t > 1.0 and len(sensed[k].radii) == 1:
+                err[k].append(np.linalg.norm(sensed[k].centers[0] - truth[0]))
+    assert len(err[0]) > 30 and len(err[1]) > 30
+    assert np.median(err[0]) < 0.005
+    assert np.median(err[1]) > 0.02
