@@ -89,7 +89,7 @@ class BeliefMap:
                  window: int = 6, associate: float = 0.4, forget: float = 1.0,
                  moving_speed: float = 0.05, settle_fixes: int = 12,
                  still_speed: float = 0.02, gap: float = 0.25,
-                 known_radius: bool = False, latency: float = 0.0) -> None:
+                 noisy: bool = False, latency: float = 0.0) -> None:
         """Create an empty belief.
 
         Args:
@@ -104,10 +104,11 @@ class BeliefMap:
             settle_fixes: fixes before a still track becomes a landmark.
             still_speed: a track slower than this over ``settle_fixes`` is still (m/s).
             gap: neighbouring hits farther apart than this belong to different obstacles.
-            known_radius: once a track has three fixes, fit its centre with the
-                median of its radii (:func:`perception.tracking.fit_centre`) instead of
-                freely: for noisy readings, where a free fit's centre slides along the
-                line of sight.
+            noisy: the ranging is noisy (its data sheet gives a noise). Once a track
+                has three fixes its centre is fitted with the median of its radii
+                (:func:`perception.tracking.fit_centre`), not freely: a free fit's
+                centre slides along the line of sight. A track's first two fixes give
+                no velocity (their difference, a control period apart, is noise).
             latency: the rangefinders' latency (s), from their data sheet: the rays
                 delivered now were taken this long ago, from where the robot was then
                 (its own past positions, remembered), and their fixes are dated then.
@@ -124,7 +125,7 @@ class BeliefMap:
         self.settle_fixes = settle_fixes
         self.still_speed = still_speed
         self.gap = gap
-        self.known_radius = known_radius
+        self.noisy = noisy
         self.latency = latency
         self.reset()
 
@@ -259,7 +260,7 @@ class BeliefMap:
                 self.tracks.append(BeliefTrack())
                 best = len(self.tracks) - 1
             tr = self.tracks[best]
-            if self.known_radius and len(tr.radii) >= 3:
+            if self.noisy and len(tr.radii) >= 3:
                 known = _median(tr.radii[-self.window:])
                 centre = fit_centre(pts, known, p)
                 rms = float(np.sqrt(np.mean((np.linalg.norm(pts - centre, axis=1) - known) ** 2)))
@@ -308,6 +309,8 @@ class BeliefMap:
                 sv = noise / max(float(np.sqrt(((span - span.sum() / k) ** 2).sum())), 1e-3)
             else:
                 sv = 0.5  # velocity unknown: a generous allowance for its motion
+            if n < 3 and self.noisy:
+                v = np.zeros(2)  # two noisy fixes a control period apart: no velocity
             centres.append(tr.centres[-1] + v * age)
             radii.append(_median(tr.radii[-k:]))
             # A mover once a full window of fixes has shown it faster than moving_speed,

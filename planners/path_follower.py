@@ -243,7 +243,9 @@ class MotionAwareNavigator(PathNavigator):
         if self._previous is not None and self._previous[0] == obs.time:
             return self._velocities
         m = self.map
-        vel = np.array(m.velocities, dtype=float)
+        # Only the obstacles the map believes move have a velocity: a young track's
+        # estimate from a few noisy fixes is not a mover's.
+        vel = np.where(m.moving[:, None], np.asarray(m.velocities, dtype=float), 0.0)
         if self._previous is not None and isinstance(self.world, GivenMap):
             t0, c0 = self._previous
             dt = obs.time - t0

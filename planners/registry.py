@@ -212,5 +212,5 @@ def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.rando
     else:
         world = BeliefMap(rays_per_sector, max_range, tolerance=0.03 + 3.0 * noise_std,
                           window=6 if noise_std == 0.0 else 15,
-                          known_radius=noise_std > 0.0, latency=sensing_latency)
+                          noisy=noise_std > 0.0, latency=sensing_latency)
     return entry.build(params, config, rng, rays_per_sector, world)

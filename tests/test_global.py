@@ -185,3 +185,40 @@ def test_a_stalled_route_follower_hands_over_to_the_papers_navigator():
     assert min(local_ticks) >= STALL_AFTER - 1e-9
     # the paper's navigator drove only in its windows, and the routes resumed between
     assert len(local_ticks) <= nav.handovers * round(LOCAL_FOR / 0.05) + 1
+
+
+def test_the_shield_takes_no_velocity_from_an_obstacle_the_map_calls_still():
+    # A track the map calls still (too few fixes to show it moving) with a noisy
+    # velocity estimate pointing at the robot: the shield brakes for it where it stands
+    # and lets a command away from it pass; judged as a mover rushing in at 1 m/s, no
+    # command would be clear and the robot would be turned.
+    from planners.path_follower import MotionAwareNavigator
+    from psomfb.navigator import ObstacleMap
+
+    class OneTrack:
+        def __init__(self, moving):
+            self.moving = moving
+
+        def reset(self):
+            pass
+
+        def update(self, obs):
+            return ObstacleMap(np.array([[5.0, 6.0]]), np.array([0.4]),
+                               np.array([self.moving]), np.array([[0.0, -1.0]]),
+                               np.zeros(1))
+
+    config = NavigatorConfig(0.3, 0.8, 0.5, 0.05, 0.05, np.array([0.0, 0.0, 10.0, 10.0]),
+                             max_accel=1.0, lag=0.1, latency=0.05)
+    p, goal = np.array([5.0, 5.0]), np.array([9.0, 5.0])
+    sent = {}
+    for moving in (False, True):
+        nav = MotionAwareNavigator(PlannerParams(), config, np.random.default_rng(0),
+                                   GlobalPlanner(PlannerParams(), np.random.default_rng(0),
+                                                 0.5, 1.0), world=OneTrack(moving))
+        nav.reset(p)
+        obs = Observation(0.0, p.copy(), goal, np.zeros((0, 2)), np.zeros(0),
+                          np.zeros(0, bool), np.zeros(12, bool), np.full(12, np.inf),
+                          velocity=np.zeros(2))
+        sent[moving] = nav.act(obs).as_array()
+    assert np.allclose(sent[False], [0.5, 0.0])  # straight to the goal, unshielded
+    assert not np.allclose(sent[True], [0.5, 0.0])  # a believed mover does turn it

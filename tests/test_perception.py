@@ -253,7 +253,7 @@ def test_a_known_radius_places_a_noisy_mover_better_than_a_free_fit(tmp_path):
     mover = {"center": (4.5, 3.0), "radius": 0.4, "motion": "linear", "speed": 0.15,
              "heading_deg": 90.0}
     free = BeliefMap(9, 4.0, tolerance=0.06, window=15)
-    known = BeliefMap(9, 4.0, tolerance=0.06, window=15, known_radius=True)
+    known = BeliefMap(9, 4.0, tolerance=0.06, window=15, noisy=True)
     _, rows = _feed(tmp_path, [mover], 20.0, (0.0, 0.0), [free, known],
                     extra="[sensing]\nnoise_std = 0.01\n")
     err = {0: [], 1: []}
@@ -283,3 +283,23 @@ def test_delayed_rays_are_placed_where_the_robot_took_them(tmp_path):
     assert len(err[0]) > 30 and len(err[1]) > 30
     assert np.median(err[0]) < 0.005
     assert np.median(err[1]) > 0.02
+
+
+def test_with_noisy_ranging_a_track_two_fixes_old_has_no_velocity(tmp_path):
+    # A still obstacle just come into view through 1 cm noise: the difference of its
+    # first two fits, 50 ms apart, is a velocity of noise (a phantom rushing about);
+    # the noisy belief reports none until a third fix, while still calling it a
+    # possible mover.
+    obstacle = {"center": (4.6, 5.0), "radius": 0.4}
+    noisy = BeliefMap(9, 4.0, tolerance=0.06, window=15, noisy=True)
+    _, rows = _feed(tmp_path, [obstacle], 0.5, (0.0, 0.0), [noisy],
+                    extra="[sensing]\nnoise_std = 0.01\n")
+    young = [(sensed[0], fixes[0]) for _, sensed, fixes, _ in rows
+             if len(sensed[0].radii) == 1 and fixes[0][0] == 2]
+    assert young, "the obstacle was never a two-fix track: the test shows nothing"
+    sensed, _ = young[0]
+    assert sensed.moving[0] and np.array_equal(sensed.velocities[0], np.zeros(2))
+    raw = noisy.tracks[0]
+    # what the two fixes alone would have said
+    two = (raw.centres[1] - raw.centres[0]) / (raw.times[1] - raw.times[0])
+    assert np.linalg.norm(two) > 0.05
