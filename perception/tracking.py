@@ -1,10 +1,11 @@
-"""Obstacle tracks from rangefinder readings alone: circle fits and velocity estimates.
+"""The pieces of tracking obstacles from rangefinder readings alone.
 
-Each control tick the rays' hits (robot centre + range along each ray's bearing) are
-split into clusters of neighbouring rays, a circle is fitted to each cluster
-(algebraic least squares), and circles are associated with the previous tick's tracks
-by nearest centre. A track's velocity is the least-squares slope of its centre over its
-last ``window`` fixes. Nothing here reads the simulator's state.
+The rays' hits (robot centre + range along each ray's bearing) grouped into clusters
+of neighbouring rays (:func:`cluster_rays`), a circle fitted to a cluster (algebraic
+least squares, :func:`fit_circle`, or with its radius known, :func:`fit_centre`), and a
+track of fixes whose velocity is the least-squares slope of its centre over its last
+fixes (:class:`Track`). :mod:`perception.belief` puts them together. Nothing here
+reads the simulator's state.
 """
 
 from __future__ import annotations
@@ -12,8 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from psomfb.sectors import ray_bearings
 
 
 def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
@@ -82,8 +81,9 @@ def fit_centre(points: np.ndarray, radius: float, viewpoint: np.ndarray,
     return c
 
 
-def clusters(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray, limit: float,
-             gap: float = 0.25, keep: np.ndarray | None = None) -> list[np.ndarray]:
+def cluster_rays(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray,
+                 limit: float, gap: float = 0.25, keep: np.ndarray | None = None
+                 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """Hit points grouped by obstacle: runs of neighbouring rays with close hits.
 
     Args:
@@ -93,17 +93,6 @@ def clusters(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray, lim
         limit: hits at or beyond this range are ignored.
         gap: neighbouring hits farther apart than this start a new cluster.
         keep: (R,) optional mask of the rays to use.
-
-    Returns:
-        (K_i, 2) hit points of each cluster.
-    """
-    return [pts for _, pts in cluster_rays(position, bearings, ranges, limit, gap, keep)]
-
-
-def cluster_rays(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray,
-                 limit: float, gap: float = 0.25, keep: np.ndarray | None = None
-                 ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Like :func:`clusters`, with each cluster's ray indices.
 
     Returns:
         ``(ray indices, (K_i, 2) hit points)`` of each cluster.
@@ -162,59 +151,3 @@ class Track:
             self._velocities.clear()
         self._velocities[key] = v
         return v.copy()
-
-
-class ObstacleTracker:
-    """Tracks of the obstacles the rangefinders see, with their velocities."""
-
-    def __init__(self, rays_per_sector: int, limit: float, window: int = 6,
-                 associate: float = 0.4, forget: float = 0.5) -> None:
-        """Create a tracker.
-
-        Args:
-            rays_per_sector: the fan's N.
-            limit: detection range from the robot centre (``r_MR + SR``).
-            window: fixes used for the velocity.
-            associate: a fix joins the track whose last centre is within this (m).
-            forget: a track not seen for this long (s) is dropped.
-        """
-        self.bearings = ray_bearings(rays_per_sector).ravel()
-        self.limit = limit
-        self.window = window
-        self.associate = associate
-        self.forget = forget
-        self.tracks: list[Track] = []
-
-    def update(self, time: float, position: np.ndarray, ray_ranges: np.ndarray) -> list[Track]:
-        """Add one tick's readings.
-
-        Args:
-            time: simulated time (s).
-            position: (2,) robot centre.
-            ray_ranges: (12, N) readings.
-
-        Returns:
-            The tracks seen at this tick.
-        """
-        seen = []
-        for pts in clusters(position, self.bearings, np.asarray(ray_ranges).ravel(),
-                            self.limit):
-            if len(pts) < 3:
-                continue
-            centre, radius = fit_circle(pts)
-            if not np.all(np.isfinite(centre)) or radius > 3.0:
-                continue
-            best, best_d = None, self.associate
-            for tr in self.tracks:
-                d = float(np.linalg.norm(tr.centres[-1] - centre))
-                if d < best_d and tr not in seen:
-                    best, best_d = tr, d
-            if best is None:
-                best = Track()
-                self.tracks.append(best)
-            best.times.append(time)
-            best.centres.append(centre)
-            best.radius = radius
-            seen.append(best)
-        self.tracks = [tr for tr in self.tracks if time - tr.times[-1] <= self.forget]
-        return seen

@@ -6,7 +6,6 @@ import time
 
 import numpy as np
 
-from perception.tracking import ObstacleTracker
 from planners.drive_shield import Drive, shield
 from planners.global_path import GlobalPlanner, Movers, PathPlanner, mover_clearance
 from psomfb.local_search import Obstacles, Repairer
@@ -134,9 +133,9 @@ class MotionAwareNavigator(PathNavigator):
     static map cuts the next leg. ODA
     (Algorithm 2) engages when a mover's closest approach, at the present relative
     velocity, comes within ``TTC_HORIZON`` seconds and ``r_MR + oda_margin / 2``;
-    its free gaps then count only if the move to them keeps clear of every tracked
-    obstacle extrapolated along its velocity (:mod:`perception.tracking`) and of the
-    map's still obstacles (a sector free within SR may still end in one).
+    its free gaps then count only if the move to them keeps clear of the map's movers
+    extrapolated along their estimated velocities and of its still obstacles (a sector
+    free within SR may still end in one).
 
     Where the routes make no progress for ``STALL_AFTER`` seconds (movers circling the
     robot can keep every route and wait failing in turn), the paper's navigator drives
@@ -149,7 +148,7 @@ class MotionAwareNavigator(PathNavigator):
     """
 
     def __init__(self, params: PlannerParams, config: NavigatorConfig,
-                 rng: np.random.Generator, planner: GlobalPlanner, rays_per_sector: int = 9,
+                 rng: np.random.Generator, planner: GlobalPlanner,
                  horizon_steps: int = 8, world: WorldModel | None = None) -> None:
         """Create the navigator (see :class:`PathNavigator`).
 
@@ -158,14 +157,11 @@ class MotionAwareNavigator(PathNavigator):
             config: robot and arena.
             rng: random generator.
             planner: the global path planner.
-            rays_per_sector: the rangefinder fan's N (for the tracker).
             horizon_steps: samples along each candidate move.
             world: the world model (default: the prior map as given).
         """
         super().__init__(params, config, rng, planner, world)
         self.global_planner = planner
-        self.tracker = ObstacleTracker(rays_per_sector,
-                                       config.robot_radius + config.sensing_range)
         self.horizon_steps = horizon_steps
         self.hold_until = -np.inf
         self._previous: tuple[float, np.ndarray] | None = None
@@ -181,7 +177,6 @@ class MotionAwareNavigator(PathNavigator):
     def reset(self, start: np.ndarray) -> None:
         """Forget the path and the tracks."""
         super().reset(start)
-        self.tracker.tracks = []
         self.global_planner.evaluations = 0
         self.hold_until = -np.inf
         self._previous = None
@@ -219,9 +214,7 @@ class MotionAwareNavigator(PathNavigator):
             self._fresh_routes = True
 
     def act(self, obs: Observation) -> Command:
-        """Update the tracks from the rays, decide as a path follower, shield the command."""
-        if obs.ray_ranges is not None:
-            self.tracker.update(obs.time, obs.position, obs.ray_ranges)
+        """Decide as a path follower, shield the command."""
         command = super().act(obs)
         if obs.velocity is None:
             return command
@@ -328,19 +321,14 @@ class MotionAwareNavigator(PathNavigator):
         avoidance = super()._avoid(obs)
         if self._local(obs):
             return avoidance
-        tracks = [t for t in self.tracker.tracks if t.times and t.times[-1] >= obs.time - 1e-9]
         m = self.map
-        still = ~m.moving
-        if not tracks and not still.any():
+        if not len(m.radii):
             return avoidance
         p = np.asarray(obs.position, dtype=float)
-        # The tracked obstacles move as they have moved; the map's still obstacles stay.
-        centres = np.array([t.centres[-1] for t in tracks] + list(m.centers[still]),
-                           dtype=float).reshape(-1, 2)
-        radii = np.array([t.radius for t in tracks] + list((m.radii + m.margins)[still]),
-                         dtype=float)
-        vel = np.array([t.velocity(self.tracker.window) for t in tracks]
-                       + [np.zeros(2)] * int(still.sum()), dtype=float).reshape(-1, 2)
+        # The map's movers move along their estimated velocities; its still obstacles stay.
+        centres = m.centers
+        radii = m.radii + m.margins
+        vel = np.where(m.moving[:, None], self._mover_velocities(obs), 0.0)
         need = radii + self.config.robot_radius + self.params.oda_margin
         psi = gap_angles()
         ends = p + avoidance.step * np.stack([np.cos(psi), np.sin(psi)], axis=1)  # (12, 2)

@@ -103,7 +103,7 @@ def _global(params: PlannerParams, config: NavigatorConfig, rng: np.random.Gener
             rays_per_sector: int, world: WorldModel) -> Navigator:
     return MotionAwareNavigator(params, config, rng,
                                 GlobalPlanner(params, rng, config.max_speed, config.max_accel),
-                                rays_per_sector, world=world)
+                                world=world)
 
 
 def _straight(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,

@@ -5,7 +5,7 @@ world frame (the robot never turns, Assumption 4): sector ``S_i = [30 (i - 1), 3
 degrees, i = 1..12; arrays are 0-based, so index k holds ``S_{k+1}``. The testbed's
 rangefinders sample each sector with N rays at evenly spaced bearings. This module is
 the one definition of that layout: the MuJoCo scene builder places its ray sites by it,
-the paper's geometric sensors use its sectors, and the obstacle tracker reads rays by it.
+the paper's geometric sensors use its sectors, and the belief map reads rays by it.
 """
 
 from __future__ import annotations

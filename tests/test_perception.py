@@ -206,9 +206,7 @@ def test_paper_static_scene_with_no_prior(static_scenario):
 def test_two_tracks_with_the_same_history_stay_two():
     # two movers seen on the same ticks: tracks compare by identity (a value comparison
     # of their centre arrays used to raise)
-    from perception.tracking import ObstacleTracker
-
-    tracker = ObstacleTracker(9, 3.0)
+    belief = BeliefMap(9, 3.0)
     bearings = ray_bearings(9).ravel()
     for k in range(4):
         position = np.zeros(2)
@@ -220,8 +218,11 @@ def test_two_tracks_with_the_same_history_stay_two():
             disc = b ** 2 - c
             hit = (disc > 0) & (b > 0)
             ranges = np.where(hit, b - np.sqrt(np.maximum(disc, 0)), ranges)
-        seen = tracker.update(0.05 * k, position, ranges.reshape(12, 9))
-    assert len(seen) == 2 and len(tracker.tracks) == 2
+        obs = Observation(0.05 * k, position, np.array([9.0, 9.0]), np.zeros((0, 2)),
+                          np.zeros(0), np.zeros(0, bool), np.zeros(12, bool),
+                          np.full(12, np.inf), ray_ranges=ranges.reshape(12, 9))
+        belief.update(obs)
+    assert len(belief.tracks) == 2 and all(len(tr.times) == 4 for tr in belief.tracks)
 
 
 def _feed(tmp_path, obstacles, seconds, command, beliefs, extra=""):

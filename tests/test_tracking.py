@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 
-from perception.tracking import ObstacleTracker, fit_circle
+from perception.belief import BeliefMap
+from perception.tracking import fit_circle
 from sim.episode import make_environment
+from sim.navigation import robot_observation
 from tests.helpers import write_scenario
 from world.scenario import load_scenario
 
@@ -25,15 +27,14 @@ def test_linear_obstacle_velocity_from_rangefinders_within_ten_percent(tmp_path,
                           obstacles=[{"center": tuple(start), "radius": 0.3, "motion": "linear",
                                       "speed": speed, "heading_deg": heading}])
     scenario = load_scenario(path)
-    env, task = make_environment(scenario)
+    env, _ = make_environment(scenario)
     ts = env.reset()
-    tracker = ObstacleTracker(scenario.rays_per_sector, task.detect_limit)
+    belief = BeliefMap(scenario.rays_per_sector, scenario.max_range)
     estimates = []
     for _ in range(int(16.0 / scenario.control_period)):
-        obs = ts.observation
-        seen = tracker.update(float(obs["time"]), obs["position"], obs["ray_ranges"])
-        if seen and len(seen[0].times) >= 6:
-            estimates.append(seen[0].velocity(6))
+        belief.update(robot_observation(ts.observation))
+        if len(belief.sensed.radii) == 1 and belief.sensed_fixes[0] >= 6:
+            estimates.append(belief.sensed.velocities[0])
         ts = env.step(np.zeros(2))
     assert len(estimates) > 10
     truth = speed * np.array([np.cos(h), np.sin(h)])
