@@ -107,8 +107,8 @@ class BeliefMap:
             noisy: the ranging is noisy (its data sheet gives a noise). Once a track
                 has three fixes its centre is fitted with the median of its radii
                 (:func:`perception.tracking.fit_centre`), not freely: a free fit's
-                centre slides along the line of sight. A track's first two fixes give
-                no velocity (their difference, a control period apart, is noise).
+                centre slides along the line of sight. Only a track a full window has
+                shown moving has a velocity (the slope of fewer noisy fits is noise).
             latency: the rangefinders' latency (s), from their data sheet: the rays
                 delivered now were taken this long ago, from where the robot was then
                 (its own past positions, remembered), and their fixes are dated then.
@@ -309,15 +309,19 @@ class BeliefMap:
                 sv = noise / max(float(np.sqrt(((span - span.sum() / k) ** 2).sum())), 1e-3)
             else:
                 sv = 0.5  # velocity unknown: a generous allowance for its motion
-            if n < 3 and self.noisy:
-                v = np.zeros(2)  # two noisy fixes a control period apart: no velocity
-            centres.append(tr.centres[-1] + v * age)
-            radii.append(_median(tr.radii[-k:]))
             # A mover once a full window of fixes has shown it faster than moving_speed,
             # and from then on: a slow one's noisy estimate dipping under the threshold
             # does not make it still. Before (3 to window - 1 fixes) the short baseline's
             # estimate is not trusted and the track stands where it was seen.
             tr.moved |= n >= self.window and float(np.linalg.norm(v)) > self.moving_speed
+            if self.noisy and not tr.moved:
+                # Through noisy ranging only a track shown to move has a velocity: the
+                # slope of a few fits (two a control period apart, or a few of a
+                # cluster half another obstacle's) is noise, and extrapolated while
+                # the track is unseen it would carry a phantom anywhere.
+                v = np.zeros(2)
+            centres.append(tr.centres[-1] + v * age)
+            radii.append(_median(tr.radii[-k:]))
             moving.append(n < 3 or tr.moved)
             vel.append(v)
             margin.append(min(noise + sv * (age + 0.05), 0.5))

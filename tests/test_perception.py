@@ -304,3 +304,28 @@ def test_with_noisy_ranging_a_track_two_fixes_old_has_no_velocity(tmp_path):
     # what the two fixes alone would have said
     two = (raw.centres[1] - raw.centres[0]) / (raw.times[1] - raw.times[0])
     assert np.linalg.norm(two) > 0.05
+
+
+def test_through_noise_an_unseen_young_track_stands_where_it_was_seen():
+    # Four fixes of a circle that seems to jump 5 cm a tick (a noisy fit, or a cluster
+    # half another obstacle's), then no ray reaches it: the noisy belief keeps it where
+    # it was last seen instead of carrying it along the jumps' slope (the phantom that
+    # ran into a robot at 1 m/s); told the ranging is clean, the slope is a velocity.
+    bearings = ray_bearings(9).ravel()
+    beliefs = [BeliefMap(9, 3.0, tolerance=0.06, window=15, noisy=True), BeliefMap(9, 3.0)]
+    for k in range(14):
+        centre = np.array([1.5, 0.05 * min(k, 3)])
+        rel = centre
+        b = np.cos(bearings) * rel[0] + np.sin(bearings) * rel[1]
+        disc = b ** 2 - (rel @ rel - 0.3 ** 2)
+        seen = (disc > 0) & (b > 0) & (k < 4)
+        ranges = np.where(seen, b - np.sqrt(np.maximum(disc, 0)), -1.0)
+        obs = Observation(0.05 * k, np.zeros(2), np.array([9.0, 9.0]), np.zeros((0, 2)),
+                          np.zeros(0), np.zeros(0, bool), np.zeros(12, bool),
+                          np.full(12, np.inf), ray_ranges=ranges.reshape(12, 9))
+        for belief in beliefs:
+            belief.update(obs)
+    noisy, clean = (b.sensed for b in beliefs)
+    assert len(noisy.radii) == 1 and len(clean.radii) == 1
+    assert np.allclose(noisy.centers[0], [1.5, 0.15], atol=1e-6)
+    assert noisy.centers[0][1] < clean.centers[0][1] - 0.3  # ten ticks of 1 m/s, unseen
