@@ -18,6 +18,11 @@ pass through where it was believed to be (a contradiction). Moving tracks are
 forgotten when unseen for ``forget`` seconds; meanwhile they are extrapolated along
 their velocity, with a margin that grows with the estimate's uncertainty.
 
+The belief knows its rangefinders' data sheet, not the noise drawn: with noisy ranging
+a track's centre is fitted with its known (median) radius once it has three fixes, and
+only a track a full window has shown moving has a velocity; with sensing latency each
+scan is cast from the robot's pose when it was taken and its fixes are dated then.
+
 Nothing here reads the simulator's state.
 """
 
