@@ -75,6 +75,11 @@ def _median(values: list[float]) -> float:
     return float(v[m]) if len(v) % 2 else float((v[m - 1] + v[m]) / 2.0)
 
 
+def _rms(pts: np.ndarray, centre: np.ndarray, radius: float) -> float:
+    """RMS distance (m) of hit points to a circle."""
+    return float(np.sqrt(np.mean((np.linalg.norm(pts - centre, axis=1) - radius) ** 2)))
+
+
 def _ray_circle_entry(origin: np.ndarray, dirs: np.ndarray, centres: np.ndarray,
                       radii: np.ndarray) -> np.ndarray:
     """(R, L) distance along each ray to where it enters each circle (inf: misses)."""
@@ -213,7 +218,7 @@ class BeliefMap:
             if len(pts) < 3:
                 continue
             centre, radius = fit_circle(pts)
-            rms = float(np.sqrt(np.mean((np.linalg.norm(pts - centre, axis=1) - radius) ** 2)))
+            rms = _rms(pts, centre, radius)
             if rms > self.tolerance / 2 and len(pts) >= 6:
                 # Two surfaces side by side: split where they meet, the farthest interior hit.
                 d = np.linalg.norm(pts - p, axis=1)
@@ -268,7 +273,7 @@ class BeliefMap:
             if self.noisy and len(tr.radii) >= 3:
                 known = _median(tr.radii[-self.window:])
                 centre = fit_centre(pts, known, p)
-                rms = float(np.sqrt(np.mean((np.linalg.norm(pts - centre, axis=1) - known) ** 2)))
+                rms = _rms(pts, centre, known)
             tr.times.append(t)
             tr.centres.append(centre)
             tr.radius = radius
@@ -317,7 +322,7 @@ class BeliefMap:
             # A mover once a full window of fixes has shown it faster than moving_speed,
             # and from then on: a slow one's noisy estimate dipping under the threshold
             # does not make it still. Before (3 to window - 1 fixes) the short baseline's
-            # estimate is not trusted and the track stands where it was seen.
+            # estimate is not trusted to call it a mover: the planners treat it as still.
             tr.moved |= n >= self.window and float(np.linalg.norm(v)) > self.moving_speed
             if self.noisy and not tr.moved:
                 # Through noisy ranging only a track shown to move has a velocity: the

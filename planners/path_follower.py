@@ -328,7 +328,7 @@ class MotionAwareNavigator(PathNavigator):
         # The map's movers move along their estimated velocities; its still obstacles stay.
         centres = m.centers
         radii = m.radii + m.margins
-        vel = np.where(m.moving[:, None], self._mover_velocities(obs), 0.0)
+        vel = self._mover_velocities(obs)  # zero for the still ones
         need = radii + self.config.robot_radius + self.params.oda_margin
         psi = gap_angles()
         ends = p + avoidance.step * np.stack([np.cos(psi), np.sin(psi)], axis=1)  # (12, 2)
