@@ -28,11 +28,13 @@ Nothing here reads the simulator's state.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from perception.tracking import Track, cluster_rays, fit_centre, fit_circle
+from perception.scan import scan_fits
+from perception.tracking import Track, circle_rms, fit_centre
 from psomfb.navigator import Observation, ObstacleMap
 from psomfb.sectors import ray_bearings
 
@@ -73,23 +75,6 @@ def _median(values: list[float]) -> float:
     v = sorted(values)
     m = len(v) // 2
     return float(v[m]) if len(v) % 2 else float((v[m - 1] + v[m]) / 2.0)
-
-
-def _rms(pts: np.ndarray, centre: np.ndarray, radius: float) -> float:
-    """RMS distance (m) of hit points to a circle."""
-    return float(np.sqrt(np.mean((np.linalg.norm(pts - centre, axis=1) - radius) ** 2)))
-
-
-def _ray_circle_entry(origin: np.ndarray, dirs: np.ndarray, centres: np.ndarray,
-                      radii: np.ndarray) -> np.ndarray:
-    """(R, L) distance along each ray to where it enters each circle (inf: misses)."""
-    rel = centres - origin  # (L, 2)
-    b = dirs @ rel.T  # (R, L)
-    c = (rel ** 2).sum(axis=1) - radii ** 2  # (L,)
-    disc = b ** 2 - c
-    root = np.sqrt(np.maximum(disc, 0.0))
-    entry = b - root
-    return np.where((disc > 0.0) & (entry > 0.0) & (c > 0.0), entry, np.inf)
 
 
 class BeliefMap:
@@ -171,82 +156,27 @@ class BeliefMap:
         now = float(obs.time)
         t, p = self._scan_pose(now, np.asarray(obs.position, dtype=float))
         ranges = np.asarray(obs.ray_ranges, dtype=float).ravel()
-        hit = (ranges >= 0.0) & (ranges < self.max_range)
-        pts = p + np.where(hit, ranges, 0.0)[:, None] * self.dirs
         prior_c = np.asarray(obs.prior_centers, dtype=float).reshape(-1, 2)
         prior_r = np.asarray(obs.prior_radii, dtype=float).reshape(-1)
-        keep = hit.copy()
-        if len(prior_r) and hit.any():
-            keep &= ~self._explained(pts, prior_c, prior_r)
         if self.landmarks:
-            lc = np.array([lm.centre for lm in self.landmarks])
-            lr = np.array([lm.radius for lm in self.landmarks])
-            keep &= ~self._explained(pts, lc, lr)
-            self._forget_contradicted(p, ranges, hit, lc, lr)
-        fits = self._consistent(p, ranges, hit, self._fits(p, ranges, keep))
+            known_c = np.vstack([prior_c] + [lm.centre[None] for lm in self.landmarks])
+            known_r = np.concatenate([prior_r, [lm.radius for lm in self.landmarks]])
+        else:
+            known_c, known_r = prior_c, prior_r
+        contradicted, centres, radii, rms, first, count, points = scan_fits(
+            p, self.dirs, ranges, self.max_range, self.gap, self.tolerance,
+            np.ascontiguousarray(known_c), np.ascontiguousarray(known_r), len(self.landmarks))
+        if contradicted.any():  # rays pass through them: not (or no longer) there
+            self.landmarks = [lm for lm, bad in zip(self.landmarks, contradicted, strict=True)
+                              if not bad]
+        fits = [(centres[i], float(radii[i]), float(rms[i]),
+                 points[first[i]:first[i] + count[i]]) for i in range(len(radii))]
         self._associate(t, p, fits)
         self._settle(t)
         self.tracks = [tr for tr in self.tracks if now - tr.times[-1] <= self.forget]
         self.sensed = self._sensed_map(now)
         prior = ObstacleMap.given(prior_c, prior_r, obs.prior_moving)
         return _concat(prior, self.sensed)
-
-    def _explained(self, pts: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-        """(R,) True where a hit lies on one of the circles' surfaces."""
-        d = np.linalg.norm(pts[:, None, :] - centres[None], axis=2) - radii[None]
-        return (np.abs(d) <= self.tolerance).any(axis=1)
-
-    def _forget_contradicted(self, p: np.ndarray, ranges: np.ndarray, hit: np.ndarray,
-                             centres: np.ndarray, radii: np.ndarray) -> None:
-        """Drop landmarks that rays pass through: the obstacle is not (or no longer) there."""
-        entry = _ray_circle_entry(p, self.dirs, centres, radii)  # (R, L)
-        reach = entry < self.max_range - self.tolerance
-        beyond = np.where(hit, ranges, np.inf)[:, None] > entry + self.tolerance
-        contradicted = (reach & beyond).sum(axis=0) >= 2
-        if contradicted.any():
-            self.landmarks = [lm for lm, bad in zip(self.landmarks, contradicted, strict=True)
-                              if not bad]
-
-    def _fits(self, p: np.ndarray, ranges: np.ndarray, keep: np.ndarray
-              ) -> list[tuple[np.ndarray, float, float, np.ndarray]]:
-        """(centre, radius, rms residual, hit points) of every circle the kept hits show."""
-        out = []
-        stack = [pts for _, pts in cluster_rays(p, self.bearings, ranges, self.max_range,
-                                                self.gap, keep)]
-        while stack:
-            pts = stack.pop()
-            if len(pts) < 3:
-                continue
-            centre, radius = fit_circle(pts)
-            rms = _rms(pts, centre, radius)
-            if rms > self.tolerance / 2 and len(pts) >= 6:
-                # Two surfaces side by side: split where they meet, the farthest interior hit.
-                d = np.linalg.norm(pts - p, axis=1)
-                k = 2 + int(np.argmax(d[2:-2]))
-                stack.extend([pts[:k + 1], pts[k:]])
-                continue
-            if np.all(np.isfinite(centre)) and 0.01 < radius <= 3.0:
-                out.append((centre, radius, rms, pts))
-        return out
-
-    def _consistent(self, p: np.ndarray, ranges: np.ndarray, hit: np.ndarray,
-                    fits: list[tuple[np.ndarray, float, float, np.ndarray]]
-                    ) -> list[tuple[np.ndarray, float, float, np.ndarray]]:
-        """The fits no two rays pass through, and that leave the robot outside.
-
-        A circle fitted to a few hits of two surfaces can be far larger than either; the
-        rays of the same tick that run on through it show it is not there.
-        """
-        if not fits:
-            return fits
-        centres = np.array([f[0] for f in fits])
-        radii = np.array([f[1] for f in fits])
-        entry = _ray_circle_entry(p, self.dirs, centres, radii)  # (R, L)
-        reach = entry < self.max_range - self.tolerance
-        beyond = np.where(hit, ranges, np.inf)[:, None] > entry + self.tolerance
-        through = (reach & beyond).sum(axis=0) >= 2
-        outside = np.linalg.norm(centres - p, axis=1) > radii
-        return [f for f, bad, out in zip(fits, through, outside, strict=True) if out and not bad]
 
     def _associate(self, t: float, p: np.ndarray,
                    fits: list[tuple[np.ndarray, float, float, np.ndarray]]) -> None:
@@ -256,14 +186,16 @@ class BeliefMap:
         for tr in self.tracks:
             v = tr.velocity(self.window)
             age = t - tr.times[-1]
-            ahead.append(tr.centres[-1] + v * age)
-            allowance.append(self.associate + float(np.hypot(v[0], v[1])) * age)
+            last = tr.centres[-1]
+            ahead.append((float(last[0] + v[0] * age), float(last[1] + v[1] * age)))
+            allowance.append(self.associate + math.hypot(v[0], v[1]) * age)
         for centre, radius, rms, pts in fits:
             best, best_d = -1, np.inf
+            cx, cy = float(centre[0]), float(centre[1])
             for i in range(len(ahead)):
                 if i in taken:
                     continue
-                d = float(np.hypot(*(ahead[i] - centre)))
+                d = math.hypot(ahead[i][0] - cx, ahead[i][1] - cy)
                 if d < allowance[i] and d < best_d:
                     best, best_d = i, d
             if best < 0:
@@ -273,9 +205,8 @@ class BeliefMap:
             if self.noisy and len(tr.radii) >= 3:
                 known = _median(tr.radii[-self.window:])
                 centre = fit_centre(pts, known, p)
-                rms = _rms(pts, centre, known)
-            tr.times.append(t)
-            tr.centres.append(centre)
+                rms = circle_rms(pts, 0, len(pts), centre[0], centre[1], known)
+            tr.add(t, centre)
             tr.radius = radius
             tr.radii.append(radius)
             tr.residuals.append(rms)
@@ -286,9 +217,9 @@ class BeliefMap:
         still = []
         for tr in self.tracks:
             if len(tr.times) >= self.settle_fixes and tr.times[-1] == t:
-                c = np.array(tr.centres[-self.settle_fixes:])
-                speed = float(np.linalg.norm(tr.velocity(self.settle_fixes)))
-                if speed <= self.still_speed:
+                v = tr.velocity(self.settle_fixes)
+                if math.hypot(v[0], v[1]) <= self.still_speed:
+                    c = np.array(tr.centres[-self.settle_fixes:])
                     spread = float(np.linalg.norm(c.std(axis=0)))
                     self.landmarks.append(Landmark(c.mean(axis=0),
                                                    _median(tr.radii[-self.settle_fixes:]),
@@ -313,17 +244,18 @@ class BeliefMap:
             v = tr.velocity(self.window)
             age = t - tr.times[-1]
             k = min(n, self.window)
-            noise = 2.0 * float(np.add.reduce(np.array(tr.residuals[-k:])) / k) + 0.01
+            noise = 2.0 * (sum(tr.residuals[-k:]) / k) + 0.01
             if n >= 3:
-                span = np.array(tr.times[-k:])
-                sv = noise / max(float(np.sqrt(((span - span.sum() / k) ** 2).sum())), 1e-3)
+                span = tr.times[-k:]
+                mean = sum(span) / k
+                sv = noise / max(math.sqrt(sum((s - mean) ** 2 for s in span)), 1e-3)
             else:
                 sv = 0.5  # velocity unknown: a generous allowance for its motion
             # A mover once a full window of fixes has shown it faster than moving_speed,
             # and from then on: a slow one's noisy estimate dipping under the threshold
             # does not make it still. Before (3 to window - 1 fixes) the short baseline's
             # estimate is not trusted to call it a mover: the planners treat it as still.
-            tr.moved |= n >= self.window and float(np.linalg.norm(v)) > self.moving_speed
+            tr.moved |= n >= self.window and math.hypot(v[0], v[1]) > self.moving_speed
             if self.noisy and not tr.moved:
                 # Through noisy ranging only a track shown to move has a velocity: the
                 # slope of a few fits (two a control period apart, or a few of a

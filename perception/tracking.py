@@ -1,49 +1,131 @@
 """The pieces of tracking obstacles from rangefinder readings alone.
 
-The rays' hits (robot centre + range along each ray's bearing) grouped into clusters
-of neighbouring rays (:func:`cluster_rays`), a circle fitted to a cluster (algebraic
-least squares, :func:`fit_circle`, or with its radius known, :func:`fit_centre`), and a
-track of fixes whose velocity is the least-squares slope of its centre over its last
-fixes (:class:`Track`). :mod:`perception.belief` puts them together. Nothing here
-reads the simulator's state.
+A circle fitted to the hits of a cluster of rays (algebraic least squares,
+:func:`fit_circle`, or with its radius known, :func:`fit_centre`; both compiled with
+numba, being on the belief map's per-tick path), and a track of fixes whose velocity is
+the least-squares slope of its centre over its last fixes (:class:`Track`).
+:mod:`perception.scan` clusters a scan's hits and fits them; :mod:`perception.belief`
+puts the pieces together. Nothing here reads the simulator's state.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
+
+
+@numba.njit(cache=True)
+def fit_circle_span(points: np.ndarray, lo: int, n: int) -> tuple[float, float, float]:
+    """Least-squares circle (Kasa) through ``points[lo:lo + n]``; see :func:`fit_circle`.
+
+    Args:
+        points: (K, 2) hit points.
+        lo: the first point used.
+        n: how many points, n >= 3.
+
+    Returns:
+        ``(centre x, centre y, radius)``; all inf if the points lie on a line.
+    """
+    # Centred, the normal equations of the least-squares problem decouple: the column
+    # of ones is orthogonal to the centred coordinates, so F comes alone and (D, E)
+    # from a 2x2 system, solved in closed form.
+    mx, my = 0.0, 0.0
+    for i in range(lo, lo + n):
+        mx += points[i, 0]
+        my += points[i, 1]
+    mx, my = mx / n, my / n
+    sxx = sxy = syy = sxb = syb = sb = 0.0
+    for i in range(lo, lo + n):
+        x, y = points[i, 0] - mx, points[i, 1] - my
+        b = -(x * x + y * y)
+        sxx += x * x
+        sxy += x * y
+        syy += y * y
+        sxb += x * b
+        syb += y * b
+        sb += b
+    det = sxx * syy - sxy * sxy
+    if abs(det) <= 1e-18 * max(sxx * syy, 1e-300):
+        return np.inf, np.inf, np.inf  # collinear: a line, not a circle
+    d = (syy * sxb - sxy * syb) / det
+    e = (sxx * syb - sxy * sxb) / det
+    f = sb / n
+    cx, cy = -d / 2.0, -e / 2.0
+    return cx + mx, cy + my, math.sqrt(max(cx * cx + cy * cy - f, 0.0))
+
+
+@numba.njit(cache=True)
+def circle_rms(points: np.ndarray, lo: int, n: int, cx: float, cy: float,
+               radius: float) -> float:
+    """RMS distance (m) of ``points[lo:lo + n]`` to a circle.
+
+    Args:
+        points: (K, 2) points.
+        lo: the first point used.
+        n: how many points, n >= 1.
+        cx: the circle's centre x.
+        cy: the circle's centre y.
+        radius: its radius.
+
+    Returns:
+        The RMS distance.
+    """
+    total = 0.0
+    for i in range(lo, lo + n):
+        dx, dy = points[i, 0] - cx, points[i, 1] - cy
+        e = math.sqrt(dx * dx + dy * dy) - radius
+        total += e * e
+    return math.sqrt(total / n)
 
 
 def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
     """Least-squares circle through points (Kasa): ``x^2 + y^2 + D x + E y + F = 0``.
 
     Args:
-        points: (K, 2), K >= 3, not all on a line.
+        points: (K, 2), K >= 3.
 
     Returns:
-        ``(centre, radius)``.
+        ``(centre, radius)``; centre and radius inf if the points lie on a line.
     """
-    # Centred, the normal equations of the least-squares problem decouple: the column
-    # of ones is orthogonal to the centred coordinates, so F comes alone and (D, E)
-    # from a 2x2 system, solved in closed form (the SVD's answer, a fraction of the cost).
+    pts = np.ascontiguousarray(points, dtype=float)
+    cx, cy, radius = fit_circle_span(pts, 0, len(pts))
+    return np.array([cx, cy]), radius
+
+
+@numba.njit(cache=True)
+def _fit_centre(points: np.ndarray, radius: float, vx: float, vy: float,
+                iterations: int) -> tuple[float, float]:
+    """Gauss-Newton for :func:`fit_centre`."""
     n = len(points)
-    mean = points.sum(axis=0) / n
-    q = points - mean
-    x, y = q[:, 0], q[:, 1]
-    b = -(x * x + y * y)
-    sxx, sxy, syy = float(x @ x), float(x @ y), float(y @ y)
-    sxb, syb = float(x @ b), float(y @ b)
-    det = sxx * syy - sxy * sxy
-    if abs(det) <= 1e-18 * max(sxx * syy, 1e-300):
-        a = np.column_stack([q, np.ones(n)])
-        (d, e, f), *_ = np.linalg.lstsq(a, b, rcond=None)
-    else:
-        d = (syy * sxb - sxy * syb) / det
-        e = (sxx * syb - sxy * sxb) / det
-        f = float(b.sum()) / n
-    centre = np.array([-d / 2.0, -e / 2.0])
-    return centre + mean, float(np.sqrt(max(centre @ centre - f, 0.0)))
+    mx, my = 0.0, 0.0
+    for i in range(n):
+        mx += points[i, 0]
+        my += points[i, 1]
+    mx, my = mx / n, my / n
+    lx, ly = mx - vx, my - vy
+    look = max(math.hypot(lx, ly), 1e-9)
+    cx, cy = mx + radius * lx / look, my + radius * ly / look
+    for _ in range(iterations):
+        a = b = d = g0 = g1 = 0.0
+        for i in range(n):
+            dx, dy = points[i, 0] - cx, points[i, 1] - cy
+            dist = max(math.hypot(dx, dy), 1e-12)
+            ux, uy = dx / dist, dy / dist  # -Jacobian of the residual dist - radius
+            e = dist - radius
+            a += ux * ux
+            b += ux * uy
+            d += uy * uy
+            g0 += ux * e
+            g1 += uy * e
+        det = a * d - b * b
+        if det <= 1e-12:
+            break
+        cx += (d * g0 - b * g1) / det
+        cy += (a * g1 - b * g0) / det
+    return cx, cy
 
 
 def fit_centre(points: np.ndarray, radius: float, viewpoint: np.ndarray,
@@ -64,54 +146,10 @@ def fit_centre(points: np.ndarray, radius: float, viewpoint: np.ndarray,
     Returns:
         (2,) centre.
     """
-    mean = points.sum(axis=0) / len(points)
-    look = mean - viewpoint
-    c = mean + radius * look / max(float(np.hypot(look[0], look[1])), 1e-9)
-    for _ in range(iterations):
-        diff = points - c
-        dist = np.maximum(np.hypot(diff[:, 0], diff[:, 1]), 1e-12)
-        u = diff / dist[:, None]  # -Jacobian of the residuals dist - radius
-        e = dist - radius
-        a, b, d = float(u[:, 0] @ u[:, 0]), float(u[:, 0] @ u[:, 1]), float(u[:, 1] @ u[:, 1])
-        g0, g1 = float(u[:, 0] @ e), float(u[:, 1] @ e)
-        det = a * d - b * b
-        if det <= 1e-12:
-            break
-        c = c + np.array([d * g0 - b * g1, a * g1 - b * g0]) / det
-    return c
-
-
-def cluster_rays(position: np.ndarray, bearings: np.ndarray, ranges: np.ndarray,
-                 limit: float, gap: float = 0.25, keep: np.ndarray | None = None
-                 ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Hit points grouped by obstacle: runs of neighbouring rays with close hits.
-
-    Args:
-        position: (2,) robot centre.
-        bearings: (R,) ray bearings in order around the robot.
-        ranges: (R,) readings (-1: no hit).
-        limit: hits at or beyond this range are ignored.
-        gap: neighbouring hits farther apart than this start a new cluster.
-        keep: (R,) optional mask of the rays to use.
-
-    Returns:
-        ``(ray indices, (K_i, 2) hit points)`` of each cluster.
-    """
-    valid = (ranges >= 0.0) & (ranges < limit)
-    if keep is not None:
-        valid &= keep
-    if not valid.any():
-        return []
-    pts = position + ranges[:, None] * np.stack([np.cos(bearings), np.sin(bearings)], axis=1)
-    idx = np.flatnonzero(valid)
-    jumps = np.linalg.norm(np.diff(pts[idx], axis=0), axis=1) > gap
-    breaks = (np.diff(idx) > 1) | jumps
-    groups = np.split(idx, np.flatnonzero(breaks) + 1)
-    # a cluster that wraps past bearing 0 is one obstacle
-    if len(groups) > 1 and groups[0][0] == 0 and groups[-1][-1] == len(ranges) - 1 and \
-            np.linalg.norm(pts[groups[0][0]] - pts[groups[-1][-1]]) <= gap:
-        groups = [np.concatenate([groups[-1], groups[0]])] + groups[1:-1]
-    return [(g, pts[g]) for g in groups]
+    pts = np.ascontiguousarray(points, dtype=float)
+    cx, cy = _fit_centre(pts, float(radius), float(viewpoint[0]), float(viewpoint[1]),
+                         int(iterations))
+    return np.array([cx, cy])
 
 
 @dataclass(eq=False)  # tracks are told apart by identity, not by value
@@ -127,27 +165,51 @@ class Track:
     times: list[float] = field(default_factory=list)
     centres: list[np.ndarray] = field(default_factory=list)
     radius: float = 0.0
+    _xs: list[float] = field(default_factory=list, repr=False)
+    _ys: list[float] = field(default_factory=list, repr=False)
     _velocities: dict = field(default_factory=dict, repr=False)
+
+    def add(self, t: float, centre: np.ndarray) -> None:
+        """Append a fix.
+
+        Args:
+            t: its time (s).
+            centre: (2,) its fitted centre.
+        """
+        self.times.append(t)
+        self.centres.append(centre)
+        self._xs.append(float(centre[0]))
+        self._ys.append(float(centre[1]))
 
     def velocity(self, window: int) -> np.ndarray:
         """Least-squares velocity over the last ``window`` fixes (0 with fewer than 2).
 
-        Computed once per fix and window (fixes are only ever appended).
+        Computed once per fix and window (fixes are only ever appended), in plain
+        floats: over a handful of fixes that is several times faster than NumPy.
+
+        Args:
+            window: how many of the last fixes.
+
+        Returns:
+            (2,) velocity (m/s).
         """
         key = (len(self.times), window)
         cached = self._velocities.get(key)
-        if cached is not None:
-            return cached.copy()
-        if len(self.times) < 2:
-            v = np.zeros(2)
-        else:
-            t = np.array(self.times[-window:])
-            c = np.array(self.centres[-window:])
-            n = len(t)
-            tc = t - t.sum() / n  # the same sums as .mean(), without its overhead
-            denom = float(tc @ tc)
-            v = (tc @ (c - c.sum(axis=0) / n)) / denom if denom > 0 else np.zeros(2)
-        if len(self._velocities) > 8:
-            self._velocities.clear()
-        self._velocities[key] = v
-        return v.copy()
+        if cached is None:
+            cached = (0.0, 0.0)
+            if len(self.times) >= 2:
+                ts, xs, ys = self.times[-window:], self._xs[-window:], self._ys[-window:]
+                n = len(ts)
+                tm, mx, my = sum(ts) / n, sum(xs) / n, sum(ys) / n
+                denom = sx = sy = 0.0
+                for t, x, y in zip(ts, xs, ys, strict=True):
+                    d = t - tm
+                    denom += d * d
+                    sx += d * (x - mx)
+                    sy += d * (y - my)
+                if denom > 0.0:
+                    cached = (sx / denom, sy / denom)
+            if len(self._velocities) > 8:
+                self._velocities.clear()
+            self._velocities[key] = cached
+        return np.array(cached)
