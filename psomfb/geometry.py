@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 TWO_PI = 2.0 * np.pi
@@ -74,10 +77,37 @@ def segments_clear(
     Returns:
         (N,) True where the segment meets no circle (tangency counts as meeting).
     """
+    end = np.ascontiguousarray(np.atleast_2d(end), dtype=float)
     if len(centers) == 0:
-        return np.ones(len(np.atleast_2d(end)), dtype=bool)
-    entry = segment_circle_entry(start, np.atleast_2d(end), centers, radii)
-    return ~np.isfinite(entry).any(axis=1)
+        return np.ones(len(end), dtype=bool)
+    start = np.ascontiguousarray(np.broadcast_to(np.asarray(start, dtype=float), end.shape))
+    return _segments_clear(start, end, np.ascontiguousarray(centers, dtype=float),
+                           np.ascontiguousarray(radii, dtype=float))
+
+
+@numba.njit(cache=True)
+def _segments_clear(start: np.ndarray, end: np.ndarray, centers: np.ndarray,
+                    radii: np.ndarray) -> np.ndarray:
+    """:func:`segments_clear` compiled: :func:`segment_circle_entry`'s test, pair by pair."""
+    out = np.ones(len(end), dtype=np.bool_)
+    for n in range(len(end)):
+        ux, uy = end[n, 0] - start[n, 0], end[n, 1] - start[n, 1]
+        a = ux * ux + uy * uy
+        for m in range(len(radii)):
+            wx, wy = start[n, 0] - centers[m, 0], start[n, 1] - centers[m, 1]
+            c = (wx * wx + wy * wy) - radii[m] ** 2
+            if a <= 1e-18:  # zero-length segment: it meets a circle it lies in
+                meets = c <= 0.0
+            else:
+                b = 2.0 * (ux * wx + uy * wy)
+                disc = b * b - 4.0 * a * c
+                root = math.sqrt(max(disc, 0.0))
+                meets = (disc >= 0.0 and (-b - root) / (2.0 * a) <= 1.0
+                         and (-b + root) / (2.0 * a) >= 0.0)
+            if meets:
+                out[n] = False
+                break
+    return out
 
 
 def point_segment_distance(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:

@@ -68,6 +68,9 @@ def sector_vector_geometric(
     return vs, ranges
 
 
+_NEXT_SECTOR = (np.arange(N_SECTORS) + 1) % N_SECTORS  # sector mu + 1 of each mu, wrapping
+
+
 def gap_vector(vs: np.ndarray) -> np.ndarray:
     """The gap vector Vg from Vs: gap mu is free (0) where sectors mu and mu+1 are free.
 
@@ -80,7 +83,7 @@ def gap_vector(vs: np.ndarray) -> np.ndarray:
         (12,) bool Vg, True where the gap is occupied.
     """
     vs = np.asarray(vs, dtype=bool)
-    return vs | np.roll(vs, -1)
+    return vs | vs[_NEXT_SECTOR]
 
 
 def gap_angles() -> np.ndarray:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import partial
 from typing import Any, Protocol
 
 import numpy as np
@@ -203,7 +204,7 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
                 sensed = getattr(nav.world, "sensed", None)
                 if sensed is not None:
                     episode.tracking.note(obs.time, obs.position, sensed, truth,
-                                          scenario.motion.velocities(obs.time),
+                                          partial(scenario.motion.velocities, obs.time),
                                           getattr(nav.world, "sensed_fixes", None))
             if nav.failed_plans >= stall_ticks:
                 episode.outcome = "stuck"

@@ -8,15 +8,51 @@ planner.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
 
 from psomfb.navigator import ObstacleMap
 
 #: A sensed obstacle counts as seeing the true one whose centre is within its radius + this.
 MATCH_DISTANCE = 0.3
+
+
+@numba.njit(cache=True)
+def _match(sensed: np.ndarray, centres: np.ndarray, radii: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each sensed obstacle's nearest true one, where it is near enough to be seeing it.
+
+    Args:
+        sensed: (S, 2) sensed centres.
+        centres: (U, 2) true centres, U >= 1.
+        radii: (U,) true radii.
+
+    Returns:
+        ``(rows, nearest, gap)``: the sensed obstacles within radius + MATCH_DISTANCE of
+        their nearest true one (others are phantoms, or two obstacles seen as one),
+        that one's index and the centre distance (m).
+    """
+    n = len(sensed)
+    rows = np.empty(n, dtype=np.int64)
+    nearest = np.empty(n, dtype=np.int64)
+    gap = np.empty(n)
+    k = 0
+    for s in range(n):
+        best, u = np.inf, 0
+        for j in range(len(centres)):
+            dx, dy = sensed[s, 0] - centres[j, 0], sensed[s, 1] - centres[j, 1]
+            d = math.sqrt(dx * dx + dy * dy)
+            if d < best:
+                best, u = d, j
+        if best <= radii[u] + MATCH_DISTANCE:
+            rows[k], nearest[k], gap[k] = s, u, best
+            k += 1
+    return rows[:k], nearest[:k], gap[:k]
 
 
 @dataclass
@@ -40,8 +76,13 @@ class TrackingLog:
     velocity_errors: list[float] = field(default_factory=list)
     speeds: list[float] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        self._idx = np.flatnonzero(self.unknown)
+        self._radii_unknown = np.ascontiguousarray(self.radii[self._idx], dtype=float)
+
     def note(self, t: float, robot: np.ndarray, sensed: ObstacleMap, true_centers: np.ndarray,
-             true_velocities: np.ndarray, fixes: np.ndarray | None = None) -> None:
+             true_velocities: Callable[[], np.ndarray],
+             fixes: np.ndarray | None = None) -> None:
         """Compare one tick's sensed obstacles with the truth.
 
         Args:
@@ -49,30 +90,35 @@ class TrackingLog:
             robot: (2,) the robot's centre.
             sensed: the world model's sensed obstacles (not the prior).
             true_centers: (M, 2) the obstacles' true centres.
-            true_velocities: (M, 2) their true velocities.
+            true_velocities: gives the (M, 2) true velocities now (called only when a
+                track has enough fixes to be judged).
             fixes: (S,) number of fixes behind each sensed obstacle (None: all enough).
         """
-        idx = np.flatnonzero(self.unknown)
+        idx = self._idx
         if not len(idx):
             return
-        c, r = true_centers[idx], self.radii[idx]
-        reach = np.linalg.norm(c - robot, axis=1) - r <= self.max_range
-        for i in idx[reach]:
-            self.in_range_at.setdefault(int(i), t)
+        c, r = true_centers[idx], self._radii_unknown
+        if len(self.in_range_at) < len(idx):
+            reach = np.linalg.norm(c - robot, axis=1) - r <= self.max_range
+            for i in idx[reach]:
+                self.in_range_at.setdefault(int(i), t)
         if not len(sensed.radii):
             return
-        d = np.linalg.norm(sensed.centers[:, None, :] - c[None], axis=2)  # (S, U)
-        nearest = np.argmin(d, axis=1)
-        for s, u in enumerate(nearest):
-            if d[s, u] > r[u] + MATCH_DISTANCE:
-                continue  # a phantom, or two obstacles seen as one
-            i = int(idx[u])
-            self.detected_at.setdefault(i, t)
-            self.position_errors.append(float(d[s, u]))
-            if fixes is None or fixes[s] >= self.window:
-                self.velocity_errors.append(
-                    float(np.linalg.norm(sensed.velocities[s] - true_velocities[i])))
-                self.speeds.append(float(np.linalg.norm(true_velocities[i])))
+        enough = (np.full(len(sensed.radii), self.window) if fixes is None
+                  else np.asarray(fixes, dtype=np.int64))
+        rows, nearest, gap = _match(np.ascontiguousarray(sensed.centers, dtype=float),
+                                    np.ascontiguousarray(c), r)
+        if not len(rows):
+            return
+        for i in idx[nearest]:
+            self.detected_at.setdefault(int(i), t)
+        self.position_errors.extend(gap.tolist())
+        judged = enough[rows] >= self.window
+        if judged.any():
+            truth = true_velocities()[idx[nearest[judged]]]
+            errors = sensed.velocities[rows[judged]] - truth
+            self.velocity_errors.extend(np.sqrt((errors * errors).sum(axis=1)).tolist())
+            self.speeds.extend(np.sqrt((truth * truth).sum(axis=1)).tolist())
 
     def report(self) -> dict[str, Any]:
         """The summary's ``tracking`` figures.

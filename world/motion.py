@@ -139,10 +139,9 @@ class ObstacleMotion:
         Returns:
             (M, 2) velocities (m/s).
         """
-        vel = np.zeros_like(self.center0)
-        vel[self.linear] = self.lin_vel[self.linear]
-        if self.circular.any():
-            a = self.phase0[self.circular] + self.omega[self.circular] * t
-            rw = (self.orbit_radius * self.omega)[self.circular, None]
-            vel[self.circular] = rw * np.stack([-np.sin(a), np.cos(a)], axis=1)
-        return vel
+        if not self.any_circular:
+            return self.lin_vel.copy()  # zero for the static ones
+        a = self.phase0 + self.omega * t
+        rw = self.orbit_radius * self.omega  # zero off the circular ones
+        return np.where(self.circular[:, None],
+                        rw[:, None] * np.column_stack((-np.sin(a), np.cos(a))), self.lin_vel)
