@@ -104,7 +104,8 @@ class _Columns:
         self.times.append(t)
         self.ticks.append(tick)
         for k, v in fields.items():
-            self.fields.setdefault(k, []).append(np.asarray(v))
+            # a list is a row of ragged items (line strips), kept as it is
+            self.fields.setdefault(k, []).append(v if isinstance(v, list) else np.asarray(v))
 
     def take(self) -> tuple[list[Any], dict[str, list[np.ndarray]]] | None:
         # A signal can stop the run inside add(): only ticks complete in every list go.
@@ -203,6 +204,10 @@ class RerunRecorder:
             radii=0.003, draw_order=LAYERS["rays"]), static=True)
         rec.log("/world/belief", rr.Points2D.from_fields(draw_order=LAYERS["belief"]),
                 static=True)
+        rec.log("/world/planner/path", rr.LineStrips2D.from_fields(
+            colors=[[250, 200, 0]], radii=0.015, draw_order=LAYERS["paths"]), static=True)
+        rec.log("/world/planner/candidates", rr.Points2D.from_fields(
+            radii=0.02, colors=[[190, 150, 255]], draw_order=LAYERS["paths"]), static=True)
         rec.log("/world/planner/waypoint", rr.Points2D.from_fields(
             radii=[0.06], colors=[[250, 200, 0]], draw_order=LAYERS["markers"]), static=True)
         rec.log("/sensing/vs", rr.SeriesLines(names=[f"Vs sector {i}" for i in range(1, 13)]),
@@ -298,25 +303,18 @@ class RerunRecorder:
         if d is None:
             return
         if d.mode != self._last_mode:
-            self.rec.set_time("sim_time", duration=t)
-            self.rec.set_time("tick", sequence=k)
-            self.rec.log("/events/mode", rr.TextLog(f"t = {t:.2f} s: mode {d.mode}",
-                                                    level=rr.TextLogLevel.DEBUG))
+            self._col("/events/mode").add(t, k, text=[f"t = {t:.2f} s: mode {d.mode}"],
+                                          level=["DEBUG"])
             self._last_mode = d.mode
         self._col("/plots/mode").add(t, k, scalars=[MODE_CODE.get(d.mode, 0.0)])
         self._col("/plots/planning_time").add(t, k, scalars=[d.planning_time])
         if d.target is not None:
             self._col("/world/planner/waypoint").add(t, k, positions=d.target[None])
         if d.choice is not None:
-            self.rec.set_time("sim_time", duration=t)
-            self.rec.set_time("tick", sequence=k)
-            self.rec.log("/world/planner/path", rr.LineStrips2D(
-                [np.array(nav.planned_path)], colors=[[250, 200, 0]], radii=0.015,
-                draw_order=LAYERS["paths"]))
+            self._col("/world/planner/path").add(t, k, strips=[np.array(nav.planned_path)])
             if len(d.choice.candidates) and k % self.decimate == 0:
-                self.rec.log("/world/planner/candidates", rr.Points2D(
-                    d.choice.candidates, radii=0.02, colors=[[190, 150, 255]],
-                    draw_order=LAYERS["paths"]))
+                self._col("/world/planner/candidates").add(t, k,
+                                                           positions=d.choice.candidates)
         if d.avoidance is not None and d.avoidance.target is not None:
             self._col("/world/oda/gap").add(t, k, origins=p[None],
                                             vectors=(d.avoidance.target - p)[None])
@@ -347,8 +345,13 @@ class RerunRecorder:
                 continue
             index, fields = taken
             counts = [len(v) for v in next(iter(fields.values()))]
-            flat = {k: np.concatenate(v) for k, v in fields.items()}
-            if "vectors" in flat:
+            flat = {k: [item for row in v for item in row] if isinstance(v[0], list)
+                    else np.concatenate(v) for k, v in fields.items()}
+            if "strips" in flat:
+                columns = rr.LineStrips2D.columns(**flat)
+            elif "text" in flat:
+                columns = rr.TextLog.columns(**flat)
+            elif "vectors" in flat:
                 columns = rr.Arrows2D.columns(**flat)
             elif "scalars" in flat:
                 columns = rr.Scalars.columns(**flat)
