@@ -17,9 +17,11 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from planners.tangent_graph import ShortestPath, TangentGraph
@@ -89,13 +91,68 @@ class GlobalPlan:
     clearance: float = np.inf
 
 
-def _samples(route: np.ndarray, spacing: float, reach: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points every ``spacing`` along a polyline up to arc length ``reach``, and their s."""
-    seg = np.linalg.norm(np.diff(route, axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    s = np.arange(0.0, min(reach, cum[-1]) + 1e-12, spacing)
-    s = np.append(s, min(reach, cum[-1]))
-    return np.column_stack([np.interp(s, cum, route[:, 0]), np.interp(s, cum, route[:, 1])]), s
+@numba.njit(cache=True)
+def _interp(s: float, cum: np.ndarray, fp: np.ndarray, j: int) -> float:
+    """``np.interp(s, cum, fp)`` (NumPy's formula) with ``cum[j] <= s < cum[j + 1]``."""
+    if s == cum[j]:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (cum[j + 1] - cum[j])
+    res = slope * (s - cum[j]) + fp[j]
+    if math.isnan(res):
+        res = slope * (s - cum[j + 1]) + fp[j + 1]
+        if math.isnan(res) and fp[j] == fp[j + 1]:
+            res = fp[j]
+    return res
+
+
+@numba.njit(cache=True)
+def _mover_clearance(route: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+                     velocities: np.ndarray, speed: float, waits: np.ndarray,
+                     horizon: float, spacing: float) -> np.ndarray:
+    """:func:`mover_clearance` compiled (its arithmetic, sample by sample)."""
+    k_pts = len(route)
+    cum = np.zeros(k_pts)
+    for i in range(1, k_pts):
+        dx, dy = route[i, 0] - route[i - 1, 0], route[i, 1] - route[i - 1, 1]
+        cum[i] = cum[i - 1] + math.sqrt(dx * dx + dy * dy)
+    # samples every `spacing` along the route up to `speed * horizon`, and its end
+    stop = min(speed * horizon, cum[-1])
+    n_s = max(int(math.ceil((stop + 1e-12) / spacing)), 0) + 1
+    s = np.empty(n_s)
+    for i in range(n_s - 1):
+        s[i] = i * spacing
+    s[n_s - 1] = stop
+    xs, ys = np.empty(n_s), np.empty(n_s)
+    j = 0
+    for i in range(n_s):
+        if s[i] >= cum[-1]:
+            xs[i], ys[i] = route[-1, 0], route[-1, 1]
+            continue
+        while j + 2 < k_pts and cum[j + 1] <= s[i]:
+            j += 1
+        xs[i] = _interp(s[i], cum, route[:, 0], j)
+        ys[i] = _interp(s[i], cum, route[:, 1], j)
+    dt = spacing / speed
+    out = np.empty(len(waits))
+    for k in range(len(waits)):
+        w = waits[k]
+        best = np.inf
+        n_hold = max(int(math.ceil((w + 1e-12) / dt)), 0)
+        for i in range(n_hold + n_s):
+            if i < n_hold:
+                t, x, y = i * dt, route[0, 0], route[0, 1]
+            else:
+                t, x, y = w + s[i - n_hold] / speed, xs[i - n_hold], ys[i - n_hold]
+            if t > w + horizon:
+                continue
+            for m in range(len(radii)):
+                fx = centers[m, 0] + t * velocities[m, 0]
+                fy = centers[m, 1] + t * velocities[m, 1]
+                gap = math.sqrt((x - fx) ** 2 + (y - fy) ** 2) - radii[m]
+                if gap < best:
+                    best = gap
+        out[k] = best
+    return out
 
 
 def mover_clearance(route: np.ndarray, movers: Movers, speed: float,
@@ -105,7 +162,9 @@ def mover_clearance(route: np.ndarray, movers: Movers, speed: float,
 
     The robot holds at ``route[0]`` for the wait, then drives the route at ``speed``;
     each mover keeps its velocity. The first ``horizon`` seconds of driving are
-    checked (so a long wait does not hide the route behind the horizon).
+    checked (so a long wait does not hide the route behind the horizon). Samples: every
+    ``spacing / speed`` seconds of the hold, then every ``spacing`` metres of the route
+    and its end (or where the horizon ends it). Compiled: it is on the per-tick path.
 
     Args:
         route: (K, 2) polyline.
@@ -119,22 +178,14 @@ def mover_clearance(route: np.ndarray, movers: Movers, speed: float,
         (W,) min over samples and movers of ``distance - inflated radius`` (m); inf
         without movers.
     """
-    waits = np.asarray(waits, dtype=float)
+    waits = np.ascontiguousarray(waits, dtype=float).reshape(-1)
     if len(movers.radii) == 0:
         return np.full(len(waits), np.inf)
-    pts, s = _samples(route, spacing, speed * horizon)
-    dt = spacing / speed
-    out = np.empty(len(waits))
-    for k, w in enumerate(waits):
-        hold_t = np.arange(0.0, w + 1e-12, dt)
-        t = np.concatenate([hold_t, w + s / speed])
-        x = np.concatenate([np.repeat(route[:1], len(hold_t), axis=0), pts])
-        keep = t <= w + horizon
-        t, x = t[keep], x[keep]
-        future = movers.centers[None] + t[:, None, None] * movers.velocities[None]  # (T, J, 2)
-        gap = np.linalg.norm(x[:, None, :] - future, axis=-1) - movers.radii[None]
-        out[k] = gap.min() if gap.size else np.inf
-    return out
+    return _mover_clearance(np.ascontiguousarray(route, dtype=float),
+                            np.ascontiguousarray(movers.centers, dtype=float),
+                            np.ascontiguousarray(movers.radii, dtype=float),
+                            np.ascontiguousarray(movers.velocities, dtype=float),
+                            float(speed), waits, float(horizon), float(spacing))
 
 
 def _side_steps(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
