@@ -189,22 +189,24 @@ def shield(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: 
     radii = np.ascontiguousarray(radii, dtype=float)
     velocities = (np.zeros_like(centers) if velocities is None
                   else np.ascontiguousarray(velocities, dtype=float))
-    now = float((np.linalg.norm(centers - position, axis=1) - radii).min())
-    if now - _reach(drive, velocity, in_flight, velocities) > SHIELD_MARGIN:
+    clear_now = np.linalg.norm(centers - position, axis=1) - radii
+    if clear_now.min() - _reach(drive, velocity, in_flight, velocities) > SHIELD_MARGIN:
         return wanted  # nothing within reach of any candidate: every one is safe
     cands = candidates(wanted, drive.max_speed)
     still = ~np.any(velocities != 0.0, axis=1)
-    gap = np.full(len(cands), np.inf)
+    # Each obstacle must be kept SHIELD_MARGIN clear; one the robot is already within
+    # the margin of, only no nearer than now (it does not excuse nearing the others).
+    need = np.minimum(SHIELD_MARGIN, clear_now - 1e-6)
+    gap = np.full(len(cands), np.inf)  # least clearance beyond the need
     if still.any():  # the command, then the stop: the still obstacles must stay clear
         path = position + rollout(drive, velocity, in_flight, cands)  # (K, S, 2)
-        gap = _least_gaps(path, centers[still], radii[still], velocities[still], ROLLOUT_DT)
+        gap = _least_gaps(path, centers[still], radii[still] + need[still],
+                          velocities[still], ROLLOUT_DT)
     if (~still).any():  # the command kept for MOVER_HOLD: clear of the movers as predicted
         path = position + rollout(drive, velocity, in_flight, cands, MOVER_HOLD)
-        gap = np.minimum(gap, _least_gaps(path, centers[~still], radii[~still],
+        gap = np.minimum(gap, _least_gaps(path, centers[~still], radii[~still] + need[~still],
                                           velocities[~still], ROLLOUT_DT))
-    # Where the robot is already within the margin, not getting closer is safe enough.
-    need = min(SHIELD_MARGIN, now - 1e-6)
-    safe = np.flatnonzero(gap >= need)
+    safe = np.flatnonzero(gap >= 0.0)
     if len(safe) and safe[0] == 0:
         return wanted
     if len(safe):

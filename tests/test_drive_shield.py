@@ -118,3 +118,17 @@ def test_turning_onto_a_route_costs_time_under_a_lagging_drive():
     lagging = plan_global(start, goal, obstacles, Movers.none(), velocity=v, accel=0.5)
     assert instant.points[1, 0] < 5.0  # the shorter left route
     assert lagging.points[1, 0] > 5.0  # the one it is already heading for
+
+
+def test_being_within_one_obstacles_margin_does_not_excuse_nearing_another():
+    # Braking after the wanted command would carry the robot 3 cm into the obstacle
+    # ahead; beside it the belief has a circle the robot already stands 5 cm inside
+    # (a margin, a phantom). The shield turns away all the same.
+    drive = Drive(1.0, 0.1, 0.05, 0.05, 0.5)
+    p, v = np.array([5.0, 5.0]), np.array([0.5, 0.0])
+    ahead, beside = np.array([5.75, 5.0]), np.array([5.0, 4.4])
+    braking = p + rollout(drive, v, v, v[None])[0]
+    assert (np.linalg.norm(braking - ahead, axis=1) - 0.6).min() < -0.02
+    alone = shield(drive, p, v, v, v, ahead[None], np.array([0.6]))
+    both = shield(drive, p, v, v, v, np.array([ahead, beside]), np.array([0.6, 0.65]))
+    assert not np.array_equal(alone, v) and np.array_equal(both, alone)
