@@ -152,6 +152,20 @@ def write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
         raise
 
 
+def expected_cost(task: tuple) -> int:
+    """Rank of a task's expected run time, the longest 0: OMPL, then dynamic, no prior.
+
+    Args:
+        task: ``(suite, scenario, world, planner, seed, perception, rung)``.
+
+    Returns:
+        0 (longest) to 7.
+    """
+    suite, _, _, planner, _, perception, _ = task
+    return (4 * (not planner.startswith("ompl-")) + 2 * ("dynamic" not in suite)
+            + (perception != "none"))
+
+
 def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
               ray_address: str | None = None, progress: bool = True) -> list[dict[str, Any]]:
     """Run the tasks not yet in ``out``; return all rows.
@@ -176,7 +190,10 @@ def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
     if len(rows) < len(found):
         write_rows(out, rows)
     done = {key(r) for r in rows}
-    todo = [t for t in tasks if (t[1], t[3], t[5], t[6], t[4]) not in done]
+    # Longest first: a sampling planner's dynamic episode can outlast a whole sweep of
+    # the others, and started last it would run alone on one core.
+    todo = sorted((t for t in tasks if (t[1], t[3], t[5], t[6], t[4]) not in done),
+                  key=expected_cost)
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), disable=not progress,
                desc="episodes", unit="ep")
     if backend == "ray":
