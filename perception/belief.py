@@ -23,6 +23,9 @@ a track's centre is fitted with its known (median) radius once it has three fixe
 only a track a full window has shown moving has a velocity; with sensing latency each
 scan is cast from the robot's pose when it was taken and its fixes are dated then.
 
+The scan's geometry (explained hits, clusters, fits, splits, contradictions) is one
+compiled call, :func:`perception.scan.scan_fits`; the tracks are kept here.
+
 Nothing here reads the simulator's state.
 """
 
