@@ -143,11 +143,27 @@ class Stopped(BaseException):
     """SIGINT, SIGTERM or SIGHUP arrived while the episode ran."""
 
 
-def _stop(signum: int, frame: object) -> None:
-    # Further signals are ignored while the recording is closed and moved into place.
-    for sig in STOP_SIGNALS:
-        signal.signal(sig, signal.SIG_IGN)
-    raise Stopped(signal.Signals(signum).name)
+class StopAtTick:
+    """A stop signal's flag: the episode stops at the next control tick.
+
+    A handler that raised would raise wherever the interpreter happens to be, also
+    while a compiled kernel hands back its result (numba then reports a SystemError);
+    the handler only notes the signal, and the tick listener raises :class:`Stopped`.
+    """
+
+    def __init__(self) -> None:
+        self.signal: str | None = None
+
+    def handler(self, signum: int, frame: object) -> None:
+        """Note the signal; further ones are ignored while the outputs are closed."""
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
+        self.signal = signal.Signals(signum).name
+
+    def tick(self, *args: object) -> None:
+        """Raise :class:`Stopped` if a stop signal has arrived (a tick listener)."""
+        if self.signal is not None:
+            raise Stopped(self.signal)
 
 
 def outputs(args: argparse.Namespace, scenario_name: str
@@ -202,11 +218,13 @@ def main(argv: list[str] | None = None) -> int:
             recorder = RerunRecorder(rrd, episode, decimate=args.rrd_decimate)
         if video_path is not None:
             video = VideoRecorder(video_path, episode)
+        stop = StopAtTick()
         for sig in STOP_SIGNALS:
-            signal.signal(sig, _stop)
-        run_loop(episode, Listeners(recorder, video))
+            signal.signal(sig, stop.handler)
+        run_loop(episode, Listeners(recorder, video, stop))
         for sig in STOP_SIGNALS:
             signal.signal(sig, signal.SIG_IGN)
+        stop.tick()  # a signal during the last tick stops the run all the same
         summary = episode.summary()
         if video is not None:
             video.close()

@@ -16,6 +16,7 @@ import time
 import numpy as np
 import pytest
 
+from scripts.run_dynamic import StopAtTick, Stopped
 from sim.episode import run_episode
 from sim.reading import RecordingError, read_recording
 from tests.conftest import ROOT, SCENARIOS
@@ -220,6 +221,22 @@ def test_a_signal_mid_run_ends_with_exit_1_and_a_valid_recording(tmp_path, sig):
     assert back["outcome"] == "incomplete" and len(back["trajectory"]) > 100
     assert back["trajectory"][0][1:] == [1.0, 1.0]
     assert not _partial(rrd)
+
+
+def test_a_stop_signal_is_noted_and_the_run_stops_at_the_next_tick():
+    # The handler must not raise: raised inside a compiled kernel's return, the stop
+    # became "internal fault: SystemError(... returned a result with an exception set)".
+    stop = StopAtTick()
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    try:
+        stop.tick()  # nothing yet
+        stop.handler(signal.SIGTERM, None)  # returns
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+        with pytest.raises(Stopped, match="SIGTERM"):
+            stop.tick()
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def test_sigint_during_start_up_prints_one_line(tmp_path):
