@@ -113,7 +113,6 @@ class BeliefMap:
         """
         bearings = ray_bearings(rays_per_sector).ravel()
         self.dirs = np.stack([np.cos(bearings), np.sin(bearings)], axis=1)
-        self.bearings = bearings
         self.max_range = max_range
         self.tolerance = tolerance
         self.window = window

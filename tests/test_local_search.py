@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from psomfb.geometry import segment_circle_entry, segments_clear
+from psomfb.geometry import point_segment_distance, segment_circle_entry, segments_clear
 from psomfb.local_search import Obstacles, infeasible, repair
 
 
@@ -45,6 +45,32 @@ def test_tangent_segment_counts_as_meeting():
     assert not tangent[0]
     clear = segments_clear(np.array([0.0, 3.999]), np.array([[10.0, 3.999]]), centers, radii)
     assert clear[0]
+
+
+coord = st.floats(-5.0, 5.0, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(coord, coord, coord, coord), min_size=1, max_size=6),
+       st.lists(st.tuples(coord, coord, st.floats(0.1, 2.0)), min_size=1, max_size=5),
+       st.booleans())
+def test_segments_clear_is_the_geometry_and_agrees_with_the_entry(segments, circles, shared):
+    # the compiled test against the distance from each centre to each segment, and
+    # against segment_circle_entry, which Local Search uses (one start or many; a
+    # zero-length segment is a point)
+    seg = np.array(segments, dtype=float)
+    start = seg[0, :2] if shared else seg[:, :2]
+    end = seg[:, 2:]
+    if len(end) > 1:
+        end[-1] = seg[0, :2] if shared else seg[-1, :2]
+    c = np.array([x[:2] for x in circles])
+    r = np.array([x[2] for x in circles])
+    clear = segments_clear(start, end, c, r)
+    assert np.array_equal(clear, ~np.isfinite(segment_circle_entry(start, end, c, r)).any(axis=1))
+    a = np.broadcast_to(start, end.shape)
+    gap = (point_segment_distance(c[None], a[:, None], end[:, None]) - r[None]).min(axis=1)
+    decided = np.abs(gap) > 1e-9
+    assert np.array_equal(clear[decided], gap[decided] > 0.0)
 
 
 def test_segment_stopping_short_of_a_circle_is_feasible():
