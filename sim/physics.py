@@ -59,6 +59,10 @@ class NavigationPhysics(Physics):
 
     substep_before: Callable[[NavigationPhysics, float], None] | None = None
     substep_after: Callable[[NavigationPhysics], None] | None = None
+    #: Takes up to n steps at once where nothing happens (``sim.stepping``); returns the
+    #: steps taken and whether the last is left to ``substep_after`` (0 steps: take one
+    #: step the plain way).
+    substep_batch: Callable[[NavigationPhysics, int], tuple[int, bool]] | None = None
     #: Set by ``substep_after`` to stop the current ``step`` early (goal or collision).
     halt: bool = False
 
@@ -87,6 +91,7 @@ class NavigationPhysics(Physics):
         # every physics step, bypassing the wrapper's attribute lookups.
         raw = self.data.ptr
         self._raw = raw
+        self._addresses = (np.uint64(model.ptr._address), np.uint64(raw._address))
         self._mocap_pos = raw.mocap_pos
         self._robot_xpos = raw.xpos[self._robot_body]
         self._qvel = raw.qvel
@@ -110,6 +115,18 @@ class NavigationPhysics(Physics):
     def now(self) -> float:
         """Simulated time (s), read straight from MjData."""
         return float(self._raw.time)
+
+    def obstacle_xy_view(self) -> np.ndarray | None:
+        """(M, 2) view of the mocap obstacles' x, y in MjData (None if not one block)."""
+        return self._obstacle_xy
+
+    def clearance_offsets(self) -> np.ndarray:
+        """(M,) robot radius + each obstacle's radius, as compiled into the model (m)."""
+        return self._clear_offset
+
+    def robot_xpos_view(self) -> np.ndarray:
+        """(3,) view of the robot body's world position in MjData."""
+        return self._robot_xpos
 
     def robot_position(self) -> np.ndarray:
         """The robot centre's (x, y) in the world (m)."""
@@ -163,26 +180,39 @@ class NavigationPhysics(Physics):
         hit = self._geom_to_obstacle[other]
         return np.unique(hit[hit >= 0])
 
-    def robot_contact_depth_and_force(self) -> tuple[float, float]:
-        """Deepest penetration (m) and largest normal force (N) of the robot's contacts now.
+    def robot_contact_depth(self) -> float:
+        """Deepest penetration of the robot's contacts now (m; 0 without contact)."""
+        ncon = self._raw.ncon
+        if ncon == 0:
+            return 0.0
+        g1 = self._raw.contact.geom1[:ncon]
+        g2 = self._raw.contact.geom2[:ncon]
+        mine = (g1 == self._robot_geom) | (g2 == self._robot_geom)
+        return float(max(0.0, -self._raw.contact.dist[:ncon][mine].min(initial=0.0)))
+
+    def robot_contact_force(self) -> float:
+        """Largest normal force (N) MuJoCo's solver gave the robot's contacts.
+
+        Valid after ``mj_step2`` and before the next ``mj_step1``: the solver runs in
+        ``mj_step2`` on the contacts ``mj_step1`` found, so right after ``mj_step1`` the
+        new contacts have no force yet (their slots hold whatever was there before).
 
         Returns:
-            ``(penetration, force)``, both 0 without contact.
+            The force, 0 without contact.
         """
         ncon = self._raw.ncon
         if ncon == 0:
-            return 0.0, 0.0
+            return 0.0
         robot = self._robot_geom
-        depth, force = 0.0, 0.0
+        force = 0.0
         wrench = np.zeros(6)
         for i in range(ncon):
             c = self._raw.contact[i]
             if robot not in (c.geom1, c.geom2):
                 continue
-            depth = max(depth, -float(c.dist))
             mujoco.mj_contactForce(self.model.ptr, self._raw, i, wrench)
             force = max(force, abs(float(wrench[0])))
-        return depth, force
+        return force
 
     def clearances(self) -> np.ndarray:
         """(M,) surface-to-surface distances from the robot to each obstacle (m)."""
@@ -217,14 +247,16 @@ class NavigationPhysics(Physics):
 
         Each step integrates (``mj_step2``), moves the obstacles to where they are at the
         new time, then recomputes positions and contacts (``mj_step1``) and calls
-        ``substep_after``. The rangefinders are cast on the last step only, since they are
-        read once per call; a step halted early leaves them stale.
+        ``substep_after``. Where ``substep_batch`` is set, runs of steps on which nothing
+        happens are taken by it in one compiled call instead, with the same effect. The
+        rangefinders are cast on the last step only, since they are read once per call;
+        a step halted early leaves them stale.
 
         Args:
             nstep: number of physics steps.
         """
         model, data = self.model.ptr, self.data.ptr
-        before, after = self.substep_before, self.substep_after
+        before, after, batch = self.substep_before, self.substep_after, self.substep_batch
         opt = model.opt
         flags = opt.disableflags
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
@@ -233,19 +265,38 @@ class NavigationPhysics(Physics):
                 # Rangefinders are read once per control period: cast the rays on the
                 # last step only.
                 opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-                for i in range(nstep):
-                    if i == nstep - 1:
+                i = 0
+                while i < nstep:
+                    last = i == nstep - 1
+                    if last:
                         opt.disableflags = flags
-                    step2(model, data)
-                    if before is not None:
-                        before(self, data.time)
-                    step1(model, data)
-                    if after is not None:
-                        after(self)
+                    # The batch stops before the last step, which casts the rays.
+                    taken, pending = (0, False) if batch is None else batch(
+                        self, 1 if last else nstep - 1 - i)
+                    if taken:
+                        i += taken
+                        if pending and after is not None:
+                            after(self)
+                    else:
+                        step2(model, data)
+                        if before is not None:
+                            before(self, data.time)
+                        step1(model, data)
+                        if after is not None:
+                            after(self)
+                        i += 1
                     if self.halt:
                         break
             finally:
                 opt.disableflags = flags
+
+    def stepping_addresses(self) -> tuple[int, int]:
+        """The ``mjModel`` and ``mjData`` addresses, for compiled code calling MuJoCo.
+
+        Returns:
+            ``(model, data)`` as unsigned 64-bit integers.
+        """
+        return self._addresses
 
 
 def bare_step_rate(physics: NavigationPhysics, steps: int = 20000) -> float:

@@ -22,6 +22,7 @@ from dm_control.rl import control
 from dm_env import specs
 
 from psomfb.oda import sector_vector_geometric
+from sim import stepping
 from sim.physics import NavigationPhysics, nearest_per_sector
 from world.scenario import Scenario
 
@@ -29,6 +30,10 @@ from world.scenario import Scenario
 CONTACT_TOLERANCE = 1e-6
 #: Progress toward the goal smaller than this over ``stuck_window`` seconds is "stuck".
 PROGRESS_EPS = 0.05
+#: The compiled steps (``sim.stepping``) hand a step to the Python monitor when the robot
+#: comes this close to contact distance (MuJoCo's margin), or within the near-miss
+#: distance, whichever is farther (m).
+CONTACT_GUARD = 0.01
 _NONE = np.zeros(0, dtype=int)
 
 
@@ -56,7 +61,10 @@ class EpisodeLog:
             between two steps, where MuJoCo's contacts saw none (tunnelling).
         contact_time: seconds with a MuJoCo robot-obstacle contact.
         max_penetration: deepest MuJoCo contact penetration (m).
-        peak_contact_force: largest MuJoCo contact normal force (N).
+        compiled_steps: steps recorded by the compiled stepping (``sim.stepping``); the
+            others by the Python monitor. The same records either way.
+        peak_contact_force: largest normal force MuJoCo's solver applied at a contact
+            (N; read after the integration that applied it).
     """
 
     times: list[float] = field(default_factory=list)
@@ -73,6 +81,7 @@ class EpisodeLog:
     contact_time: float = 0.0
     max_penetration: float = 0.0
     peak_contact_force: float = 0.0
+    compiled_steps: int = 0
 
 
 class NavigationTask(control.Task):
@@ -110,6 +119,14 @@ class NavigationTask(control.Task):
         self.log = EpisodeLog()
 
     # ------------------------------------------------------------------ hooks
+
+    def _after_integration(self, physics: NavigationPhysics, t: float) -> None:
+        # The solver has just given the last step's contacts their forces (mj_step2):
+        # the only moment they can be read. An episode ending on contact ends before.
+        if self._touching.size:
+            self.log.peak_contact_force = max(self.log.peak_contact_force,
+                                              physics.robot_contact_force())
+        self._place_obstacles(physics, t)
 
     def _place_obstacles(self, physics: NavigationPhysics, t: float) -> None:
         # The motion laws at the step's nominal time k * timestep (MuJoCo's clock adds
@@ -186,9 +203,7 @@ class NavigationTask(control.Task):
         mujoco_contact = touching.size > 0
         if mujoco_contact:
             log.contact_time += t - t_prev
-            depth, force = physics.robot_contact_depth_and_force()
-            log.max_penetration = max(log.max_penetration, depth)
-            log.peak_contact_force = max(log.peak_contact_force, force)
+            log.max_penetration = max(log.max_penetration, physics.robot_contact_depth())
         # Tunnelling: the continuous rule dips below the radii sum between two steps at
         # neither of which MuJoCo reports the contact.
         tunnel = _NONE
@@ -241,6 +256,76 @@ class NavigationTask(control.Task):
                            f"(closest {self._best_dist:.2f} m)")
             physics.halt = True
 
+    def _batch(self, physics: NavigationPhysics, n: int) -> tuple[int, bool]:
+        """Take up to n steps in one compiled call (``sim.stepping.advance``).
+
+        Only while nothing is near: no obstacle within the threshold, no contact or near
+        miss open, no outcome. The placement of the obstacles is the one
+        :meth:`_place_obstacles` computes (same rows), the records those of
+        :meth:`_monitor`.
+
+        Returns:
+            ``(steps taken, the last one left to the monitor)``; ``(0, False)`` to let
+            the physics take the next step the plain way.
+        """
+        if (self._fast is None or self.outcome is not None or self._any_close
+                or self._touching.size):
+            return 0, False
+        log = self.log
+        timestep = self.scenario.timestep
+        t = physics.now()
+        placed, row = self._no_rows, 0
+        if self._any_moving:
+            k = round(t / timestep) + 1
+            row = k - self._placed_from
+            if row < 0 or row + n > len(self._placed):
+                steps = k + np.arange(max(self._steps_per_tick, n))
+                self._placed = self.scenario.motion.track(steps * timestep)
+                self._placed_from, row = k, 0
+            placed = self._placed
+        state = self._fast_state
+        if self._prev is not None:
+            p0, c0, t0, low0 = self._prev
+            self._prev_p[:] = p0
+            self._prev_c[:] = c0
+            state[stepping.T_PREV], state[stepping.LOW_PREV] = t0, low0
+            state[stepping.HAS_PREV] = 1.0
+        else:
+            state[stepping.HAS_PREV] = 0.0
+        state[stepping.MIN_CLEAR] = log.min_clearance
+        state[stepping.SWEPT_MIN] = log.swept_min_clearance
+        state[stepping.BEST_DIST] = self._best_dist
+        state[stepping.BEST_TIME] = self._best_time
+        if len(self._rec_times) < n:
+            self._rec_times, self._rec_positions, self._rec_clear = (
+                np.empty(n), np.empty((n, 2)), np.empty(n))
+        model, data = physics.stepping_addresses()
+        step1, step2 = self._fast
+        taken, pending, now = stepping.advance(
+            step1, step2, model, data, n, t, timestep, placed, row, self._fast_xy,
+            physics.robot_xpos_view(), self._clear_offset, self._swept_reach,
+            self._obstacle_step, self._fast_threshold, self._goal[0], self._goal[1],
+            self.scenario.goal_tolerance, PROGRESS_EPS, self.stuck_window, self._prev_p,
+            self._prev_c, state, self._rec_times, self._rec_positions, self._rec_clear)
+        if now != physics.now():
+            raise RuntimeError(f"compiled steps' clock {now!r} is not MuJoCo's "
+                               f"{physics.now()!r}")
+        recorded = taken - int(pending)
+        if recorded:
+            log.times.extend(self._rec_times[:recorded].tolist())
+            log.positions.extend(self._rec_positions[:recorded].copy())
+            log.clearances.extend(self._rec_clear[:recorded].tolist())
+            log.physics_steps += recorded
+            log.compiled_steps += recorded
+            log.min_clearance = float(state[stepping.MIN_CLEAR])
+            log.swept_min_clearance = float(state[stepping.SWEPT_MIN])
+            self._best_dist = float(state[stepping.BEST_DIST])
+            self._best_time = float(state[stepping.BEST_TIME])
+            if state[stepping.HAS_PREV] > 0.0:
+                self._prev = (self._prev_p.copy(), self._prev_c.copy(),
+                              float(state[stepping.T_PREV]), float(state[stepping.LOW_PREV]))
+        return taken, pending
+
     # ------------------------------------------------------------------ Task API
 
     def initialize_episode(self, physics: NavigationPhysics) -> None:
@@ -291,8 +376,23 @@ class NavigationTask(control.Task):
         self._placed = np.zeros((0, len(self.scenario.obstacles), 2))
         self._placed_from = 0
         self._any_moving = bool(motion.moving.any())
-        physics.substep_before = self._place_obstacles
+        physics.substep_before = self._after_integration
         physics.substep_after = self._monitor
+        # The compiled steps need MuJoCo's entry points and the obstacles as one block.
+        self._fast_xy = physics.obstacle_xy_view()
+        self._fast = stepping.ENTRY_POINTS if self._fast_xy is not None else None
+        physics.substep_batch = self._batch
+        margin = float(physics.model.geom_margin.max(initial=0.0))
+        self._fast_threshold = max(self.near_miss, margin + CONTACT_GUARD)
+        self._fast_state = np.zeros(stepping.STATE_SIZE)
+        self._prev_p = np.zeros(2)
+        self._prev_c = np.zeros((len(self.scenario.obstacles), 2))
+        self._clear_offset = physics.clearance_offsets()
+        self._swept_reach = (self._radii_sum + self._sagitta).astype(float)
+        self._no_rows = np.zeros((0, len(self.scenario.obstacles), 2))
+        self._rec_times = np.empty(0)
+        self._rec_positions = np.empty((0, 2))
+        self._rec_clear = np.empty(0)
         physics.settle()
         self._monitor(physics)
 

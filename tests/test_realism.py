@@ -180,10 +180,13 @@ def test_side_swipe_plays_out_with_continue(tmp_path):
         assert first == pytest.approx((5.0 - np.sqrt(0.6 ** 2 - 0.45 ** 2) - 2.5) / 0.3, abs=0.01)
         if rule == "end":
             assert task.outcome == "collision" and task.log.times[-1] == first
+            assert task.log.peak_contact_force == 0.0  # ended before the solver acted
         else:
             assert task.outcome != "collision" and task.log.times[-1] > first + 4.0
             assert task.log.contact_time > 0.5
             assert task.log.max_penetration > 0.0 and task.log.peak_contact_force > 1.0
+            # what the solver applied against the drive's 40 N limit, not stale memory
+            assert task.log.peak_contact_force < 1e3
             shoved = np.array(task.log.positions[-1]) - scenario.start
             assert np.linalg.norm(shoved) > 0.05  # the obstacle pushed the robot away
 

@@ -1,0 +1,180 @@
+"""Compiled stepping: MuJoCo's step, the obstacles' placement and the monitor in one loop.
+
+Between two control ticks the testbed takes ``n_sub_steps`` physics steps, and after
+each it must move the mocap obstacles by their motion laws and check the step (the
+continuous collision rule, progress toward the goal). In Python that bookkeeping costs
+more than MuJoCo's step itself. :func:`advance` runs the common case of those steps in
+one numba call: ``mj_step2``, the obstacles to their precomputed centres, ``mj_step1``,
+then the clearances, the continuous minimum over the step and the goal distance. It
+calls MuJoCo's C functions by address (the same ``libmujoco`` the Python bindings
+loaded), so the compiled loop and the bindings share one model and one data.
+
+The kernel handles only steps on which nothing happens: the robot farther than the
+task's threshold from every obstacle, at the ends and over the step, not at the goal,
+not stuck. At the first step where anything could happen it stops and leaves that step
+to the task's Python monitor (the step is taken, not recorded), which decides contacts,
+near misses, tunnelling, collisions and the outcome exactly as it does for every step
+when this module is unavailable.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from pathlib import Path
+
+import mujoco
+import numba
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+#: :func:`advance`'s slots of the monitor's scalar state (a float64 array, read and written).
+T_PREV, LOW_PREV, MIN_CLEAR, SWEPT_MIN, BEST_DIST, BEST_TIME, HAS_PREV = range(7)
+STATE_SIZE = 7
+#: The contract's tolerance on the continuous rule (as in the task's monitor).
+CONTACT_TOLERANCE = 1e-6
+
+
+def _load_entry_points() -> tuple[int, int] | None:
+    """Addresses of ``mj_step1`` and ``mj_step2`` in the library the bindings use.
+
+    Returns:
+        ``(mj_step1, mj_step2)`` or None where the library is not found beside the
+        bindings (the task then monitors every step in Python).
+    """
+    here = Path(mujoco.__file__).resolve().parent
+    found = sorted(here.glob("libmujoco.so*")) + sorted(here.glob("libmujoco*.dylib"))
+    if not found:
+        return None
+    try:
+        lib = ctypes.CDLL(str(found[0]))
+        return (ctypes.cast(lib.mj_step1, ctypes.c_void_p).value,
+                ctypes.cast(lib.mj_step2, ctypes.c_void_p).value)
+    except (OSError, AttributeError):
+        return None
+
+
+ENTRY_POINTS = _load_entry_points()
+
+
+@intrinsic
+def _call_mujoco(typingctx, function, model, data):  # noqa: ARG001 - numba's signature
+    """Call ``void f(const mjModel*, mjData*)`` at the address ``function``."""
+    signature = types.void(types.uint64, types.uint64, types.uint64)
+
+    def codegen(context, builder, sig, args):  # noqa: ARG001
+        kind = ir.FunctionType(ir.VoidType(), [ir.IntType(64), ir.IntType(64)])
+        builder.call(builder.inttoptr(args[0], kind.as_pointer()), [args[1], args[2]])
+        return context.get_dummy_value()
+
+    return signature, codegen
+
+
+@numba.njit(cache=True)
+def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint64,
+            n: int, time: float, timestep: float, placed: np.ndarray, row: int,
+            obstacle_xy: np.ndarray, robot_xpos: np.ndarray, offset: np.ndarray,
+            reach: np.ndarray, obstacle_step: float, threshold: float,
+            goal_x: float, goal_y: float, goal_tolerance: float, progress_eps: float,
+            stuck_window: float, prev_p: np.ndarray, prev_c: np.ndarray,
+            state: np.ndarray, times: np.ndarray, positions: np.ndarray,
+            clearances: np.ndarray) -> tuple[int, bool, float]:
+    """Take up to ``n`` physics steps; record those on which nothing happens.
+
+    Each step: ``mj_step2`` (time advances by ``timestep``, as MuJoCo's own clock),
+    the obstacles to ``placed[row + j]`` (when ``placed`` has rows), ``mj_step1``, then
+    the step's check. A recorded step appends its time, robot centre and smallest
+    clearance to ``times``, ``positions``, ``clearances`` and updates ``state``,
+    ``prev_p`` and ``prev_c`` as the task's monitor would.
+
+    Args:
+        step1, step2, model, data: MuJoCo's ``mj_step1`` / ``mj_step2`` and the
+            ``mjModel`` / ``mjData`` addresses.
+        n: most steps to take.
+        time: ``data.time`` now.
+        timestep: the model's timestep.
+        placed: (T, M, 2) obstacle centres of the coming steps (T = 0: leave them).
+        row: the row of ``placed`` for the first step.
+        obstacle_xy: (M, 2) view of the mocap obstacles' x, y.
+        robot_xpos: view of the robot body's world position.
+        offset: (M,) robot radius + obstacle radius.
+        reach: (M,) the radii sum plus each obstacle's chord error (the swept rule).
+        obstacle_step: farthest any obstacle moves in one step (m).
+        threshold: a clearance at or under which the step is left to the monitor.
+        goal_x, goal_y, goal_tolerance: the goal and its tolerance.
+        progress_eps, stuck_window: the task's stuck rule.
+        prev_p, prev_c: (2,), (M, 2) the robot and the obstacles at the last record.
+        state: (STATE_SIZE,) the monitor's scalars (see the module's slots).
+        times, positions, clearances: (n,), (n, 2), (n,) the records written.
+
+    Returns:
+        ``(steps taken, the last one left to the monitor, data.time now)``.
+    """
+    m = offset.shape[0]
+    clear = np.empty(m)
+    for j in range(n):
+        _call_mujoco(step2, model, data)
+        time += timestep
+        if placed.shape[0] > 0:
+            obstacle_xy[:, :] = placed[row + j]
+        _call_mujoco(step1, model, data)
+        px = robot_xpos[0]
+        py = robot_xpos[1]
+        lowest = math.inf
+        for i in range(m):
+            dx = obstacle_xy[i, 0] - px
+            dy = obstacle_xy[i, 1] - py
+            clear[i] = math.sqrt(dx * dx + dy * dy) - offset[i]
+            if clear[i] < lowest:
+                lowest = clear[i]
+        if lowest <= threshold:
+            return j + 1, True, time
+        swept_low = lowest
+        if m > 0 and state[HAS_PREV] > 0.0:
+            moved = math.hypot(px - prev_p[0], py - prev_p[1]) + obstacle_step
+            if 0.5 * (state[LOW_PREV] + lowest - moved) < min(state[SWEPT_MIN],
+                                                              CONTACT_TOLERANCE):
+                for i in range(m):
+                    rx = prev_c[i, 0] - prev_p[0]
+                    ry = prev_c[i, 1] - prev_p[1]
+                    fx = (obstacle_xy[i, 0] - prev_c[i, 0]) - (px - prev_p[0])
+                    fy = (obstacle_xy[i, 1] - prev_c[i, 1]) - (py - prev_p[1])
+                    dd = fx * fx + fy * fy
+                    s = 0.0
+                    if dd > 0.0:
+                        s = min(max(-(rx * fx + ry * fy) / dd, 0.0), 1.0)
+                    cx = rx + s * fx
+                    cy = ry + s * fy
+                    gap = min(math.sqrt(cx * cx + cy * cy) - reach[i], clear[i])
+                    if gap < swept_low:
+                        swept_low = gap
+                if swept_low <= threshold:
+                    return j + 1, True, time
+        dist = math.hypot(goal_x - px, goal_y - py)
+        if dist <= goal_tolerance:
+            return j + 1, True, time
+        progress = dist < state[BEST_DIST] - progress_eps
+        if not progress and time - state[BEST_TIME] > stuck_window:
+            return j + 1, True, time
+        # Nothing happened: record the step as the monitor would.
+        times[j] = time
+        positions[j, 0] = px
+        positions[j, 1] = py
+        clearances[j] = lowest
+        if m > 0:
+            prev_p[0] = px
+            prev_p[1] = py
+            prev_c[:, :] = obstacle_xy
+            state[T_PREV] = time
+            state[LOW_PREV] = lowest
+            state[HAS_PREV] = 1.0
+        if lowest < state[MIN_CLEAR]:
+            state[MIN_CLEAR] = lowest
+        if swept_low < state[SWEPT_MIN]:
+            state[SWEPT_MIN] = swept_low
+        if progress:
+            state[BEST_DIST] = dist
+            state[BEST_TIME] = time
+    return n, False, time

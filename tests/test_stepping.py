@@ -1,0 +1,77 @@
+"""The compiled stepping (sim.stepping) records exactly what the Python monitor would."""
+
+import numpy as np
+import pytest
+
+from sim import stepping
+from sim.episode import make_environment, run_episode
+from tests.helpers import write_scenario
+from world.scenario import load_scenario
+
+pytestmark = pytest.mark.skipif(stepping.ENTRY_POINTS is None,
+                                reason="libmujoco not found beside the bindings")
+
+
+def _log_fields(log):
+    return {"times": np.array(log.times), "positions": np.array(log.positions),
+            "clearances": np.array(log.clearances), "min": log.min_clearance,
+            "swept": log.swept_min_clearance, "onsets": log.contact_onsets,
+            "near": log.near_misses, "swept_onsets": log.swept_onsets,
+            "mismatches": log.mismatches, "steps": log.physics_steps,
+            "contact_time": log.contact_time, "depth": log.max_penetration,
+            "force": log.peak_contact_force}
+
+
+def _drive(scenario, command):
+    env, task = make_environment(scenario)
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(np.asarray(command, dtype=float))
+    return task
+
+
+def _same(a, b):
+    for key in a:
+        if isinstance(a[key], np.ndarray):
+            assert np.array_equal(a[key], b[key]), key
+        else:
+            assert a[key] == b[key], key
+
+
+def test_a_planned_dynamic_episode_is_the_same_step_for_step(dynamic_scenario, monkeypatch):
+    scenario = dynamic_scenario.with_planner(profile="realistic")
+    fast = run_episode(scenario, seed=1)
+    monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
+    plain = run_episode(scenario, seed=1)
+    assert fast.outcome == plain.outcome == "goal"
+    _same(_log_fields(fast.task.log), _log_fields(plain.task.log))
+    # the equality means something: most steps went through the compiled loop
+    assert fast.task.log.compiled_steps > 0.8 * fast.task.log.physics_steps
+    assert plain.task.log.compiled_steps == 0
+
+
+@pytest.mark.parametrize("rule", ["end", "continue"])
+def test_contacts_near_misses_and_tunnelling_are_left_to_the_monitor(tmp_path, monkeypatch,
+                                                                    rule):
+    # a side swipe (contact and near misses), a bullet through the robot between two
+    # steps (the continuous rule), a static cylinder driven into
+    obstacles = [{"center": (2.5, 5.45), "radius": 0.3, "motion": "linear", "speed": 0.3,
+                  "heading_deg": 0.0},
+                 {"center": (-1995.5, 3.0), "radius": 0.05, "motion": "linear", "speed": 200.0,
+                  "heading_deg": 0.0},
+                 {"center": (8.0, 5.0), "radius": 0.5}]
+    path = write_scenario(tmp_path, start=(5.0, 5.0), goal=(9.5, 9.5),
+                          obstacles=obstacles, extra=f'on_contact = "{rule}"\n',
+                          time_limit=24.0)
+    scenario = load_scenario(path)
+    for command in ([0.0, 0.0], [0.0, -0.2], [0.25, 0.0]):
+        monkeypatch.undo()
+        fast = _drive(scenario, command)
+        monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
+        plain = _drive(scenario, command)
+        assert fast.outcome == plain.outcome and fast.reason == plain.reason
+        assert fast.log.contact_onsets, command
+        if command[1] < 0.0:  # the bullet passes through between two steps
+            assert fast.log.swept_onsets
+        _same(_log_fields(fast.log), _log_fields(plain.log))
+        assert fast.log.compiled_steps > 0
