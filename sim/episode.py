@@ -14,7 +14,7 @@ from psomfb.navigator import Navigator
 from psomfb.objective import path_length
 from sim.navigation import hand_truth, navigator_for, robot_observation
 from sim.physics import NavigationPhysics
-from sim.scene import build_scene
+from sim.scene import scene_xml
 from sim.task import NavigationTask
 from sim.tracking_report import TrackingLog
 from world.scenario import Scenario
@@ -43,8 +43,7 @@ def make_environment(scenario: Scenario, sensing: str | None = None
     Returns:
         ``(env, task)``: a ``control.Environment`` whose step is one control period.
     """
-    root = build_scene(scenario)
-    physics = NavigationPhysics.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+    physics = NavigationPhysics.from_xml_string(scene_xml(scenario))
     task = NavigationTask(scenario, sensing)
     n_sub = max(1, int(round(scenario.control_period / scenario.timestep)))
     env = control.Environment(physics, task, time_limit=scenario.time_limit,

@@ -1,16 +1,25 @@
-"""Build the MJCF scene of a scenario with dm_control.mjcf, once per episode."""
+"""Build the MJCF scene of a scenario as XML text, once per episode.
+
+The robot comes from ``models/disc_robot.xml``; the scenario sets its start, radius,
+mass and drive, and adds the floor, the goal marker, one mocap cylinder per obstacle,
+the cameras and the rangefinder fan. Numbers are written with Python's ``repr`` (the
+shortest text that reads back as the same double), so the compiled model holds exactly
+the scenario's values. The standard library's ElementTree builds the tree: a few
+milliseconds a scene, where an episode of a sweep lasts a fraction of a second.
+"""
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
-from dm_control import mjcf
 
 from psomfb.sectors import N_SECTORS, ray_bearings
 from world.scenario import Scenario
 
-__all__ = ["build_scene"]
+__all__ = ["scene_xml"]
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 ROBOT_XML = MODEL_DIR / "disc_robot.xml"
@@ -22,62 +31,87 @@ CONTACT_FRICTION = [0.5, 0.005, 0.0001]
 CONTACT_SOLREF = [0.01, 1.0]
 
 
-def build_scene(scenario: Scenario) -> mjcf.RootElement:
+def _num(values: float | Iterable[float]) -> str:
+    """MJCF text of a number or a vector: integers as such, floats' shortest exact decimal."""
+    if isinstance(values, int | np.integer):
+        return str(int(values))
+    if isinstance(values, float | np.floating):
+        return repr(float(values))
+    return " ".join(repr(float(v)) for v in values)
+
+
+def _add(parent: ET.Element, tag: str, **attributes: object) -> ET.Element:
+    """A child element; numbers and vectors written exactly, strings and flags as they are."""
+    text = {}
+    for key, value in attributes.items():
+        if isinstance(value, bool):
+            text[key] = "true" if value else "false"
+        elif isinstance(value, str):
+            text[key] = value
+        else:
+            text[key] = _num(value)
+    return ET.SubElement(parent, tag, text)
+
+
+def scene_xml(scenario: Scenario) -> str:
     """The scene: the robot of ``models/disc_robot.xml``, a floor, obstacles, rays.
 
     Args:
         scenario: the validated scenario.
 
     Returns:
-        The MJCF root; compile it with ``Physics.from_mjcf_model``.
+        The MJCF text; compile it with ``Physics.from_xml_string``.
     """
-    root = mjcf.from_path(str(ROBOT_XML))
-    root.model = scenario.name
-    root.option.timestep = scenario.timestep
-    robot = root.find("body", "robot")
-    robot.pos = [scenario.start[0], scenario.start[1], ROBOT_HALF_HEIGHT]
-    body = root.find("geom", "body")
-    body.size = [scenario.robot_radius, ROBOT_HALF_HEIGHT]
+    root = ET.parse(ROBOT_XML).getroot()
+    root.set("model", scenario.name)
+    root.find("option").set("timestep", _num(scenario.timestep))
+    robot = root.find("worldbody/body[@name='robot']")
+    robot.set("pos", _num([scenario.start[0], scenario.start[1], ROBOT_HALF_HEIGHT]))
+    body = robot.find("geom[@name='body']")
+    body.set("size", _num([scenario.robot_radius, ROBOT_HALF_HEIGHT]))
     # The drive is the model's: mass, a velocity servo whose gain gives the time
     # constant lag (m dv/dt = kv (u - v)), and force limits that cap the acceleration.
     realism = scenario.realism
-    body.mass = realism.mass
+    body.set("mass", _num(realism.mass))
     force = realism.mass * realism.max_accel
     for name in ("vx", "vy"):
-        actuator = root.find("actuator", name)
-        actuator.kv = realism.mass / realism.lag
-        actuator.forcerange = [-force, force]
+        actuator = root.find(f"actuator/velocity[@name='{name}']")
+        actuator.set("kv", _num(realism.mass / realism.lag))
+        actuator.set("forcerange", _num([-force, force]))
     # Start the joints at zero: the body's pos carries the start position.
     lo, hi = scenario.bounds[:2], scenario.bounds[2:]
     centre = (lo + hi) / 2.0
     half = (hi - lo) / 2.0 + 2.0
-    root.worldbody.add("geom", name="floor", type="plane", pos=[centre[0], centre[1], 0],
-                       size=[half[0], half[1], 0.05], rgba=[0.62, 0.64, 0.62, 1],
-                       contype=0, conaffinity=0)
-    root.worldbody.add("site", name="goal", type="cylinder",
-                       pos=[scenario.goal[0], scenario.goal[1], 0.001],
-                       size=[scenario.goal_tolerance + 0.05, 0.001], rgba=[0.1, 0.8, 0.2, 0.6])
+    world = root.find("worldbody")
+    _add(world, "geom", name="floor", type="plane", pos=[centre[0], centre[1], 0],
+         size=[half[0], half[1], 0.05], rgba=[0.62, 0.64, 0.62, 1], contype=0,
+         conaffinity=0)
+    _add(world, "site", name="goal", type="cylinder",
+         pos=[scenario.goal[0], scenario.goal[1], 0.001],
+         size=[scenario.goal_tolerance + 0.05, 0.001], rgba=[0.1, 0.8, 0.2, 0.6])
     for i, obstacle in enumerate(scenario.obstacles):
-        body = root.worldbody.add("body", name=f"obstacle_{i}", mocap=True,
-                                  pos=[obstacle.center[0], obstacle.center[1],
-                                       OBSTACLE_HALF_HEIGHT])
-        body.add("geom", name=f"obstacle_{i}", type="cylinder",
-                 size=[obstacle.radius, OBSTACLE_HALF_HEIGHT], contype=2, conaffinity=1,
-                 friction=CONTACT_FRICTION, solref=CONTACT_SOLREF,
-                 rgba=[0.85, 0.3, 0.2, 1] if obstacle.motion != "static" else [0.4, 0.4, 0.45, 1])
+        holder = _add(world, "body", name=f"obstacle_{i}", mocap=True,
+                      pos=[obstacle.center[0], obstacle.center[1], OBSTACLE_HALF_HEIGHT])
+        _add(holder, "geom", name=f"obstacle_{i}", type="cylinder",
+             size=[obstacle.radius, OBSTACLE_HALF_HEIGHT], contype=2, conaffinity=1,
+             friction=CONTACT_FRICTION, solref=CONTACT_SOLREF,
+             rgba=[0.85, 0.3, 0.2, 1] if obstacle.motion != "static" else [0.4, 0.4, 0.45, 1])
     # Cameras for --video: one above the arena looking down, one following the robot.
     span = float(max(hi - lo))
-    root.worldbody.add("light", name="sun", pos=[centre[0], centre[1], span + 5.0],
-                       dir=[0, 0, -1], directional=True, diffuse=[0.5, 0.5, 0.5])
-    root.worldbody.add("camera", name="top", pos=[centre[0], centre[1], 1.05 * span + 1.0],
-                       xyaxes=[1, 0, 0, 0, 1, 0], fovy=60)
-    robot.add("camera", name="follow", mode="trackcom", pos=[0.0, -3.0, 3.0],
-              xyaxes=[1, 0, 0, 0, 0.707, 0.707], fovy=60)
+    _add(world, "light", name="sun", pos=[centre[0], centre[1], span + 5.0],
+         dir=[0, 0, -1], directional=True, diffuse=[0.5, 0.5, 0.5])
+    _add(world, "camera", name="top", pos=[centre[0], centre[1], 1.05 * span + 1.0],
+         xyaxes=[1, 0, 0, 0, 1, 0], fovy=60)
+    _add(robot, "camera", name="follow", mode="trackcom", pos=[0.0, -3.0, 3.0],
+         xyaxes=[1, 0, 0, 0, 0.707, 0.707], fovy=60)
+    sensors = root.find("sensor")
+    if sensors is None:
+        sensors = ET.SubElement(root, "sensor")
     bearings = ray_bearings(scenario.rays_per_sector)
     for k in range(N_SECTORS):
         for j, angle in enumerate(bearings[k]):
             name = f"ray_{k + 1:02d}_{j:02d}"
-            robot.add("site", name=name, pos=[0, 0, 0], size=[0.005],
-                      zaxis=[float(np.cos(angle)), float(np.sin(angle)), 0.0], group=4)
-            root.sensor.add("rangefinder", name=name, site=name, cutoff=scenario.max_range)
-    return root
+            _add(robot, "site", name=name, pos=[0, 0, 0], size=[0.005],
+                 zaxis=[float(np.cos(angle)), float(np.sin(angle)), 0.0], group=4)
+            _add(sensors, "rangefinder", name=name, site=name, cutoff=scenario.max_range)
+    return ET.tostring(root, encoding="unicode")

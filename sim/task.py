@@ -30,6 +30,9 @@ from world.scenario import Scenario
 CONTACT_TOLERANCE = 1e-6
 #: Progress toward the goal smaller than this over ``stuck_window`` seconds is "stuck".
 PROGRESS_EPS = 0.05
+#: Control periods of obstacle placement computed at once (the laws are evaluated
+#: element by element: the centres do not depend on how the times are batched).
+PLACE_AHEAD_TICKS = 50
 #: The compiled steps (``sim.stepping``) hand a step to the Python monitor when the robot
 #: comes this close to contact distance (MuJoCo's margin), or within the near-miss
 #: distance, whichever is farther (m).
@@ -130,15 +133,16 @@ class NavigationTask(control.Task):
 
     def _place_obstacles(self, physics: NavigationPhysics, t: float) -> None:
         # The motion laws at the step's nominal time k * timestep (MuJoCo's clock adds
-        # the step up and drifts in the last bits), computed a control period of steps at
-        # a time with the arithmetic of one at a time (``MotionLaws.track``): memory and
-        # time follow the episode, not the time limit. A still world is placed once.
+        # the step up and drifts in the last bits), computed PLACE_AHEAD_TICKS control
+        # periods of steps at a time with the arithmetic of one at a time
+        # (``MotionLaws.track``): memory follows the window, not the time limit. A still
+        # world is placed once.
         if not self._any_moving and len(self._placed):
             return
         k = round(t / self.scenario.timestep)
         i = k - self._placed_from
         if not 0 <= i < len(self._placed):
-            steps = k + np.arange(self._steps_per_tick)
+            steps = k + np.arange(self._place_ahead)
             self._placed = self.scenario.motion.track(steps * self.scenario.timestep)
             self._placed_from, i = k, 0
         physics.set_obstacle_positions(self._placed[i])
@@ -279,7 +283,7 @@ class NavigationTask(control.Task):
             k = round(t / timestep) + 1
             row = k - self._placed_from
             if row < 0 or row + n > len(self._placed):
-                steps = k + np.arange(max(self._steps_per_tick, n))
+                steps = k + np.arange(max(self._place_ahead, n))
                 self._placed = self.scenario.motion.track(steps * timestep)
                 self._placed_from, row = k, 0
             placed = self._placed
@@ -373,6 +377,8 @@ class NavigationTask(control.Task):
         self._sensor_rng = np.random.default_rng(
             np.random.SeedSequence(self.scenario.seed).spawn(1)[0])
         self._steps_per_tick = max(1, round(period / self.scenario.timestep))
+        # Obstacle centres are computed this many steps ahead at a time.
+        self._place_ahead = PLACE_AHEAD_TICKS * self._steps_per_tick
         self._placed = np.zeros((0, len(self.scenario.obstacles), 2))
         self._placed_from = 0
         self._any_moving = bool(motion.moving.any())

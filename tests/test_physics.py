@@ -111,3 +111,29 @@ def test_dm_env_interface(dynamic_scenario):
     ts = env.step(np.array([np.nan, 10.0]))  # non-finite -> 0, speed capped
     assert np.all(np.isfinite(ts.observation["position"]))
     assert np.linalg.norm(ts.observation["velocity"]) <= dynamic_scenario.max_speed + 1e-6
+
+
+def test_the_compiled_scene_holds_the_scenario_values_exactly(tmp_path):
+    # numbers with every digit in use: the MJCF text must carry them all
+    start, radius, r_obs = (1.1234567890123457, 2.718281828459045), 0.3141592653589793, 0.41421356
+    path = write_scenario(tmp_path, start=start, goal=(9.0, 9.0), radius=radius,
+                          obstacles=[{"center": (5.123456789012345, 4.0), "radius": r_obs}],
+                          extra="timestep = 0.0033333333333333335\n[dynamics]\n"
+                                "mass = 4.321987654321\nmax_accel = 1.2345678901\n"
+                                "lag = 0.0777777777777\n")
+    scenario = load_scenario(path)
+    env, _ = make_environment(scenario)
+    model, physics = env.physics.model, env.physics
+    assert model.opt.timestep == scenario.timestep
+    assert physics.robot_radius == radius and physics.obstacle_radii[0] == r_obs
+    robot = model.name2id("robot", "body")
+    assert tuple(model.body_pos[robot][:2]) == start
+    assert model.body_mass[robot] == scenario.realism.mass
+    kv = scenario.realism.mass / scenario.realism.lag
+    force = scenario.realism.mass * scenario.realism.max_accel
+    for name in ("vx", "vy"):
+        a = model.name2id(name, "actuator")
+        assert model.actuator_gainprm[a, 0] == kv and model.actuator_biasprm[a, 2] == -kv
+        assert tuple(model.actuator_forcerange[a]) == (-force, force)
+    assert np.all(model.sensor_cutoff == scenario.max_range)
+    assert model.nsensor == 12 * scenario.rays_per_sector

@@ -5,7 +5,7 @@ import pytest
 
 from psomfb.oda import sector_vector_geometric
 from sim.physics import NavigationPhysics
-from sim.scene import build_scene
+from sim.scene import scene_xml
 from tests.helpers import write_scenario
 from world.scenario import load_scenario
 
@@ -19,8 +19,7 @@ def sensor_physics(tmp_path_factory):
     path = write_scenario(tmp, start=(0.0, 0.0), goal=(20.0, 20.0), radius=R_ROBOT,
                           obstacles=[{"center": (10.0, 10.0), "radius": R_OBS}])
     scenario = load_scenario(path)
-    root = build_scene(scenario)
-    physics = NavigationPhysics.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+    physics = NavigationPhysics.from_xml_string(scene_xml(scenario))
     return scenario, physics
 
 
