@@ -30,6 +30,7 @@ Entity paths (timelines ``sim_time`` and ``tick``):
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -132,7 +133,7 @@ class RerunRecorder:
     a valid file at every moment, and :meth:`close` sends the rest, also after a fault.
     """
 
-    def __init__(self, path: str | Path, episode: Episode, flush_ticks: int = 100,
+    def __init__(self, path: str | Path, episode: Episode, flush_ticks: int = 500,
                  decimate: int = 1) -> None:
         """Open the recording and log the scene and metadata.
 
@@ -140,7 +141,8 @@ class RerunRecorder:
             path: the .rrd file to write.
             episode: the episode about to run.
             flush_ticks: control ticks between sends (each send costs Rerun a fixed
-                overhead per entity: 100 ticks, 5 s of an episode, keep it small).
+                overhead per entity: 500 ticks, 25 s of an episode at the default
+                control period, keep it small against the loop).
             decimate: record the rays and the swarm's candidates every this many ticks
                 only (the trajectory, the decisions and the events are always whole):
                 long episodes stay small.
@@ -164,6 +166,7 @@ class RerunRecorder:
         self._cols: dict[str, _Columns] = {}
         b = ray_bearings(s.rays_per_sector).ravel()
         self._ray_dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
+        self._sector_rows = np.arange(1.0, 13.0)
         self._log_scene()
 
     # ------------------------------------------------------------------ scene
@@ -257,15 +260,18 @@ class RerunRecorder:
                                               vectors=np.asarray(command)[None])
         if k % self.decimate == 0:
             vectors, colors = self._rays(episode, observation)
-            self._col("/world/sensors/rays").add(t, k,
-                                                 origins=np.broadcast_to(p, vectors.shape),
-                                                 vectors=vectors, colors=colors)
+            origins = np.empty_like(vectors)
+            origins[:] = p
+            self._col("/world/sensors/rays").add(t, k, origins=origins, vectors=vectors,
+                                                 colors=colors)
         vs = np.asarray(observation["sector_occupied"], dtype=bool)
         vg = gap_vector(vs)
-        self._col("/sensing/vs").add(t, k, scalars=np.arange(1, 13) + 0.8 * vs)
-        self._col("/sensing/vg").add(t, k, scalars=np.arange(1, 13) + 0.4 * vg)
-        self._col("/plots/distance_to_goal").add(t, k, scalars=[np.linalg.norm(s.goal - p)])
-        self._col("/plots/speed").add(t, k, scalars=[np.linalg.norm(velocity)])
+        self._col("/sensing/vs").add(t, k, scalars=self._sector_rows + 0.8 * vs)
+        self._col("/sensing/vg").add(t, k, scalars=self._sector_rows + 0.4 * vg)
+        goal = s.goal
+        self._col("/plots/distance_to_goal").add(
+            t, k, scalars=[math.hypot(goal[0] - p[0], goal[1] - p[1])])
+        self._col("/plots/speed").add(t, k, scalars=[math.hypot(velocity[0], velocity[1])])
         self._decision(navigator, p, t, k)
         self._belief(navigator, t, k)
         self._log_events(episode)
