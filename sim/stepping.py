@@ -14,7 +14,9 @@ task's threshold from every obstacle, at the ends and over the step, not at the 
 not stuck. At the first step where anything could happen it stops and leaves that step
 to the task's Python monitor (the step is taken, not recorded), which decides contacts,
 near misses, tunnelling, collisions and the outcome exactly as it does for every step
-when this module is unavailable.
+when this module is unavailable. (A MuJoCo error inside the kernel would not become a
+Python exception as it does through the bindings; the steps it takes have no contacts
+and the smallest memory needs of any.)
 """
 
 from __future__ import annotations
