@@ -186,11 +186,11 @@ class BeliefMap:
         # Each track's predicted centre now and how far it may have gone: once per tick.
         ahead, allowance = [], []
         for tr in self.tracks:
-            v = tr.velocity(self.window)
+            vx, vy = tr.velocity_xy(self.window)
             age = t - tr.times[-1]
             last = tr.centres[-1]
-            ahead.append((float(last[0] + v[0] * age), float(last[1] + v[1] * age)))
-            allowance.append(self.associate + math.hypot(v[0], v[1]) * age)
+            ahead.append((float(last[0] + vx * age), float(last[1] + vy * age)))
+            allowance.append(self.associate + math.hypot(vx, vy) * age)
         for centre, radius, rms, pts in fits:
             best, best_d = -1, np.inf
             cx, cy = float(centre[0]), float(centre[1])
@@ -219,8 +219,8 @@ class BeliefMap:
         still = []
         for tr in self.tracks:
             if len(tr.times) >= self.settle_fixes and tr.times[-1] == t:
-                v = tr.velocity(self.settle_fixes)
-                if math.hypot(v[0], v[1]) <= self.still_speed:
+                vx, vy = tr.velocity_xy(self.settle_fixes)
+                if math.hypot(vx, vy) <= self.still_speed:
                     c = np.array(tr.centres[-self.settle_fixes:])
                     spread = float(np.linalg.norm(c.std(axis=0)))
                     self.landmarks.append(Landmark(c.mean(axis=0),
@@ -243,7 +243,7 @@ class BeliefMap:
             margin.append(min(2.0 * lm.spread, 0.3))
         for tr in self.tracks:
             n = len(tr.times)
-            v = tr.velocity(self.window)
+            vx, vy = tr.velocity_xy(self.window)
             age = t - tr.times[-1]
             k = min(n, self.window)
             noise = 2.0 * (sum(tr.residuals[-k:]) / k) + 0.01
@@ -257,17 +257,18 @@ class BeliefMap:
             # and from then on: a slow one's noisy estimate dipping under the threshold
             # does not make it still. Before (3 to window - 1 fixes) the short baseline's
             # estimate is not trusted to call it a mover: the planners treat it as still.
-            tr.moved |= n >= self.window and math.hypot(v[0], v[1]) > self.moving_speed
+            tr.moved |= n >= self.window and math.hypot(vx, vy) > self.moving_speed
             if self.noisy and not tr.moved:
                 # Through noisy ranging only a track shown to move has a velocity: the
                 # slope of a few fits (two a control period apart, or a few of a
                 # cluster half another obstacle's) is noise, and extrapolated while
                 # the track is unseen it would carry a phantom anywhere.
-                v = np.zeros(2)
-            centres.append(tr.centres[-1] + v * age)
+                vx, vy = 0.0, 0.0
+            last = tr.centres[-1]
+            centres.append((last[0] + vx * age, last[1] + vy * age))
             radii.append(_median(tr.radii[-k:]))
             moving.append(n < 3 or tr.moved)
-            vel.append(v)
+            vel.append((vx, vy))
             margin.append(min(noise + sv * (age + 0.05), 0.5))
         n = len(centres)
         return ObstacleMap(np.array(centres, dtype=float).reshape(n, 2),

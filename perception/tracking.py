@@ -152,6 +152,36 @@ def fit_centre(points: np.ndarray, radius: float, viewpoint: np.ndarray,
     return np.array([cx, cy])
 
 
+@numba.njit(cache=True)
+def _slope(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, lo: int, hi: int
+           ) -> tuple[float, float]:
+    """Least-squares slope of x(t) and y(t) over entries ``lo:hi``; see :meth:`Track.velocity`.
+
+    Sums run left to right from 0.0, each term as written: the arithmetic of the plain
+    float loop it replaced, to the bit.
+    """
+    n = hi - lo
+    tm = 0.0
+    mx = 0.0
+    my = 0.0
+    for i in range(lo, hi):
+        tm += ts[i]
+        mx += xs[i]
+        my += ys[i]
+    tm, mx, my = tm / n, mx / n, my / n
+    denom = 0.0
+    sx = 0.0
+    sy = 0.0
+    for i in range(lo, hi):
+        d = ts[i] - tm
+        denom += d * d
+        sx += d * (xs[i] - mx)
+        sy += d * (ys[i] - my)
+    if denom > 0.0:
+        return sx / denom, sy / denom
+    return 0.0, 0.0
+
+
 @dataclass(eq=False)  # tracks are told apart by identity, not by value
 class Track:
     """One obstacle as the sensors have seen it.
@@ -165,8 +195,8 @@ class Track:
     times: list[float] = field(default_factory=list)
     centres: list[np.ndarray] = field(default_factory=list)
     radius: float = 0.0
-    _xs: list[float] = field(default_factory=list, repr=False)
-    _ys: list[float] = field(default_factory=list, repr=False)
+    # the fixes again as growing arrays, for the compiled slope
+    _fix: np.ndarray = field(default_factory=lambda: np.empty((3, 16)), repr=False)
     _velocities: dict = field(default_factory=dict, repr=False)
 
     def add(self, t: float, centre: np.ndarray) -> None:
@@ -176,16 +206,41 @@ class Track:
             t: its time (s).
             centre: (2,) its fitted centre.
         """
+        n = len(self.times)
+        if n == self._fix.shape[1]:
+            self._fix = np.concatenate([self._fix, np.empty_like(self._fix)], axis=1)
+        self._fix[0, n] = t
+        self._fix[1, n] = centre[0]
+        self._fix[2, n] = centre[1]
         self.times.append(t)
         self.centres.append(centre)
-        self._xs.append(float(centre[0]))
-        self._ys.append(float(centre[1]))
 
-    def velocity(self, window: int) -> np.ndarray:
+    def velocity_xy(self, window: int) -> tuple[float, float]:
         """Least-squares velocity over the last ``window`` fixes (0 with fewer than 2).
 
-        Computed once per fix and window (fixes are only ever appended), in plain
-        floats: over a handful of fixes that is several times faster than NumPy.
+        Computed once per fix and window (fixes are only ever appended), compiled.
+
+        Args:
+            window: how many of the last fixes.
+
+        Returns:
+            ``(vx, vy)`` (m/s).
+        """
+        n = len(self.times)
+        key = (n, window)
+        cached = self._velocities.get(key)
+        if cached is None:
+            cached = (0.0, 0.0)
+            if n >= 2:
+                fix = self._fix
+                cached = _slope(fix[0], fix[1], fix[2], max(n - window, 0), n)
+            if len(self._velocities) > 8:
+                self._velocities.clear()
+            self._velocities[key] = cached
+        return cached
+
+    def velocity(self, window: int) -> np.ndarray:
+        """:meth:`velocity_xy` as a (2,) array (m/s).
 
         Args:
             window: how many of the last fixes.
@@ -193,23 +248,4 @@ class Track:
         Returns:
             (2,) velocity (m/s).
         """
-        key = (len(self.times), window)
-        cached = self._velocities.get(key)
-        if cached is None:
-            cached = (0.0, 0.0)
-            if len(self.times) >= 2:
-                ts, xs, ys = self.times[-window:], self._xs[-window:], self._ys[-window:]
-                n = len(ts)
-                tm, mx, my = sum(ts) / n, sum(xs) / n, sum(ys) / n
-                denom = sx = sy = 0.0
-                for t, x, y in zip(ts, xs, ys, strict=True):
-                    d = t - tm
-                    denom += d * d
-                    sx += d * (x - mx)
-                    sy += d * (y - my)
-                if denom > 0.0:
-                    cached = (sx / denom, sy / denom)
-            if len(self._velocities) > 8:
-                self._velocities.clear()
-            self._velocities[key] = cached
-        return np.array(cached)
+        return np.array(self.velocity_xy(window))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from perception.belief import BeliefMap
-from perception.tracking import fit_circle
+from perception.tracking import Track, fit_circle
 from sim.episode import make_environment
 from sim.navigation import robot_observation
 from tests.helpers import write_scenario
@@ -40,3 +40,22 @@ def test_linear_obstacle_velocity_from_rangefinders_within_ten_percent(tmp_path,
     truth = speed * np.array([np.cos(h), np.sin(h)])
     errors = [np.linalg.norm(v - truth) / speed for v in estimates]
     assert np.median(errors) < 0.10
+
+
+def test_track_velocity_is_the_least_squares_slope_of_its_last_fixes():
+    # noisy fixes of a mover, more of them than the track's first allocation holds
+    rng = np.random.default_rng(7)
+    track = Track()
+    times = np.cumsum(rng.uniform(0.04, 0.06, 40))
+    truth = np.array([0.3, -0.2])
+    for t in times:
+        track.add(float(t), np.array([1.0, 2.0]) + truth * t + rng.normal(0.0, 0.01, 2))
+        n = len(track.times)
+        for window in (2, 6, 10):
+            expected = np.zeros(2)
+            if n >= 2:
+                k = min(n, window)
+                c = np.array(track.centres[-k:])
+                expected = np.polyfit(times[n - k:n], c, 1)[0]
+            assert np.allclose(track.velocity(window), expected, rtol=1e-9, atol=1e-12)
+    assert np.allclose(track.velocity(10), truth, atol=0.05)
