@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 from pathlib import Path
 
 import mujoco
@@ -43,15 +44,17 @@ def _load_entry_points() -> tuple[int, int] | None:
     """Addresses of ``mj_step1`` and ``mj_step2`` in the library the bindings use.
 
     Returns:
-        ``(mj_step1, mj_step2)`` or None where the library is not found beside the
-        bindings (the task then monitors every step in Python).
+        ``(mj_step1, mj_step2)`` or None where the library the bindings loaded is not
+        found beside them (the task then monitors every step in Python).
     """
     here = Path(mujoco.__file__).resolve().parent
     found = sorted(here.glob("libmujoco.so*")) + sorted(here.glob("libmujoco*.dylib"))
     if not found:
         return None
     try:
-        lib = ctypes.CDLL(str(found[0]))
+        # Only the copy already loaded (RTLD_NOLOAD): a second copy would have its own
+        # globals (error handlers, plugins), not the bindings'.
+        lib = ctypes.CDLL(str(found[0]), mode=getattr(os, "RTLD_NOLOAD", 0) | ctypes.RTLD_LOCAL)
         return (ctypes.cast(lib.mj_step1, ctypes.c_void_p).value,
                 ctypes.cast(lib.mj_step2, ctypes.c_void_p).value)
     except (OSError, AttributeError):
