@@ -186,7 +186,7 @@ class BeliefMap:
         # Each track's predicted centre now and how far it may have gone: once per tick.
         ahead, allowance = [], []
         for tr in self.tracks:
-            vx, vy = tr.velocity_xy(self.window)
+            vx, vy = tr.velocity(self.window)
             age = t - tr.times[-1]
             last = tr.centres[-1]
             ahead.append((float(last[0] + vx * age), float(last[1] + vy * age)))
@@ -219,7 +219,7 @@ class BeliefMap:
         still = []
         for tr in self.tracks:
             if len(tr.times) >= self.settle_fixes and tr.times[-1] == t:
-                vx, vy = tr.velocity_xy(self.settle_fixes)
+                vx, vy = tr.velocity(self.settle_fixes)
                 if math.hypot(vx, vy) <= self.still_speed:
                     c = np.array(tr.centres[-self.settle_fixes:])
                     spread = float(np.linalg.norm(c.std(axis=0)))
@@ -243,7 +243,7 @@ class BeliefMap:
             margin.append(min(2.0 * lm.spread, 0.3))
         for tr in self.tracks:
             n = len(tr.times)
-            vx, vy = tr.velocity_xy(self.window)
+            vx, vy = tr.velocity(self.window)
             age = t - tr.times[-1]
             k = min(n, self.window)
             noise = 2.0 * (sum(tr.residuals[-k:]) / k) + 0.01

@@ -215,7 +215,7 @@ class Track:
         self.times.append(t)
         self.centres.append(centre)
 
-    def velocity_xy(self, window: int) -> tuple[float, float]:
+    def velocity(self, window: int) -> tuple[float, float]:
         """Least-squares velocity over the last ``window`` fixes (0 with fewer than 2).
 
         Computed once per fix and window (fixes are only ever appended), compiled.
@@ -238,14 +238,3 @@ class Track:
                 self._velocities.clear()
             self._velocities[key] = cached
         return cached
-
-    def velocity(self, window: int) -> np.ndarray:
-        """:meth:`velocity_xy` as a (2,) array (m/s).
-
-        Args:
-            window: how many of the last fixes.
-
-        Returns:
-            (2,) velocity (m/s).
-        """
-        return np.array(self.velocity_xy(window))

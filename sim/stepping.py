@@ -36,8 +36,6 @@ from numba.extending import intrinsic
 #: :func:`advance`'s slots of the monitor's scalar state (a float64 array, read and written).
 T_PREV, LOW_PREV, MIN_CLEAR, SWEPT_MIN, BEST_DIST, BEST_TIME, HAS_PREV = range(7)
 STATE_SIZE = 7
-#: The contract's tolerance on the continuous rule (as in the task's monitor).
-CONTACT_TOLERANCE = 1e-6
 
 
 def _load_entry_points() -> tuple[int, int] | None:
@@ -81,7 +79,7 @@ def _call_mujoco(typingctx, function, model, data):  # noqa: ARG001 - numba's si
 def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint64,
             n: int, time: float, timestep: float, placed: np.ndarray, row: int,
             obstacle_xy: np.ndarray, robot_xpos: np.ndarray, offset: np.ndarray,
-            reach: np.ndarray, obstacle_step: float, threshold: float,
+            reach: np.ndarray, obstacle_step: float, threshold: float, tolerance: float,
             goal_x: float, goal_y: float, goal_tolerance: float, progress_eps: float,
             stuck_window: float, prev_p: np.ndarray, prev_c: np.ndarray,
             state: np.ndarray, times: np.ndarray, positions: np.ndarray,
@@ -108,6 +106,8 @@ def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint6
         reach: (M,) the radii sum plus each obstacle's chord error (the swept rule).
         obstacle_step: farthest any obstacle moves in one step (m).
         threshold: a clearance at or under which the step is left to the monitor.
+        tolerance: the monitor's ``CONTACT_TOLERANCE``: the continuous minimum is solved
+            in closed form where its bound could fall under it or a new minimum.
         goal_x, goal_y, goal_tolerance: the goal and its tolerance.
         progress_eps, stuck_window: the task's stuck rule.
         prev_p, prev_c: (2,), (M, 2) the robot and the obstacles at the last record.
@@ -139,8 +139,7 @@ def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint6
         swept_low = lowest
         if m > 0 and state[HAS_PREV] > 0.0:
             moved = math.hypot(px - prev_p[0], py - prev_p[1]) + obstacle_step
-            if 0.5 * (state[LOW_PREV] + lowest - moved) < min(state[SWEPT_MIN],
-                                                              CONTACT_TOLERANCE):
+            if 0.5 * (state[LOW_PREV] + lowest - moved) < min(state[SWEPT_MIN], tolerance):
                 for i in range(m):
                     rx = prev_c[i, 0] - prev_p[0]
                     ry = prev_c[i, 1] - prev_p[1]

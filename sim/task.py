@@ -139,13 +139,17 @@ class NavigationTask(control.Task):
         # world is placed once.
         if not self._any_moving and len(self._placed):
             return
-        k = round(t / self.scenario.timestep)
-        i = k - self._placed_from
-        if not 0 <= i < len(self._placed):
-            steps = k + np.arange(self._place_ahead)
+        row = self._placement_rows(round(t / self.scenario.timestep), 1)
+        physics.set_obstacle_positions(self._placed[row])
+
+    def _placement_rows(self, k: int, n: int) -> int:
+        """The row of ``self._placed`` for step k, with rows for steps k .. k + n - 1."""
+        row = k - self._placed_from
+        if row < 0 or row + n > len(self._placed):
+            steps = k + np.arange(max(self._place_ahead, n))
             self._placed = self.scenario.motion.track(steps * self.scenario.timestep)
-            self._placed_from, i = k, 0
-        physics.set_obstacle_positions(self._placed[i])
+            self._placed_from, row = k, 0
+        return row
 
     def _swept(self, p0: np.ndarray, p1: np.ndarray, c0: np.ndarray, c1: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
@@ -164,7 +168,7 @@ class NavigationTask(control.Task):
         s = np.where(dd > 0.0, np.clip(-rd / safe, 0.0, 1.0), 0.0)
         closest = rel + s[:, None] * drift
         dist = np.sqrt(np.einsum("ij,ij->i", closest, closest))
-        reach = self._radii_sum + self._sagitta
+        reach = self._swept_reach
         # |rel + s drift| = reach: the smaller root, the moment of entry
         disc = rd ** 2 - dd * (np.einsum("ij,ij->i", rel, rel) - reach ** 2)
         entry = np.where(dd > 0.0, (-rd - np.sqrt(np.maximum(disc, 0.0))) / safe, 0.0)
@@ -280,12 +284,7 @@ class NavigationTask(control.Task):
         t = physics.now()
         placed, row = self._no_rows, 0
         if self._any_moving:
-            k = round(t / timestep) + 1
-            row = k - self._placed_from
-            if row < 0 or row + n > len(self._placed):
-                steps = k + np.arange(max(self._place_ahead, n))
-                self._placed = self.scenario.motion.track(steps * timestep)
-                self._placed_from, row = k, 0
+            row = self._placement_rows(round(t / timestep) + 1, n)
             placed = self._placed
         state = self._fast_state
         if self._prev is not None:
@@ -308,7 +307,8 @@ class NavigationTask(control.Task):
         taken, pending, now = stepping.advance(
             step1, step2, model, data, n, t, timestep, placed, row, self._fast_xy,
             physics.robot_xpos_view(), self._clear_offset, self._swept_reach,
-            self._obstacle_step, self._fast_threshold, self._goal[0], self._goal[1],
+            self._obstacle_step, self._fast_threshold, CONTACT_TOLERANCE,
+            self._goal[0], self._goal[1],
             self.scenario.goal_tolerance, PROGRESS_EPS, self.stuck_window, self._prev_p,
             self._prev_c, state, self._rec_times, self._rec_positions, self._rec_clear)
         if now != physics.now():
@@ -355,11 +355,12 @@ class NavigationTask(control.Task):
         self._prior_moving = motion.moving[given].copy()
         self._best_time = 0.0
         motion_law = self.scenario.motion
-        self._radii_sum = motion_law.radii + self.scenario.robot_radius
-        # The error bound of a circular obstacle's chord over one step: its sagitta.
+        # The continuous rule's reach: the radii sum plus the error bound of a circular
+        # obstacle's chord over one step, its sagitta.
         half_turn = np.abs(motion_law.omega) * self.scenario.timestep / 2.0
-        self._sagitta = np.where(motion_law.circular,
-                                 motion_law.orbit_radius * (1.0 - np.cos(half_turn)), 0.0)
+        sagitta = np.where(motion_law.circular,
+                           motion_law.orbit_radius * (1.0 - np.cos(half_turn)), 0.0)
+        self._swept_reach = (motion_law.radii + self.scenario.robot_radius) + sagitta
         self._prev = None
         self._no_frac = np.zeros(len(self.scenario.obstacles))
         # The farthest any obstacle moves in one step (its speed, a chord at most).
@@ -394,7 +395,6 @@ class NavigationTask(control.Task):
         self._prev_p = np.zeros(2)
         self._prev_c = np.zeros((len(self.scenario.obstacles), 2))
         self._clear_offset = physics.clearance_offsets()
-        self._swept_reach = (self._radii_sum + self._sagitta).astype(float)
         self._no_rows = np.zeros((0, len(self.scenario.obstacles), 2))
         self._rec_times = np.empty(0)
         self._rec_positions = np.empty((0, 2))
