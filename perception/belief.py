@@ -31,13 +31,12 @@ Nothing here reads the simulator's state.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from perception.scan import scan_fits
-from perception.tracking import Track, circle_rms, fit_centre
+from perception.tracking import TrackTable, TrackView
 from psomfb.navigator import Observation, ObstacleMap
 from psomfb.sectors import ray_bearings
 
@@ -55,22 +54,6 @@ class Landmark:
     centre: np.ndarray
     radius: float
     spread: float
-
-
-@dataclass(eq=False)  # tracks are told apart by identity, not by value
-class BeliefTrack(Track):
-    """A track with the fit residuals that measure its uncertainty.
-
-    Attributes:
-        residuals: RMS distance of each fix's hit points to its circle (m).
-        radii: every fix's radius (m).
-        moved: a full window of fixes has shown it faster than ``moving_speed`` (it is
-            believed to move from then on).
-    """
-
-    residuals: list[float] = field(default_factory=list)
-    radii: list[float] = field(default_factory=list)
-    moved: bool = False
 
 
 def _median(values: list[float]) -> float:
@@ -128,10 +111,11 @@ class BeliefMap:
 
     def reset(self) -> None:
         """Forget every track and landmark."""
-        self.tracks: list[BeliefTrack] = []
+        self.table = TrackTable(max(self.window, self.settle_fixes))
         self.landmarks: list[Landmark] = []
         self.sensed = ObstacleMap.given(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=bool))
         self.sensed_fixes = np.zeros(0, dtype=int)
+        self._landmark_map: ObstacleMap | None = None
         self._poses: list[tuple[float, np.ndarray]] = []
 
     def _scan_pose(self, now: float, position: np.ndarray) -> tuple[float, np.ndarray]:
@@ -158,129 +142,70 @@ class BeliefMap:
         now = float(obs.time)
         t, p = self._scan_pose(now, np.asarray(obs.position, dtype=float))
         ranges = np.asarray(obs.ray_ranges, dtype=float).ravel()
-        prior_c = np.asarray(obs.prior_centers, dtype=float).reshape(-1, 2)
-        prior_r = np.asarray(obs.prior_radii, dtype=float).reshape(-1)
-        if self.landmarks:
-            known_c = np.vstack([prior_c] + [lm.centre[None] for lm in self.landmarks])
-            known_r = np.concatenate([prior_r, [lm.radius for lm in self.landmarks]])
-        else:
-            known_c, known_r = prior_c, prior_r
-        contradicted, centres, radii, rms, first, count, points = scan_fits(
-            p, self.dirs, ranges, self.max_range, self.gap, self.tolerance,
-            np.ascontiguousarray(known_c), np.ascontiguousarray(known_r), len(self.landmarks))
+        prior_c = np.ascontiguousarray(obs.prior_centers, dtype=float).reshape(-1, 2)
+        prior_r = np.ascontiguousarray(obs.prior_radii, dtype=float).reshape(-1)
+        prior_moving = np.ascontiguousarray(obs.prior_moving, dtype=bool).reshape(-1)
+        known = self._known(prior_c, prior_r, prior_moving)
+        contradicted, *fits = scan_fits(p, self.dirs, ranges, self.max_range, self.gap,
+                                        self.tolerance, known[0], known[1],
+                                        len(self.landmarks))
         if contradicted.any():  # rays pass through them: not (or no longer) there
             self.landmarks = [lm for lm, bad in zip(self.landmarks, contradicted, strict=True)
                               if not bad]
-        fits = [(centres[i], float(radii[i]), float(rms[i]),
-                 points[first[i]:first[i] + count[i]]) for i in range(len(radii))]
-        self._associate(t, p, fits)
-        self._settle(t)
-        self.tracks = [tr for tr in self.tracks if now - tr.times[-1] <= self.forget]
-        self.sensed = self._sensed_map(now)
-        prior = ObstacleMap.given(prior_c, prior_r, obs.prior_moving)
-        return _concat(prior, self.sensed)
+            self._landmark_map = None
+            known = self._known(prior_c, prior_r, prior_moving)
+        still, *out = self.table.tick(t, now, p, tuple(fits), self.window, self.associate,
+                                      self.noisy, self.settle_fixes, self.still_speed,
+                                      self.forget, self.moving_speed, known)
+        if still.any():  # still tracks seen long enough become landmarks
+            self._settle(still)
+            self.table.keep(now, self.forget)
+            known = self._known(prior_c, prior_r, prior_moving)
+            out = self.table.after(now, self.window, self.moving_speed, self.noisy, known)
+        centres, radii, moving, velocities, margins, fixes = out
+        believed = ObstacleMap(centres, radii, moving, velocities, margins)
+        k = len(prior_r)
+        self.sensed = ObstacleMap(centres[k:], radii[k:], moving[k:], velocities[k:],
+                                  margins[k:])
+        self.sensed_fixes = (np.concatenate([np.full(len(self.landmarks), self.settle_fixes),
+                                             fixes]) if self.landmarks else fixes)
+        return believed
 
-    def _associate(self, t: float, p: np.ndarray,
-                   fits: list[tuple[np.ndarray, float, float, np.ndarray]]) -> None:
-        taken: set[int] = set()
-        # Each track's predicted centre now and how far it may have gone: once per tick.
-        ahead, allowance = [], []
-        for tr in self.tracks:
-            vx, vy = tr.velocity(self.window)
-            age = t - tr.times[-1]
-            last = tr.centres[-1]
-            ahead.append((float(last[0] + vx * age), float(last[1] + vy * age)))
-            allowance.append(self.associate + math.hypot(vx, vy) * age)
-        for centre, radius, rms, pts in fits:
-            best, best_d = -1, np.inf
-            cx, cy = float(centre[0]), float(centre[1])
-            for i in range(len(ahead)):
-                if i in taken:
-                    continue
-                d = math.hypot(ahead[i][0] - cx, ahead[i][1] - cy)
-                if d < allowance[i] and d < best_d:
-                    best, best_d = i, d
-            if best < 0:
-                self.tracks.append(BeliefTrack())
-                best = len(self.tracks) - 1
-            tr = self.tracks[best]
-            if self.noisy and len(tr.radii) >= 3:
-                known = _median(tr.radii[-self.window:])
-                centre = fit_centre(pts, known, p)
-                rms = circle_rms(pts, 0, len(pts), centre[0], centre[1], known)
-            tr.add(t, centre)
-            tr.radius = radius
-            tr.radii.append(radius)
-            tr.residuals.append(rms)
-            taken.add(best)
+    @property
+    def tracks(self) -> list[TrackView]:
+        """Copies of the live tracks (their remembered fixes), oldest track first."""
+        return self.table.views()
 
-    def _settle(self, t: float) -> None:
-        """Still tracks seen long enough (and seen now) become landmarks."""
-        still = []
-        for tr in self.tracks:
-            if len(tr.times) >= self.settle_fixes and tr.times[-1] == t:
-                vx, vy = tr.velocity(self.settle_fixes)
-                if math.hypot(vx, vy) <= self.still_speed:
-                    c = np.array(tr.centres[-self.settle_fixes:])
-                    spread = float(np.linalg.norm(c.std(axis=0)))
-                    self.landmarks.append(Landmark(c.mean(axis=0),
-                                                   _median(tr.radii[-self.settle_fixes:]),
-                                                   spread))
-                    still.append(tr)
-        if still:
-            self.tracks = [tr for tr in self.tracks if all(tr is not s for s in still)]
+    def _settle(self, still: np.ndarray) -> None:
+        """The tracks marked ``still`` (in track order) become landmarks and are dropped."""
+        for index in np.flatnonzero(still):
+            c = self.table.centres(int(index), self.settle_fixes)
+            spread = float(np.linalg.norm(c.std(axis=0)))
+            self.landmarks.append(Landmark(c.mean(axis=0),
+                                           _median(self.table.radii(int(index),
+                                                                    self.settle_fixes)),
+                                           spread))
+        self.table.keep(0.0, np.inf, still)
+        self._landmark_map = None
 
-    def _sensed_map(self, t: float) -> ObstacleMap:
-        """Landmarks, then live tracks extrapolated to ``t``, with their margins."""
-        centres, radii, moving, vel, margin = [], [], [], [], []
-        self.sensed_fixes = np.array([self.settle_fixes] * len(self.landmarks)
-                                     + [len(tr.times) for tr in self.tracks], dtype=int)
-        for lm in self.landmarks:
-            centres.append(lm.centre)
-            radii.append(lm.radius)
-            moving.append(False)
-            vel.append(np.zeros(2))
-            margin.append(min(2.0 * lm.spread, 0.3))
-        for tr in self.tracks:
-            n = len(tr.times)
-            vx, vy = tr.velocity(self.window)
-            age = t - tr.times[-1]
-            k = min(n, self.window)
-            noise = 2.0 * (sum(tr.residuals[-k:]) / k) + 0.01
-            if n >= 3:
-                span = tr.times[-k:]
-                mean = sum(span) / k
-                sv = noise / max(math.sqrt(sum((s - mean) ** 2 for s in span)), 1e-3)
-            else:
-                sv = 0.5  # velocity unknown: a generous allowance for its motion
-            # A mover once a full window of fixes has shown it faster than moving_speed,
-            # and from then on: a slow one's noisy estimate dipping under the threshold
-            # does not make it still. Before (3 to window - 1 fixes) the short baseline's
-            # estimate is not trusted to call it a mover: the planners treat it as still.
-            tr.moved |= n >= self.window and math.hypot(vx, vy) > self.moving_speed
-            if self.noisy and not tr.moved:
-                # Through noisy ranging only a track shown to move has a velocity: the
-                # slope of a few fits (two a control period apart, or a few of a
-                # cluster half another obstacle's) is noise, and extrapolated while
-                # the track is unseen it would carry a phantom anywhere.
-                vx, vy = 0.0, 0.0
-            last = tr.centres[-1]
-            centres.append((last[0] + vx * age, last[1] + vy * age))
-            radii.append(_median(tr.radii[-k:]))
-            moving.append(n < 3 or tr.moved)
-            vel.append((vx, vy))
-            margin.append(min(noise + sv * (age + 0.05), 0.5))
-        n = len(centres)
-        return ObstacleMap(np.array(centres, dtype=float).reshape(n, 2),
-                           np.array(radii, dtype=float), np.array(moving, dtype=bool),
-                           np.array(vel, dtype=float).reshape(n, 2),
-                           np.array(margin, dtype=float))
+    def _known(self, prior_c: np.ndarray, prior_r: np.ndarray, prior_moving: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The given obstacles, then the landmarks: centres, radii, moving, margins."""
+        if not self.landmarks:
+            return prior_c, prior_r, prior_moving, np.zeros(len(prior_r))
+        lm = self._landmarks()
+        return (np.concatenate([prior_c, lm.centers]), np.concatenate([prior_r, lm.radii]),
+                np.concatenate([prior_moving, lm.moving]),
+                np.concatenate([np.zeros(len(prior_r)), lm.margins]))
 
+    def _landmarks(self) -> ObstacleMap:
+        """The landmarks as a map (still; margin twice their spread, at most 0.3 m)."""
+        if self._landmark_map is None:
+            n = len(self.landmarks)
+            self._landmark_map = ObstacleMap(
+                np.array([lm.centre for lm in self.landmarks], dtype=float).reshape(n, 2),
+                np.array([lm.radius for lm in self.landmarks], dtype=float),
+                np.zeros(n, dtype=bool), np.zeros((n, 2)),
+                np.array([min(2.0 * lm.spread, 0.3) for lm in self.landmarks], dtype=float))
+        return self._landmark_map
 
-def _concat(a: ObstacleMap, b: ObstacleMap) -> ObstacleMap:
-    if not len(b.radii):
-        return a
-    return ObstacleMap(np.vstack([a.centers, b.centers]), np.concatenate([a.radii, b.radii]),
-                       np.concatenate([a.moving, b.moving]),
-                       np.vstack([a.velocities, b.velocities]),
-                       np.concatenate([a.margins, b.margins]))

@@ -11,7 +11,7 @@ puts the pieces together. Nothing here reads the simulator's state.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -152,89 +152,530 @@ def fit_centre(points: np.ndarray, radius: float, viewpoint: np.ndarray,
     return np.array([cx, cy])
 
 
-@numba.njit(cache=True)
-def _slope(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, lo: int, hi: int
-           ) -> tuple[float, float]:
-    """Least-squares slope of x(t) and y(t) over entries ``lo:hi``; see :meth:`Track.velocity`.
+# ----------------------------------------------------------------- the track table
+#
+# Every track's last ``memory`` fixes, in rows of ring buffers (fix j of a track is in
+# column j % memory), and its fix count. Tracks are kept in ``order`` (slots of the
+# table, oldest track first); a dropped track's slot is free for the next new one.
+# The kernels below are the per-tick work of :class:`perception.belief.BeliefMap` on
+# these arrays. Sums run oldest fix first, from 0.0, each term as written: the
+# arithmetic of the plain-float code they replaced.
 
-    Sums run left to right from 0.0, each term as written: the arithmetic of the plain
-    float loop it replaced, to the bit.
-    """
+
+@numba.njit(cache=True)
+def _ring_slope(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, s: int, lo: int, hi: int
+                ) -> tuple[float, float]:
+    """Least-squares slope of x(t) and y(t) over fixes ``lo:hi`` of slot ``s``."""
+    memory = ts.shape[1]
     n = hi - lo
     tm = 0.0
     mx = 0.0
     my = 0.0
-    for i in range(lo, hi):
-        tm += ts[i]
-        mx += xs[i]
-        my += ys[i]
+    for j in range(lo, hi):
+        i = j % memory
+        tm += ts[s, i]
+        mx += xs[s, i]
+        my += ys[s, i]
     tm, mx, my = tm / n, mx / n, my / n
     denom = 0.0
     sx = 0.0
     sy = 0.0
-    for i in range(lo, hi):
-        d = ts[i] - tm
+    for j in range(lo, hi):
+        i = j % memory
+        d = ts[s, i] - tm
         denom += d * d
-        sx += d * (xs[i] - mx)
-        sy += d * (ys[i] - my)
+        sx += d * (xs[s, i] - mx)
+        sy += d * (ys[s, i] - my)
     if denom > 0.0:
         return sx / denom, sy / denom
     return 0.0, 0.0
 
 
-@dataclass(eq=False)  # tracks are told apart by identity, not by value
-class Track:
-    """One obstacle as the sensors have seen it.
+@numba.njit(cache=True)
+def ring_velocity(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, fixes: np.ndarray, s: int,
+                  window: int) -> tuple[float, float]:
+    """A track's least-squares velocity over its last ``window`` fixes (0 with fewer than 2).
+
+    Args:
+        ts: (S, memory) fix times of the table.
+        xs: (S, memory) fix centres x.
+        ys: (S, memory) fix centres y.
+        fixes: (S,) fix counts.
+        s: the track's slot.
+        window: how many of the last fixes (at most ``memory``).
+
+    Returns:
+        ``(vx, vy)`` (m/s).
+    """
+    n = fixes[s]
+    if n < 2:
+        return 0.0, 0.0
+    return _ring_slope(ts, xs, ys, s, max(n - window, 0), n)
+
+
+@numba.njit(cache=True)
+def _ring_median(values: np.ndarray, fixes: np.ndarray, s: int, k: int) -> float:
+    """The median of slot ``s``'s last ``k`` values (the mean of the middle two if even)."""
+    memory = values.shape[1]
+    n = fixes[s]
+    v = np.empty(k)
+    for j in range(k):
+        v[j] = values[s, (n - k + j) % memory]
+    v.sort()
+    m = k // 2
+    if k % 2:
+        return v[m]
+    return (v[m - 1] + v[m]) / 2.0
+
+
+@numba.njit(cache=True)
+def _associate(t: float, px: float, py: float, centres: np.ndarray, radii: np.ndarray,
+               rms: np.ndarray, first: np.ndarray, count: np.ndarray, points: np.ndarray,
+               noisy: bool, window: int, reach: float, order: np.ndarray, size: np.ndarray,
+               alive: np.ndarray, ts: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+               rs: np.ndarray, es: np.ndarray, fixes: np.ndarray, moved: np.ndarray) -> None:
+    """Each fit joins the nearest untaken track predicted within reach, else a new track."""
+    memory = ts.shape[1]
+    m = size[0]
+    ax = np.empty(m)
+    ay = np.empty(m)
+    allowance = np.empty(m)
+    for i in range(m):  # each track's predicted centre now and how far it may have gone
+        s = order[i]
+        vx, vy = ring_velocity(ts, xs, ys, fixes, s, window)
+        last = (fixes[s] - 1) % memory
+        age = t - ts[s, last]
+        ax[i] = xs[s, last] + vx * age
+        ay[i] = ys[s, last] + vy * age
+        allowance[i] = reach + math.hypot(vx, vy) * age
+    taken = np.zeros(m, np.bool_)
+    for f in range(len(radii)):
+        cx, cy = centres[f, 0], centres[f, 1]
+        best, best_d = -1, np.inf
+        for i in range(m):
+            if taken[i]:
+                continue
+            d = math.hypot(ax[i] - cx, ay[i] - cy)
+            if d < allowance[i] and d < best_d:
+                best, best_d = i, d
+        if best < 0:
+            s = 0
+            while alive[s]:
+                s += 1
+            alive[s] = True
+            fixes[s] = 0
+            moved[s] = False
+            order[size[0]] = s
+            size[0] += 1
+        else:
+            taken[best] = True
+            s = order[best]
+        residual = rms[f]
+        if noisy and fixes[s] >= 3:
+            known = _ring_median(rs, fixes, s, min(fixes[s], window))
+            cx, cy = _fit_centre(points[first[f]:first[f] + count[f]], known, px, py, 6)
+            residual = circle_rms(points, first[f], count[f], cx, cy, known)
+        j = fixes[s] % memory
+        ts[s, j] = t
+        xs[s, j] = cx
+        ys[s, j] = cy
+        rs[s, j] = radii[f]
+        es[s, j] = residual
+        fixes[s] += 1
+
+
+@numba.njit(cache=True)
+def _still(t: float, settle_fixes: int, still_speed: float, order: np.ndarray,
+           size: np.ndarray, ts: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+           fixes: np.ndarray) -> np.ndarray:
+    """Which tracks (by position in ``order``) are seen now and still over ``settle_fixes``."""
+    memory = ts.shape[1]
+    out = np.zeros(size[0], np.bool_)
+    for i in range(size[0]):
+        s = order[i]
+        if fixes[s] >= settle_fixes and ts[s, (fixes[s] - 1) % memory] == t:
+            vx, vy = ring_velocity(ts, xs, ys, fixes, s, settle_fixes)
+            out[i] = math.hypot(vx, vy) <= still_speed
+    return out
+
+
+@numba.njit(cache=True)
+def _keep(now: float, forget: float, drop: np.ndarray, order: np.ndarray, size: np.ndarray,
+          alive: np.ndarray, ts: np.ndarray, fixes: np.ndarray) -> None:
+    """Drop the tracks marked in ``drop`` and those unseen for more than ``forget`` s."""
+    memory = ts.shape[1]
+    m = 0
+    for i in range(size[0]):
+        s = order[i]
+        if drop[i] or not now - ts[s, (fixes[s] - 1) % memory] <= forget:
+            alive[s] = False
+        else:
+            order[m] = s
+            m += 1
+    size[0] = m
+
+
+@numba.njit(cache=True)
+def _believed(now: float, window: int, moving_speed: float, noisy: bool, order: np.ndarray,
+              size: np.ndarray, ts: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+              rs: np.ndarray, es: np.ndarray, fixes: np.ndarray, moved: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                         np.ndarray]:
+    """The live tracks extrapolated to ``now``: see :meth:`TrackTable.believed`."""
+    memory = ts.shape[1]
+    m = size[0]
+    centres = np.empty((m, 2))
+    radii = np.empty(m)
+    moving = np.empty(m, np.bool_)
+    velocities = np.empty((m, 2))
+    margins = np.empty(m)
+    counts = np.empty(m, np.int64)
+    for i in range(m):
+        s = order[i]
+        n = fixes[s]
+        vx, vy = ring_velocity(ts, xs, ys, fixes, s, window)
+        last = (n - 1) % memory
+        age = now - ts[s, last]
+        k = min(n, window)
+        total = 0.0
+        for j in range(n - k, n):
+            total += es[s, j % memory]
+        noise = 2.0 * (total / k) + 0.01
+        if n >= 3:
+            mean = 0.0
+            for j in range(n - k, n):
+                mean += ts[s, j % memory]
+            mean = mean / k
+            spread = 0.0
+            for j in range(n - k, n):
+                d = ts[s, j % memory] - mean
+                spread += d * d
+            sv = noise / max(math.sqrt(spread), 1e-3)
+        else:
+            sv = 0.5  # velocity unknown: a generous allowance for its motion
+        # A mover once a full window of fixes has shown it faster than moving_speed,
+        # and from then on (see BeliefMap).
+        if n >= window and math.hypot(vx, vy) > moving_speed:
+            moved[s] = True
+        if noisy and not moved[s]:
+            vx, vy = 0.0, 0.0
+        centres[i, 0] = xs[s, last] + vx * age
+        centres[i, 1] = ys[s, last] + vy * age
+        radii[i] = _ring_median(rs, fixes, s, k)
+        moving[i] = n < 3 or moved[s]
+        velocities[i, 0] = vx
+        velocities[i, 1] = vy
+        margins[i] = min(noise + sv * (age + 0.05), 0.5)
+        counts[i] = n
+    return centres, radii, moving, velocities, margins, counts
+
+
+@dataclass(frozen=True)
+class TrackView:
+    """A copy of one track's remembered fixes, oldest first (for inspection and tests).
 
     Attributes:
         times: fix times (s).
-        centres: fitted centres.
-        radius: fitted radius of the last fix (m).
+        centres: (k, 2) fitted centres.
+        radii: fitted radii (m).
+        residuals: RMS distance of each fix's hits to its circle (m).
+        fixes: fixes the track has had in all (the table keeps the last ``memory``).
+        moved: it is believed to move.
     """
 
-    times: list[float] = field(default_factory=list)
-    centres: list[np.ndarray] = field(default_factory=list)
-    radius: float = 0.0
-    # the fixes again as growing arrays, for the compiled slope
-    _fix: np.ndarray = field(default_factory=lambda: np.empty((3, 16)), repr=False)
-    _velocities: dict = field(default_factory=dict, repr=False)
+    times: np.ndarray
+    centres: np.ndarray
+    radii: np.ndarray
+    residuals: np.ndarray
+    fixes: int
+    moved: bool
 
-    def add(self, t: float, centre: np.ndarray) -> None:
-        """Append a fix.
+
+class TrackTable:
+    """The tracks of a belief map, as arrays the compiled per-tick kernels work on."""
+
+    def __init__(self, memory: int, slots: int = 16) -> None:
+        """Create an empty table.
 
         Args:
-            t: its time (s).
-            centre: (2,) its fitted centre.
+            memory: fixes kept per track (the longest window anything looks back over).
+            slots: tracks it holds before it grows.
         """
-        n = len(self.times)
-        if n == self._fix.shape[1]:
-            self._fix = np.concatenate([self._fix, np.empty_like(self._fix)], axis=1)
-        self._fix[0, n] = t
-        self._fix[1, n] = centre[0]
-        self._fix[2, n] = centre[1]
-        self.times.append(t)
-        self.centres.append(centre)
+        self.memory = memory
+        self._allocate(slots)
 
-    def velocity(self, window: int) -> tuple[float, float]:
-        """Least-squares velocity over the last ``window`` fixes (0 with fewer than 2).
+    def _allocate(self, slots: int) -> None:
+        self.ts = np.zeros((slots, self.memory))
+        self.xs = np.zeros((slots, self.memory))
+        self.ys = np.zeros((slots, self.memory))
+        self.rs = np.zeros((slots, self.memory))
+        self.es = np.zeros((slots, self.memory))
+        self.fixes = np.zeros(slots, np.int64)
+        self.moved = np.zeros(slots, np.bool_)
+        self.alive = np.zeros(slots, np.bool_)
+        self.order = np.zeros(slots, np.int64)
+        self.size = np.zeros(1, np.int64)
 
-        Computed once per fix and window (fixes are only ever appended), compiled.
+    def clear(self) -> None:
+        """Forget every track."""
+        self.alive[:] = False
+        self.size[0] = 0
+
+    def __len__(self) -> int:
+        return int(self.size[0])
+
+    def _room(self, extra: int) -> None:
+        """Grow so that ``extra`` new tracks fit (copying the live rows)."""
+        slots = len(self.alive)
+        if self.size[0] + extra <= slots:
+            return
+        grown = max(2 * slots, int(self.size[0]) + extra)
+        old = (self.ts, self.xs, self.ys, self.rs, self.es, self.fixes, self.moved,
+               self.alive, self.order, int(self.size[0]))
+        self._allocate(grown)
+        for new, was in zip((self.ts, self.xs, self.ys, self.rs, self.es, self.fixes,
+                             self.moved, self.alive), old[:8], strict=True):
+            new[:slots] = was
+        self.order[:slots] = old[8]
+        self.size[0] = old[9]
+
+    def associate(self, t: float, viewpoint: np.ndarray, centres: np.ndarray,
+                  radii: np.ndarray, rms: np.ndarray, first: np.ndarray, count: np.ndarray,
+                  points: np.ndarray, window: int, reach: float, noisy: bool) -> None:
+        """Add one scan's fits as fixes (see :class:`perception.belief.BeliefMap`).
+
+        Each fit, in order, joins the track whose centre, predicted along its velocity
+        (over ``window`` fixes) to ``t``, is nearest within ``reach`` plus the track's
+        motion since its last fix, and was not taken by an earlier fit of this scan;
+        otherwise it starts a track. Through noise (``noisy``) a track with three fixes
+        or more is refitted with the median of its last ``window`` radii.
 
         Args:
-            window: how many of the last fixes.
+            t: the scan's time (s).
+            viewpoint: (2,) where the rays were cast from.
+            centres: (F, 2) fitted centres.
+            radii: (F,) fitted radii.
+            rms: (F,) fit residuals.
+            first: (F,) each fit's first hit point in ``points``.
+            count: (F,) its number of hit points.
+            points: (P, 2) hit points.
+            window: fixes of a velocity.
+            reach: the association distance (m).
+            noisy: the ranging is noisy.
+        """
+        self._room(len(radii))
+        _associate(t, float(viewpoint[0]), float(viewpoint[1]), centres, radii, rms, first,
+                   count, points, noisy, window, reach, self.order, self.size, self.alive,
+                   self.ts, self.xs, self.ys, self.rs, self.es, self.fixes, self.moved)
+
+    def tick(self, t: float, now: float, viewpoint: np.ndarray, fits: tuple,
+             window: int, reach: float, noisy: bool, settle_fixes: int, still_speed: float,
+             forget: float, moving_speed: float, known: tuple) -> tuple:
+        """One scan in one call: :meth:`associate`, :meth:`still`, :meth:`keep` and the map.
+
+        Args:
+            t: the scan's time (s).
+            now: the time of the map (s).
+            viewpoint: (2,) where the rays were cast from.
+            fits: ``(centres, radii, rms, first, count, points)`` as for :meth:`associate`.
+            window: fixes of a velocity.
+            reach: the association distance (m).
+            noisy: the ranging is noisy.
+            settle_fixes: fixes of the stillness test.
+            still_speed: m/s.
+            forget: seconds unseen before a track is dropped.
+            moving_speed: m/s.
+            known: ``(centres, radii, moving, margins)`` of the obstacles put first.
 
         Returns:
-            ``(vx, vy)`` (m/s).
+            ``(still, centres, radii, moving, velocities, margins, fixes)``: ``still`` in
+            track order; if any is still, the rest is empty and nothing was dropped (the
+            caller makes the landmarks, :meth:`keep`s and calls :meth:`after`); else the
+            known obstacles then the tracks as :meth:`believed` gives them, and the
+            tracks' fix counts.
         """
-        n = len(self.times)
-        key = (n, window)
-        cached = self._velocities.get(key)
-        if cached is None:
-            cached = (0.0, 0.0)
-            if n >= 2:
-                fix = self._fix
-                cached = _slope(fix[0], fix[1], fix[2], max(n - window, 0), n)
-            if len(self._velocities) > 8:
-                self._velocities.clear()
-            self._velocities[key] = cached
-        return cached
+        self._room(len(fits[1]))
+        return _tick(t, now, float(viewpoint[0]), float(viewpoint[1]), *fits, noisy, window,
+                     reach, settle_fixes, still_speed, forget, moving_speed, *known,
+                     self.order, self.size, self.alive, self.ts, self.xs, self.ys, self.rs,
+                     self.es, self.fixes, self.moved)
+
+    def after(self, now: float, window: int, moving_speed: float, noisy: bool,
+              known: tuple) -> tuple:
+        """The known obstacles, then the tracks as :meth:`believed` gives them.
+
+        Args:
+            now: the time (s).
+            window: fixes of a velocity.
+            moving_speed: m/s.
+            noisy: the ranging is noisy.
+            known: ``(centres, radii, moving, margins)`` of the obstacles put first.
+
+        Returns:
+            ``(centres, radii, moving, velocities, margins, fixes)``.
+        """
+        return _after(now, window, moving_speed, noisy, *known, self.order, self.size,
+                      self.ts, self.xs, self.ys, self.rs, self.es, self.fixes, self.moved)
+
+    def still(self, t: float, fixes: int, speed: float) -> np.ndarray:
+        """Which tracks were seen at ``t`` and are slower than ``speed`` over ``fixes``.
+
+        Args:
+            t: the scan's time (s).
+            fixes: how many fixes (at least).
+            speed: m/s.
+
+        Returns:
+            (tracks,) bool, in track order.
+        """
+        return _still(t, fixes, speed, self.order, self.size, self.ts, self.xs, self.ys,
+                      self.fixes)
+
+    def centres(self, index: int, k: int) -> np.ndarray:
+        """A track's last ``k`` centres, oldest first.
+
+        Args:
+            index: the track's position in track order.
+            k: how many (at most ``memory`` and its fix count).
+
+        Returns:
+            (k, 2).
+        """
+        s = self.order[index]
+        cols = np.arange(self.fixes[s] - k, self.fixes[s]) % self.memory
+        return np.stack([self.xs[s, cols], self.ys[s, cols]], axis=1)
+
+    def radii(self, index: int, k: int) -> list[float]:
+        """A track's last ``k`` fitted radii, oldest first.
+
+        Args:
+            index: the track's position in track order.
+            k: how many.
+
+        Returns:
+            The radii.
+        """
+        s = self.order[index]
+        return self.rs[s, np.arange(self.fixes[s] - k, self.fixes[s]) % self.memory].tolist()
+
+    def keep(self, now: float, forget: float, drop: np.ndarray | None = None) -> None:
+        """Drop the tracks in ``drop`` (in track order) and those unseen over ``forget`` s.
+
+        Args:
+            now: the time (s).
+            forget: seconds.
+            drop: (tracks,) bool, or None.
+        """
+        if drop is None:
+            drop = np.zeros(len(self), np.bool_)
+        _keep(now, forget, drop, self.order, self.size, self.alive, self.ts, self.fixes)
+
+    def believed(self, now: float, window: int, moving_speed: float, noisy: bool
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                            np.ndarray]:
+        """The live tracks extrapolated to ``now``, with the margins of their estimates.
+
+        A track's centre is its last fix moved along its velocity (least squares over
+        ``window`` fixes) for the time since; its radius the median of its last
+        ``window`` radii; its margin twice its mean residual plus 1 cm, plus its
+        velocity's uncertainty (that noise over the spread of its fix times; 0.5 m/s
+        with fewer than three fixes) times the time since its last fix and 50 ms,
+        at most 0.5 m. A track is a mover once a full window has shown it faster than
+        ``moving_speed`` (and from then on), or while it has fewer than three fixes;
+        through noise (``noisy``) only a track shown to move has a velocity.
+
+        Args:
+            now: the time (s).
+            window: fixes of a velocity.
+            moving_speed: m/s.
+            noisy: the ranging is noisy.
+
+        Returns:
+            ``(centres (M, 2), radii, moving, velocities (M, 2), margins, fixes)`` in
+            track order.
+        """
+        return _believed(now, window, moving_speed, noisy, self.order, self.size, self.ts,
+                         self.xs, self.ys, self.rs, self.es, self.fixes, self.moved)
+
+    def velocity(self, index: int, window: int) -> tuple[float, float]:
+        """A track's least-squares velocity over its last ``window`` fixes.
+
+        Args:
+            index: the track's position in track order.
+            window: how many fixes (at most ``memory``).
+
+        Returns:
+            ``(vx, vy)`` (m/s); 0 with fewer than two fixes.
+        """
+        return ring_velocity(self.ts, self.xs, self.ys, self.fixes, int(self.order[index]),
+                             window)
+
+    def views(self) -> list[TrackView]:
+        """Copies of the live tracks' remembered fixes, in track order.
+
+        Returns:
+            One :class:`TrackView` per track.
+        """
+        out = []
+        for index in range(len(self)):
+            s = self.order[index]
+            k = int(min(self.fixes[s], self.memory))
+            cols = np.arange(self.fixes[s] - k, self.fixes[s]) % self.memory
+            out.append(TrackView(self.ts[s, cols].copy(), self.centres(index, k),
+                                 self.rs[s, cols].copy(), self.es[s, cols].copy(),
+                                 int(self.fixes[s]), bool(self.moved[s])))
+        return out
+
+
+@numba.njit(cache=True)
+def _tick(t: float, now: float, px: float, py: float, centres: np.ndarray, radii: np.ndarray,
+          rms: np.ndarray, first: np.ndarray, count: np.ndarray, points: np.ndarray,
+          noisy: bool, window: int, reach: float, settle_fixes: int, still_speed: float,
+          forget: float, moving_speed: float, known_c: np.ndarray, known_r: np.ndarray,
+          known_moving: np.ndarray, known_margins: np.ndarray, order: np.ndarray,
+          size: np.ndarray, alive: np.ndarray, ts: np.ndarray, xs: np.ndarray,
+          ys: np.ndarray, rs: np.ndarray, es: np.ndarray, fixes: np.ndarray,
+          moved: np.ndarray) -> tuple:
+    """One scan: associate, then (unless a track settles) forget and believe, after the known.
+
+    Returns ``(still, map arrays...)``; with a settling track the map arrays are empty
+    and the caller finishes the tick (it makes the landmarks).
+    """
+    _associate(t, px, py, centres, radii, rms, first, count, points, noisy, window, reach,
+               order, size, alive, ts, xs, ys, rs, es, fixes, moved)
+    still = _still(t, settle_fixes, still_speed, order, size, ts, xs, ys, fixes)
+    if still.any():
+        return (still, np.empty((0, 2)), np.empty(0), np.empty(0, np.bool_),
+                np.empty((0, 2)), np.empty(0), np.empty(0, np.int64))
+    _keep(now, forget, still, order, size, alive, ts, fixes)
+    return (still,) + _after(now, window, moving_speed, noisy, known_c, known_r,
+                             known_moving, known_margins, order, size, ts, xs, ys, rs, es,
+                             fixes, moved)
+
+
+@numba.njit(cache=True)
+def _after(now: float, window: int, moving_speed: float, noisy: bool, known_c: np.ndarray,
+           known_r: np.ndarray, known_moving: np.ndarray, known_margins: np.ndarray,
+           order: np.ndarray, size: np.ndarray, ts: np.ndarray, xs: np.ndarray,
+           ys: np.ndarray, rs: np.ndarray, es: np.ndarray, fixes: np.ndarray,
+           moved: np.ndarray) -> tuple:
+    """The known obstacles (no velocity), then the believed tracks, as one map's arrays."""
+    c, r, mv, v, mg, counts = _believed(now, window, moving_speed, noisy, order, size, ts, xs,
+                                        ys, rs, es, fixes, moved)
+    k = len(known_r)
+    m = len(r)
+    centres = np.empty((k + m, 2))
+    centres[:k] = known_c
+    centres[k:] = c
+    radii = np.empty(k + m)
+    radii[:k] = known_r
+    radii[k:] = r
+    moving = np.empty(k + m, np.bool_)
+    moving[:k] = known_moving
+    moving[k:] = mv
+    velocities = np.zeros((k + m, 2))
+    velocities[k:] = v
+    margins = np.empty(k + m)
+    margins[:k] = known_margins
+    margins[k:] = mg
+    return centres, radii, moving, velocities, margins, counts

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from perception.belief import BeliefMap
-from perception.tracking import Track, fit_circle
+from perception.tracking import TrackTable, fit_circle
 from sim.episode import make_environment
 from sim.navigation import robot_observation
 from tests.helpers import write_scenario
@@ -43,19 +43,25 @@ def test_linear_obstacle_velocity_from_rangefinders_within_ten_percent(tmp_path,
 
 
 def test_track_velocity_is_the_least_squares_slope_of_its_last_fixes():
-    # noisy fixes of a mover, more of them than the track's first allocation holds
+    # noisy fixes of a mover, four times as many as the track table remembers
     rng = np.random.default_rng(7)
-    track = Track()
+    table = TrackTable(memory=10)
     times = np.cumsum(rng.uniform(0.04, 0.06, 40))
     truth = np.array([0.3, -0.2])
+    centres = []
     for t in times:
-        track.add(float(t), np.array([1.0, 2.0]) + truth * t + rng.normal(0.0, 0.01, 2))
-        n = len(track.times)
+        centre = np.array([1.0, 2.0]) + truth * t + rng.normal(0.0, 0.01, 2)
+        centres.append(centre)
+        table.associate(float(t), np.zeros(2), centre[None], np.array([0.3]), np.zeros(1),
+                        np.zeros(1, np.int64), np.ones(1, np.int64), centre[None], 6, 1.0,
+                        False)
+        n = len(centres)
+        assert len(table) == 1 and table.views()[0].fixes == n
         for window in (2, 6, 10):
             expected = np.zeros(2)
             if n >= 2:
                 k = min(n, window)
-                c = np.array(track.centres[-k:])
-                expected = np.polyfit(times[n - k:n], c, 1)[0]
-            assert np.allclose(track.velocity(window), expected, rtol=1e-9, atol=1e-12)
-    assert np.allclose(track.velocity(10), truth, atol=0.05)
+                expected = np.polyfit(times[n - k:n], np.array(centres[-k:]), 1)[0]
+            assert np.allclose(table.velocity(0, window), expected, rtol=1e-9, atol=1e-12)
+        assert np.array_equal(table.centres(0, min(n, 10)), np.array(centres[-10:]))
+    assert np.allclose(table.velocity(0, 10), truth, atol=0.05)
