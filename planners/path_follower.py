@@ -18,7 +18,7 @@ from psomfb.navigator import (
     Observation,
     WorldModel,
 )
-from psomfb.oda import gap_angles
+from psomfb.oda import gap_directions
 from psomfb.params import PlannerParams
 
 #: Extra clearance (m) global planners keep from the inflated circles, for tracking.
@@ -250,11 +250,9 @@ class MotionAwareNavigator(PathNavigator):
         self._velocities = vel
         return vel
 
-    def _oda_engaged(self, obs: Observation) -> bool:
+    def _oda_engaged(self, obs: Observation, dist: np.ndarray, q: np.ndarray) -> bool:
         if self._local(obs):
-            return Navigator._oda_engaged(self, obs)
-        if not np.any(obs.sector_occupied):
-            return False
+            return Navigator._oda_engaged(self, obs, dist, q)
         m = self.map
         if not m.moving.any():
             return False
@@ -317,8 +315,8 @@ class MotionAwareNavigator(PathNavigator):
         self.last = Decision("pso", target, target, planning_time=elapsed)
         return self._velocity_to(p, target)
 
-    def _avoid(self, obs: Observation):
-        avoidance = super()._avoid(obs)
+    def _avoid(self, obs: Observation, dist: np.ndarray, q: np.ndarray):
+        avoidance = super()._avoid(obs, dist, q)
         if self._local(obs):
             return avoidance
         m = self.map
@@ -330,8 +328,7 @@ class MotionAwareNavigator(PathNavigator):
         radii = m.radii + m.margins
         vel = self._mover_velocities(obs)  # zero for the still ones
         need = radii + self.config.robot_radius + self.params.oda_margin
-        psi = gap_angles()
-        ends = p + avoidance.step * np.stack([np.cos(psi), np.sin(psi)], axis=1)  # (12, 2)
+        ends = p + avoidance.step * gap_directions()  # (12, 2)
         duration = avoidance.step / self.config.max_speed
         frac = np.linspace(0.0, 1.0, self.horizon_steps)
         robot = p + frac[None, :, None] * (ends - p)[:, None, :]  # (12, K, 2)

@@ -19,6 +19,7 @@ waypoint is not overshot within one period.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -291,7 +292,7 @@ class Navigator:
         """
         if self.params.escape_after <= 0.0:
             return
-        dist = float(np.linalg.norm(obs.goal - obs.position))
+        dist = math.hypot(obs.goal[0] - obs.position[0], obs.goal[1] - obs.position[1])
         if dist < self._best_dist - 0.05:
             self._best_dist = dist
             self._best_time = obs.time
@@ -317,21 +318,22 @@ class Navigator:
         speed = min(self.config.max_speed, dist / self.config.control_period)
         return Command(float(delta[0] / dist * speed), float(delta[1] / dist * speed))
 
-    def _oda_engaged(self, obs: Observation) -> bool:
-        if not np.any(obs.sector_occupied):
-            return False
-        if self.params.oda_static:
-            return True
-        m = self.map
-        q = self.config.robot_radius + m.radii + self.config.sensing_range
-        near = np.linalg.norm(m.centers - obs.position, axis=1) <= q
-        return bool(np.any(near & m.moving))
+    def _oda_engaged(self, obs: Observation, dist: np.ndarray, q: np.ndarray) -> bool:
+        """Vs has an occupied sector: whether ODA takes over (the map's movers within Q).
 
-    def _avoid(self, obs: Observation) -> Avoidance:
+        Args:
+            obs: the observation.
+            dist: (M,) the map's centre distances from the robot.
+            q: (M,) each one's Q = r_MR + r_Obs + SR.
+
+        Returns:
+            True if Algorithm 2 sets this tick's target.
+        """
+        return self.params.oda_static or bool(np.any((dist <= q) & self.map.moving))
+
+    def _avoid(self, obs: Observation, dist: np.ndarray, q: np.ndarray) -> Avoidance:
         # Algorithm 2's inputs: the obstacles within Q, their positions and radii.
         m = self.map
-        dist = np.linalg.norm(m.centers - obs.position, axis=1)
-        q = self.config.robot_radius + m.radii + self.config.sensing_range
         sensed = dist <= q
         if not sensed.any():
             sensed = dist == dist.min()
@@ -357,11 +359,19 @@ class Navigator:
         self._trail.append(p.copy())
         if len(self._trail) > 40:
             self._trail.pop(0)
-        if np.linalg.norm(goal - p) <= self.config.goal_tolerance:
+        if math.hypot(goal[0] - p[0], goal[1] - p[1]) <= self.config.goal_tolerance:
             self.last = Decision("goal", None, self.waypoint)
             return Command(0.0, 0.0)
-        if len(self.map.radii) and self._oda_engaged(obs):
-            avoidance = self._avoid(obs)
+        m = self.map
+        if len(m.radii) and obs.sector_occupied.any():
+            # Q of each obstacle (r_MR + r_Obs + SR) and its centre distance
+            dist = np.linalg.norm(m.centers - obs.position, axis=1)
+            q = self.config.robot_radius + m.radii + self.config.sensing_range
+            engaged = self._oda_engaged(obs, dist, q)
+        else:
+            engaged = False
+        if engaged:
+            avoidance = self._avoid(obs, dist, q)
             self.waypoint = None  # after avoiding, PSO-MFB plans afresh
             if avoidance.target is None:
                 self.last = Decision("hold", None, None, avoidance=avoidance)
@@ -379,23 +389,24 @@ class Navigator:
         obstacles = self._planning_obstacles(obs)
         sight = Repairer(p, obstacles, self.params.safety_distance, self.params.delta,
                          self.params.max_repairs)
-        ends = goal[None, :] if self.waypoint is None else np.stack([goal, self.waypoint])
+        ends = goal[None, :] if self.waypoint is None else np.array([goal, self.waypoint])
         clear = sight.clear(ends)
         choice = None
         elapsed = 0.0
-        if clear[0] and (self.waypoint is None or not np.array_equal(self.waypoint, goal)):
+        if clear[0] and not _same_point(self.waypoint, goal):
             # The goal in plain sight is the maximum of eq. 6 (f1 = f2 = 0): take it.
             self.waypoint = goal.copy()
             self.planned_path.append(goal.copy())
             clear = clear[:1]
         due = (self.params.replan_period > 0.0
                and self.waypoint is not None
-               and not np.array_equal(self.waypoint, goal)
+               and not _same_point(self.waypoint, goal)
                and obs.time - self._planned_at >= self.params.replan_period - 1e-9)
         needs_plan = (
             due
             or self.waypoint is None
-            or np.linalg.norm(self.waypoint - p) <= self.config.goal_tolerance
+            or math.hypot(self.waypoint[0] - p[0], self.waypoint[1] - p[1])
+            <= self.config.goal_tolerance
             or not clear[-1]
         )
         if needs_plan:
@@ -439,3 +450,8 @@ class Navigator:
         self.last = Decision("pso", self.waypoint, self.waypoint, choice=choice,
                              planning_time=elapsed)
         return self._velocity_to(p, self.waypoint)
+
+
+def _same_point(a: np.ndarray | None, b: np.ndarray) -> bool:
+    """``a`` is the point ``b`` (both (2,); None is no point)."""
+    return a is not None and a[0] == b[0] and a[1] == b[1]

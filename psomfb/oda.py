@@ -95,6 +95,19 @@ def gap_angles() -> np.ndarray:
     return np.arange(1, N_SECTORS + 1) * SECTOR_WIDTH
 
 
+_GAP_UNITS = np.stack([np.cos(gap_angles()), np.sin(gap_angles())], axis=1)
+_GAP_UNITS.flags.writeable = False
+
+
+def gap_directions() -> np.ndarray:
+    """Unit vector (cos psi_mu, sin psi_mu) of each gap's bearing (Algorithm 2, lines 11, 13).
+
+    Returns:
+        (12, 2), read-only; row k is gap mu = k + 1.
+    """
+    return _GAP_UNITS
+
+
 @dataclass
 class Avoidance:
     """What Algorithm 2 decided.
@@ -162,8 +175,7 @@ def avoid(
     # lines 10-14; d_sh == Q/2 (Table 1's case) takes line 13 whatever the order in which
     # Q's three terms were summed: equality is judged to within rounding.
     step = 1.5 * d_sh if d_sh < q / 2.0 - 1e-9 else d_sh
-    psi = gap_angles()
-    all_positions = position + step * np.stack([np.cos(psi), np.sin(psi)], axis=1)  # 11/13
+    all_positions = position + step * gap_directions()  # lines 11/13
     positions = all_positions[free]
     distances = np.linalg.norm(positions - goal, axis=1)  # line 16
     usable = np.ones(len(free), dtype=bool)

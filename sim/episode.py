@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from functools import partial
 from typing import Any, Protocol
 
 import numpy as np
@@ -155,7 +154,7 @@ def start_episode(scenario: Scenario, seed: int | None = None, planner: str | No
     navigator = navigator_for(scenario, np.random.default_rng(scenario.seed))
     tracking = None
     if scenario.perception != "all":
-        tracking = TrackingLog(~scenario.prior_obstacles(), scenario.motion.radii,
+        tracking = TrackingLog(~scenario.prior_obstacles(), scenario.motion,
                                scenario.max_range)
     return Episode(scenario, scenario.planner.algorithm, scenario.seed, env, task, navigator,
                    tracking=tracking)
@@ -203,7 +202,6 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
                 sensed = getattr(nav.world, "sensed", None)
                 if sensed is not None:
                     episode.tracking.note(obs.time, obs.position, sensed, truth,
-                                          partial(scenario.motion.velocities, obs.time),
                                           getattr(nav.world, "sensed_fixes", None))
             if nav.failed_plans >= stall_ticks:
                 episode.outcome = "stuck"

@@ -9,7 +9,6 @@ planner.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,111 +16,124 @@ import numba
 import numpy as np
 
 from psomfb.navigator import ObstacleMap
+from world.motion import ObstacleMotion
 
 #: A sensed obstacle counts as seeing the true one whose centre is within its radius + this.
 MATCH_DISTANCE = 0.3
 
 
 @numba.njit(cache=True)
-def _match(sensed: np.ndarray, centres: np.ndarray, radii: np.ndarray
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each sensed obstacle's nearest true one, where it is near enough to be seeing it.
+def _judge(times: np.ndarray, robots: np.ndarray, offsets: np.ndarray, sensed: np.ndarray,
+           velocities: np.ndarray, fixes: np.ndarray, centres: np.ndarray,
+           true_velocities: np.ndarray, radii: np.ndarray, max_range: float, window: int
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every noted tick, judged: see :meth:`TrackingLog.report`.
 
     Args:
-        sensed: (S, 2) sensed centres.
-        centres: (U, 2) true centres, U >= 1.
-        radii: (U,) true radii.
+        times: (T,) tick times.
+        robots: (T, 2) robot centres.
+        offsets: (T + 1,) tick k's sensed obstacles are rows ``offsets[k]:offsets[k + 1]``.
+        sensed: (S, 2) sensed centres, all ticks.
+        velocities: (S, 2) their estimated velocities.
+        fixes: (S,) fixes behind each.
+        centres: (T, U, 2) the true centres of the obstacles not given, U >= 1.
+        true_velocities: (T, U, 2) their true velocities.
+        radii: (U,) their radii.
+        max_range: the rangefinders' cutoff (m).
+        window: fixes a track needs before its velocity is judged.
 
     Returns:
-        ``(rows, nearest, gap)``: the sensed obstacles within radius + MATCH_DISTANCE of
-        their nearest true one (others are phantoms, or two obstacles seen as one),
-        that one's index and the centre distance (m).
+        ``(in_range_at, detected_at, position_errors, velocity_errors)``: per true
+        obstacle the first time within ``max_range`` of the robot's centre (surface
+        distance) and the first time a sensed obstacle matched it (nan: never); the
+        centre distance of every match, and the velocity error of every match of a
+        track with ``window`` fixes, tick by tick.
     """
-    n = len(sensed)
-    rows = np.empty(n, dtype=np.int64)
-    nearest = np.empty(n, dtype=np.int64)
-    gap = np.empty(n)
-    k = 0
-    for s in range(n):
-        best, u = np.inf, 0
-        for j in range(len(centres)):
-            dx, dy = sensed[s, 0] - centres[j, 0], sensed[s, 1] - centres[j, 1]
-            d = math.sqrt(dx * dx + dy * dy)
-            if d < best:
-                best, u = d, j
-        if best <= radii[u] + MATCH_DISTANCE:
-            rows[k], nearest[k], gap[k] = s, u, best
-            k += 1
-    return rows[:k], nearest[:k], gap[:k]
+    u = len(radii)
+    in_range_at = np.full(u, np.nan)
+    detected_at = np.full(u, np.nan)
+    gaps = np.empty(len(sensed))
+    errors = np.empty(len(sensed))
+    g = e = 0
+    for k in range(len(times)):
+        t = times[k]
+        for j in range(u):
+            if np.isnan(in_range_at[j]):
+                dx, dy = centres[k, j, 0] - robots[k, 0], centres[k, j, 1] - robots[k, 1]
+                if math.sqrt(dx * dx + dy * dy) - radii[j] <= max_range:
+                    in_range_at[j] = t
+        for s in range(offsets[k], offsets[k + 1]):
+            # the nearest true obstacle, if near enough to be seeing it (others are
+            # phantoms, or two obstacles seen as one)
+            best, nearest = np.inf, 0
+            for j in range(u):
+                dx, dy = sensed[s, 0] - centres[k, j, 0], sensed[s, 1] - centres[k, j, 1]
+                d = math.sqrt(dx * dx + dy * dy)
+                if d < best:
+                    best, nearest = d, j
+            if best > radii[nearest] + MATCH_DISTANCE:
+                continue
+            if np.isnan(detected_at[nearest]):
+                detected_at[nearest] = t
+            gaps[g] = best
+            g += 1
+            if fixes[s] >= window:
+                ex = velocities[s, 0] - true_velocities[k, nearest, 0]
+                ey = velocities[s, 1] - true_velocities[k, nearest, 1]
+                errors[e] = math.sqrt(ex * ex + ey * ey)
+                e += 1
+    return in_range_at, detected_at, gaps[:g], errors[:e]
 
 
 @dataclass
 class TrackingLog:
-    """Per-tick belief beside truth, for the obstacles the robot was not given.
+    """Each tick's belief beside the truth, for the obstacles the robot was not given.
+
+    A tick costs only its copy here; :meth:`report` judges them all at once.
 
     Attributes:
         unknown: (M,) True for the obstacles not on the prior map.
-        radii: (M,) their true radii.
+        motion: the obstacles' motion laws (their true velocities).
         max_range: the rangefinders' cutoff (m).
         window: fixes a track needs before its velocity is judged.
     """
 
     unknown: np.ndarray
-    radii: np.ndarray
+    motion: ObstacleMotion
     max_range: float
     window: int = 6
-    in_range_at: dict[int, float] = field(default_factory=dict)
-    detected_at: dict[int, float] = field(default_factory=dict)
-    position_errors: list[float] = field(default_factory=list)
-    velocity_errors: list[float] = field(default_factory=list)
-    speeds: list[float] = field(default_factory=list)
+    _ticks: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                       np.ndarray | None]] = field(default_factory=list, repr=False)
+    _report: dict[str, Any] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         self._idx = np.flatnonzero(self.unknown)
-        self._radii_unknown = np.ascontiguousarray(self.radii[self._idx], dtype=float)
 
     def note(self, t: float, robot: np.ndarray, sensed: ObstacleMap, true_centers: np.ndarray,
-             true_velocities: Callable[[], np.ndarray],
              fixes: np.ndarray | None = None) -> None:
-        """Compare one tick's sensed obstacles with the truth.
+        """Keep one tick's sensed obstacles beside the truth.
 
         Args:
             t: time (s).
             robot: (2,) the robot's centre.
             sensed: the world model's sensed obstacles (not the prior).
             true_centers: (M, 2) the obstacles' true centres.
-            true_velocities: gives the (M, 2) true velocities now (called only when a
-                track has enough fixes to be judged).
             fixes: (S,) number of fixes behind each sensed obstacle (None: all enough).
         """
-        idx = self._idx
-        if not len(idx):
+        if not len(self._idx):
             return
-        c, r = true_centers[idx], self._radii_unknown
-        if len(self.in_range_at) < len(idx):
-            reach = np.linalg.norm(c - robot, axis=1) - r <= self.max_range
-            for i in idx[reach]:
-                self.in_range_at.setdefault(int(i), t)
-        if not len(sensed.radii):
-            return
-        enough = (np.full(len(sensed.radii), self.window) if fixes is None
-                  else np.asarray(fixes, dtype=np.int64))
-        rows, nearest, gap = _match(np.ascontiguousarray(sensed.centers, dtype=float),
-                                    np.ascontiguousarray(c), r)
-        if not len(rows):
-            return
-        for i in idx[nearest]:
-            self.detected_at.setdefault(int(i), t)
-        self.position_errors.extend(gap.tolist())
-        judged = enough[rows] >= self.window
-        if judged.any():
-            truth = true_velocities()[idx[nearest[judged]]]
-            errors = sensed.velocities[rows[judged]] - truth
-            self.velocity_errors.extend(np.sqrt((errors * errors).sum(axis=1)).tolist())
-            self.speeds.extend(np.sqrt((truth * truth).sum(axis=1)).tolist())
+        self._ticks.append((float(t), np.array(robot, dtype=float), sensed.centers,
+                            sensed.velocities, true_centers[self._idx],
+                            None if fixes is None else np.array(fixes, dtype=np.int64)))
+        self._report = None
 
     def report(self) -> dict[str, Any]:
         """The summary's ``tracking`` figures.
+
+        A sensed obstacle matches the true obstacle nearest its centre if that centre is
+        within the true radius + ``MATCH_DISTANCE``; its position error is the centre
+        distance, and once its track has ``window`` fixes its velocity error is the
+        distance of its estimate from the true velocity then.
 
         Returns:
             ``obstacles_in_range``, ``detected``, ``detection_delay_mean`` /
@@ -130,19 +142,44 @@ class TrackingLog:
             (m/s) over every tick a track matched a true obstacle; None where there is
             nothing to measure.
         """
-        delays = [self.detected_at[i] - t0 for i, t0 in self.in_range_at.items()
-                  if i in self.detected_at]
+        if self._report is None:
+            self._report = self._judged()
+        return dict(self._report)
 
-        def stat(values: list[float], fn: Any) -> float | None:
-            return float(fn(values)) if values else None
+    def _judged(self) -> dict[str, Any]:
+        ticks, u = self._ticks, len(self._idx)
+        in_range = detected = np.zeros(0)
+        gaps = errors = np.zeros(0)
+        if ticks and u:
+            times = np.array([tick[0] for tick in ticks])
+            counts = [len(tick[2]) for tick in ticks]
+            offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+            fixes = np.concatenate([np.full(n, self.window, np.int64) if tick[5] is None
+                                    else tick[5] for n, tick in zip(counts, ticks, strict=True)])
+            truth = self.motion.velocities_at(times)[:, self._idx]
+            in_range, detected, gaps, errors = _judge(
+                times, np.array([tick[1] for tick in ticks]), offsets,
+                np.concatenate([tick[2] for tick in ticks]).reshape(-1, 2).astype(float),
+                np.concatenate([tick[3] for tick in ticks]).reshape(-1, 2).astype(float),
+                fixes, np.array([tick[4] for tick in ticks]).reshape(len(ticks), u, 2),
+                np.ascontiguousarray(truth), np.ascontiguousarray(self.motion.radii[self._idx]),
+                self.max_range, self.window)
+        seen = ~np.isnan(in_range)
+        # in the order the obstacles came within range (ties by index)
+        first = np.lexsort((np.arange(len(in_range)), in_range))
+        delays = [max(float(detected[i] - in_range[i]), 0.0) for i in first
+                  if seen[i] and not np.isnan(detected[i])]
+
+        def stat(values: np.ndarray | list[float], fn: Any) -> float | None:
+            return float(fn(values)) if len(values) else None
 
         return {
-            "obstacles_in_range": len(self.in_range_at),
-            "detected": len(self.detected_at),
-            "detection_delay_mean": stat([max(d, 0.0) for d in delays], np.mean),
-            "detection_delay_max": stat([max(d, 0.0) for d in delays], np.max),
-            "position_error_mean": stat(self.position_errors, np.mean),
-            "position_error_max": stat(self.position_errors, np.max),
-            "velocity_error_mean": stat(self.velocity_errors, np.mean),
-            "velocity_error_max": stat(self.velocity_errors, np.max),
+            "obstacles_in_range": int(seen.sum()),
+            "detected": int((~np.isnan(detected)).sum()),
+            "detection_delay_mean": stat(delays, np.mean),
+            "detection_delay_max": stat(delays, np.max),
+            "position_error_mean": stat(gaps, np.mean),
+            "position_error_max": stat(gaps, np.max),
+            "velocity_error_mean": stat(errors, np.mean),
+            "velocity_error_max": stat(errors, np.max),
         }

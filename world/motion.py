@@ -145,3 +145,21 @@ class ObstacleMotion:
         rw = self.orbit_radius * self.omega  # zero off the circular ones
         return np.where(self.circular[:, None],
                         rw[:, None] * np.column_stack((-np.sin(a), np.cos(a))), self.lin_vel)
+
+    def velocities_at(self, times: np.ndarray) -> np.ndarray:
+        """Obstacle velocities at many times at once (the laws of :meth:`velocities`).
+
+        Args:
+            times: (T,) simulated times.
+
+        Returns:
+            (T, M, 2) velocities (m/s).
+        """
+        t = np.asarray(times, dtype=float)[:, None]
+        lin = np.broadcast_to(self.lin_vel[None], (len(t), *self.lin_vel.shape))
+        if not self.any_circular:
+            return lin.copy()
+        a = self.phase0[None] + self.omega[None] * t
+        rw = self.orbit_radius * self.omega
+        circ = rw[None, :, None] * np.stack((-np.sin(a), np.cos(a)), axis=-1)
+        return np.where(self.circular[None, :, None], circ, lin)
