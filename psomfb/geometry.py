@@ -80,7 +80,7 @@ def segments_clear(
     end = np.ascontiguousarray(np.atleast_2d(end), dtype=float)
     if len(centers) == 0:
         return np.ones(len(end), dtype=bool)
-    start = np.ascontiguousarray(np.broadcast_to(np.asarray(start, dtype=float), end.shape))
+    start = np.ascontiguousarray(start, dtype=float).reshape(-1, 2)  # one, or one per end
     return _segments_clear(start, end, np.ascontiguousarray(centers, dtype=float),
                            np.ascontiguousarray(radii, dtype=float))
 
@@ -88,13 +88,18 @@ def segments_clear(
 @numba.njit(cache=True)
 def _segments_clear(start: np.ndarray, end: np.ndarray, centers: np.ndarray,
                     radii: np.ndarray) -> np.ndarray:
-    """:func:`segments_clear` compiled: :func:`segment_circle_entry`'s test, pair by pair."""
+    """:func:`segments_clear` compiled: :func:`segment_circle_entry`'s test, pair by pair.
+
+    ``start`` holds one start per end, or one shared by all.
+    """
     out = np.ones(len(end), dtype=np.bool_)
+    shared = len(start) == 1
     for n in range(len(end)):
-        ux, uy = end[n, 0] - start[n, 0], end[n, 1] - start[n, 1]
+        k = 0 if shared else n
+        ux, uy = end[n, 0] - start[k, 0], end[n, 1] - start[k, 1]
         a = ux * ux + uy * uy
         for m in range(len(radii)):
-            wx, wy = start[n, 0] - centers[m, 0], start[n, 1] - centers[m, 1]
+            wx, wy = start[k, 0] - centers[m, 0], start[k, 1] - centers[m, 1]
             c = (wx * wx + wy * wy) - radii[m] ** 2
             if a <= 1e-18:  # zero-length segment: it meets a circle it lies in
                 meets = c <= 0.0

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from psomfb.geometry import segment_circle_entry
@@ -128,9 +130,9 @@ class Repairer:
         Returns:
             (N,) True where the segment is clear (tangency counts as meeting).
         """
-        if self.empty:
-            return np.ones(len(points), dtype=bool)
-        return ~(self._contact(points[:, 0], points[:, 1]) < np.inf).any(axis=1)
+        return _clear_from(self.px, self.py, self.cx, self.cy, self.radii,
+                           np.ascontiguousarray(points, dtype=float))
+
 
     def __call__(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Repair candidates; see :func:`repair`.
@@ -182,6 +184,47 @@ class Repairer:
         inside = (dx * dx + dy * dy < self.r2).any(axis=1)
         blocked = inside | (self._contact(x, y) < np.inf).any(axis=1)
         return self._pack(x, y), ~blocked
+
+
+def clear_from(current: np.ndarray, obstacles: Obstacles, points: np.ndarray) -> np.ndarray:
+    """Whether the segments from ``current`` to ``points`` meet no obstacle (eq. 22-24).
+
+    The test of :meth:`Repairer.clear`, without preparing a repair.
+
+    Args:
+        current: (2,) the segments' start, outside every obstacle.
+        obstacles: inflated obstacles.
+        points: (N, 2) segment ends.
+
+    Returns:
+        (N,) True where the segment is clear (tangency counts as meeting).
+    """
+    c = np.ascontiguousarray(obstacles.centers, dtype=float).reshape(-1, 2)
+    return _clear_from(float(current[0]), float(current[1]), c[:, 0], c[:, 1],
+                       np.ascontiguousarray(obstacles.radii, dtype=float),
+                       np.ascontiguousarray(points, dtype=float))
+
+
+@numba.njit(cache=True)
+def _clear_from(px: float, py: float, cx: np.ndarray, cy: np.ndarray, radii: np.ndarray,
+                points: np.ndarray) -> np.ndarray:
+    """:meth:`Repairer.clear` compiled: ``_contact``'s arithmetic, pair by pair."""
+    out = np.ones(len(points), dtype=np.bool_)
+    for n in range(len(points)):
+        ux = points[n, 0] - px
+        uy = points[n, 1] - py
+        a = ux * ux + uy * uy + 1e-300
+        for m in range(len(radii)):
+            wx = px - cx[m]
+            wy = py - cy[m]
+            c4 = 4.0 * (wx * wx + wy * wy - radii[m] * radii[m])
+            b = 2.0 * (ux * wx + uy * wy)
+            disc = b * b - a * c4
+            s1 = (-b - math.sqrt(abs(disc))) / (2.0 * a)
+            if disc >= 0.0 and b < 0.0 and s1 <= 1.0:
+                out[n] = False
+                break
+    return out
 
 
 def repair(

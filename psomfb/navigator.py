@@ -29,7 +29,7 @@ import numpy as np
 
 from psomfb.bat import PlanningProblem
 from psomfb.hybrid import WaypointChoice, mfb_only, pso_mfb
-from psomfb.local_search import Obstacles, Repairer
+from psomfb.local_search import Obstacles, Repairer, clear_from
 from psomfb.oda import Avoidance, avoid
 from psomfb.params import PlannerParams
 
@@ -387,10 +387,8 @@ class Navigator:
     def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
         """Algorithm 3's PSO-MFB branch: follow, and re-plan, waypoints."""
         obstacles = self._planning_obstacles(obs)
-        sight = Repairer(p, obstacles, self.params.safety_distance, self.params.delta,
-                         self.params.max_repairs)
         ends = goal[None, :] if self.waypoint is None else np.array([goal, self.waypoint])
-        clear = sight.clear(ends)
+        clear = clear_from(p, obstacles, ends)
         choice = None
         elapsed = 0.0
         if clear[0] and not _same_point(self.waypoint, goal):

@@ -26,8 +26,18 @@ def nearest_per_sector(rays: np.ndarray, limit: float) -> np.ndarray:
     Returns:
         The nearest range of each sector.
     """
-    valid = (rays >= 0.0) & (rays < limit)
-    return np.where(valid, rays, np.inf).min(axis=1)
+    return _nearest_per_sector(np.ascontiguousarray(rays, dtype=float), float(limit))
+
+
+@numba.njit(cache=True)
+def _nearest_per_sector(rays: np.ndarray, limit: float) -> np.ndarray:
+    """:func:`nearest_per_sector` compiled (it runs every control tick)."""
+    out = np.full(len(rays), np.inf)
+    for k in range(len(rays)):
+        for r in rays[k]:
+            if 0.0 <= r < limit and r < out[k]:
+                out[k] = r
+    return out
 
 
 @numba.njit(cache=True)
