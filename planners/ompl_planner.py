@@ -100,11 +100,18 @@ def make_ompl_planner(kind: str, iterations: int = 2000, seed: int = 0, budget: 
             box.setHigh(i, float(hi[i]))
         space.setBounds(box)
         si = ob.SpaceInformation(space)
-        centers, r2 = obstacles.centers, obstacles.radii ** 2
+        # Plain floats: OMPL calls this some 10^4 times a plan, with one state each,
+        # where NumPy's cost per call is many times the arithmetic.
+        circles = list(zip(obstacles.centers[:, 0].tolist(), obstacles.centers[:, 1].tolist(),
+                           (obstacles.radii ** 2).tolist(), strict=True))
 
         def valid(state) -> bool:
             x, y = state[0], state[1]
-            return bool(np.all((centers[:, 0] - x) ** 2 + (centers[:, 1] - y) ** 2 > r2))
+            for cx, cy, r2 in circles:
+                dx, dy = cx - x, cy - y
+                if not dx * dx + dy * dy > r2:  # inside or on the inflated circle
+                    return False
+            return True
 
         si.setStateValidityChecker(valid)
         si.setStateValidityCheckingResolution(0.002)
