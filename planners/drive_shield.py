@@ -16,10 +16,14 @@ the robot into the obstacle it was passing.
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
+
+from psomfb.geometry import row_norms
 
 #: Clearance (m) the braking trajectory must keep from the still obstacles.
 SHIELD_MARGIN = 0.01
@@ -54,6 +58,8 @@ class Drive:
     max_speed: float
 
 
+_TURNS = np.deg2rad(np.array(TURNS))
+
 def rollout(drive: Drive, velocity: np.ndarray, in_flight: np.ndarray,
             commands: np.ndarray, hold: float | None = None) -> np.ndarray:
     """Displacements of the robot under each candidate command, then a stop.
@@ -74,8 +80,9 @@ def rollout(drive: Drive, velocity: np.ndarray, in_flight: np.ndarray,
                     n_stop, ROLLOUT_DT)
 
 
+@functools.lru_cache(maxsize=64)
 def _phases(drive: Drive, hold: float | None) -> tuple[float, float, int, int, int]:
-    """The rollout's acceleration, lag and its steps of latency, command and stop."""
+    """The rollout's acceleration, lag and its steps of latency, command and stop (cached)."""
     a = drive.max_accel if np.isfinite(drive.max_accel) else 1e9
     lag = max(drive.lag, ROLLOUT_DT)
     n_lat = int(round(drive.latency / ROLLOUT_DT))
@@ -141,9 +148,10 @@ def _reach(drive: Drive, velocity: np.ndarray, in_flight: np.ndarray,
     _, _, n_lat, n_cmd, n_stop = _phases(drive, None)
     n_hold = _phases(drive, MOVER_HOLD)[3]
     span = (n_lat + max(n_cmd + n_stop, n_hold) + 2) * ROLLOUT_DT
-    speed = max(float(np.hypot(*velocity)), float(np.hypot(*in_flight)), drive.max_speed)
-    mover = float(np.sqrt((velocities ** 2).sum(axis=1)).max(initial=0.0))
-    return np.sqrt(2.0) * speed * span + mover * MOVER_HOLD
+    speed = max(math.hypot(velocity[0], velocity[1]), math.hypot(in_flight[0], in_flight[1]),
+                drive.max_speed)
+    mover = float(row_norms(velocities).max(initial=0.0))
+    return math.sqrt(2.0) * speed * span + mover * MOVER_HOLD
 
 
 def candidates(wanted: np.ndarray, max_speed: float) -> np.ndarray:
@@ -155,11 +163,9 @@ def candidates(wanted: np.ndarray, max_speed: float) -> np.ndarray:
     else:
         first = [np.asarray(wanted, float)]
     heading = np.arctan2(wanted[1], wanted[0])
-    turns = np.deg2rad(np.array(TURNS))
-    out = []
-    for f in SPEEDS:
-        ang = heading + turns
-        out.append(f * speed * np.stack([np.cos(ang), np.sin(ang)], axis=1))
+    ang = heading + _TURNS
+    unit = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    out = [f * speed * unit for f in SPEEDS]
     return np.vstack([np.array(first), *out, np.zeros((1, 2))])
 
 
@@ -189,7 +195,7 @@ def shield(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: 
     radii = np.ascontiguousarray(radii, dtype=float)
     velocities = (np.zeros_like(centers) if velocities is None
                   else np.ascontiguousarray(velocities, dtype=float))
-    clear_now = np.linalg.norm(centers - position, axis=1) - radii
+    clear_now = row_norms(centers - position) - radii
     if clear_now.min() - _reach(drive, velocity, in_flight, velocities) > SHIELD_MARGIN:
         return wanted  # nothing within reach of any candidate: every one is safe
     cands = candidates(wanted, drive.max_speed)
@@ -210,5 +216,5 @@ def shield(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: 
     if len(safe) and safe[0] == 0:
         return wanted
     if len(safe):
-        return cands[safe[np.argmin(np.linalg.norm(cands[safe] - wanted, axis=1))]]
+        return cands[safe[np.argmin(row_norms(cands[safe] - wanted))]]
     return cands[int(np.argmax(gap))]

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
 from planners.drive_shield import Drive, shield
 from planners.global_path import GlobalPlanner, Movers, PathPlanner, mover_clearance
-from psomfb.local_search import Obstacles, Repairer
+from psomfb.geometry import row_norms
+from psomfb.local_search import Obstacles, clear_from
 from psomfb.navigator import (
     Command,
     Decision,
@@ -90,10 +92,9 @@ class PathNavigator(Navigator):
     def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
         base = self._planning_obstacles(obs)
         obstacles = _widen(base, p)
-        while self.path and np.linalg.norm(self.path[0] - p) <= self.config.goal_tolerance:
+        while self.path and _reached(self.path[0], p, self.config.goal_tolerance):
             self.path.pop(0)  # reached; an emptied path (a partial one) is re-planned
-        blocked = bool(self.path) and not Repairer(p, base, 0.05, 0.6, 1).clear(
-            np.array(self.path[:1]))[0]
+        blocked = bool(self.path) and not clear_from(p, base, np.array(self.path[:1]))[0]
         elapsed = 0.0
         # A path blocked by a mover is re-planned at most every half replan_period:
         # in between the robot keeps to it and ODA keeps it clear.
@@ -111,6 +112,11 @@ class PathNavigator(Navigator):
         return self._velocity_to(p, target)
 
 
+def _reached(point: np.ndarray, p: np.ndarray, tolerance: float) -> bool:
+    """The robot at ``p`` is within ``tolerance`` of ``point``."""
+    return math.hypot(point[0] - p[0], point[1] - p[1]) <= tolerance
+
+
 def _widen(base: Obstacles, p: np.ndarray) -> Obstacles:
     """Circles PATH_MARGIN wider, shrunk to just below the robot's distance where it is in one.
 
@@ -118,7 +124,7 @@ def _widen(base: Obstacles, p: np.ndarray) -> Obstacles:
     the map itself (not the margin band the robot follows) cuts its next leg.
     """
     wide = base.radii + PATH_MARGIN
-    dist = np.linalg.norm(base.centers - p, axis=1)
+    dist = row_norms(base.centers - p)
     return Obstacles(base.centers, np.where(dist <= wide, np.maximum(dist - 1e-6, 0.0), wide))
 
 
@@ -193,7 +199,7 @@ class MotionAwareNavigator(PathNavigator):
 
     def _note_progress(self, obs: Observation) -> None:
         """Hand over to the paper's navigator after ``STALL_AFTER`` s without progress."""
-        dist = float(np.linalg.norm(obs.goal - obs.position))
+        dist = math.hypot(obs.goal[0] - obs.position[0], obs.goal[1] - obs.position[1])
         if dist < self._stall[0] - 0.05:
             self._stall = (dist, obs.time)
         best, since = self._stall
@@ -264,7 +270,7 @@ class MotionAwareNavigator(PathNavigator):
             + 0.5 * self.params.oda_margin
         ww = np.einsum("ij,ij->i", w, w)
         t = np.clip(-np.einsum("ij,ij->i", d, w) / np.maximum(ww, 1e-12), 0.0, TTC_HORIZON)
-        gap = np.linalg.norm(d + t[:, None] * w, axis=1) - need
+        gap = row_norms(d + t[:, None] * w) - need
         return bool(np.any(gap < 0.0))
 
     def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
@@ -279,12 +285,11 @@ class MotionAwareNavigator(PathNavigator):
         moving = self.map.moving
         static = Obstacles(wide.centers[~moving], wide.radii[~moving])
         movers = Movers(wide.centers[moving], wide.radii[moving], vel[moving])
-        while self.path and np.linalg.norm(self.path[0] - p) <= self.config.goal_tolerance:
+        while self.path and _reached(self.path[0], p, self.config.goal_tolerance):
             self.path.pop(0)  # reached; an emptied path (a partial one) is re-planned
         ahead = np.vstack([p, *self.path]) if self.path else None
-        blocked = ahead is not None and not Repairer(
-            p, Obstacles(base.centers[~moving], base.radii[~moving]), 0.05, 0.6, 1
-        ).clear(ahead[1:2])[0]
+        blocked = ahead is not None and not clear_from(
+            p, Obstacles(base.centers[~moving], base.radii[~moving]), ahead[1:2])[0]
         # A wait the plan chose is kept while it still works: the route is judged as it
         # will be driven, after the rest of the wait (re-deciding every tick would put
         # off the start for ever behind a mover whose prediction keeps moving).

@@ -10,6 +10,21 @@ import numpy as np
 TWO_PI = 2.0 * np.pi
 
 
+def row_norms(v: np.ndarray) -> np.ndarray:
+    """Euclidean length along the last axis: ``np.linalg.norm(v, axis=-1)``, the same sums.
+
+    Without ``norm``'s argument handling, which costs more than the arithmetic on the
+    few points of a control tick.
+
+    Args:
+        v: (..., 2) vectors.
+
+    Returns:
+        (...) lengths.
+    """
+    return np.sqrt(np.add.reduce(v * v, axis=-1))
+
+
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
     """Wrap angles to [-pi, pi).
 

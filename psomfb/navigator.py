@@ -28,6 +28,7 @@ from typing import Protocol
 import numpy as np
 
 from psomfb.bat import PlanningProblem
+from psomfb.geometry import row_norms
 from psomfb.hybrid import WaypointChoice, mfb_only, pso_mfb
 from psomfb.local_search import Obstacles, Repairer, clear_from
 from psomfb.oda import Avoidance, avoid
@@ -276,7 +277,7 @@ class Navigator:
                                  np.concatenate([inflated.radii,
                                                  np.full(len(self.virtual),
                                                          self.params.escape_radius)]))
-        dist = np.linalg.norm(inflated.centers - obs.position, axis=1)
+        dist = row_norms(inflated.centers - obs.position)
         radii = np.where(dist <= inflated.radii, np.maximum(dist - 1e-6, 0.0), inflated.radii)
         return Obstacles(inflated.centers, radii)
 
@@ -365,7 +366,7 @@ class Navigator:
         m = self.map
         if len(m.radii) and obs.sector_occupied.any():
             # Q of each obstacle (r_MR + r_Obs + SR) and its centre distance
-            dist = np.linalg.norm(m.centers - obs.position, axis=1)
+            dist = row_norms(m.centers - obs.position)
             q = self.config.robot_radius + m.radii + self.config.sensing_range
             engaged = self._oda_engaged(obs, dist, q)
         else:

@@ -77,13 +77,13 @@ def gap_vector(vs: np.ndarray) -> np.ndarray:
     Indices wrap, so gap 12 joins sector 12 and sector 1.
 
     Args:
-        vs: (12,) bool sensory vector.
+        vs: (..., 12) bool sensory vector(s).
 
     Returns:
-        (12,) bool Vg, True where the gap is occupied.
+        (..., 12) bool Vg, True where the gap is occupied.
     """
     vs = np.asarray(vs, dtype=bool)
-    return vs | vs[_NEXT_SECTOR]
+    return vs | vs[..., _NEXT_SECTOR]
 
 
 def gap_angles() -> np.ndarray:

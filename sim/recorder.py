@@ -30,7 +30,6 @@ Entity paths (timelines ``sim_time`` and ``tick``):
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 from typing import Any
@@ -86,6 +85,8 @@ def blueprint() -> rrb.Blueprint:
     )
 
 
+#: Belief circles' colours: still, moving.
+_BELIEF_COLORS = np.array([[110, 170, 255, 90], [190, 110, 255, 90]], dtype=np.uint8)
 #: The static transform of ``/world``: y mirrored, so the map view shows y up.
 Y_UP = rr.Transform3D(scale=[1.0, -1.0, 1.0])
 #: Draw order of the map's layers (higher on top): rays under everything.
@@ -119,6 +120,43 @@ class _Columns:
         fields = {k: v[:n] for k, v in self.fields.items()}
         self.times, self.ticks, self.fields = [], [], {}
         return index, fields
+
+
+class _Ticks:
+    """The values every control tick has, in preallocated rows (one write each a tick).
+
+    A tick counts once :meth:`commit` has run: a signal inside a tick's writes leaves it
+    out. Rays are kept as raw readings, on decimated ticks only, and turned into arrows
+    at the flush.
+    """
+
+    def __init__(self, capacity: int, obstacles: int, rays: int) -> None:
+        self.n = 0
+        self.rays_n = 0
+        self.times = np.empty(capacity)
+        self.ticks = np.empty(capacity, dtype=np.int64)
+        self.position = np.empty((capacity, 2))
+        self.velocity = np.empty((capacity, 2))
+        self.command = np.empty((capacity, 2))
+        self.obstacles = np.empty((capacity, obstacles, 2))
+        self.vs = np.empty((capacity, 12), dtype=bool)
+        self.decided = np.zeros(capacity, dtype=bool)
+        self.mode = np.zeros(capacity)
+        self.planning_time = np.zeros(capacity)
+        self.target = np.full((capacity, 2), np.nan)
+        self.gap = np.full((capacity, 2), np.nan)
+        self.ray_times = np.empty(capacity)
+        self.ray_ticks = np.empty(capacity, dtype=np.int64)
+        self.ray_origins = np.empty((capacity, 2))
+        self.ray_ranges = np.empty((capacity, rays))
+
+    def commit(self, with_rays: bool) -> None:
+        if with_rays:
+            self.rays_n += 1
+        self.n += 1
+
+    def clear(self) -> None:
+        self.n = self.rays_n = 0
 
 
 class RecordingWriteError(OSError):
@@ -161,12 +199,13 @@ class RerunRecorder:
         self._events_done = 0
         self._near_done = 0
         self._last_mode: str | None = None
-        self._pending = 0
         self._steps_sent = 0
         self._cols: dict[str, _Columns] = {}
         b = ray_bearings(s.rays_per_sector).ravel()
         self._ray_dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
         self._sector_rows = np.arange(1.0, 13.0)
+        self._obstacles = len(s.obstacles)
+        self._ticks = _Ticks(flush_ticks, self._obstacles, 12 * s.rays_per_sector)
         self._log_scene()
 
     # ------------------------------------------------------------------ scene
@@ -246,49 +285,48 @@ class RerunRecorder:
             command: the velocity command applied during the tick.
             step_start: index of the tick's first physics step in the task log.
         """
-        s = episode.scenario
         t = float(observation["time"])
         k = episode.ticks
-        p = np.asarray(observation["position"], dtype=float)
-        centers = episode.physics.obstacle_positions()
-        if len(centers):
-            self._col("/world/obstacles").add(t, k, positions=centers)
-            self._col("/world/obstacles/inflated").add(t, k, positions=centers)
-        velocity = np.asarray(observation["velocity"], dtype=float)
-        self._col("/world/robot/velocity").add(t, k, origins=p[None], vectors=velocity[None])
-        self._col("/world/robot/command").add(t, k, origins=p[None],
-                                              vectors=np.asarray(command)[None])
-        if k % self.decimate == 0:
-            vectors, colors = self._rays(episode, observation)
-            origins = np.empty_like(vectors)
-            origins[:] = p
-            self._col("/world/sensors/rays").add(t, k, origins=origins, vectors=vectors,
-                                                 colors=colors)
-        vs = np.asarray(observation["sector_occupied"], dtype=bool)
-        vg = gap_vector(vs)
-        self._col("/sensing/vs").add(t, k, scalars=self._sector_rows + 0.8 * vs)
-        self._col("/sensing/vg").add(t, k, scalars=self._sector_rows + 0.4 * vg)
-        goal = s.goal
-        self._col("/plots/distance_to_goal").add(
-            t, k, scalars=[math.hypot(goal[0] - p[0], goal[1] - p[1])])
-        self._col("/plots/speed").add(t, k, scalars=[math.hypot(velocity[0], velocity[1])])
-        self._decision(navigator, p, t, k)
+        rows, i = self._ticks, self._ticks.n
+        rows.times[i] = t
+        rows.ticks[i] = k
+        p = rows.position[i]
+        p[:] = observation["position"]
+        rows.velocity[i] = observation["velocity"]
+        rows.command[i] = command
+        if self._obstacles:
+            rows.obstacles[i] = episode.physics.obstacle_positions()
+        rows.vs[i] = observation["sector_occupied"]
+        with_rays = k % self.decimate == 0
+        if with_rays:
+            j = rows.rays_n
+            rows.ray_times[j] = t
+            rows.ray_ticks[j] = k
+            rows.ray_origins[j] = p
+            rows.ray_ranges[j] = observation["ray_ranges"].ravel()
+        self._decision(navigator, p, t, k, i, with_rays)
         self._belief(navigator, t, k)
+        rows.commit(with_rays)
         self._log_events(episode)
-        self._pending += 1
-        if self._pending >= self.flush_ticks:
+        if rows.n >= self.flush_ticks:
             self.flush()
 
-    def _rays(self, episode: Episode, observation: dict[str, Any]
-              ) -> tuple[np.ndarray, np.ndarray]:
-        """Each ray as a vector from the robot's centre to its hit (or the range limit)."""
-        limit = episode.task.detect_limit
-        rays = np.asarray(observation["ray_ranges"]).ravel()
+    def _rays(self, ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each ray as a vector from the robot's centre to its hit (or the range limit).
+
+        Args:
+            ranges: (T, R) readings of T ticks.
+
+        Returns:
+            ``(vectors (T * R, 2), colors (T * R, 4))``.
+        """
+        limit = self.episode.task.detect_limit
+        rays = ranges.ravel()
         hit = (rays >= 0.0) & (rays < limit)
-        length = np.where(hit, rays, limit)
-        vectors = length[:, None] * self._ray_dirs
-        colors = np.where(hit[:, None], [[235, 70, 70, 150]],
-                          [[80, 190, 110, 40]]).astype(np.uint8)
+        length = np.where(hit, rays, limit).reshape(ranges.shape)
+        vectors = (length[:, :, None] * self._ray_dirs[None]).reshape(-1, 2)
+        colors = np.where(hit[:, None], np.array([[235, 70, 70, 150]], np.uint8),
+                          np.array([[80, 190, 110, 40]], np.uint8))
         return vectors, colors
 
     def _belief(self, nav: Navigator, t: float, k: int) -> None:
@@ -296,34 +334,36 @@ class RerunRecorder:
         sensed = getattr(nav.world, "sensed", None)
         if sensed is None:
             return
-        n = len(sensed.radii)
-        colors = np.where(sensed.moving[:, None], [[190, 110, 255, 90]],
-                          [[110, 170, 255, 90]]).astype(np.uint8).reshape(n, 4)
+        colors = _BELIEF_COLORS[sensed.moving.astype(np.intp)]  # (n, 4): still, moving
         self._col("/world/belief").add(t, k, positions=sensed.centers,
                                        radii=sensed.radii + sensed.margins, colors=colors)
         self._col("/world/belief/velocity").add(t, k, origins=sensed.centers,
                                                 vectors=sensed.velocities)
 
-    def _decision(self, nav: Navigator, p: np.ndarray, t: float, k: int) -> None:
+    def _decision(self, nav: Navigator, p: np.ndarray, t: float, k: int, i: int,
+                  with_rays: bool) -> None:
+        rows = self._ticks
         d = nav.last
+        rows.decided[i] = d is not None
+        rows.target[i] = np.nan
+        rows.gap[i] = np.nan
         if d is None:
             return
         if d.mode != self._last_mode:
             self._col("/events/mode").add(t, k, text=[f"t = {t:.2f} s: mode {d.mode}"],
                                           level=["DEBUG"])
             self._last_mode = d.mode
-        self._col("/plots/mode").add(t, k, scalars=[MODE_CODE.get(d.mode, 0.0)])
-        self._col("/plots/planning_time").add(t, k, scalars=[d.planning_time])
+        rows.mode[i] = MODE_CODE.get(d.mode, 0.0)
+        rows.planning_time[i] = d.planning_time
         if d.target is not None:
-            self._col("/world/planner/waypoint").add(t, k, positions=d.target[None])
+            rows.target[i] = d.target
         if d.choice is not None:
             self._col("/world/planner/path").add(t, k, strips=[np.array(nav.planned_path)])
-            if len(d.choice.candidates) and k % self.decimate == 0:
+            if len(d.choice.candidates) and with_rays:
                 self._col("/world/planner/candidates").add(t, k,
                                                            positions=d.choice.candidates)
         if d.avoidance is not None and d.avoidance.target is not None:
-            self._col("/world/oda/gap").add(t, k, origins=p[None],
-                                            vectors=(d.avoidance.target - p)[None])
+            rows.gap[i] = d.avoidance.target - p
 
     def flush(self) -> None:
         """Send the buffered ticks and physics steps."""
@@ -345,6 +385,7 @@ class RerunRecorder:
                 rec.send_columns("/plots/clearance", indexes=index,
                                  columns=rr.Scalars.columns(scalars=clear))
             self._steps_sent = end
+        self._send_ticks()
         for entity, col in self._cols.items():
             taken = col.take()
             if taken is None:
@@ -364,7 +405,68 @@ class RerunRecorder:
             else:
                 columns = rr.Points2D.columns(**flat)
             rec.send_columns(entity, indexes=index, columns=columns.partition(counts))
-        self._pending = 0
+
+    def _send_ticks(self) -> None:
+        """Send the rows of :class:`_Ticks` (the per-tick entities) and empty them."""
+        rows, rec, n, m = self._ticks, self.rec, self._ticks.n, self._ticks.rays_n
+        if n == 0:
+            return
+        index = [rr.TimeColumn("sim_time", duration=rows.times[:n].copy()),
+                 rr.TimeColumn("tick", sequence=rows.ticks[:n].copy())]
+        p = rows.position[:n]
+        ones = [1] * n
+
+        def send(entity: str, columns: Any, keep: np.ndarray | None = None,
+                 counts: list[int] | None = None) -> None:
+            idx = index if keep is None else [
+                rr.TimeColumn("sim_time", duration=rows.times[:n][keep]),
+                rr.TimeColumn("tick", sequence=rows.ticks[:n][keep])]
+            rec.send_columns(entity, indexes=idx, columns=columns.partition(counts or ones))
+
+        if self._obstacles:
+            centers = rows.obstacles[:n].reshape(-1, 2)
+            counts = [self._obstacles] * n
+            send("/world/obstacles", rr.Points2D.columns(positions=centers), counts=counts)
+            send("/world/obstacles/inflated", rr.Points2D.columns(positions=centers),
+                 counts=counts)
+        v = rows.velocity[:n]
+        send("/world/robot/velocity", rr.Arrows2D.columns(origins=p, vectors=v))
+        send("/world/robot/command", rr.Arrows2D.columns(origins=p, vectors=rows.command[:n]))
+        vs = rows.vs[:n]
+        vg = gap_vector(vs)
+        send("/sensing/vs", rr.Scalars.columns(scalars=(self._sector_rows + 0.8 * vs).ravel()),
+             counts=[12] * n)
+        send("/sensing/vg", rr.Scalars.columns(scalars=(self._sector_rows + 0.4 * vg).ravel()),
+             counts=[12] * n)
+        goal = self.episode.scenario.goal
+        send("/plots/distance_to_goal", rr.Scalars.columns(
+            scalars=np.hypot(goal[0] - p[:, 0], goal[1] - p[:, 1])))
+        send("/plots/speed", rr.Scalars.columns(scalars=np.hypot(v[:, 0], v[:, 1])))
+        decided = rows.decided[:n]
+        if decided.any():
+            k = int(decided.sum())
+            send("/plots/mode", rr.Scalars.columns(scalars=rows.mode[:n][decided]), decided,
+                 [1] * k)
+            send("/plots/planning_time", rr.Scalars.columns(
+                scalars=rows.planning_time[:n][decided]), decided, [1] * k)
+        for entity, values, make in (
+                ("/world/planner/waypoint", rows.target[:n],
+                 lambda x, keep: rr.Points2D.columns(positions=x[keep])),
+                ("/world/oda/gap", rows.gap[:n],
+                 lambda x, keep: rr.Arrows2D.columns(origins=p[keep], vectors=x[keep]))):
+            keep = ~np.isnan(values[:, 0])
+            if keep.any():
+                send(entity, make(values, keep), keep, [1] * int(keep.sum()))
+        if m:
+            vectors, colors = self._rays(rows.ray_ranges[:m])
+            per = rows.ray_ranges.shape[1]
+            origins = np.repeat(rows.ray_origins[:m], per, axis=0)
+            rec.send_columns("/world/sensors/rays", indexes=[
+                rr.TimeColumn("sim_time", duration=rows.ray_times[:m].copy()),
+                rr.TimeColumn("tick", sequence=rows.ray_ticks[:m].copy())],
+                columns=rr.Arrows2D.columns(origins=origins, vectors=vectors,
+                                            colors=colors).partition([per] * m))
+        rows.clear()
 
     def _log_events(self, episode: Episode) -> None:
         rec, log = self.rec, episode.task.log
