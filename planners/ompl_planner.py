@@ -113,6 +113,11 @@ def make_ompl_planner(kind: str, iterations: int = 2000, seed: int = 0, budget: 
                     return False
             return True
 
+        if not valid(goal):
+            # No path ends inside an obstacle. BIT* would wait for a valid goal sample
+            # (10 ms sleeps, checking its termination condition between them) through
+            # its whole budget, and every planner would return no path.
+            return None
         si.setStateValidityChecker(valid)
         si.setStateValidityCheckingResolution(0.002)
         si.setup()

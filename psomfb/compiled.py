@@ -1,4 +1,4 @@
-"""Algorithm 1 compiled: PSO-MFB, MFB and Local Search as numba kernels.
+"""Algorithms 1 and 2 compiled: PSO-MFB, MFB, Local Search and ODA's choice as numba kernels.
 
 ``hybrid.py``, ``bat.py``, ``local_search.py`` and ``objective.py`` are the readable
 form of the method, equation by equation, and the one that records traces. This module
@@ -22,6 +22,8 @@ import math
 
 import numba
 import numpy as np
+
+from psomfb.geometry import segments_clear_kernel
 
 TWO_PI = 2.0 * math.pi
 
@@ -386,3 +388,57 @@ def pso_mfb(problem: tuple, settings: np.ndarray, max_repairs: int, pso: np.ndar
                                + c2 * r2[it, p] * (gbest[d] - x[p, d]))  # eq. 11
                     x[p, d] = _clip(x[p, d] + v[p, d], pso[2 + d], pso[4 + d])  # eq. 12
     return found, best_point, best_ag, n_seen
+
+
+@numba.njit(cache=True)
+def avoid(px: float, py: float, gx: float, gy: float, vg: np.ndarray, d_sh: float, q: float,
+          units: np.ndarray, centers: np.ndarray, inflated: np.ndarray
+          ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, int, bool]:
+    """Algorithm 2's choice among the free gaps, as ``oda.avoid`` computes it.
+
+    Args:
+        px: robot centre x.
+        py: robot centre y.
+        gx: goal x.
+        gy: goal y.
+        vg: (12,) bool gap vector.
+        d_sh: distance to the nearest sensed obstacle (lines 1-5).
+        q: Q = r_MR + r_Obs + SR.
+        units: (12, 2) the gaps' unit directions.
+        centers: (K, 2) the sensed obstacles (K = 0: the paper's point robot).
+        inflated: (K,) their radii inflated by r_MR + margin.
+
+    Returns:
+        ``(step, free gaps (0-based), their positions, their distances to the goal,
+        the chosen entry of the free gaps or -1, fallback)``; fallback is True when
+        obstacles were given and no free gap's move clears them, none being free
+        included (the caller then takes Algorithm 2's fallback).
+    """
+    step = 1.5 * d_sh if d_sh < q / 2.0 - 1e-9 else d_sh  # lines 10-14
+    n = 0
+    for g in range(len(vg)):
+        if not vg[g]:
+            n += 1
+    free = np.empty(n, np.int64)
+    positions = np.empty((n, 2))
+    distances = np.empty(n)
+    n = 0
+    for g in range(len(vg)):
+        if not vg[g]:
+            free[n] = g
+            positions[n, 0] = px + step * units[g, 0]  # lines 11/13
+            positions[n, 1] = py + step * units[g, 1]
+            dx, dy = positions[n, 0] - gx, positions[n, 1] - gy
+            distances[n] = math.sqrt(dx * dx + dy * dy)  # line 16
+            n += 1
+    if len(centers) and n:
+        start = np.empty((1, 2))
+        start[0, 0], start[0, 1] = px, py
+        usable = segments_clear_kernel(start, positions, centers, inflated)
+    else:
+        usable = np.ones(n, np.bool_)
+    best, chosen = math.inf, -1
+    for k in range(n):  # line 18: the nearest to the goal among the usable
+        if usable[k] and (chosen < 0 or distances[k] < best):
+            best, chosen = distances[k], k
+    return step, free, positions, distances, chosen, len(centers) > 0 and chosen < 0

@@ -96,16 +96,26 @@ def segments_clear(
     if len(centers) == 0:
         return np.ones(len(end), dtype=bool)
     start = np.ascontiguousarray(start, dtype=float).reshape(-1, 2)  # one, or one per end
-    return _segments_clear(start, end, np.ascontiguousarray(centers, dtype=float),
+    return segments_clear_kernel(start, end, np.ascontiguousarray(centers, dtype=float),
                            np.ascontiguousarray(radii, dtype=float))
 
 
 @numba.njit(cache=True)
-def _segments_clear(start: np.ndarray, end: np.ndarray, centers: np.ndarray,
-                    radii: np.ndarray) -> np.ndarray:
-    """:func:`segments_clear` compiled: :func:`segment_circle_entry`'s test, pair by pair.
+def segments_clear_kernel(start: np.ndarray, end: np.ndarray, centers: np.ndarray,
+                          radii: np.ndarray) -> np.ndarray:
+    """:func:`segments_clear` compiled (callable from other kernels).
 
-    ``start`` holds one start per end, or one shared by all.
+    :func:`segment_circle_entry`'s test, pair by pair. ``start`` holds one start per
+    end, or one shared by all; every array C-contiguous float64.
+
+    Args:
+        start: (1, 2) or (N, 2) segment starts.
+        end: (N, 2) segment ends.
+        centers: (M, 2) circle centres.
+        radii: (M,) circle radii.
+
+    Returns:
+        (N,) True where the segment meets no circle.
     """
     out = np.ones(len(end), dtype=np.bool_)
     shared = len(start) == 1

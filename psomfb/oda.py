@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from psomfb import compiled
 from psomfb.geometry import point_segment_distance, segments_clear
 from psomfb.sectors import N_SECTORS, SECTOR_WIDTH
 
@@ -144,6 +145,7 @@ def avoid(
     sensed_centers: np.ndarray | None = None,
     sensed_radii: np.ndarray | None = None,
     margin: float = 0.0,
+    reference: bool = False,
 ) -> Avoidance:
     """Algorithm 2 (Obstacle Avoidance): choose the free gap whose position is nearest GP.
 
@@ -165,12 +167,29 @@ def avoid(
         sensed_centers: (K, 2) centres of the sensed obstacles, or None (paper only).
         sensed_radii: (K,) their physical radii.
         margin: extra clearance for the body check (m).
+        reference: run this NumPy code rather than its compiled form
+            (``psomfb.compiled.avoid``: the same arithmetic, one call), which the
+            navigator uses; the fallback runs here either way.
 
     Returns:
         The gap vector, every free gap's position and distance, and the choice.
     """
     q = robot_radius + obstacle_radius + sensing_range  # line 6
     vg = gap_vector(vs)
+    if not reference:
+        given = sensed_centers is not None and len(sensed_centers) > 0
+        centers = (np.ascontiguousarray(sensed_centers, dtype=float).reshape(-1, 2) if given
+                   else np.zeros((0, 2)))
+        inflated = (np.ascontiguousarray(sensed_radii + robot_radius + margin, dtype=float)
+                    if given else np.zeros(0))
+        step, free, positions, distances, k, fallback = compiled.avoid(
+            float(position[0]), float(position[1]), float(goal[0]), float(goal[1]), vg,
+            float(d_sh), q, gap_directions(), centers, inflated)
+        if not fallback:
+            if k < 0:
+                return Avoidance(vg, free + 1, positions, distances, None, None, step, q)
+            return Avoidance(vg, free + 1, positions, distances, int(free[k] + 1),
+                             positions[k].copy(), step, q)
     free = np.flatnonzero(~vg)  # line 7, 0-based
     # lines 10-14; d_sh == Q/2 (Table 1's case) takes line 13 whatever the order in which
     # Q's three terms were summed: equality is judged to within rounding.

@@ -164,3 +164,34 @@ def test_no_obstacle_gives_an_empty_boolean_vs():
     assert vs.dtype == bool and not vs.any() and np.all(np.isinf(ranges))
     far = sector_vector_geometric(np.zeros(2), np.array([[5.0, 0.0]]), np.array([0.3]), 0.3, 0.8)
     assert far[0].dtype == bool and not far[0].any()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_algorithm_2_makes_the_reference_choice_field_for_field(seed):
+    # Random robots among random sensed obstacles, the paper's point robot and the body
+    # check, every Vs from empty to full: the navigator's compiled Algorithm 2 returns
+    # the NumPy reference's Avoidance exactly (its fallback included, which both run).
+    rng = np.random.default_rng(seed)
+    branches = set()
+    for _ in range(300):
+        k = int(rng.integers(0, 6))
+        centers = rng.uniform(-1.5, 1.5, (k, 2))
+        radii = rng.uniform(0.1, 0.5, k)
+        vs = rng.random(12) < rng.uniform(0.0, 1.0)
+        d_sh = float(rng.uniform(0.2, 1.5))
+        args = (np.zeros(2), rng.uniform(-10, 10, 2), vs, d_sh, 0.3, 0.3, 0.8)
+        extra = {} if rng.random() < 0.2 else {"sensed_centers": centers,
+                                                "sensed_radii": radii, "margin": 0.05}
+        fast, ref = avoid(*args, **extra), avoid(*args, **extra, reference=True)
+        for name in ("vg", "free_gaps", "positions", "distances", "target"):
+            a, b = getattr(fast, name), getattr(ref, name)
+            assert (a is None and b is None) or np.array_equal(a, b), name
+        assert (fast.chosen, fast.step, fast.q) == (ref.chosen, ref.step, ref.q)
+        if ref.chosen is None:
+            branches.add("none")
+        elif ref.chosen in ref.free_gaps and np.array_equal(
+                ref.target, ref.positions[list(ref.free_gaps).index(ref.chosen)]):
+            branches.add("gap")
+        else:
+            branches.add("fallback")
+    assert branches == {"gap", "none", "fallback"}

@@ -5,9 +5,12 @@ import pytest
 
 from perception.belief import BeliefMap
 from perception.tracking import TrackTable, fit_circle
+from psomfb.navigator import ObstacleMap
 from sim.episode import make_environment
 from sim.navigation import robot_observation
+from sim.tracking_report import TrackingLog
 from tests.helpers import write_scenario
+from world.motion import Obstacle, ObstacleMotion
 from world.scenario import load_scenario
 
 
@@ -65,3 +68,41 @@ def test_track_velocity_is_the_least_squares_slope_of_its_last_fixes():
             assert np.allclose(table.velocity(0, window), expected, rtol=1e-9, atol=1e-12)
         assert np.array_equal(table.centres(0, min(n, 10)), np.array(centres[-10:]))
     assert np.allclose(table.velocity(0, 10), truth, atol=0.05)
+
+
+def test_tracking_report_judges_every_tick_against_the_truth():
+    # Two obstacles the robot was not given (a linear mover and a still one) and a given
+    # one: the report times detection from first reach, measures each match's centre
+    # and velocity error, ignores a phantom and the given obstacle, and waits for a
+    # track's window of fixes before judging its velocity.
+    motion = ObstacleMotion((Obstacle((4.0, 0.0), 0.3, "linear", 0.2, 90.0),
+                             Obstacle((0.0, 4.0), 0.5), Obstacle((1.0, 1.0), 0.4)))
+    log = TrackingLog(np.array([True, True, False]), motion, max_range=3.0)
+    in_reach = None
+    for k in range(40):
+        t = 0.05 * k
+        truth = motion.positions(t)
+        robot = np.array([0.05 * k, 0.0])  # driving toward the mover
+        if in_reach is None and np.linalg.norm(truth[0] - robot) - 0.3 <= 3.0:
+            in_reach = t
+        centers, velocities, fixes = [], [], []
+        if t >= 1.0:  # tracked 5 cm off; from its 6th fix its velocity is 0.03 m/s off
+            n = int(round((t - 1.0) / 0.05)) + 1
+            centers.append(truth[0] + [0.05, 0.0])
+            velocities.append([0.03, 0.2] if n >= 6 else [0.5, -0.4])
+            fixes.append(n)
+        centers.append([9.0, 9.0])  # a phantom, far from everything
+        velocities.append([0.0, 0.0])
+        fixes.append(10)
+        sensed = ObstacleMap(np.array(centers), np.full(len(centers), 0.3),
+                             np.ones(len(centers), bool), np.array(velocities),
+                             np.zeros(len(centers)))
+        log.note(t, robot, sensed, truth, np.array(fixes))
+    report = log.report()
+    assert 0.0 < in_reach < 1.0
+    assert report["obstacles_in_range"] == 1 and report["detected"] == 1
+    assert report["detection_delay_mean"] == pytest.approx(1.0 - in_reach)
+    assert report["position_error_mean"] == pytest.approx(0.05)
+    assert report["position_error_max"] == pytest.approx(0.05)
+    assert report["velocity_error_mean"] == pytest.approx(0.03)  # only from the 6th fix
+    assert log.report() == report  # judged once, the same when asked again
