@@ -149,15 +149,15 @@ class BeliefMap:
         contradicted, *fits = scan_fits(p, self.dirs, ranges, self.max_range, self.gap,
                                         self.tolerance, known[0], known[1],
                                         len(self.landmarks))
-        if contradicted.any():  # rays pass through them: not (or no longer) there
+        if self.landmarks and contradicted.any():  # rays pass through them: not there
             self.landmarks = [lm for lm, bad in zip(self.landmarks, contradicted, strict=True)
                               if not bad]
             self._landmark_map = None
             known = self._known(prior_c, prior_r, prior_moving)
-        still, *out = self.table.tick(t, now, p, tuple(fits), self.window, self.associate,
-                                      self.noisy, self.settle_fixes, self.still_speed,
-                                      self.forget, self.moving_speed, known)
-        if still.any():  # still tracks seen long enough become landmarks
+        still, settling, *out = self.table.tick(
+            t, now, p, tuple(fits), self.window, self.associate, self.noisy,
+            self.settle_fixes, self.still_speed, self.forget, self.moving_speed, known)
+        if settling:  # still tracks seen long enough become landmarks
             self._settle(still)
             self.table.keep(now, self.forget)
             known = self._known(prior_c, prior_r, prior_moving)

@@ -488,11 +488,11 @@ class TrackTable:
             known: ``(centres, radii, moving, margins)`` of the obstacles put first.
 
         Returns:
-            ``(still, centres, radii, moving, velocities, margins, fixes)``: ``still`` in
-            track order; if any is still, the rest is empty and nothing was dropped (the
-            caller makes the landmarks, :meth:`keep`s and calls :meth:`after`); else the
-            known obstacles then the tracks as :meth:`believed` gives them, and the
-            tracks' fix counts.
+            ``(still, settling, centres, radii, moving, velocities, margins, fixes)``:
+            ``still`` in track order, ``settling`` whether any is; if one is, the rest
+            is empty and nothing was dropped (the caller makes the landmarks,
+            :meth:`keep`s and calls :meth:`after`); else the known obstacles then the
+            tracks as :meth:`believed` gives them, and the tracks' fix counts.
         """
         self._room(len(fits[1]))
         return _tick(t, now, float(viewpoint[0]), float(viewpoint[1]), *fits, noisy, window,
@@ -638,17 +638,17 @@ def _tick(t: float, now: float, px: float, py: float, centres: np.ndarray, radii
           moved: np.ndarray) -> tuple:
     """One scan: associate, then (unless a track settles) forget and believe, after the known.
 
-    Returns ``(still, map arrays...)``; with a settling track the map arrays are empty
-    and the caller finishes the tick (it makes the landmarks).
+    Returns ``(still, settling, map arrays...)``; with a settling track the map arrays
+    are empty and the caller finishes the tick (it makes the landmarks).
     """
     _associate(t, px, py, centres, radii, rms, first, count, points, noisy, window, reach,
                order, size, alive, ts, xs, ys, rs, es, fixes, moved)
     still = _still(t, settle_fixes, still_speed, order, size, ts, xs, ys, fixes)
     if still.any():
-        return (still, np.empty((0, 2)), np.empty(0), np.empty(0, np.bool_),
+        return (still, True, np.empty((0, 2)), np.empty(0), np.empty(0, np.bool_),
                 np.empty((0, 2)), np.empty(0), np.empty(0, np.int64))
     _keep(now, forget, still, order, size, alive, ts, fixes)
-    return (still,) + _after(now, window, moving_speed, noisy, known_c, known_r,
+    return (still, False) + _after(now, window, moving_speed, noisy, known_c, known_r,
                              known_moving, known_margins, order, size, ts, xs, ys, rs, es,
                              fixes, moved)
 

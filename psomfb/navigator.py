@@ -378,8 +378,9 @@ class Navigator:
                 self.last = Decision("hold", None, None, avoidance=avoidance)
                 return Command(0.0, 0.0)
             # ODA's step is kept in the arena (widened to hold the robot itself).
-            b = self.config.bounds
-            target = np.clip(avoidance.target, np.minimum(b[:2], p), np.maximum(b[2:], p))
+            b, (tx, ty) = self.config.bounds, avoidance.target
+            target = np.array([min(max(tx, min(b[0], p[0])), max(b[2], p[0])),
+                               min(max(ty, min(b[1], p[1])), max(b[3], p[1]))])
             avoidance.target = target
             self.last = Decision("oda", target, None, avoidance=avoidance)
             return self._velocity_to(p, target)

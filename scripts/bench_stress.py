@@ -36,6 +36,40 @@ from world.realism import PROFILES  # noqa: E402
 OUTCOMES = ("goal", "collision", "timeout", "stuck")
 
 
+def overlaps(scenario, traj: np.ndarray) -> bool:
+    """Whether the robot overlaps an obstacle anywhere on a grid 4x finer than its samples.
+
+    The robot is interpolated linearly between its samples, the obstacles placed by
+    their motion laws. Only the sample intervals where an overlap is possible are
+    refined: between two samples the clearance to obstacle j can fall below the larger
+    of its two end values by at most the robot's move plus ``speed_j`` times the
+    interval (a chord is no longer than its arc), so an interval whose bound stays
+    clear cannot hold an overlapping grid point.
+
+    Args:
+        scenario: the episode's scenario.
+        traj: (K, 3) ``[t, x, y]`` samples, K >= 2.
+
+    Returns:
+        True if some grid point has the robot more than 1 um inside an obstacle.
+    """
+    motion, r = scenario.motion, scenario.robot_radius
+    times = traj[:, 0]
+    ends = motion.clearances(times, traj[:, 1:], r)  # (K, M)
+    move = np.hypot(*np.diff(traj[:, 1:], axis=0).T)  # robot, per interval
+    speeds = np.array([o.speed for o in scenario.obstacles], dtype=float)
+    bound = np.maximum(ends[:-1], ends[1:]) - move[:, None] - np.diff(times)[:, None] * speeds
+    risky = (bound < -1e-6).any(axis=1)  # (K - 1,)
+    if not risky.any():
+        return False
+    t = np.linspace(times[0], times[-1], 4 * (len(traj) - 1) + 1)
+    interval = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(risky) - 1)
+    near = risky[interval] | risky[np.clip(interval - 1, 0, None)]  # points on a boundary
+    t = t[near]
+    robot = np.column_stack([np.interp(t, times, traj[:, 1]), np.interp(t, times, traj[:, 2])])
+    return bool((motion.clearances(t, robot, r).min(axis=1) < -1e-6).any())
+
+
 def one(seed: int, planner: str = "pso-mfb", profile: str = "ideal") -> dict:
     """Run and check one random dynamic episode."""
     rng = np.random.default_rng(seed)
@@ -43,18 +77,15 @@ def one(seed: int, planner: str = "pso-mfb", profile: str = "ideal") -> dict:
                      speed=(0.05, 0.3), time_limit=60.0)
     try:
         scenario = world_scenario(random_world(spec, seed)).with_planner(profile=profile)
-        s = run_episode(scenario, seed=seed, planner=planner).summary()
+        episode = run_episode(scenario, seed=seed, planner=planner)
+        s = episode.summary(trajectory=False)
     except Exception:  # a crash is a finding, not the end of the sweep
         return {"seed": seed, "crash": traceback.format_exc(limit=3)}
-    traj = np.array(s["trajectory"])
+    traj = episode.trajectory()  # the summary's trajectory, as an array
     undetected = 0
     if len(scenario.obstacles) and len(traj) > 1:
-        t = np.linspace(traj[0, 0], traj[-1, 0], 4 * (len(traj) - 1) + 1)
-        robot = np.column_stack([np.interp(t, traj[:, 0], traj[:, 1]),
-                                 np.interp(t, traj[:, 0], traj[:, 2])])
-        gaps = scenario.motion.clearances(t, robot, scenario.robot_radius)
-        overlap = gaps.min(axis=1) < -1e-6
-        undetected = int(overlap.any() and s["outcome"] != "collision")
+        overlap = overlaps(scenario, traj)
+        undetected = int(overlap and s["outcome"] != "collision")
     swept = sum(e["kind"] == "swept" for e in s["collision_events"])
     return {"seed": seed, "outcome": s["outcome"], "undetected": undetected, "swept": swept,
             "mismatches": s["contact_mismatches"], "sim_time": s["sim_time"],

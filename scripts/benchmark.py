@@ -103,7 +103,8 @@ def run_one(task: tuple) -> dict[str, Any]:
                            scenario.motion.radii + scenario.robot_radius + CLEARANCE)
         optimum = None if sp is None else sp.length
     scenario = on_rung(scenario, rung)
-    s = run_episode(scenario, seed=seed, planner=planner, perception=perception).summary()
+    s = run_episode(scenario, seed=seed, planner=planner, perception=perception).summary(
+        trajectory=False)
     ok = s["outcome"] == "goal"
     return {
         "suite": suite, "scenario": name, "planner": planner, "perception": perception,

@@ -80,8 +80,17 @@ class Episode:
         n = min(len(log.times), len(log.positions))  # a signal may land between the two
         return np.column_stack([np.array(log.times[:n]), np.array(log.positions[:n])])
 
-    def summary(self) -> dict[str, Any]:
-        """The run summary of CONTRACT.md section 3 (plus extra fields)."""
+    def summary(self, trajectory: bool = True) -> dict[str, Any]:
+        """The run summary (``docs/summary.md``).
+
+        Args:
+            trajectory: include the ``trajectory`` list (every physics step's
+                ``[t, x, y]``); sweeps that keep only the figures leave it out, and
+                :meth:`trajectory` gives it as an array.
+
+        Returns:
+            The summary's fields.
+        """
         log = self.task.log
         traj = self.trajectory()
         sim_time = float(traj[-1, 0]) if len(traj) else 0.0
@@ -89,7 +98,7 @@ class Episode:
         swept = set(log.swept_onsets)
         length = path_length(traj[:, 1:]) if len(traj) else 0.0
         rest = float(np.linalg.norm(self.scenario.goal - traj[-1, 1:])) if len(traj) else 0.0
-        return {
+        out = {
             "schema": SCHEMA,
             "scenario": self.scenario.name,
             "planner": self.planner,
@@ -105,7 +114,7 @@ class Episode:
             "sim_time": sim_time,
             "wall_time": self.wall_time,
             "planning_time": self.planning_time,
-            "trajectory": traj.tolist(),
+            "trajectory": traj.tolist() if trajectory else None,
             # extensions
             "sensing": self.task.sensing,
             "perception": self.scenario.perception,
@@ -133,6 +142,9 @@ class Episode:
                                     if self.navigator.chosen_fitness else None),
             "mujoco_warnings": self.task.warnings(self.physics),
         }
+        if not trajectory:
+            del out["trajectory"]
+        return out
 
 
 def start_episode(scenario: Scenario, seed: int | None = None, planner: str | None = None,

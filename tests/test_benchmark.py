@@ -2,11 +2,15 @@
 
 import csv
 
+import numpy as np
 import pytest
 
 from planners.tangent_graph import shortest_path
+from scripts.bench_stress import overlaps
 from scripts.benchmark import TIMING, code_fingerprint, read_rows, run_sweep, suite_tasks
 from sim.episode import run_episode
+from tests.helpers import write_scenario
+from world.scenario import load_scenario
 
 TASKS = [(suite, name, world, planner, 0, "static", "ideal")
          for suite, name, world in suite_tasks("paper", 0) + suite_tasks("static", 1)
@@ -83,3 +87,27 @@ def test_ray_backend_gives_the_same_rows(swept, tmp_path):
     strip = [{k: v for k, v in r.items() if k not in TIMING} for r in read_rows(out)]
     base = [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
     assert strip == base and len(ray_rows) == len(TASKS)
+
+
+def test_stress_overlap_check_refines_only_where_it_can_matter(tmp_path):
+    # Random robot walks among a linear, a circular and a static obstacle: the pruned
+    # check answers as the full 4x-grid check, overlaps between samples included.
+    rng = np.random.default_rng(3)
+    answers = []
+    for k in range(40):
+        obstacles = [{"center": (5.0, 5.0), "radius": 0.5},
+                     {"center": (3.0, 7.0), "radius": 0.4, "motion": "linear", "speed": 0.3,
+                      "heading_deg": float(rng.uniform(0, 360))},
+                     {"center": (7.0, 4.0), "radius": 0.3, "motion": "circular",
+                      "speed": 0.3, "orbit_center": (6.0, 4.0)}]
+        scenario = load_scenario(write_scenario(tmp_path, obstacles=obstacles))
+        times = np.arange(0.0, 20.0, 0.05)
+        steps = rng.normal(0.0, 0.12, (len(times), 2)) + 0.02 * (5.0 - k % 7)
+        traj = np.column_stack([times, np.clip(np.cumsum(steps, axis=0) + [2.0, 2.0], 0, 10)])
+        t = np.linspace(times[0], times[-1], 4 * (len(times) - 1) + 1)
+        robot = np.column_stack([np.interp(t, times, traj[:, 1]), np.interp(t, times, traj[:, 2])])
+        full = bool((scenario.motion.clearances(t, robot, scenario.robot_radius).min(axis=1)
+                     < -1e-6).any())
+        assert overlaps(scenario, traj) == full
+        answers.append(full)
+    assert any(answers) and not all(answers)
