@@ -362,7 +362,7 @@ def _believed(now: float, window: int, moving_speed: float, noisy: bool, order: 
         centres[i, 0] = xs[s, last] + vx * age
         centres[i, 1] = ys[s, last] + vy * age
         radii[i] = _ring_median(rs, fixes, s, k)
-        moving[i] = n < 3 or moved[s]
+        moving[i] = n < 3 or moved[s] != 0
         velocities[i, 0] = vx
         velocities[i, 1] = vy
         margins[i] = min(noise + sv * (age + 0.05), 0.5)
@@ -405,20 +405,17 @@ class TrackTable:
         self._allocate(slots)
 
     def _allocate(self, slots: int) -> None:
-        self.ts = np.zeros((slots, self.memory))
-        self.xs = np.zeros((slots, self.memory))
-        self.ys = np.zeros((slots, self.memory))
-        self.rs = np.zeros((slots, self.memory))
-        self.es = np.zeros((slots, self.memory))
-        self.fixes = np.zeros(slots, np.int64)
-        self.moved = np.zeros(slots, np.bool_)
-        self.alive = np.zeros(slots, np.bool_)
-        self.order = np.zeros(slots, np.int64)
+        # Two blocks, so that the per-scan kernel takes two arrays, not nine: fix times,
+        # centres x, y, radii and residuals; fix counts, moved and alive flags, order.
+        self.f = np.zeros((5, slots, self.memory))
+        self.n = np.zeros((4, slots), np.int64)
+        self.ts, self.xs, self.ys, self.rs, self.es = self.f
+        self.fixes, self.moved, self.alive, self.order = self.n
         self.size = np.zeros(1, np.int64)
 
     def clear(self) -> None:
         """Forget every track."""
-        self.alive[:] = False
+        self.alive[:] = 0
         self.size[0] = 0
 
     def __len__(self) -> int:
@@ -430,14 +427,11 @@ class TrackTable:
         if self.size[0] + extra <= slots:
             return
         grown = max(2 * slots, int(self.size[0]) + extra)
-        old = (self.ts, self.xs, self.ys, self.rs, self.es, self.fixes, self.moved,
-               self.alive, self.order, int(self.size[0]))
+        f, n, size = self.f, self.n, int(self.size[0])
         self._allocate(grown)
-        for new, was in zip((self.ts, self.xs, self.ys, self.rs, self.es, self.fixes,
-                             self.moved, self.alive), old[:8], strict=True):
-            new[:slots] = was
-        self.order[:slots] = old[8]
-        self.size[0] = old[9]
+        self.f[:, :slots] = f
+        self.n[:, :slots] = n
+        self.size[0] = size
 
     def associate(self, t: float, viewpoint: np.ndarray, centres: np.ndarray,
                   radii: np.ndarray, rms: np.ndarray, first: np.ndarray, count: np.ndarray,
@@ -497,8 +491,7 @@ class TrackTable:
         self._room(len(fits[1]))
         return _tick(t, now, float(viewpoint[0]), float(viewpoint[1]), *fits, noisy, window,
                      reach, settle_fixes, still_speed, forget, moving_speed, *known,
-                     self.order, self.size, self.alive, self.ts, self.xs, self.ys, self.rs,
-                     self.es, self.fixes, self.moved)
+                     self.f, self.n, self.size)
 
     def after(self, now: float, window: int, moving_speed: float, noisy: bool,
               known: tuple) -> tuple:
@@ -514,8 +507,9 @@ class TrackTable:
         Returns:
             ``(centres, radii, moving, velocities, margins, fixes)``.
         """
-        return _after(now, window, moving_speed, noisy, *known, self.order, self.size,
-                      self.ts, self.xs, self.ys, self.rs, self.es, self.fixes, self.moved)
+        f, n = self.f, self.n
+        return _after(now, window, moving_speed, noisy, *known, n[3], self.size, f[0], f[1],
+                      f[2], f[3], f[4], n[0], n[1])
 
     def still(self, t: float, fixes: int, speed: float) -> np.ndarray:
         """Which tracks were seen at ``t`` and are slower than ``speed`` over ``fixes``.
@@ -632,15 +626,16 @@ def _tick(t: float, now: float, px: float, py: float, centres: np.ndarray, radii
           rms: np.ndarray, first: np.ndarray, count: np.ndarray, points: np.ndarray,
           noisy: bool, window: int, reach: float, settle_fixes: int, still_speed: float,
           forget: float, moving_speed: float, known_c: np.ndarray, known_r: np.ndarray,
-          known_moving: np.ndarray, known_margins: np.ndarray, order: np.ndarray,
-          size: np.ndarray, alive: np.ndarray, ts: np.ndarray, xs: np.ndarray,
-          ys: np.ndarray, rs: np.ndarray, es: np.ndarray, fixes: np.ndarray,
-          moved: np.ndarray) -> tuple:
+          known_moving: np.ndarray, known_margins: np.ndarray, f: np.ndarray, n: np.ndarray,
+          size: np.ndarray) -> tuple:
     """One scan: associate, then (unless a track settles) forget and believe, after the known.
 
     Returns ``(still, settling, map arrays...)``; with a settling track the map arrays
-    are empty and the caller finishes the tick (it makes the landmarks).
+    are empty and the caller finishes the tick (it makes the landmarks). ``f`` and ``n``
+    are the table's two blocks (see :class:`TrackTable`).
     """
+    ts, xs, ys, rs, es = f[0], f[1], f[2], f[3], f[4]
+    fixes, moved, alive, order = n[0], n[1], n[2], n[3]
     _associate(t, px, py, centres, radii, rms, first, count, points, noisy, window, reach,
                order, size, alive, ts, xs, ys, rs, es, fixes, moved)
     still = _still(t, settle_fixes, still_speed, order, size, ts, xs, ys, fixes)

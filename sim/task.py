@@ -410,8 +410,9 @@ class NavigationTask(control.Task):
         observation it was made from.
         """
         physics.halt = False
-        v = np.asarray(action, dtype=float).reshape(2)
-        v = np.where(np.isfinite(v), v, 0.0)
+        v = np.array(action, dtype=float).reshape(2)  # a copy: the caller keeps its array
+        if not (math.isfinite(v[0]) and math.isfinite(v[1])):
+            v = np.where(np.isfinite(v), v, 0.0)
         speed = float(np.hypot(v[0], v[1]))
         if speed > self.scenario.max_speed:
             v = v * (self.scenario.max_speed / speed)
