@@ -321,7 +321,20 @@ def _believed(now: float, window: int, moving_speed: float, noisy: bool, order: 
               rs: np.ndarray, es: np.ndarray, fixes: np.ndarray, moved: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                          np.ndarray]:
-    """The live tracks extrapolated to ``now``: see :meth:`TrackTable.believed`."""
+    """The live tracks extrapolated to ``now``, with the margins of their estimates.
+
+    A track's centre is its last fix moved along its velocity (least squares over
+    ``window`` fixes) for the time since; its radius the median of its last
+    ``window`` radii; its margin twice its mean residual plus 1 cm, plus its
+    velocity's uncertainty (that noise over the spread of its fix times; 0.5 m/s
+    with fewer than three fixes) times the time since its last fix and 50 ms,
+    at most 0.5 m. A track is a mover once a full window has shown it faster than
+    ``moving_speed`` (and from then on), or while it has fewer than three fixes;
+    through noise (``noisy``) only a track shown to move has a velocity.
+
+    Returns ``(centres (M, 2), radii, moving, velocities (M, 2), margins, fixes)`` in
+    track order.
+    """
     memory = ts.shape[1]
     m = size[0]
     centres = np.empty((m, 2))
@@ -486,7 +499,7 @@ class TrackTable:
             ``still`` in track order, ``settling`` whether any is; if one is, the rest
             is empty and nothing was dropped (the caller makes the landmarks,
             :meth:`keep`s and calls :meth:`after`); else the known obstacles then the
-            tracks as :meth:`believed` gives them, and the tracks' fix counts.
+            tracks as ``_believed`` gives them, and the tracks' fix counts.
         """
         self._room(len(fits[1]))
         return _tick(t, now, float(viewpoint[0]), float(viewpoint[1]), *fits, noisy, window,
@@ -495,7 +508,7 @@ class TrackTable:
 
     def after(self, now: float, window: int, moving_speed: float, noisy: bool,
               known: tuple) -> tuple:
-        """The known obstacles, then the tracks as :meth:`believed` gives them.
+        """The known obstacles, then the tracks extrapolated to ``now`` (``_believed``).
 
         Args:
             now: the time (s).
@@ -510,20 +523,6 @@ class TrackTable:
         f, n = self.f, self.n
         return _after(now, window, moving_speed, noisy, *known, n[3], self.size, f[0], f[1],
                       f[2], f[3], f[4], n[0], n[1])
-
-    def still(self, t: float, fixes: int, speed: float) -> np.ndarray:
-        """Which tracks were seen at ``t`` and are slower than ``speed`` over ``fixes``.
-
-        Args:
-            t: the scan's time (s).
-            fixes: how many fixes (at least).
-            speed: m/s.
-
-        Returns:
-            (tracks,) bool, in track order.
-        """
-        return _still(t, fixes, speed, self.order, self.size, self.ts, self.xs, self.ys,
-                      self.fixes)
 
     def centres(self, index: int, k: int) -> np.ndarray:
         """A track's last ``k`` centres, oldest first.
@@ -563,33 +562,6 @@ class TrackTable:
         if drop is None:
             drop = np.zeros(len(self), np.bool_)
         _keep(now, forget, drop, self.order, self.size, self.alive, self.ts, self.fixes)
-
-    def believed(self, now: float, window: int, moving_speed: float, noisy: bool
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                            np.ndarray]:
-        """The live tracks extrapolated to ``now``, with the margins of their estimates.
-
-        A track's centre is its last fix moved along its velocity (least squares over
-        ``window`` fixes) for the time since; its radius the median of its last
-        ``window`` radii; its margin twice its mean residual plus 1 cm, plus its
-        velocity's uncertainty (that noise over the spread of its fix times; 0.5 m/s
-        with fewer than three fixes) times the time since its last fix and 50 ms,
-        at most 0.5 m. A track is a mover once a full window has shown it faster than
-        ``moving_speed`` (and from then on), or while it has fewer than three fixes;
-        through noise (``noisy``) only a track shown to move has a velocity.
-
-        Args:
-            now: the time (s).
-            window: fixes of a velocity.
-            moving_speed: m/s.
-            noisy: the ranging is noisy.
-
-        Returns:
-            ``(centres (M, 2), radii, moving, velocities (M, 2), margins, fixes)`` in
-            track order.
-        """
-        return _believed(now, window, moving_speed, noisy, self.order, self.size, self.ts,
-                         self.xs, self.ys, self.rs, self.es, self.fixes, self.moved)
 
     def velocity(self, index: int, window: int) -> tuple[float, float]:
         """A track's least-squares velocity over its last ``window`` fixes.
