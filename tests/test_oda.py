@@ -1,5 +1,7 @@
 """Obstacle detection and avoidance: eq. 27-29, the gap vector, Algorithm 2 (Table 1)."""
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,12 @@ OBS = np.array([[3.71, 3.41], [2.31, 2.75], [2.34, 2.76]])  # obs1, obs3, obs4
 PAPER_VS = np.array([1, 1, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0], dtype=bool)
 
 
+@pytest.fixture(params=[False, True], ids=["compiled", "reference"])
+def alg2(request):
+    """Algorithm 2 as the navigator runs it (compiled) and as the NumPy reference."""
+    return functools.partial(avoid, reference=request.param)
+
+
 def test_gap_vector_matches_paper_example_including_wrap():
     vg = gap_vector(PAPER_VS)
     assert vg.astype(int).tolist() == [1, 1, 0, 0, 0, 1, 1, 1, 1, 0, 0, 1]
@@ -22,10 +30,10 @@ def test_gap_vector_matches_paper_example_including_wrap():
     assert not gap_vector(only_first)[10]
 
 
-def test_table1_free_gaps_positions_and_choice():
+def test_table1_free_gaps_positions_and_choice(alg2):
     d = np.linalg.norm(OBS - ROBOT, axis=1)
     assert d.round(2).tolist() == [0.82, 0.73, 0.7]
-    result = avoid(ROBOT, GOAL, PAPER_VS, d_sh=0.7, obstacle_radius=0.3,
+    result = alg2(ROBOT, GOAL, PAPER_VS, d_sh=0.7, obstacle_radius=0.3,
                    robot_radius=0.3, sensing_range=0.8)
     assert result.q == pytest.approx(1.4)
     assert result.step == pytest.approx(0.7)  # d_sh == Q/2: line 13, not 1.5 d_sh
@@ -48,14 +56,14 @@ def test_table1_free_gaps_positions_and_choice():
     assert np.min(result.distances) == pytest.approx(9.4175, abs=1e-4)
 
 
-def test_step_is_one_and_a_half_d_sh_when_close():
-    result = avoid(ROBOT, GOAL, PAPER_VS, d_sh=0.5, obstacle_radius=0.3,
+def test_step_is_one_and_a_half_d_sh_when_close(alg2):
+    result = alg2(ROBOT, GOAL, PAPER_VS, d_sh=0.5, obstacle_radius=0.3,
                    robot_radius=0.3, sensing_range=0.8)
     assert result.step == pytest.approx(0.75)
     assert result.target == pytest.approx([3.0, 3.75])
 
 
-def test_geometric_sensors_on_table1_scene():
+def test_geometric_sensors_on_table1_scene(alg2):
     # eq. 27-29 by hand: obs1 at bearing 30.0 deg, d = 0.82, asin(0.3/0.82) = 21.5 deg
     # -> [8.5, 51.5] deg: S1, S2. obs3/obs4 at ~200 deg, d ~ 0.70-0.73, half-width
     # ~24-25 deg -> [175, 225]: S6, S7, S8. (Fig. 9's S7-S9 for them cannot be had from
@@ -63,7 +71,7 @@ def test_geometric_sensors_on_table1_scene():
     vs, ranges = sector_vector_geometric(ROBOT, OBS, np.full(3, 0.3), 0.3, 0.8)
     assert np.flatnonzero(vs).tolist() == [0, 1, 5, 6, 7]
     assert ranges[0] == pytest.approx(np.hypot(0.71, 0.41) - 0.3)
-    result = avoid(ROBOT, GOAL, vs, 0.7, 0.3, 0.3, 0.8)
+    result = alg2(ROBOT, GOAL, vs, 0.7, 0.3, 0.3, 0.8)
     assert result.chosen == 3
 
 
@@ -87,37 +95,37 @@ def test_obstacle_beyond_q_is_not_sensed():
     assert vs.any()
 
 
-def test_body_check_rejects_a_free_gap_that_grazes_an_obstacle():
+def test_body_check_rejects_a_free_gap_that_grazes_an_obstacle(alg2):
     # Obstacle at bearing 87 deg, d = 0.82: span [65, 109] -> S3, S4 occupied, so gap 1
     # (30 deg) is free for a point. A 0.3 m robot moving 0.82 m at 30 deg passes
     # 0.687 m from the centre: 0.087 m of clearance, less than a 0.1 m margin.
     centre = np.array([[0.82 * np.cos(np.radians(87)), 0.82 * np.sin(np.radians(87))]])
     vs, _ = sector_vector_geometric(np.zeros(2), centre, np.array([0.3]), 0.3, 0.8)
     goal = np.array([10.0, 5.0])
-    plain = avoid(np.zeros(2), goal, vs, 0.82, 0.3, 0.3, 0.8)
+    plain = alg2(np.zeros(2), goal, vs, 0.82, 0.3, 0.3, 0.8)
     assert plain.chosen == 1
-    checked = avoid(np.zeros(2), goal, vs, 0.82, 0.3, 0.3, 0.8, centre, np.array([0.3]), 0.1)
+    checked = alg2(np.zeros(2), goal, vs, 0.82, 0.3, 0.3, 0.8, centre, np.array([0.3]), 0.1)
     assert checked.chosen != 1
     seg_end = checked.target
     assert segments_clear(np.zeros(2), seg_end[None], centre, np.array([0.7]))[0]
 
 
-def test_q_boundary_does_not_depend_on_the_order_of_q_terms():
+def test_q_boundary_does_not_depend_on_the_order_of_q_terms(alg2):
     # Table 1 sits exactly on d_sh = Q/2; 0.8 + 0.3 + 0.3 rounds above 1.4 in floating
     # point where 0.3 + 0.3 + 0.8 does not: line 13 (step = d_sh) either way.
     for r_mr, r_obs, sr in ((0.3, 0.3, 0.8), (0.8, 0.3, 0.3), (0.3, 0.8, 0.3)):
-        result = avoid(np.zeros(2), np.array([7.0, 7.0]), np.zeros(12, bool), 0.7, r_obs,
+        result = alg2(np.zeros(2), np.array([7.0, 7.0]), np.zeros(12, bool), 0.7, r_obs,
                        r_mr, sr)
         assert result.step == 0.7
 
 
-def test_fallback_inside_the_margin_backs_straight_away():
+def test_fallback_inside_the_margin_backs_straight_away(alg2):
     # every bearing is blocked (the robot is already within r_MR + margin of the
     # obstacle): the move must head away from it, not sideways
     centre = np.array([[0.5, 0.3]])
     vs = np.ones(12, bool)
     vs[[0, 6]] = False  # gaps 12/1 and 6/7 look free to the paper's point robot
-    result = avoid(np.zeros(2), np.array([10.0, 0.0]), vs, 0.58, 0.3, 0.3, 0.8, centre,
+    result = alg2(np.zeros(2), np.array([10.0, 0.0]), vs, 0.58, 0.3, 0.3, 0.8, centre,
                    np.array([0.3]), 0.05)
     away = -centre[0] / np.linalg.norm(centre[0])
     move = result.target / np.linalg.norm(result.target)
@@ -135,17 +143,17 @@ def _check_gaps(result, vs, goal, position, step):
     assert np.allclose(result.distances, np.linalg.norm(expected - goal, axis=1))
 
 
-def test_every_branch_reports_its_gaps_step_and_q():
+def test_every_branch_reports_its_gaps_step_and_q(alg2):
     p, goal = np.zeros(2), np.array([10.0, 0.0])
     # all sectors occupied: no gap, nothing chosen
-    full = avoid(p, goal, np.ones(12, bool), 0.5, 0.3, 0.3, 0.8)
+    full = alg2(p, goal, np.ones(12, bool), 0.5, 0.3, 0.3, 0.8)
     assert full.chosen is None and full.target is None and len(full.free_gaps) == 0
     assert full.step == pytest.approx(0.75) and full.q == pytest.approx(1.4)
     # the body-check fallback: free gaps exist, none keeps the body clear
     vs = np.ones(12, bool)
     vs[[0, 6]] = False
     centre = np.array([[0.5, 0.3]])
-    back = avoid(p, goal, vs, 0.58, 0.3, 0.3, 0.8, centre, np.array([0.3]), 0.05)
+    back = alg2(p, goal, vs, 0.58, 0.3, 0.3, 0.8, centre, np.array([0.3]), 0.05)
     _check_gaps(back, vs, goal, p, back.step)
     assert back.step == pytest.approx(0.87) and back.q == pytest.approx(1.4)
     k = back.chosen - 1
@@ -154,7 +162,7 @@ def test_every_branch_reports_its_gaps_step_and_q():
     # the normal branch
     vs = np.zeros(12, bool)
     vs[[1, 2]] = True
-    plain = avoid(p, goal, vs, 1.0, 0.3, 0.3, 0.8)
+    plain = alg2(p, goal, vs, 1.0, 0.3, 0.3, 0.8)
     _check_gaps(plain, vs, goal, p, 1.0)
     assert plain.chosen == 12 and np.allclose(plain.target, [1.0, 0.0])
 
