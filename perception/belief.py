@@ -24,7 +24,9 @@ only a track a full window has shown moving has a velocity; with sensing latency
 scan is cast from the robot's pose when it was taken and its fixes are dated then.
 
 The scan's geometry (explained hits, clusters, fits, splits, contradictions) is one
-compiled call, :func:`perception.scan.scan_fits`; the tracks are kept here.
+compiled call, :func:`perception.scan.scan_fits`; the tracks live in a
+:class:`perception.tracking.TrackTable`, whose association, stillness test, forgetting
+and believed map are another; the landmarks are kept here.
 
 Nothing here reads the simulator's state.
 """

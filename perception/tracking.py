@@ -2,8 +2,9 @@
 
 A circle fitted to the hits of a cluster of rays (algebraic least squares,
 :func:`fit_circle`, or with its radius known, :func:`fit_centre`; both compiled with
-numba, being on the belief map's per-tick path), and a track of fixes whose velocity is
-the least-squares slope of its centre over its last fixes (:class:`Track`).
+numba, being on the belief map's per-tick path), and the table of tracks whose
+velocities are the least-squares slopes of their centres over their last fixes, with
+the compiled per-scan work on it (:class:`TrackTable`).
 :mod:`perception.scan` clusters a scan's hits and fits them; :mod:`perception.belief`
 puts the pieces together. Nothing here reads the simulator's state.
 """
@@ -96,9 +97,25 @@ def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 @numba.njit(cache=True)
-def _fit_centre(points: np.ndarray, radius: float, vx: float, vy: float,
-                iterations: int) -> tuple[float, float]:
-    """Gauss-Newton for :func:`fit_centre`."""
+def fit_centre(points: np.ndarray, radius: float, vx: float, vy: float,
+               iterations: int) -> tuple[float, float]:
+    """Least-squares centre of a circle of known radius through points seen from a viewpoint.
+
+    With the radius known, a short noisy arc fixes the centre far better than a free fit
+    (whose centre slides along the line of sight with the radius). Gauss-Newton on
+    ``sum (|p_i - c| - radius)^2``, started ``radius`` beyond the points' centroid as
+    seen from the viewpoint (the side the rays came from).
+
+    Args:
+        points: (K, 2), K >= 2, hits on the circle (C-contiguous float64).
+        radius: the circle's radius (m).
+        vx: the viewpoint's x (the robot, where the rays came from).
+        vy: the viewpoint's y.
+        iterations: Gauss-Newton steps.
+
+    Returns:
+        ``(cx, cy)``, the centre.
+    """
     n = len(points)
     mx, my = 0.0, 0.0
     for i in range(n):
@@ -127,29 +144,6 @@ def _fit_centre(points: np.ndarray, radius: float, vx: float, vy: float,
         cy += (a * g1 - b * g0) / det
     return cx, cy
 
-
-def fit_centre(points: np.ndarray, radius: float, viewpoint: np.ndarray,
-               iterations: int = 6) -> np.ndarray:
-    """Least-squares centre of a circle of known radius through points seen from a viewpoint.
-
-    With the radius known, a short noisy arc fixes the centre far better than a free fit
-    (whose centre slides along the line of sight with the radius). Gauss-Newton on
-    ``sum (|p_i - c| - radius)^2``, started ``radius`` beyond the points' centroid as
-    seen from ``viewpoint`` (the side the rays came from).
-
-    Args:
-        points: (K, 2), K >= 2, hits on the circle.
-        radius: the circle's radius (m).
-        viewpoint: (2,) where the rays came from (the robot).
-        iterations: Gauss-Newton steps.
-
-    Returns:
-        (2,) centre.
-    """
-    pts = np.ascontiguousarray(points, dtype=float)
-    cx, cy = _fit_centre(pts, float(radius), float(viewpoint[0]), float(viewpoint[1]),
-                         int(iterations))
-    return np.array([cx, cy])
 
 
 # ----------------------------------------------------------------- the track table
@@ -273,7 +267,7 @@ def _associate(t: float, px: float, py: float, centres: np.ndarray, radii: np.nd
         residual = rms[f]
         if noisy and fixes[s] >= 3:
             known = _ring_median(rs, fixes, s, min(fixes[s], window))
-            cx, cy = _fit_centre(points[first[f]:first[f] + count[f]], known, px, py, 6)
+            cx, cy = fit_centre(points[first[f]:first[f] + count[f]], known, px, py, 6)
             residual = circle_rms(points, first[f], count[f], cx, cy, known)
         j = fixes[s] % memory
         ts[s, j] = t

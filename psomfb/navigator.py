@@ -30,7 +30,7 @@ import numpy as np
 from psomfb.bat import PlanningProblem
 from psomfb.geometry import row_norms
 from psomfb.hybrid import WaypointChoice, mfb_only, pso_mfb
-from psomfb.local_search import Obstacles, Repairer, clear_from
+from psomfb.local_search import Obstacles, clear_from
 from psomfb.oda import Avoidance, avoid
 from psomfb.params import PlannerParams
 
@@ -302,12 +302,12 @@ class Navigator:
             self._best_time = obs.time
             self.waypoint = None
 
-    def _retreat(self, p: np.ndarray, sight: Repairer) -> np.ndarray | None:
-        """The oldest remembered position still in plain sight, if any."""
+    def _retreat(self, p: np.ndarray, obstacles: Obstacles) -> np.ndarray | None:
+        """The oldest remembered position still in plain sight of ``p``, if any."""
         if not self._trail:
             return None
         trail = np.array(self._trail)
-        ok = sight.clear(trail) & (np.linalg.norm(trail - p, axis=1) > 0.05)
+        ok = clear_from(p, obstacles, trail) & (np.linalg.norm(trail - p, axis=1) > 0.05)
         idx = np.flatnonzero(ok)
         return trail[idx[0]].copy() if len(idx) else None
 
@@ -435,10 +435,7 @@ class Navigator:
         if self.waypoint is None and self.params.escape_after > 0.0:
             # Wedged where the swarm finds no feasible point: step back the way it came
             # (a segment it just travelled), and let the stall memory do the rest.
-            physical = Repairer(p, self._planning_obstacles(obs, virtual=False),
-                                self.params.safety_distance, self.params.delta,
-                                self.params.max_repairs)
-            back = self._retreat(p, physical)
+            back = self._retreat(p, self._planning_obstacles(obs, virtual=False))
             if back is not None:
                 self.failed_plans = 0  # moving again; the progress check still watches
                 self.last = Decision("retreat", back, None, choice=choice,
