@@ -15,6 +15,7 @@ Writes logs/bench_loop.json.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 import tempfile
@@ -53,15 +54,24 @@ def physics_only(scenario, seconds: float) -> tuple[float, float]:
 
 
 def loop(scenario, planner: str, seed: int, recording: bool) -> dict[str, float | list]:
-    """One episode's timings."""
+    """One episode's timings.
+
+    The recording's cost is its opening, its tick calls (inside the loop) and its close.
+    The summary it stores is made first, untimed: a run makes it whether it records or
+    not. A garbage collection before the episode starts each one from the same state.
+    """
     episode = start_episode(scenario, seed, planner)
     with tempfile.TemporaryDirectory() as tmp:
+        gc.collect()
+        t0 = time.perf_counter()
         recorder = RerunRecorder(Path(tmp) / "b.rrd", episode) if recording else None
+        opened = time.perf_counter() - t0
         run_loop(episode, recorder)
         if recorder is not None:
+            summary = episode.summary()
             t0 = time.perf_counter()
-            recorder.close(episode.summary())
-            episode.wall_time += time.perf_counter() - t0
+            recorder.close(summary)
+            episode.wall_time += opened + time.perf_counter() - t0
     s = episode.summary()
     return {"us_per_step": 1e6 * episode.wall_time / s["physics_steps"],
             "rtf": s["sim_time"] / episode.wall_time,
@@ -86,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     rows: dict[str, dict[str, float]] = {}
     for planner in PLANNERS:  # warm-up: loads (or compiles) the numba kernels, untimed
         loop(scenario, planner, 0, False)
+    loop(scenario, "pso-mfb", 0, True)  # and Rerun's first recording stream
     for label, planner, recording in [(p, p, False) for p in PLANNERS] + [
             ("pso-mfb + recording", "pso-mfb", True)]:
         runs = [loop(scenario, planner, seed, recording) for seed in range(args.seeds)]

@@ -35,13 +35,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
 import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
 
-from psomfb.navigator import Navigator  # noqa: E402
+from psomfb.navigator import Navigator, ObstacleMap  # noqa: E402
 from psomfb.oda import gap_vector  # noqa: E402
 from psomfb.sectors import ray_bearings  # noqa: E402
 from sim.episode import Episode  # noqa: E402
@@ -127,7 +128,8 @@ class _Ticks:
 
     A tick counts once :meth:`commit` has run: a signal inside a tick's writes leaves it
     out. Rays are kept as raw readings, on decimated ticks only, and turned into arrows
-    at the flush.
+    at the flush; the belief maps as they are (a map is never changed once made), turned
+    into circles at the flush.
     """
 
     def __init__(self, capacity: int, obstacles: int, rays: int) -> None:
@@ -149,6 +151,7 @@ class _Ticks:
         self.ray_ticks = np.empty(capacity, dtype=np.int64)
         self.ray_origins = np.empty((capacity, 2))
         self.ray_ranges = np.empty((capacity, rays))
+        self.beliefs: list[ObstacleMap] = []
 
     def commit(self, with_rays: bool) -> None:
         if with_rays:
@@ -157,6 +160,7 @@ class _Ticks:
 
     def clear(self) -> None:
         self.n = self.rays_n = 0
+        self.beliefs = []
 
 
 class RecordingWriteError(OSError):
@@ -305,7 +309,9 @@ class RerunRecorder:
             rows.ray_origins[j] = p
             rows.ray_ranges[j] = observation["ray_ranges"].ravel()
         self._decision(navigator, p, t, k, i, with_rays)
-        self._belief(navigator, t, k)
+        sensed = getattr(navigator.world, "sensed", None)
+        if sensed is not None:  # what the planner believed beyond its prior map
+            rows.beliefs.append(sensed)
         rows.commit(with_rays)
         self._log_events(episode)
         if rows.n >= self.flush_ticks:
@@ -329,16 +335,17 @@ class RerunRecorder:
                           np.array([[80, 190, 110, 40]], np.uint8))
         return vectors, colors
 
-    def _belief(self, nav: Navigator, t: float, k: int) -> None:
+    def _send_beliefs(self, index: list[Any], maps: list[ObstacleMap]) -> None:
         """What the planner believed beyond its prior map: circles with their margins."""
-        sensed = getattr(nav.world, "sensed", None)
-        if sensed is None:
-            return
-        colors = _BELIEF_COLORS[sensed.moving.astype(np.intp)]  # (n, 4): still, moving
-        self._col("/world/belief").add(t, k, positions=sensed.centers,
-                                       radii=sensed.radii + sensed.margins, colors=colors)
-        self._col("/world/belief/velocity").add(t, k, origins=sensed.centers,
-                                                vectors=sensed.velocities)
+        counts = [len(m.radii) for m in maps]
+        centers = np.concatenate([m.centers for m in maps])
+        colors = _BELIEF_COLORS[np.concatenate([m.moving for m in maps]).astype(np.intp)]
+        self.rec.send_columns("/world/belief", indexes=index, columns=rr.Points2D.columns(
+            positions=centers, radii=np.concatenate([m.radii + m.margins for m in maps]),
+            colors=colors).partition(counts))
+        self.rec.send_columns("/world/belief/velocity", indexes=index, columns=rr.Arrows2D.columns(
+            origins=centers, vectors=np.concatenate([m.velocities for m in maps])
+        ).partition(counts))
 
     def _decision(self, nav: Navigator, p: np.ndarray, t: float, k: int, i: int,
                   with_rays: bool) -> None:
@@ -379,7 +386,9 @@ class RerunRecorder:
             rec.send_columns("/world/robot", indexes=index,
                              columns=rr.Points2D.columns(positions=pos))
             rec.send_columns("/robot/state", indexes=index,
-                             columns=rr.AnyValues.columns(t=times, x=pos[:, 0], y=pos[:, 1]))
+                             # Arrow arrays: a NumPy column is converted value by value
+                             columns=rr.AnyValues.columns(t=pa.array(times), x=pa.array(pos[:, 0]),
+                                                          y=pa.array(pos[:, 1])))
             clear = np.array(log.clearances[start:end])
             if np.isfinite(clear).all():
                 rec.send_columns("/plots/clearance", indexes=index,
@@ -466,6 +475,8 @@ class RerunRecorder:
                 rr.TimeColumn("tick", sequence=rows.ray_ticks[:m].copy())],
                 columns=rr.Arrows2D.columns(origins=origins, vectors=vectors,
                                             colors=colors).partition([per] * m))
+        if rows.beliefs:  # one map a tick (a signal may have cut the last tick short)
+            self._send_beliefs(index, rows.beliefs[:n])
         rows.clear()
 
     def _log_events(self, episode: Episode) -> None:
