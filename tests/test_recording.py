@@ -185,3 +185,41 @@ def test_a_tick_cut_short_by_a_signal_is_left_out_of_the_columns():
     assert len(fields["positions"]) == 3
     assert [len(c.as_arrow_array()) for c in index] == [3, 3]
     assert col.take() is None
+
+
+def test_belief_circles_read_back_as_the_planner_believed_them_each_tick(tmp_path,
+                                                                      dynamic_scenario):
+    # The recorder keeps each tick's belief map and draws it at the flush: what the
+    # recording shows for a tick must be that tick's map, not a later one.
+    from rerun.chunk import RrdReader
+
+    path = tmp_path / "belief.rrd"
+    episode = start_episode(dynamic_scenario, 0)
+    recorder = RerunRecorder(path, episode, flush_ticks=200)
+    believed: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    class Watch:
+        def tick(self, ep, observation, navigator, command, step_start):
+            m = navigator.world.sensed
+            believed[ep.ticks] = (m.centers.copy(), (m.radii + m.margins).copy())
+            recorder.tick(ep, observation, navigator, command, step_start)
+
+    run_loop(episode, Watch())
+    recorder.close(episode.summary())
+    shown: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for chunk in RrdReader(str(path)).stream():
+        if chunk.entity_path != "/world/belief" or chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        ticks = batch.column("tick").to_pylist()
+        positions = batch.column("Points2D:positions").to_pylist()
+        radii = batch.column("Points2D:radii").to_pylist()
+        for k, p, r in zip(ticks, positions, radii, strict=True):
+            shown[k] = (np.array(p, dtype=float).reshape(-1, 2), np.array(r, dtype=float))
+    assert shown.keys() == believed.keys()
+    assert sum(len(r) for _, r in believed.values()) > 100  # movers were tracked
+    changed = 0
+    for k, (c, r) in believed.items():
+        assert np.allclose(shown[k][0], c, atol=1e-5) and np.allclose(shown[k][1], r, atol=1e-5)
+        changed += k > 1 and not np.array_equal(believed[k - 1][0], c)
+    assert changed > 50  # the map changes from tick to tick, so a stale map would show
