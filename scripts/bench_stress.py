@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 from bench.worlds import WorldSpec, random_world, world_scenario  # noqa: E402
-from planners.registry import PLANNERS  # noqa: E402
+from planners.registry import PERCEPTIONS, PLANNERS  # noqa: E402
 from sim.episode import run_episode  # noqa: E402
 from sim.outputs import write_json_atomic  # noqa: E402
 from world.realism import PROFILES  # noqa: E402
@@ -70,14 +70,15 @@ def overlaps(scenario, traj: np.ndarray) -> bool:
     return bool((motion.clearances(t, robot, r).min(axis=1) < -1e-6).any())
 
 
-def one(seed: int, planner: str = "pso-mfb", profile: str = "ideal") -> dict:
-    """Run and check one random dynamic episode."""
+def one(seed: int, planner: str = "pso-mfb", profile: str = "ideal",
+        perception: str | None = None) -> dict:
+    """Run and check one random dynamic episode (``perception`` None: the default)."""
     rng = np.random.default_rng(seed)
     spec = WorldSpec(obstacles=int(rng.integers(4, 11)), dynamic=float(rng.uniform(0.5, 1.0)),
                      speed=(0.05, 0.3), time_limit=60.0)
     try:
         scenario = world_scenario(random_world(spec, seed)).with_planner(profile=profile)
-        episode = run_episode(scenario, seed=seed, planner=planner)
+        episode = run_episode(scenario, seed=seed, planner=planner, perception=perception)
         s = episode.summary(trajectory=False)
     except Exception:  # a crash is a finding, not the end of the sweep
         return {"seed": seed, "crash": traceback.format_exc(limit=3)}
@@ -100,12 +101,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--planner", default="pso-mfb", choices=PLANNERS)
     parser.add_argument("--profile", default="ideal", choices=PROFILES)
+    parser.add_argument("--perception", default=None, choices=PERCEPTIONS,
+                        help="what the planner is given (default: the scenario's, static)")
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_stress.json")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(one, range(args.episodes), [args.planner] * args.episodes,
-                             [args.profile] * args.episodes, chunksize=4))
+                             [args.profile] * args.episodes,
+                             [args.perception] * args.episodes, chunksize=4))
     wall = time.perf_counter() - t0
     crashes = [r for r in rows if "crash" in r]
     ok = [r for r in rows if "crash" not in r]
@@ -114,6 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         "episodes": len(rows), "planner": args.planner, "wall_time": wall,
         "outcomes": {k: outcomes.get(k, 0) for k in OUTCOMES},
         "profile": args.profile,
+        "perception": args.perception or "static",
         "undetected_collisions": sum(r["undetected"] for r in ok),
         "caught_between_steps": sum(r["swept"] for r in ok),
         "contact_mismatch_steps": sum(r["mismatches"] for r in ok),
@@ -124,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
                      for r in ok if r["outcome"] != "goal"],
     }
     print(f"stress: {len(rows)} random dynamic episodes, planner {args.planner}, profile "
-          f"{args.profile}, in "
+          f"{args.profile}, perception {report['perception']}, in "
           f"{wall:.0f} s ({args.workers} workers)")
     print("outcomes: " + ", ".join(f"{k} {v}" for k, v in report["outcomes"].items()))
     print(f"undetected collisions {report['undetected_collisions']}, caught between steps "
