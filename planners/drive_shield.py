@@ -145,13 +145,18 @@ def _reach(drive: Drive, velocity: np.ndarray, in_flight: np.ndarray,
     Each axis's velocity stays between its value now and the commands', so the speed
     stays under sqrt(2) times the largest of them; a mover goes on at its own speed.
     """
-    _, _, n_lat, n_cmd, n_stop = _phases(drive, None)
-    n_hold = _phases(drive, MOVER_HOLD)[3]
-    span = (n_lat + max(n_cmd + n_stop, n_hold) + 2) * ROLLOUT_DT
     speed = max(math.hypot(velocity[0], velocity[1]), math.hypot(in_flight[0], in_flight[1]),
                 drive.max_speed)
     mover = float(row_norms(velocities).max(initial=0.0))
-    return math.sqrt(2.0) * speed * span + mover * MOVER_HOLD
+    return math.sqrt(2.0) * speed * _span(drive) + mover * MOVER_HOLD
+
+
+@functools.lru_cache(maxsize=64)
+def _span(drive: Drive) -> float:
+    """Seconds the longest rollout of :func:`_reach` lasts (latency, command or hold, stop)."""
+    _, _, n_lat, n_cmd, n_stop = _phases(drive, None)
+    n_hold = _phases(drive, MOVER_HOLD)[3]
+    return (n_lat + max(n_cmd + n_stop, n_hold) + 2) * ROLLOUT_DT
 
 
 def candidates(wanted: np.ndarray, max_speed: float) -> np.ndarray:

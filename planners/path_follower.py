@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 
+import numba
 import numpy as np
 
 from planners.drive_shield import Drive, shield
@@ -110,6 +111,42 @@ class PathNavigator(Navigator):
         self.waypoint = target
         self.last = Decision("pso", target, target, planning_time=elapsed)
         return self._velocity_to(p, target)
+
+
+@numba.njit(cache=True)
+def _closes_in(centers: np.ndarray, need: np.ndarray, moving: np.ndarray,
+               velocities: np.ndarray, px: float, py: float, ox: float, oy: float,
+               horizon: float) -> bool:
+    """Whether a mover's closest approach comes nearer than ``need`` within ``horizon``.
+
+    Each mover ``i`` keeps its velocity relative to the robot's (``velocities[i] - (ox,
+    oy)``); its closest approach to the robot at ``(px, py)`` is at the time that
+    minimises the distance, clipped to ``[0, horizon]`` s. Compiled: it is on the
+    per-tick path.
+
+    Args:
+        centers: (M, 2) obstacle centres.
+        need: (M,) the distance each must keep (inflated radius and half ODA's margin).
+        moving: (M,) which obstacles move (the others are skipped).
+        velocities: (M, 2) their velocities.
+        px, py: the robot's position.
+        ox, oy: the robot's velocity.
+        horizon: the look-ahead (s).
+
+    Returns:
+        True if one comes nearer than its ``need``.
+    """
+    for i in range(len(need)):
+        if not moving[i]:
+            continue
+        dx, dy = centers[i, 0] - px, centers[i, 1] - py
+        wx, wy = velocities[i, 0] - ox, velocities[i, 1] - oy
+        ww = wx * wx + wy * wy
+        t = min(max(-(dx * wx + dy * wy) / max(ww, 1e-12), 0.0), horizon)
+        gx, gy = dx + t * wx, dy + t * wy
+        if math.sqrt(gx * gx + gy * gy) - need[i] < 0.0:
+            return True
+    return False
 
 
 def _reached(point: np.ndarray, p: np.ndarray, tolerance: float) -> bool:
@@ -262,16 +299,11 @@ class MotionAwareNavigator(PathNavigator):
         m = self.map
         if not m.moving.any():
             return False
-        p = np.asarray(obs.position, dtype=float)
-        own = np.zeros(2) if obs.velocity is None else np.asarray(obs.velocity, dtype=float)
-        d = m.centers[m.moving] - p
-        w = self._mover_velocities(obs)[m.moving] - own
-        need = (m.radii + m.margins)[m.moving] + self.config.robot_radius \
-            + 0.5 * self.params.oda_margin
-        ww = np.einsum("ij,ij->i", w, w)
-        t = np.clip(-np.einsum("ij,ij->i", d, w) / np.maximum(ww, 1e-12), 0.0, TTC_HORIZON)
-        gap = row_norms(d + t[:, None] * w) - need
-        return bool(np.any(gap < 0.0))
+        p = obs.position
+        own = (0.0, 0.0) if obs.velocity is None else obs.velocity
+        need = m.radii + m.margins + self.config.robot_radius + 0.5 * self.params.oda_margin
+        return _closes_in(m.centers, need, m.moving, self._mover_velocities(obs),
+                          float(p[0]), float(p[1]), float(own[0]), float(own[1]), TTC_HORIZON)
 
     def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
         if self._local(obs):
@@ -287,7 +319,7 @@ class MotionAwareNavigator(PathNavigator):
         movers = Movers(wide.centers[moving], wide.radii[moving], vel[moving])
         while self.path and _reached(self.path[0], p, self.config.goal_tolerance):
             self.path.pop(0)  # reached; an emptied path (a partial one) is re-planned
-        ahead = np.vstack([p, *self.path]) if self.path else None
+        ahead = np.array([p, *self.path]) if self.path else None
         blocked = ahead is not None and not clear_from(
             p, Obstacles(base.centers[~moving], base.radii[~moving]), ahead[1:2])[0]
         # A wait the plan chose is kept while it still works: the route is judged as it

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from bench.worlds import random_world, suite_spec, world_scenario
 from planners.global_path import GlobalPlanner, Movers, mover_clearance, plan_global
-from planners.path_follower import PATH_MARGIN, PathNavigator
+from planners.path_follower import PATH_MARGIN, TTC_HORIZON, PathNavigator, _closes_in
 from planners.tangent_graph import TangentGraph, shortest_path
 from psomfb.geometry import path_min_clearance
 from psomfb.local_search import Obstacles
@@ -222,3 +222,38 @@ def test_the_shield_takes_no_velocity_from_an_obstacle_the_map_calls_still():
         sent[moving] = nav.act(obs).as_array()
     assert np.allclose(sent[False], [0.5, 0.0])  # straight to the goal, unshielded
     assert not np.allclose(sent[True], [0.5, 0.0])  # a believed mover does turn it
+
+
+def test_avoidance_engages_by_the_closest_approach_within_the_horizon():
+    # ODA engages when a mover's closest approach at the present relative velocity,
+    # within TTC_HORIZON s, comes inside its need: against the same minimum found on a
+    # fine grid of times, on random movers and robots (near-boundary cases left out).
+    rng = np.random.default_rng(4)
+    grid = np.linspace(0.0, TTC_HORIZON, 30001)
+    answers = []
+    for _ in range(400):
+        n = int(rng.integers(1, 5))
+        centers = rng.uniform(-3.0, 3.0, (n, 2))
+        velocities = rng.uniform(-1.0, 1.0, (n, 2))
+        need = rng.uniform(0.3, 1.2, n)
+        moving = rng.random(n) < 0.7
+        own = rng.uniform(-0.5, 0.5, 2)
+        rel = velocities - own
+        path = centers[None] + grid[:, None, None] * rel[None]  # robot at the origin
+        gap = (np.linalg.norm(path, axis=-1) - need[None]).min(axis=0)
+        gap = np.where(moving, gap, np.inf)
+        if np.abs(gap).min() < 1e-3:
+            continue
+        got = _closes_in(centers, need, moving, velocities, 0.0, 0.0, own[0], own[1],
+                         TTC_HORIZON)
+        assert got == bool((gap < 0.0).any())
+        answers.append(got)
+    assert 50 < sum(answers) < len(answers) - 50
+    # head on from 1 m at 0.5 m/s: 0.25 m apart at the horizon; moving away: never
+    centers, need, moving = np.array([[1.0, 0.0]]), np.array([0.6]), np.array([True])
+    toward, away = np.array([[-0.5, 0.0]]), np.array([[0.5, 0.0]])
+    assert _closes_in(centers, need, moving, toward, 0.0, 0.0, 0.0, 0.0, TTC_HORIZON)
+    assert not _closes_in(centers, need, moving, away, 0.0, 0.0, 0.0, 0.0, TTC_HORIZON)
+    assert not _closes_in(centers, need, moving, toward, 0.0, 0.0, 0.0, 0.0, 0.5)
+    assert not _closes_in(centers, need, np.array([False]), toward, 0.0, 0.0, 0.0, 0.0,
+                          TTC_HORIZON)
