@@ -340,12 +340,14 @@ class RerunRecorder:
         counts = [len(m.radii) for m in maps]
         centers = np.concatenate([m.centers for m in maps])
         colors = _BELIEF_COLORS[np.concatenate([m.moving for m in maps]).astype(np.intp)]
-        self.rec.send_columns("/world/belief", indexes=index, columns=rr.Points2D.columns(
-            positions=centers, radii=np.concatenate([m.radii + m.margins for m in maps]),
-            colors=colors).partition(counts))
-        self.rec.send_columns("/world/belief/velocity", indexes=index, columns=rr.Arrows2D.columns(
-            origins=centers, vectors=np.concatenate([m.velocities for m in maps])
-        ).partition(counts))
+        radii = np.concatenate([m.radii + m.margins for m in maps])
+        circles = rr.Points2D.columns(positions=centers, radii=radii, colors=colors)
+        self.rec.send_columns("/world/belief", indexes=index,
+                              columns=circles.partition(counts))
+        arrows = rr.Arrows2D.columns(origins=centers,
+                                     vectors=np.concatenate([m.velocities for m in maps]))
+        self.rec.send_columns("/world/belief/velocity", indexes=index,
+                              columns=arrows.partition(counts))
 
     def _decision(self, nav: Navigator, p: np.ndarray, t: float, k: int, i: int,
                   with_rays: bool) -> None:
@@ -385,10 +387,10 @@ class RerunRecorder:
             index = [rr.TimeColumn("sim_time", duration=times)]
             rec.send_columns("/world/robot", indexes=index,
                              columns=rr.Points2D.columns(positions=pos))
-            rec.send_columns("/robot/state", indexes=index,
-                             # Arrow arrays: a NumPy column is converted value by value
-                             columns=rr.AnyValues.columns(t=pa.array(times), x=pa.array(pos[:, 0]),
-                                                          y=pa.array(pos[:, 1])))
+            # as Arrow arrays: Rerun converts a NumPy column of AnyValues value by value
+            state = rr.AnyValues.columns(t=pa.array(times), x=pa.array(pos[:, 0]),
+                                         y=pa.array(pos[:, 1]))
+            rec.send_columns("/robot/state", indexes=index, columns=state)
             clear = np.array(log.clearances[start:end])
             if np.isfinite(clear).all():
                 rec.send_columns("/plots/clearance", indexes=index,
