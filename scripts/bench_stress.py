@@ -128,7 +128,19 @@ def main(argv: list[str] | None = None) -> int:
         "failures": [{"seed": r["seed"], "outcome": r["outcome"], "reason": r["reason"]}
                      for r in ok if r["outcome"] != "goal"],
     }
-    print(f"stress: {len(rows)} random dynamic episodes, planner {args.planner}, profile "
+    args.out.parent.mkdir(exist_ok=True)
+    write_json_atomic(args.out, report)  # first: a reader that stops early loses no file
+    try:
+        _print_report(report, args, wall)
+    except BrokenPipeError:  # e.g. piped into head: the report is written all the same
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 0 if not crashes and report["undetected_collisions"] == 0 else 1
+
+
+def _print_report(report: dict, args: argparse.Namespace, wall: float) -> None:
+    """The sweep's summary and every failure with its reason, on standard output."""
+    rows = report["episodes"]
+    print(f"stress: {rows} random dynamic episodes, planner {args.planner}, profile "
           f"{args.profile}, perception {report['perception']}, in "
           f"{wall:.0f} s ({args.workers} workers)")
     print("outcomes: " + ", ".join(f"{k} {v}" for k, v in report["outcomes"].items()))
@@ -139,10 +151,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{report['mujoco_warnings']}, crashes {report['crashes']}")
     for f in report["failures"]:
         print(f"  seed {f['seed']}: {f['outcome']}: {f['reason']}")
-    args.out.parent.mkdir(exist_ok=True)
-    write_json_atomic(args.out, report)
     print(f"written {args.out}")
-    return 0 if not crashes and report["undetected_collisions"] == 0 else 1
 
 
 if __name__ == "__main__":
