@@ -88,7 +88,8 @@ def one(seed: int, planner: str = "pso-mfb", profile: str = "ideal",
         overlap = overlaps(scenario, traj)
         undetected = int(overlap and s["outcome"] != "collision")
     swept = sum(e["kind"] == "swept" for e in s["collision_events"])
-    return {"seed": seed, "outcome": s["outcome"], "undetected": undetected, "swept": swept,
+    return {"seed": seed, "perception": episode.scenario.perception,
+            "outcome": s["outcome"], "undetected": undetected, "swept": swept,
             "mismatches": s["contact_mismatches"], "sim_time": s["sim_time"],
             "within_limit": s["sim_time"] <= scenario.time_limit + scenario.timestep,
             "warnings": s["mujoco_warnings"], "reason": s["reason"]}
@@ -102,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--planner", default="pso-mfb", choices=PLANNERS)
     parser.add_argument("--profile", default="ideal", choices=PROFILES)
     parser.add_argument("--perception", default=None, choices=PERCEPTIONS,
-                        help="what the planner is given (default: the scenario's, static)")
+                        help="what the planner is given (default: the worlds' own, static)")
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_stress.json")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
@@ -118,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         "episodes": len(rows), "planner": args.planner, "wall_time": wall,
         "outcomes": {k: outcomes.get(k, 0) for k in OUTCOMES},
         "profile": args.profile,
-        "perception": args.perception or "static",
+        "perception": ok[0]["perception"] if ok else args.perception,
         "undetected_collisions": sum(r["undetected"] for r in ok),
         "caught_between_steps": sum(r["swept"] for r in ok),
         "contact_mismatch_steps": sum(r["mismatches"] for r in ok),
@@ -139,8 +140,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _print_report(report: dict, args: argparse.Namespace, wall: float) -> None:
     """The sweep's summary and every failure with its reason, on standard output."""
-    rows = report["episodes"]
-    print(f"stress: {rows} random dynamic episodes, planner {args.planner}, profile "
+    print(f"stress: {report['episodes']} random dynamic episodes, planner {args.planner}, profile "
           f"{args.profile}, perception {report['perception']}, in "
           f"{wall:.0f} s ({args.workers} workers)")
     print("outcomes: " + ", ".join(f"{k} {v}" for k, v in report["outcomes"].items()))
