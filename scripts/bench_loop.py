@@ -7,7 +7,9 @@ Measures, in one process on models/scenarios/paper_dynamic.toml:
 - the whole loop per planner (``mfb``, ``pso-mfb``, ``pso-mfb-global``): microseconds
   per physics step, loop / bare, real-time factor, plan times (median, p99) and the
   planner's share of the wall time;
-- the Rerun recording's overhead on top of the ``pso-mfb`` loop;
+- the Rerun recording's overhead on top of the ``pso-mfb`` loop: the median over pairs of
+  episodes run back to back, the same seed recorded and not (which goes first
+  alternates), so that the machine's drift between the two halves of a pair is small;
 - the planning time of a whole episode on the paper's static scene.
 Writes logs/bench_loop.json.
 """
@@ -84,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--pairs", type=int, default=3,
+                        help="recorded and plain pairs of each seed for the recording's cost")
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_loop.json")
     args = parser.parse_args(argv)
     scenario = load_scenario(ROOT / "models" / "scenarios" / "paper_dynamic.toml")
@@ -93,13 +97,22 @@ def main(argv: list[str] | None = None) -> int:
     alone = float(np.median([a for a, _ in pairs]))
     bare = float(np.median([b for _, b in pairs]))
     bare_us = 1e6 / bare
-    rows: dict[str, dict[str, float]] = {}
+    rows: dict[str, dict] = {}
     for planner in PLANNERS:  # warm-up: loads (or compiles) the numba kernels, untimed
         loop(scenario, planner, 0, False)
     loop(scenario, "pso-mfb", 0, True)  # and Rerun's first recording stream
-    for label, planner, recording in [(p, p, False) for p in PLANNERS] + [
-            ("pso-mfb + recording", "pso-mfb", True)]:
-        runs = [loop(scenario, planner, seed, recording) for seed in range(args.seeds)]
+    runs_of = {p: [loop(scenario, p, seed, False) for seed in range(args.seeds)]
+               for p in PLANNERS}
+    recorded, ratios = [], []
+    for k in range(args.pairs * args.seeds):
+        seed, first = k % args.seeds, k % 2 == 0
+        a = loop(scenario, "pso-mfb", seed, first)
+        b = loop(scenario, "pso-mfb", seed, not first)
+        rec, plain = (a, b) if first else (b, a)
+        recorded.append(rec)
+        ratios.append(rec["us_per_step"] / plain["us_per_step"] - 1.0)
+    runs_of["pso-mfb + recording"] = recorded
+    for label, runs in runs_of.items():
         plans = np.concatenate([r["plan_times"] for r in runs]) if runs else np.zeros(0)
         us = float(np.median([r["us_per_step"] for r in runs]))
         rows[label] = {"us_per_step": us, "loop_over_bare": us / bare_us,
@@ -107,8 +120,8 @@ def main(argv: list[str] | None = None) -> int:
                        "plan_ms_median": 1e3 * float(np.median(plans)) if len(plans) else 0.0,
                        "plan_ms_p99": 1e3 * float(np.percentile(plans, 99)) if len(plans) else 0.0,
                        "planner_share": float(np.median([r["share"] for r in runs]))}
-    rows["pso-mfb + recording"]["recording_overhead"] = (
-        rows["pso-mfb + recording"]["us_per_step"] / rows["pso-mfb"]["us_per_step"] - 1.0)
+    rows["pso-mfb + recording"]["recording_overhead"] = float(np.median(ratios))
+    rows["pso-mfb + recording"]["recording_overhead_pairs"] = ratios
     static_planning = {p: float(np.median([loop(static, p, s, False)["planning_time"]
                                            for s in range(args.seeds)]))
                        for p in ("pso-mfb", "pso-mfb-global")}
@@ -122,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{label:22} {r['us_per_step']:8.1f} {r['loop_over_bare']:7.1f} "
               f"{r['real_time_factor']:6.1f} {r['plan_ms_median']:12.2f} "
               f"{r['plan_ms_p99']:12.2f} {r['planner_share']:8.0%}")
-    print(f"recording overhead on pso-mfb: {rows['pso-mfb + recording']['recording_overhead']:.0%}")
+    print(f"recording overhead on pso-mfb: {float(np.median(ratios)):.0%} (median of "
+          f"{len(ratios)} back-to-back pairs, {min(ratios):.0%} to {max(ratios):.0%})")
     print("paper static scene, planning per episode: " + ", ".join(
         f"{p} {t * 1e3:.1f} ms" for p, t in static_planning.items()))
     args.out.parent.mkdir(exist_ok=True)

@@ -41,6 +41,7 @@ os.environ.setdefault("RERUN_ANALYTICS", "0")
 
 import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
+from rerun.chunk import Chunk  # noqa: E402
 
 from psomfb.navigator import Navigator, ObstacleMap  # noqa: E402
 from psomfb.oda import gap_vector  # noqa: E402
@@ -48,6 +49,16 @@ from psomfb.sectors import ray_bearings  # noqa: E402
 from sim.episode import Episode  # noqa: E402
 from sim.outputs import move_into_place, temporary_beside  # noqa: E402
 from sim.reading import FORMAT  # noqa: E402
+from sim.rerun_columns import (
+    column,
+    float32,
+    float64,
+    offsets_of,
+    rgba,
+    strings,
+    strips,
+    vec2,  # noqa: E402
+)
 
 APP_ID = "psomfb_testbed"
 MODE_CODE = {"pso": 1.0, "oda": 2.0, "hold": 0.0, "goal": 0.0}
@@ -93,34 +104,76 @@ Y_UP = rr.Transform3D(scale=[1.0, -1.0, 1.0])
 #: Draw order of the map's layers (higher on top): rays under everything.
 LAYERS = {"rays": 5.0, "inflated": 10.0, "belief": 15.0, "obstacles": 20.0, "paths": 25.0,
           "robot": 30.0, "markers": 40.0}
+#: Rays' colours: hit within range, free to the range limit.
+_RAY_HIT, _RAY_FREE = (np.uint32(0xEB464696), np.uint32(0x50BE6E28))
 
 
-class _Columns:
-    """Per-tick values of one entity, sent in one ``send_columns`` call per flush."""
+def static_chunk(entity: str, archetype: Any) -> Chunk:
+    """What ``rec.log(entity, archetype, static=True)`` sends, as a chunk to send later.
+
+    Args:
+        entity: the entity path.
+        archetype: the archetype (or anything with ``as_component_batches``).
+
+    Returns:
+        A static chunk of one row.
+    """
+    return Chunk.from_columns(entity, [], [b.partition([len(b.as_arrow_array())])
+                                           for b in archetype.as_component_batches()])
+
+
+def _style_chunks() -> list[Chunk]:
+    """The static logs that are the same in every recording: styles and series names."""
+    return [
+        static_chunk("/world", Y_UP),
+        static_chunk("/world/robot/velocity", rr.Arrows2D.from_fields(
+            colors=[[90, 150, 255]], draw_order=LAYERS["robot"])),
+        static_chunk("/world/robot/command", rr.Arrows2D.from_fields(
+            colors=[[250, 200, 0]], draw_order=LAYERS["robot"])),
+        static_chunk("/world/sensors/rays", rr.Arrows2D.from_fields(
+            radii=0.003, draw_order=LAYERS["rays"])),
+        static_chunk("/world/belief", rr.Points2D.from_fields(draw_order=LAYERS["belief"])),
+        static_chunk("/world/planner/path", rr.LineStrips2D.from_fields(
+            colors=[[250, 200, 0]], radii=0.015, draw_order=LAYERS["paths"])),
+        static_chunk("/world/planner/candidates", rr.Points2D.from_fields(
+            radii=0.02, colors=[[190, 150, 255]], draw_order=LAYERS["paths"])),
+        static_chunk("/world/planner/waypoint", rr.Points2D.from_fields(
+            radii=[0.06], colors=[[250, 200, 0]], draw_order=LAYERS["markers"])),
+        static_chunk("/sensing/vs", rr.SeriesLines(
+            names=[f"Vs sector {i}" for i in range(1, 13)])),
+        static_chunk("/sensing/vg", rr.SeriesLines(
+            names=[f"Vg gap {i}" for i in range(1, 13)])),
+    ]
+
+
+#: Made once: Rerun sends a chunk to any number of recordings.
+STYLE_CHUNKS = _style_chunks()
+
+
+class _Rows:
+    """Per-tick items of one entity that has no row every tick, sent at each flush."""
 
     def __init__(self) -> None:
         self.times: list[float] = []
         self.ticks: list[int] = []
-        self.fields: dict[str, list[np.ndarray]] = {}
+        self.items: list[Any] = []
 
-    def add(self, t: float, tick: int, **fields: np.ndarray) -> None:
+    def add(self, t: float, tick: int, item: Any) -> None:
         self.times.append(t)
         self.ticks.append(tick)
-        for k, v in fields.items():
-            # a list is a row of ragged items (line strips), kept as it is
-            self.fields.setdefault(k, []).append(v if isinstance(v, list) else np.asarray(v))
+        self.items.append(item)
 
-    def take(self) -> tuple[list[Any], dict[str, list[np.ndarray]]] | None:
+    def take(self) -> tuple[list[Any], list[Any]] | None:
+        """The buffered rows as ``(index columns, items)``, and empty the buffer."""
         # A signal can stop the run inside add(): only ticks complete in every list go.
-        n = min([len(self.times), len(self.ticks)] + [len(v) for v in self.fields.values()])
-        if n == 0:
-            self.times, self.ticks, self.fields = [], [], {}
-            return None
-        index = [rr.TimeColumn("sim_time", duration=np.array(self.times[:n])),
-                 rr.TimeColumn("tick", sequence=np.array(self.ticks[:n]))]
-        fields = {k: v[:n] for k, v in self.fields.items()}
-        self.times, self.ticks, self.fields = [], [], {}
-        return index, fields
+        n = min(len(self.times), len(self.ticks), len(self.items))
+        taken = None
+        if n:
+            taken = ([rr.TimeColumn("sim_time", duration=np.array(self.times[:n])),
+                      rr.TimeColumn("tick", sequence=np.array(self.ticks[:n]))],
+                     self.items[:n])
+        self.times, self.ticks, self.items = [], [], []
+        return taken
 
 
 class _Ticks:
@@ -170,9 +223,11 @@ class RecordingWriteError(OSError):
 class RerunRecorder:
     """Streams an episode to an .rrd file.
 
-    Control-tick data is batched and sent every ``flush_ticks`` ticks (one call per
-    entity, not per ray or per tick); events go out at once. Whatever was sent is in
-    a valid file at every moment, and :meth:`close` sends the rest, also after a fault.
+    Control-tick data is batched and sent every ``flush_ticks`` ticks, every entity's
+    rows as one chunk and all of them in one ``rr.send_chunks`` call (columns made by
+    :mod:`sim.rerun_columns`, not per ray or per tick); events go out at once.
+    Whatever was sent is in a valid file at every moment, and :meth:`close` sends the
+    rest, also after a fault.
     """
 
     def __init__(self, path: str | Path, episode: Episode, flush_ticks: int = 500,
@@ -182,9 +237,9 @@ class RerunRecorder:
         Args:
             path: the .rrd file to write.
             episode: the episode about to run.
-            flush_ticks: control ticks between sends (each send costs Rerun a fixed
-                overhead per entity: 500 ticks, 25 s of an episode at the default
-                control period, keep it small against the loop).
+            flush_ticks: control ticks between sends (500 ticks, 25 s of an episode at
+                the default control period: Rerun encodes and writes each send on its
+                own thread, and on two cores more, smaller sends slow the loop).
             decimate: record the rays and the swarm's candidates every this many ticks
                 only (the trajectory, the decisions and the events are always whole):
                 long episodes stay small.
@@ -204,7 +259,8 @@ class RerunRecorder:
         self._near_done = 0
         self._last_mode: str | None = None
         self._steps_sent = 0
-        self._cols: dict[str, _Columns] = {}
+        self._sent: list[np.ndarray] = []  # the positions sent so far, flush by flush
+        self._modes, self._paths, self._candidates = _Rows(), _Rows(), _Rows()
         b = ray_bearings(s.rays_per_sector).ravel()
         self._ray_dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
         self._sector_rows = np.arange(1.0, 13.0)
@@ -215,53 +271,35 @@ class RerunRecorder:
     # ------------------------------------------------------------------ scene
 
     def _log_scene(self) -> None:
-        ep, s, rec = self.episode, self.episode.scenario, self.rec
+        ep, s = self.episode, self.episode.scenario
         lo, hi = s.bounds[:2], s.bounds[2:]
         box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]],
                         [lo[0], lo[1]]])
-        rec.log("/world", Y_UP, static=True)
-        rec.log("/world/arena", rr.LineStrips2D([box], colors=[[150, 150, 150]],
-                                                draw_order=LAYERS["paths"]), static=True)
-        rec.log("/world/start", rr.Points2D([s.start], radii=0.08, colors=[[90, 150, 255]],
-                                            labels=["start"], draw_order=LAYERS["markers"]),
-                static=True)
-        rec.log("/world/goal", rr.Points2D([s.goal], radii=max(s.goal_tolerance, 0.08),
-                                           colors=[[60, 220, 90]], labels=["goal"],
-                                           draw_order=LAYERS["markers"]),
-                static=True)
+        chunks = [
+            static_chunk("/world/arena", rr.LineStrips2D([box], colors=[[150, 150, 150]],
+                                                         draw_order=LAYERS["paths"])),
+            static_chunk("/world/start", rr.Points2D(
+                [s.start], radii=0.08, colors=[[90, 150, 255]], labels=["start"],
+                draw_order=LAYERS["markers"])),
+            static_chunk("/world/goal", rr.Points2D(
+                [s.goal], radii=max(s.goal_tolerance, 0.08), colors=[[60, 220, 90]],
+                labels=["goal"], draw_order=LAYERS["markers"])),
+            static_chunk("/world/robot", rr.Points2D.from_fields(
+                radii=[s.robot_radius], colors=[[90, 150, 255, 200]],
+                draw_order=LAYERS["robot"])),
+        ]
         m = len(s.obstacles)
         if m:
             labels = [f"obs{i} ({o.motion})" for i, o in enumerate(s.obstacles)]
             colors = [[240, 140, 60] if mv else [150, 165, 190] for mv in s.motion.moving]
-            rec.log("/world/obstacles", rr.Points2D.from_fields(
+            chunks.append(static_chunk("/world/obstacles", rr.Points2D.from_fields(
                 radii=s.motion.radii, labels=labels, colors=colors,
-                draw_order=LAYERS["obstacles"]), static=True)
-            rec.log("/world/obstacles/inflated", rr.Points2D.from_fields(
+                draw_order=LAYERS["obstacles"])))
+            chunks.append(static_chunk("/world/obstacles/inflated", rr.Points2D.from_fields(
                 radii=s.motion.radii + s.robot_radius, colors=[[255, 225, 160, 85]] * m,
-                draw_order=LAYERS["inflated"]), static=True)
-        rec.log("/world/robot", rr.Points2D.from_fields(
-            radii=[s.robot_radius], colors=[[90, 150, 255, 200]], draw_order=LAYERS["robot"]),
-            static=True)
-        rec.log("/world/robot/velocity", rr.Arrows2D.from_fields(
-            colors=[[90, 150, 255]], draw_order=LAYERS["robot"]), static=True)
-        rec.log("/world/robot/command", rr.Arrows2D.from_fields(
-            colors=[[250, 200, 0]], draw_order=LAYERS["robot"]), static=True)
-        rec.log("/world/sensors/rays", rr.Arrows2D.from_fields(
-            radii=0.003, draw_order=LAYERS["rays"]), static=True)
-        rec.log("/world/belief", rr.Points2D.from_fields(draw_order=LAYERS["belief"]),
-                static=True)
-        rec.log("/world/planner/path", rr.LineStrips2D.from_fields(
-            colors=[[250, 200, 0]], radii=0.015, draw_order=LAYERS["paths"]), static=True)
-        rec.log("/world/planner/candidates", rr.Points2D.from_fields(
-            radii=0.02, colors=[[190, 150, 255]], draw_order=LAYERS["paths"]), static=True)
-        rec.log("/world/planner/waypoint", rr.Points2D.from_fields(
-            radii=[0.06], colors=[[250, 200, 0]], draw_order=LAYERS["markers"]), static=True)
-        rec.log("/sensing/vs", rr.SeriesLines(names=[f"Vs sector {i}" for i in range(1, 13)]),
-                static=True)
-        rec.log("/sensing/vg", rr.SeriesLines(names=[f"Vg gap {i}" for i in range(1, 13)]),
-                static=True)
+                draw_order=LAYERS["inflated"])))
         params = dict(s.planner.__dict__)
-        rec.log("/meta", rr.AnyValues(
+        chunks.append(static_chunk("/meta", rr.AnyValues(
             format=FORMAT, scenario=s.name, description=s.description, planner=ep.planner,
             seed=ep.seed,
             sensing=ep.task.sensing, perception=s.perception,
@@ -271,12 +309,10 @@ class RerunRecorder:
             parameters=json.dumps(params), source=s.source,
             obstacle_radii=s.motion.radii.tolist(),
             obstacle_motion=[o.motion for o in s.obstacles],
-        ), static=True)
+        )))
+        rr.send_chunks(STYLE_CHUNKS + chunks, recording=self.rec)
 
     # ------------------------------------------------------------------ ticks
-
-    def _col(self, entity: str) -> _Columns:
-        return self._cols.setdefault(entity, _Columns())
 
     def tick(self, episode: Episode, observation: dict[str, Any], navigator: Navigator,
              command: np.ndarray, step_start: int) -> None:
@@ -324,30 +360,31 @@ class RerunRecorder:
             ranges: (T, R) readings of T ticks.
 
         Returns:
-            ``(vectors (T * R, 2), colors (T * R, 4))``.
+            ``(vectors (T * R, 2), packed colours (T * R,) uint32)``.
         """
         limit = self.episode.task.detect_limit
         rays = ranges.ravel()
         hit = (rays >= 0.0) & (rays < limit)
         length = np.where(hit, rays, limit).reshape(ranges.shape)
         vectors = (length[:, :, None] * self._ray_dirs[None]).reshape(-1, 2)
-        colors = np.where(hit[:, None], np.array([[235, 70, 70, 150]], np.uint8),
-                          np.array([[80, 190, 110, 40]], np.uint8))
-        return vectors, colors
+        return vectors, np.where(hit, _RAY_HIT, _RAY_FREE)
 
-    def _send_beliefs(self, index: list[Any], maps: list[ObstacleMap]) -> None:
+    def _belief_chunks(self, index: list[Any], maps: list[ObstacleMap]) -> list[Chunk]:
         """What the planner believed beyond its prior map: circles with their margins."""
-        counts = [len(m.radii) for m in maps]
-        centers = np.concatenate([m.centers for m in maps])
-        colors = _BELIEF_COLORS[np.concatenate([m.moving for m in maps]).astype(np.intp)]
-        radii = np.concatenate([m.radii + m.margins for m in maps])
-        circles = rr.Points2D.columns(positions=centers, radii=radii, colors=colors)
-        self.rec.send_columns("/world/belief", indexes=index,
-                              columns=circles.partition(counts))
-        arrows = rr.Arrows2D.columns(origins=centers,
-                                     vectors=np.concatenate([m.velocities for m in maps]))
-        self.rec.send_columns("/world/belief/velocity", indexes=index,
-                              columns=arrows.partition(counts))
+        offsets = offsets_of([len(m.radii) for m in maps])
+        centers = vec2(np.concatenate([m.centers for m in maps]))
+        moving = np.concatenate([m.moving for m in maps]).astype(np.intp)
+        radii = np.concatenate([m.radii for m in maps]) + np.concatenate(
+            [m.margins for m in maps])
+        velocities = np.concatenate([m.velocities for m in maps])
+        return [
+            Chunk.from_columns("/world/belief", index, [
+                column("Points2D:positions", centers, offsets),
+                column("Points2D:radii", float32(radii), offsets),
+                column("Points2D:colors", rgba(_BELIEF_COLORS[moving]), offsets)]),
+            Chunk.from_columns("/world/belief/velocity", index, [
+                column("Arrows2D:origins", centers, offsets),
+                column("Arrows2D:vectors", vec2(velocities), offsets)])]
 
     def _decision(self, nav: Navigator, p: np.ndarray, t: float, k: int, i: int,
                   with_rays: bool) -> None:
@@ -359,25 +396,23 @@ class RerunRecorder:
         if d is None:
             return
         if d.mode != self._last_mode:
-            self._col("/events/mode").add(t, k, text=[f"t = {t:.2f} s: mode {d.mode}"],
-                                          level=["DEBUG"])
+            self._modes.add(t, k, f"t = {t:.2f} s: mode {d.mode}")
             self._last_mode = d.mode
         rows.mode[i] = MODE_CODE.get(d.mode, 0.0)
         rows.planning_time[i] = d.planning_time
         if d.target is not None:
             rows.target[i] = d.target
         if d.choice is not None:
-            self._col("/world/planner/path").add(t, k, strips=[np.array(nav.planned_path)])
+            self._paths.add(t, k, np.array(nav.planned_path))
             if len(d.choice.candidates) and with_rays:
-                self._col("/world/planner/candidates").add(t, k,
-                                                           positions=d.choice.candidates)
+                self._candidates.add(t, k, d.choice.candidates)
         if d.avoidance is not None and d.avoidance.target is not None:
             rows.gap[i] = d.avoidance.target - p
 
     def flush(self) -> None:
-        """Send the buffered ticks and physics steps."""
-        rec = self.rec
+        """Send the buffered ticks and physics steps (one ``send_chunks`` call)."""
         log = self.episode.task.log
+        chunks = []
         # A signal can stop the run between a step's appends: only whole steps go.
         start = self._steps_sent
         end = min(len(log.times), len(log.positions), len(log.clearances))
@@ -385,104 +420,109 @@ class RerunRecorder:
             times = np.array(log.times[start:end])
             pos = np.array(log.positions[start:end])
             index = [rr.TimeColumn("sim_time", duration=times)]
-            rec.send_columns("/world/robot", indexes=index,
-                             columns=rr.Points2D.columns(positions=pos))
-            # as Arrow arrays: Rerun converts a NumPy column of AnyValues value by value
-            state = rr.AnyValues.columns(t=pa.array(times), x=pa.array(pos[:, 0]),
-                                         y=pa.array(pos[:, 1]))
-            rec.send_columns("/robot/state", indexes=index, columns=state)
+            chunks.append(Chunk.from_columns("/world/robot", index, [
+                column("Points2D:positions", vec2(pos))]))
+            chunks.append(Chunk.from_columns("/robot/state", index, rr.AnyValues.columns(
+                t=pa.array(times), x=pa.array(pos[:, 0]), y=pa.array(pos[:, 1]))))
             clear = np.array(log.clearances[start:end])
             if np.isfinite(clear).all():
-                rec.send_columns("/plots/clearance", indexes=index,
-                                 columns=rr.Scalars.columns(scalars=clear))
+                chunks.append(Chunk.from_columns("/plots/clearance", index, [
+                    column("Scalars:scalars", float64(clear))]))
             self._steps_sent = end
-        self._send_ticks()
-        for entity, col in self._cols.items():
-            taken = col.take()
-            if taken is None:
-                continue
-            index, fields = taken
-            counts = [len(v) for v in next(iter(fields.values()))]
-            flat = {k: [item for row in v for item in row] if isinstance(v[0], list)
-                    else np.concatenate(v) for k, v in fields.items()}
-            if "strips" in flat:
-                columns = rr.LineStrips2D.columns(**flat)
-            elif "text" in flat:
-                columns = rr.TextLog.columns(**flat)
-            elif "vectors" in flat:
-                columns = rr.Arrows2D.columns(**flat)
-            elif "scalars" in flat:
-                columns = rr.Scalars.columns(**flat)
-            else:
-                columns = rr.Points2D.columns(**flat)
-            rec.send_columns(entity, indexes=index, columns=columns.partition(counts))
+            self._sent.append(pos)
+        chunks += self._tick_chunks()
+        taken = self._modes.take()
+        if taken is not None:
+            index, texts = taken
+            chunks.append(Chunk.from_columns("/events/mode", index, [
+                column("TextLog:text", strings(texts)),
+                column("TextLog:level", strings(["DEBUG"] * len(texts)))]))
+        taken = self._paths.take()
+        if taken is not None:
+            index, paths = taken
+            chunks.append(Chunk.from_columns("/world/planner/path", index, [
+                column("LineStrips2D:strips", strips(paths))]))
+        taken = self._candidates.take()
+        if taken is not None:
+            index, points = taken
+            chunks.append(Chunk.from_columns("/world/planner/candidates", index, [
+                column("Points2D:positions", vec2(np.concatenate(points)),
+                       offsets_of([len(c) for c in points]))]))
+        if chunks:
+            rr.send_chunks(chunks, recording=self.rec)
 
-    def _send_ticks(self) -> None:
-        """Send the rows of :class:`_Ticks` (the per-tick entities) and empty them."""
-        rows, rec, n, m = self._ticks, self.rec, self._ticks.n, self._ticks.rays_n
+    def _tick_chunks(self) -> list[Chunk]:
+        """The rows of :class:`_Ticks` (the per-tick entities) as chunks; empties them."""
+        rows, n, m = self._ticks, self._ticks.n, self._ticks.rays_n
         if n == 0:
-            return
+            return []
         index = [rr.TimeColumn("sim_time", duration=rows.times[:n].copy()),
                  rr.TimeColumn("tick", sequence=rows.ticks[:n].copy())]
         p = rows.position[:n]
-        ones = [1] * n
+        origins = vec2(p)
+        v = rows.velocity[:n]
+        chunks = []
 
-        def send(entity: str, columns: Any, keep: np.ndarray | None = None,
-                 counts: list[int] | None = None) -> None:
+        def put(entity: str, columns: list[Any], keep: np.ndarray | None = None) -> None:
             idx = index if keep is None else [
                 rr.TimeColumn("sim_time", duration=rows.times[:n][keep]),
                 rr.TimeColumn("tick", sequence=rows.ticks[:n][keep])]
-            rec.send_columns(entity, indexes=idx, columns=columns.partition(counts or ones))
+            chunks.append(Chunk.from_columns(entity, idx, columns))
 
         if self._obstacles:
-            centers = rows.obstacles[:n].reshape(-1, 2)
-            counts = [self._obstacles] * n
-            send("/world/obstacles", rr.Points2D.columns(positions=centers), counts=counts)
-            send("/world/obstacles/inflated", rr.Points2D.columns(positions=centers),
-                 counts=counts)
-        v = rows.velocity[:n]
-        send("/world/robot/velocity", rr.Arrows2D.columns(origins=p, vectors=v))
-        send("/world/robot/command", rr.Arrows2D.columns(origins=p, vectors=rows.command[:n]))
+            centers = vec2(rows.obstacles[:n].reshape(-1, 2))
+            every = np.arange(0, self._obstacles * n + 1, self._obstacles, dtype=np.int32)
+            put("/world/obstacles", [column("Points2D:positions", centers, every)])
+            put("/world/obstacles/inflated", [column("Points2D:positions", centers, every)])
+        put("/world/robot/velocity", [column("Arrows2D:origins", origins),
+                                      column("Arrows2D:vectors", vec2(v))])
+        put("/world/robot/command", [column("Arrows2D:origins", origins),
+                                     column("Arrows2D:vectors", vec2(rows.command[:n]))])
         vs = rows.vs[:n]
-        vg = gap_vector(vs)
-        send("/sensing/vs", rr.Scalars.columns(scalars=(self._sector_rows + 0.8 * vs).ravel()),
-             counts=[12] * n)
-        send("/sensing/vg", rr.Scalars.columns(scalars=(self._sector_rows + 0.4 * vg).ravel()),
-             counts=[12] * n)
+        twelve = np.arange(0, 12 * n + 1, 12, dtype=np.int32)
+        put("/sensing/vs", [column("Scalars:scalars", float64(self._sector_rows + 0.8 * vs),
+                                   twelve)])
+        put("/sensing/vg", [column("Scalars:scalars", float64(
+            self._sector_rows + 0.4 * gap_vector(vs)), twelve)])
         goal = self.episode.scenario.goal
-        send("/plots/distance_to_goal", rr.Scalars.columns(
-            scalars=np.hypot(goal[0] - p[:, 0], goal[1] - p[:, 1])))
-        send("/plots/speed", rr.Scalars.columns(scalars=np.hypot(v[:, 0], v[:, 1])))
+        put("/plots/distance_to_goal", [column("Scalars:scalars", float64(
+            np.hypot(goal[0] - p[:, 0], goal[1] - p[:, 1])))])
+        put("/plots/speed", [column("Scalars:scalars", float64(np.hypot(v[:, 0], v[:, 1])))])
         decided = rows.decided[:n]
         if decided.any():
-            k = int(decided.sum())
-            send("/plots/mode", rr.Scalars.columns(scalars=rows.mode[:n][decided]), decided,
-                 [1] * k)
-            send("/plots/planning_time", rr.Scalars.columns(
-                scalars=rows.planning_time[:n][decided]), decided, [1] * k)
-        for entity, values, make in (
-                ("/world/planner/waypoint", rows.target[:n],
-                 lambda x, keep: rr.Points2D.columns(positions=x[keep])),
-                ("/world/oda/gap", rows.gap[:n],
-                 lambda x, keep: rr.Arrows2D.columns(origins=p[keep], vectors=x[keep]))):
-            keep = ~np.isnan(values[:, 0])
-            if keep.any():
-                send(entity, make(values, keep), keep, [1] * int(keep.sum()))
+            put("/plots/mode", [column("Scalars:scalars", float64(rows.mode[:n][decided]))],
+                decided)
+            put("/plots/planning_time", [column("Scalars:scalars", float64(
+                rows.planning_time[:n][decided]))], decided)
+        keep = ~np.isnan(rows.target[:n, 0])
+        if keep.any():
+            put("/world/planner/waypoint", [column("Points2D:positions",
+                                                   vec2(rows.target[:n][keep]))], keep)
+        keep = ~np.isnan(rows.gap[:n, 0])
+        if keep.any():
+            put("/world/oda/gap", [column("Arrows2D:origins", vec2(p[keep])),
+                                   column("Arrows2D:vectors", vec2(rows.gap[:n][keep]))], keep)
         if m:
             vectors, colors = self._rays(rows.ray_ranges[:m])
             per = rows.ray_ranges.shape[1]
-            origins = np.repeat(rows.ray_origins[:m], per, axis=0)
-            rec.send_columns("/world/sensors/rays", indexes=[
+            each = np.arange(0, per * m + 1, per, dtype=np.int32)
+            chunks.append(Chunk.from_columns("/world/sensors/rays", [
                 rr.TimeColumn("sim_time", duration=rows.ray_times[:m].copy()),
-                rr.TimeColumn("tick", sequence=rows.ray_ticks[:m].copy())],
-                columns=rr.Arrows2D.columns(origins=origins, vectors=vectors,
-                                            colors=colors).partition([per] * m))
+                rr.TimeColumn("tick", sequence=rows.ray_ticks[:m].copy())], [
+                column("Arrows2D:origins", vec2(np.repeat(rows.ray_origins[:m], per, axis=0)),
+                       each),
+                column("Arrows2D:vectors", vec2(vectors), each),
+                column("Arrows2D:colors", pa.array(colors), each)]))
         if rows.beliefs:  # one map a tick (a signal may have cut the last tick short)
-            self._send_beliefs(index, rows.beliefs[:n])
+            chunks += self._belief_chunks(index, rows.beliefs[:n])
         rows.clear()
+        return chunks
 
     def _log_events(self, episode: Episode) -> None:
         rec, log = self.rec, episode.task.log
+        if (len(log.contact_onsets) == self._events_done
+                and len(log.near_misses) == self._near_done):
+            return
         for t, i in log.contact_onsets[self._events_done:]:
             rec.set_time("sim_time", duration=t)
             rec.log("/events", rr.TextLog(f"collision with obs{i} at t = {t:.3f} s",
@@ -508,22 +548,26 @@ class RerunRecorder:
         rec = self.rec
         self._log_events(self.episode)
         self.flush()
-        traj = self.episode.trajectory()
-        if len(traj) > 1:
-            rec.log("/world/trajectory", rr.LineStrips2D([traj[:, 1:]], colors=[[90, 150, 255]],
-                                                         radii=0.01, draw_order=LAYERS["paths"]),
-                    static=True)
+        path = np.concatenate(self._sent) if self._sent else np.zeros((0, 2))
+        chunks = []
+        if len(path) > 1:  # the steps of /robot/state
+            style = rr.LineStrips2D.from_fields(colors=[[90, 150, 255]], radii=0.01,
+                                                draw_order=LAYERS["paths"])
+            chunks.append(Chunk.from_columns("/world/trajectory", [], [
+                column("LineStrips2D:strips", strips([path])),
+                *(b.partition([1]) for b in style.as_component_batches())]))
         if summary is None:
             summary = self.episode.summary()
             summary["outcome"] = "incomplete"
             summary["reason"] = fault or "the episode did not finish"
         figures = {k: v for k, v in summary.items() if k != "trajectory"}
-        rec.log("/meta/outcome", rr.AnyValues(summary=json.dumps(figures),
-                                              outcome=summary["outcome"]), static=True)
+        chunks.append(static_chunk("/meta/outcome", rr.AnyValues(
+            summary=json.dumps(figures), outcome=summary["outcome"])))
         text = "\n".join(f"- **{k}**: {v}" for k, v in figures.items()
                          if k not in ("planned_path", "collision_events", "near_misses"))
-        rec.log("/meta/report", rr.TextDocument(f"# {summary['scenario']}\n\n{text}",
-                                                media_type=rr.MediaType.MARKDOWN), static=True)
+        chunks.append(static_chunk("/meta/report", rr.TextDocument(
+            f"# {summary['scenario']}\n\n{text}", media_type=rr.MediaType.MARKDOWN)))
+        rr.send_chunks(chunks, recording=rec)
         try:
             rec.flush()
         except RuntimeError as exc:  # Rerun's file writer stopped: the write failed

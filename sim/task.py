@@ -40,6 +40,59 @@ CONTACT_GUARD = 0.01
 _NONE = np.zeros(0, dtype=int)
 
 
+class Samples:
+    """A growing float array of samples, one row a physics step.
+
+    Appended to one row (the Python monitor) or a block of rows (the compiled steps) at a
+    time, and read as NumPy: ``len``, an index or a slice (a view of the rows so far),
+    ``np.asarray``. A row counts once it is written whole, so a signal inside an append
+    leaves the samples as they were. Rows already written never change.
+    """
+
+    def __init__(self, width: int | None = None, capacity: int = 512) -> None:
+        """Empty samples.
+
+        Args:
+            width: values a row (None: one value, a 1D array).
+            capacity: rows before the first growth (it doubles as needed).
+        """
+        self._shape = () if width is None else (width,)
+        self._data = np.empty((capacity, *self._shape))
+        self._n = 0
+
+    def _reserve(self, extra: int) -> None:
+        need = self._n + extra
+        if need > len(self._data):
+            grown = np.empty((max(need, 2 * len(self._data)), *self._shape))
+            grown[:self._n] = self._data[:self._n]
+            self._data = grown
+
+    def append(self, row: float | np.ndarray) -> None:
+        """Add one row."""
+        self._reserve(1)
+        self._data[self._n] = row
+        self._n += 1
+
+    def extend(self, rows: np.ndarray) -> None:
+        """Add a block of rows (copied)."""
+        k = len(rows)
+        self._reserve(k)
+        self._data[self._n:self._n + k] = rows
+        self._n += k
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, index: int | slice) -> np.ndarray:
+        return self._data[:self._n][index]
+
+    def __array__(self, dtype: np.dtype | None = None, copy: bool | None = None) -> np.ndarray:
+        rows = self._data[:self._n]
+        if dtype is not None and dtype != rows.dtype:
+            return rows.astype(dtype)
+        return rows.copy() if copy else rows
+
+
 @dataclass
 class EpisodeLog:
     """What the task saw at every physics step.
@@ -70,9 +123,9 @@ class EpisodeLog:
             (N; read after the integration that applied it).
     """
 
-    times: list[float] = field(default_factory=list)
-    positions: list[np.ndarray] = field(default_factory=list)
-    clearances: list[float] = field(default_factory=list)
+    times: Samples = field(default_factory=Samples)
+    positions: Samples = field(default_factory=lambda: Samples(2))
+    clearances: Samples = field(default_factory=Samples)
     min_clearance: float = float("inf")
     contact_onsets: list[tuple[float, int]] = field(default_factory=list)
     near_misses: list[tuple[float, int, float]] = field(default_factory=list)
@@ -316,9 +369,9 @@ class NavigationTask(control.Task):
                                f"{physics.now()!r}")
         recorded = taken - int(pending)
         if recorded:
-            log.times.extend(self._rec_times[:recorded].tolist())
-            log.positions.extend(self._rec_positions[:recorded].copy())
-            log.clearances.extend(self._rec_clear[:recorded].tolist())
+            log.times.extend(self._rec_times[:recorded])
+            log.positions.extend(self._rec_positions[:recorded])
+            log.clearances.extend(self._rec_clear[:recorded])
             log.physics_steps += recorded
             log.compiled_steps += recorded
             log.min_clearance = float(state[stepping.MIN_CLEAR])

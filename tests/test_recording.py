@@ -7,10 +7,12 @@ import sys
 
 import numpy as np
 import pytest
+import rerun as rr
 
+from sim import rerun_columns as rc
 from sim.episode import run_loop, start_episode
 from sim.reading import RecordingError, read_recording
-from sim.recorder import RerunRecorder, _Columns
+from sim.recorder import RerunRecorder, _Rows
 from tests.conftest import ROOT
 from tests.helpers import write_scenario
 from world.scenario import load_scenario
@@ -177,14 +179,57 @@ def test_decimated_recording_keeps_the_trajectory_and_drops_rays(tmp_path, dynam
 def test_a_tick_cut_short_by_a_signal_is_left_out_of_the_columns():
     # A signal can stop the run inside a tick's appends; the flush at close then sends
     # only the ticks complete in every column (Rerun warns on columns of unequal length).
-    col = _Columns()
+    rows = _Rows()
     for k in range(3):
-        col.add(0.05 * k, k, positions=np.array([[k, 0.0]]))
-    col.times.append(0.15)  # the fourth tick's time, then the signal
-    index, fields = col.take()
-    assert len(fields["positions"]) == 3
+        rows.add(0.05 * k, k, np.array([[k, 0.0]]))
+    rows.times.append(0.15)  # the fourth tick's time, then the signal
+    index, items = rows.take()
+    assert len(items) == 3
     assert [len(c.as_arrow_array()) for c in index] == [3, 3]
-    assert col.take() is None
+    assert rows.take() is None
+
+
+def test_the_recorders_columns_are_the_arrays_rerun_itself_makes():
+    # The recorder builds its Arrow columns itself (sim/rerun_columns.py); each must be,
+    # type and values, what Rerun's archetype helpers make from the same NumPy values.
+    rng = np.random.default_rng(5)
+    counts = np.array([3, 0, 2, 4])
+    xy, uv = rng.normal(size=(9, 2)), rng.normal(size=(9, 2))
+    radii, scalars = rng.uniform(0.1, 1.0, 9), rng.normal(size=9)
+    colors = rng.integers(0, 256, size=(9, 4), dtype=np.uint8)
+    paths = [rng.normal(size=(k, 2)) for k in (4, 2, 7)]
+    texts, levels = ["a", "mode pso", "é"], ["DEBUG", "WARN", "DEBUG"]
+    off = rc.offsets_of(counts)
+
+    def theirs(columns, lengths=None):
+        return {c.component_descriptor().component: c.as_arrow_array()
+                for c in (columns.partition(lengths) if lengths is not None else columns)}
+
+    pairs = [
+        (theirs(rr.Points2D.columns(positions=xy, radii=radii, colors=colors), counts),
+         {"Points2D:positions": rc.column("Points2D:positions", rc.vec2(xy), off),
+          "Points2D:radii": rc.column("Points2D:radii", rc.float32(radii), off),
+          "Points2D:colors": rc.column("Points2D:colors", rc.rgba(colors), off)}),
+        (theirs(rr.Arrows2D.columns(origins=xy, vectors=uv, colors=colors)),
+         {"Arrows2D:origins": rc.column("Arrows2D:origins", rc.vec2(xy)),
+          "Arrows2D:vectors": rc.column("Arrows2D:vectors", rc.vec2(uv)),
+          "Arrows2D:colors": rc.column("Arrows2D:colors", rc.rgba(colors))}),
+        (theirs(rr.Scalars.columns(scalars=scalars), [3, 6]),
+         {"Scalars:scalars": rc.column("Scalars:scalars", rc.float64(scalars),
+                                       rc.offsets_of([3, 6]))}),
+        (theirs(rr.LineStrips2D.columns(strips=paths)),
+         {"LineStrips2D:strips": rc.column("LineStrips2D:strips", rc.strips(paths))}),
+        (theirs(rr.TextLog.columns(text=texts, level=levels)),
+         {"TextLog:text": rc.column("TextLog:text", rc.strings(texts)),
+          "TextLog:level": rc.column("TextLog:level", rc.strings(levels))}),
+    ]
+    for reference, ours in pairs:
+        assert set(reference) == set(ours)
+        for name, col in ours.items():
+            assert col.component_descriptor() == rc.DESCRIPTORS[name]
+            array = col.as_arrow_array()
+            assert array.type == reference[name].type, name
+            assert array.equals(reference[name]), name
 
 
 def test_belief_circles_read_back_as_the_planner_believed_them_each_tick(tmp_path,

@@ -1,0 +1,164 @@
+"""Rerun component columns made straight from NumPy arrays, and one send per flush.
+
+Rerun's archetype helpers (``rr.Points2D.columns(...).partition(...)``) check and convert
+every field in Python, about 60 us a field, and each ``send_columns`` call costs about as
+much again; the recorder sends some 25 entities a flush. The functions here build the
+same Arrow arrays directly (the component descriptors are read from Rerun's archetypes
+once, at import) and wrap them as public ``rr.ComponentColumn`` objects; the recorder
+gathers a flush's entities as :class:`rerun.chunk.Chunk` objects and hands them to
+Rerun in one ``rr.send_chunks`` call. ``tests/test_recording.py`` checks that every
+column here is the array Rerun's own helpers make from the same values.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+
+import numpy as np
+import pyarrow as pa
+
+os.environ.setdefault("RERUN_ANALYTICS", "0")
+
+import rerun as rr  # noqa: E402
+
+#: A 2D vector component (Position2D, Vector2D): two float32 that are never null.
+VEC2 = pa.list_(pa.field("item", pa.float32(), nullable=False), 2)
+#: A line strip: a list of 2D points, none null.
+STRIP2 = pa.list_(pa.field("item", VEC2, nullable=False))
+
+
+def _descriptors() -> dict[str, rr.ComponentDescriptor]:
+    """Every component the recorder sends, keyed ``"Archetype:field"``, as Rerun names it."""
+    one = np.zeros((1, 2))
+    rgba = np.zeros((1, 4), dtype=np.uint8)
+    columns = [*rr.Points2D.columns(positions=one, radii=[1.0], colors=rgba),
+               *rr.Arrows2D.columns(origins=one, vectors=one, colors=rgba),
+               *rr.Scalars.columns(scalars=[0.0]),
+               *rr.LineStrips2D.columns(strips=[one]),
+               *rr.TextLog.columns(text=["x"], level=["DEBUG"])]
+    return {c.component_descriptor().component: c.component_descriptor() for c in columns}
+
+
+DESCRIPTORS = _descriptors()
+
+
+class _Batch:
+    """An Arrow array as Rerun's ``ComponentBatchLike``."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: pa.Array) -> None:
+        self.array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+def vec2(xy: np.ndarray) -> pa.Array:
+    """(N, 2) coordinates as Rerun's 2D vector components (float32).
+
+    Args:
+        xy: (N, 2) array (any float dtype).
+
+    Returns:
+        A fixed-size-list Arrow array of N items.
+    """
+    flat = np.ascontiguousarray(xy, dtype=np.float32).reshape(-1)
+    return pa.FixedSizeListArray.from_arrays(pa.array(flat), type=VEC2)
+
+
+def float32(x: np.ndarray) -> pa.Array:
+    """Values as float32 components (radii).
+
+    Args:
+        x: 1D array.
+
+    Returns:
+        A float32 Arrow array.
+    """
+    return pa.array(np.ascontiguousarray(x, dtype=np.float32).reshape(-1))
+
+
+def float64(x: np.ndarray) -> pa.Array:
+    """Values as float64 components (scalars).
+
+    Args:
+        x: 1D array.
+
+    Returns:
+        A float64 Arrow array.
+    """
+    return pa.array(np.ascontiguousarray(x, dtype=np.float64).reshape(-1))
+
+
+def rgba(colors: np.ndarray) -> pa.Array:
+    """(N, 4) uint8 RGBA colours as Rerun's packed ``0xRRGGBBAA`` colour components.
+
+    Args:
+        colors: (N, 4) uint8 array.
+
+    Returns:
+        A uint32 Arrow array.
+    """
+    c = np.asarray(colors, dtype=np.uint32)
+    return pa.array((c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3])
+
+
+def strings(values: Sequence[str]) -> pa.Array:
+    """Text components.
+
+    Args:
+        values: the strings.
+
+    Returns:
+        A UTF-8 Arrow array.
+    """
+    return pa.array(list(values), type=pa.string())
+
+
+def strips(paths: Sequence[np.ndarray]) -> pa.Array:
+    """Line strips (each a (K, 2) array of points) as Rerun's line-strip components.
+
+    Args:
+        paths: the strips.
+
+    Returns:
+        A list Arrow array with one item per strip.
+    """
+    counts = np.fromiter((len(p) for p in paths), dtype=np.int32, count=len(paths))
+    points = vec2(np.concatenate(paths)) if len(paths) else vec2(np.zeros((0, 2)))
+    return pa.ListArray.from_arrays(offsets_of(counts), points, type=STRIP2)
+
+
+def offsets_of(counts: np.ndarray | Sequence[int]) -> np.ndarray:
+    """Row offsets (int32, with the leading 0) of rows holding ``counts`` items each.
+
+    Args:
+        counts: the number of items in each row.
+
+    Returns:
+        (len(counts) + 1,) int32 offsets.
+    """
+    out = np.zeros(len(counts) + 1, dtype=np.int32)
+    np.cumsum(counts, out=out[1:])
+    return out
+
+
+def column(component: str, values: pa.Array,
+           offsets: np.ndarray | None = None) -> rr.ComponentColumn:
+    """One component of an entity over many rows.
+
+    Args:
+        component: the component as Rerun names it, ``"Archetype:field"``
+            (``"Points2D:positions"``).
+        values: every row's items, one after another (from the functions above).
+        offsets: where each row's items start (:func:`offsets_of`); None for one item
+            a row.
+
+    Returns:
+        The column, to go into a chunk.
+    """
+    if offsets is None:
+        offsets = np.arange(len(values) + 1, dtype=np.int32)
+    return rr.ComponentColumn(DESCRIPTORS[component], _Batch(values), offsets=offsets)
