@@ -7,10 +7,14 @@ Measures, in one process on models/scenarios/paper_dynamic.toml:
 - the whole loop per planner (``mfb``, ``pso-mfb``, ``pso-mfb-global``): microseconds
   per physics step, loop / bare, real-time factor, plan times (median, p99) and the
   planner's share of the wall time;
-- the Rerun recording's overhead on top of the ``pso-mfb`` loop: the median over pairs of
-  episodes run back to back, the same seed recorded and not (which goes first
-  alternates), so that the machine's drift between the two halves of a pair is small;
+- the Rerun recording's overhead on top of the ``pso-mfb`` loop, from the same seeds
+  run recorded and not, back to back (which goes first alternates);
 - the planning time of a whole episode on the paper's static scene.
+
+Every timing is the best of ``--reps`` repetitions of the same episode (and bare
+``mj_step`` the best of its runs between the loops): on a shared machine another
+tenant can slow a run by half, never speed one up, so the fastest repetition is the
+code's own cost. Ratios are of these bests, measured in the same run.
 Writes logs/bench_loop.json.
 """
 
@@ -82,36 +86,53 @@ def loop(scenario, planner: str, seed: int, recording: bool) -> dict[str, float 
             "planning_time": s["planning_time"]}
 
 
+def best(scenario, planner: str, seed: int, recording: bool, reps: int) -> dict:
+    """The fastest of ``reps`` runs of one episode (the same trajectory every time)."""
+    runs = [loop(scenario, planner, seed, recording) for _ in range(reps)]
+    return min(runs, key=lambda r: r["us_per_step"])
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--pairs", type=int, default=3,
-                        help="recorded and plain pairs of each seed for the recording's cost")
+    parser.add_argument("--reps", type=int, default=3,
+                        help="repetitions of each timed episode; the fastest counts")
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_loop.json")
     args = parser.parse_args(argv)
     scenario = load_scenario(ROOT / "models" / "scenarios" / "paper_dynamic.toml")
     static = load_scenario(ROOT / "models" / "scenarios" / "paper_static.toml")
     rays = 12 * scenario.rays_per_sector
-    pairs = [physics_only(scenario, 20.0) for _ in range(3)]
-    alone = float(np.median([a for a, _ in pairs]))
-    bare = float(np.median([b for _, b in pairs]))
-    bare_us = 1e6 / bare
+    alone_rates, bare_rates = [], []
+
+    def reference() -> None:  # bare mj_step (and the loop without a planner), again
+        for _ in range(args.reps):
+            a, b = physics_only(scenario, 10.0)
+            alone_rates.append(a)
+            bare_rates.append(b)
+
     rows: dict[str, dict] = {}
     for planner in PLANNERS:  # warm-up: loads (or compiles) the numba kernels, untimed
         loop(scenario, planner, 0, False)
     loop(scenario, "pso-mfb", 0, True)  # and Rerun's first recording stream
-    runs_of = {p: [loop(scenario, p, seed, False) for seed in range(args.seeds)]
-               for p in PLANNERS}
+    runs_of: dict[str, list[dict]] = {}
+    for planner in PLANNERS:
+        reference()
+        runs_of[planner] = [best(scenario, planner, seed, False, args.reps)
+                            for seed in range(args.seeds)]
+    reference()
     recorded, ratios = [], []
-    for k in range(args.pairs * args.seeds):
-        seed, first = k % args.seeds, k % 2 == 0
-        a = loop(scenario, "pso-mfb", seed, first)
-        b = loop(scenario, "pso-mfb", seed, not first)
-        rec, plain = (a, b) if first else (b, a)
-        recorded.append(rec)
-        ratios.append(rec["us_per_step"] / plain["us_per_step"] - 1.0)
+    for seed in range(args.seeds):
+        plain, rec = [], []
+        for k in range(args.reps):
+            for recording in ((False, True) if k % 2 == 0 else (True, False)):
+                (rec if recording else plain).append(loop(scenario, "pso-mfb", seed, recording))
+        fastest = min(rec, key=lambda r: r["us_per_step"])
+        recorded.append(fastest)
+        ratios.append(fastest["us_per_step"] / min(r["us_per_step"] for r in plain) - 1.0)
     runs_of["pso-mfb + recording"] = recorded
+    alone, bare = max(alone_rates), max(bare_rates)
+    bare_us = 1e6 / bare
     for label, runs in runs_of.items():
         plans = np.concatenate([r["plan_times"] for r in runs]) if runs else np.zeros(0)
         us = float(np.median([r["us_per_step"] for r in runs]))
@@ -121,8 +142,8 @@ def main(argv: list[str] | None = None) -> int:
                        "plan_ms_p99": 1e3 * float(np.percentile(plans, 99)) if len(plans) else 0.0,
                        "planner_share": float(np.median([r["share"] for r in runs]))}
     rows["pso-mfb + recording"]["recording_overhead"] = float(np.median(ratios))
-    rows["pso-mfb + recording"]["recording_overhead_pairs"] = ratios
-    static_planning = {p: float(np.median([loop(static, p, s, False)["planning_time"]
+    rows["pso-mfb + recording"]["recording_overhead_by_seed"] = ratios
+    static_planning = {p: float(np.median([best(static, p, s, False, args.reps)["planning_time"]
                                            for s in range(args.seeds)]))
                        for p in ("pso-mfb", "pso-mfb-global")}
     print(f"paper dynamic scene, {rays} rays, timestep {scenario.timestep} s, "
@@ -135,8 +156,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{label:22} {r['us_per_step']:8.1f} {r['loop_over_bare']:7.1f} "
               f"{r['real_time_factor']:6.1f} {r['plan_ms_median']:12.2f} "
               f"{r['plan_ms_p99']:12.2f} {r['planner_share']:8.0%}")
-    print(f"recording overhead on pso-mfb: {float(np.median(ratios)):.0%} (median of "
-          f"{len(ratios)} back-to-back pairs, {min(ratios):.0%} to {max(ratios):.0%})")
+    print(f"recording overhead on pso-mfb: {float(np.median(ratios)):.0%} (median over "
+          f"{len(ratios)} seeds, {min(ratios):.0%} to {max(ratios):.0%}; best of {args.reps} "
+          "runs each, recorded and not, back to back)")
     print("paper static scene, planning per episode: " + ", ".join(
         f"{p} {t * 1e3:.1f} ms" for p, t in static_planning.items()))
     args.out.parent.mkdir(exist_ok=True)
