@@ -80,6 +80,22 @@ class Samples:
         self._data[self._n:self._n + k] = rows
         self._n += k
 
+    def tail(self, k: int) -> np.ndarray:
+        """Room for the next k rows, to be written in place and then :meth:`commit`-ted.
+
+        Args:
+            k: rows wanted.
+
+        Returns:
+            A writable (k, ...) view just past the last row.
+        """
+        self._reserve(k)
+        return self._data[self._n:self._n + k]
+
+    def commit(self, k: int) -> None:
+        """Count the first k rows of the last :meth:`tail` as samples."""
+        self._n += k
+
     def __len__(self) -> int:
         return self._n
 
@@ -352,9 +368,9 @@ class NavigationTask(control.Task):
         state[stepping.SWEPT_MIN] = log.swept_min_clearance
         state[stepping.BEST_DIST] = self._best_dist
         state[stepping.BEST_TIME] = self._best_time
-        if len(self._rec_times) < n:
-            self._rec_times, self._rec_positions, self._rec_clear = (
-                np.empty(n), np.empty((n, 2)), np.empty(n))
+        # the compiled steps write their records straight into the log's arrays
+        times, positions, clears = log.times.tail(n), log.positions.tail(n), \
+            log.clearances.tail(n)
         model, data = physics.stepping_addresses()
         step1, step2 = self._fast
         taken, pending, now = stepping.advance(
@@ -363,15 +379,15 @@ class NavigationTask(control.Task):
             self._obstacle_step, self._fast_threshold, CONTACT_TOLERANCE,
             self._goal[0], self._goal[1],
             self.scenario.goal_tolerance, PROGRESS_EPS, self.stuck_window, self._prev_p,
-            self._prev_c, state, self._rec_times, self._rec_positions, self._rec_clear)
+            self._prev_c, state, times, positions, clears)
         if now != physics.now():
             raise RuntimeError(f"compiled steps' clock {now!r} is not MuJoCo's "
                                f"{physics.now()!r}")
         recorded = taken - int(pending)
         if recorded:
-            log.times.extend(self._rec_times[:recorded])
-            log.positions.extend(self._rec_positions[:recorded])
-            log.clearances.extend(self._rec_clear[:recorded])
+            log.times.commit(recorded)
+            log.positions.commit(recorded)
+            log.clearances.commit(recorded)
             log.physics_steps += recorded
             log.compiled_steps += recorded
             log.min_clearance = float(state[stepping.MIN_CLEAR])
@@ -449,9 +465,6 @@ class NavigationTask(control.Task):
         self._prev_c = np.zeros((len(self.scenario.obstacles), 2))
         self._clear_offset = physics.clearance_offsets()
         self._no_rows = np.zeros((0, len(self.scenario.obstacles), 2))
-        self._rec_times = np.empty(0)
-        self._rec_positions = np.empty((0, 2))
-        self._rec_clear = np.empty(0)
         physics.settle()
         self._monitor(physics)
 
