@@ -11,10 +11,11 @@ Measures, in one process on models/scenarios/paper_dynamic.toml:
   run recorded and not, back to back (which goes first alternates);
 - the planning time of a whole episode on the paper's static scene.
 
-Every timing is the best of ``--reps`` repetitions of the same episode (and bare
-``mj_step`` the best of its runs between the loops): on a shared machine another
-tenant can slow a run by half, never speed one up, so the fastest repetition is the
-code's own cost. Ratios are of these bests, measured in the same run.
+Every timing is the best of ``--reps`` rounds; each round times bare ``mj_step``, every
+planner on every seed, and every seed recorded and plain back to back. On a shared
+machine another tenant can slow a run by half for a minute, never speed one up: the
+fastest round of each episode is the code's own cost, and a slow spell falls on all of
+them alike. Ratios are of these bests, measured in the same run.
 Writes logs/bench_loop.json.
 """
 
@@ -86,18 +87,12 @@ def loop(scenario, planner: str, seed: int, recording: bool) -> dict[str, float 
             "planning_time": s["planning_time"]}
 
 
-def best(scenario, planner: str, seed: int, recording: bool, reps: int) -> dict:
-    """The fastest of ``reps`` runs of one episode (the same trajectory every time)."""
-    runs = [loop(scenario, planner, seed, recording) for _ in range(reps)]
-    return min(runs, key=lambda r: r["us_per_step"])
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--reps", type=int, default=3,
-                        help="repetitions of each timed episode; the fastest counts")
+    parser.add_argument("--reps", type=int, default=4,
+                        help="rounds of every timed episode; each one's fastest counts")
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_loop.json")
     args = parser.parse_args(argv)
     scenario = load_scenario(ROOT / "models" / "scenarios" / "paper_dynamic.toml")
@@ -115,35 +110,40 @@ def main(argv: list[str] | None = None) -> int:
     for planner in PLANNERS:  # warm-up: loads (or compiles) the numba kernels, untimed
         loop(scenario, planner, 0, False)
     loop(scenario, "pso-mfb", 0, True)  # and Rerun's first recording stream
-    runs_of: dict[str, list[dict]] = {}
-    for planner in PLANNERS:
+    # Rounds: each times bare mj_step, every planner on every seed, and every seed
+    # recorded and plain back to back; a slow spell of the machine then falls on all of
+    # them alike, and each episode's fastest round counts.
+    labels = [*PLANNERS, "pso-mfb + recording", "pso-mfb (beside recording)"]
+    runs: dict[tuple[str, int], list[dict]] = {(lab, s): [] for lab in labels
+                                               for s in range(args.seeds)}
+    for k in range(args.reps):
         reference()
-        runs_of[planner] = [best(scenario, planner, seed, False, args.reps)
-                            for seed in range(args.seeds)]
-    reference()
-    recorded, ratios = [], []
-    for seed in range(args.seeds):
-        plain, rec = [], []
-        for k in range(args.reps):
-            for recording in ((False, True) if k % 2 == 0 else (True, False)):
-                (rec if recording else plain).append(loop(scenario, "pso-mfb", seed, recording))
-        fastest = min(rec, key=lambda r: r["us_per_step"])
-        recorded.append(fastest)
-        ratios.append(fastest["us_per_step"] / min(r["us_per_step"] for r in plain) - 1.0)
-    runs_of["pso-mfb + recording"] = recorded
+        for planner in PLANNERS:
+            for seed in range(args.seeds):
+                runs[planner, seed].append(loop(scenario, planner, seed, False))
+        for seed in range(args.seeds):
+            for recording in ((False, True) if (k + seed) % 2 == 0 else (True, False)):
+                label = "pso-mfb + recording" if recording else "pso-mfb (beside recording)"
+                runs[label, seed].append(loop(scenario, "pso-mfb", seed, recording))
+    fastest = {key: min(r, key=lambda x: x["us_per_step"]) for key, r in runs.items()}
+    runs_of = {lab: [fastest[lab, s] for s in range(args.seeds)] for lab in labels[:-1]}
+    ratios = [fastest["pso-mfb + recording", s]["us_per_step"]
+              / fastest["pso-mfb (beside recording)", s]["us_per_step"] - 1.0
+              for s in range(args.seeds)]
     alone, bare = max(alone_rates), max(bare_rates)
     bare_us = 1e6 / bare
-    for label, runs in runs_of.items():
-        plans = np.concatenate([r["plan_times"] for r in runs]) if runs else np.zeros(0)
-        us = float(np.median([r["us_per_step"] for r in runs]))
+    for label, best in runs_of.items():
+        plans = np.concatenate([r["plan_times"] for r in best]) if best else np.zeros(0)
+        us = float(np.median([r["us_per_step"] for r in best]))
         rows[label] = {"us_per_step": us, "loop_over_bare": us / bare_us,
-                       "real_time_factor": float(np.median([r["rtf"] for r in runs])),
+                       "real_time_factor": float(np.median([r["rtf"] for r in best])),
                        "plan_ms_median": 1e3 * float(np.median(plans)) if len(plans) else 0.0,
                        "plan_ms_p99": 1e3 * float(np.percentile(plans, 99)) if len(plans) else 0.0,
-                       "planner_share": float(np.median([r["share"] for r in runs]))}
+                       "planner_share": float(np.median([r["share"] for r in best]))}
     rows["pso-mfb + recording"]["recording_overhead"] = float(np.median(ratios))
     rows["pso-mfb + recording"]["recording_overhead_by_seed"] = ratios
-    static_planning = {p: float(np.median([best(static, p, s, False, args.reps)["planning_time"]
+    static_planning = {p: float(np.median([min(loop(static, p, s, False)["planning_time"]
+                                               for _ in range(args.reps))
                                            for s in range(args.seeds)]))
                        for p in ("pso-mfb", "pso-mfb-global")}
     print(f"paper dynamic scene, {rays} rays, timestep {scenario.timestep} s, "
@@ -158,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['plan_ms_p99']:12.2f} {r['planner_share']:8.0%}")
     print(f"recording overhead on pso-mfb: {float(np.median(ratios)):.0%} (median over "
           f"{len(ratios)} seeds, {min(ratios):.0%} to {max(ratios):.0%}; best of {args.reps} "
-          "runs each, recorded and not, back to back)")
+          "rounds each, recorded and not, back to back)")
     print("paper static scene, planning per episode: " + ", ".join(
         f"{p} {t * 1e3:.1f} ms" for p, t in static_planning.items()))
     args.out.parent.mkdir(exist_ok=True)
