@@ -140,6 +140,33 @@ def test_recording_holds_scene_sensors_and_decisions(tmp_path, dynamic_scenario)
     assert np.ravel(names).tolist() == [f"Vs sector {i}" for i in range(1, 13)]
 
 
+def test_every_recording_of_a_process_has_the_shared_styles(tmp_path, dynamic_scenario):
+    # The styles and series names common to every recording are made once a process
+    # and sent to each recording: a later recording must hold them as the first does.
+    from rerun.chunk import RrdReader
+
+    from sim.recorder import STYLE_CHUNKS
+
+    def statics(path):
+        out = {}
+        for chunk in RrdReader(str(path)).stream():
+            if chunk.is_static:
+                batch = chunk.to_record_batch()
+                out.setdefault(chunk.entity_path, {}).update(
+                    {n: batch.column(n).to_pylist() for n in batch.schema.names
+                     if "RowId" not in n})
+        return out
+
+    shared = {c.entity_path for c in STYLE_CHUNKS}
+    assert {"/world", "/sensing/vs", "/world/sensors/rays", "/world/planner/path"} <= shared
+    first, second = tmp_path / "first.rrd", tmp_path / "second.rrd"
+    record(dynamic_scenario, first, seed=0)
+    record(dynamic_scenario, second, seed=1)
+    a, b = statics(first), statics(second)
+    for entity in shared:
+        assert entity in a and a[entity] == b[entity], entity
+
+
 def test_plot_run_draws_a_recording_and_rejects_bad_paths(tmp_path, dynamic_scenario):
     rrd = tmp_path / "r.rrd"
     summary = record(dynamic_scenario, rrd, seed=0)
