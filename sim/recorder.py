@@ -49,16 +49,7 @@ from psomfb.sectors import ray_bearings  # noqa: E402
 from sim.episode import Episode  # noqa: E402
 from sim.outputs import move_into_place, temporary_beside  # noqa: E402
 from sim.reading import FORMAT  # noqa: E402
-from sim.rerun_columns import (
-    column,
-    float32,
-    float64,
-    offsets_of,
-    rgba,
-    strings,
-    strips,
-    vec2,  # noqa: E402
-)
+from sim.rerun_columns import column, floats, offsets_of, rgba, strings, strips, vec2  # noqa: E402
 
 APP_ID = "psomfb_testbed"
 MODE_CODE = {"pso": 1.0, "oda": 2.0, "hold": 0.0, "goal": 0.0}
@@ -380,7 +371,7 @@ class RerunRecorder:
         return [
             Chunk.from_columns("/world/belief", index, [
                 column("Points2D:positions", centers, offsets),
-                column("Points2D:radii", float32(radii), offsets),
+                column("Points2D:radii", floats(radii, np.float32), offsets),
                 column("Points2D:colors", rgba(_BELIEF_COLORS[moving]), offsets)]),
             Chunk.from_columns("/world/belief/velocity", index, [
                 column("Arrows2D:origins", centers, offsets),
@@ -427,7 +418,7 @@ class RerunRecorder:
             clear = np.array(log.clearances[start:end])
             if np.isfinite(clear).all():
                 chunks.append(Chunk.from_columns("/plots/clearance", index, [
-                    column("Scalars:scalars", float64(clear))]))
+                    column("Scalars:scalars", floats(clear))]))
             self._steps_sent = end
             self._sent.append(pos)
         chunks += self._tick_chunks()
@@ -480,19 +471,19 @@ class RerunRecorder:
                                      column("Arrows2D:vectors", vec2(rows.command[:n]))])
         vs = rows.vs[:n]
         twelve = np.arange(0, 12 * n + 1, 12, dtype=np.int32)
-        put("/sensing/vs", [column("Scalars:scalars", float64(self._sector_rows + 0.8 * vs),
+        put("/sensing/vs", [column("Scalars:scalars", floats(self._sector_rows + 0.8 * vs),
                                    twelve)])
-        put("/sensing/vg", [column("Scalars:scalars", float64(
+        put("/sensing/vg", [column("Scalars:scalars", floats(
             self._sector_rows + 0.4 * gap_vector(vs)), twelve)])
         goal = self.episode.scenario.goal
-        put("/plots/distance_to_goal", [column("Scalars:scalars", float64(
+        put("/plots/distance_to_goal", [column("Scalars:scalars", floats(
             np.hypot(goal[0] - p[:, 0], goal[1] - p[:, 1])))])
-        put("/plots/speed", [column("Scalars:scalars", float64(np.hypot(v[:, 0], v[:, 1])))])
+        put("/plots/speed", [column("Scalars:scalars", floats(np.hypot(v[:, 0], v[:, 1])))])
         decided = rows.decided[:n]
         if decided.any():
-            put("/plots/mode", [column("Scalars:scalars", float64(rows.mode[:n][decided]))],
+            put("/plots/mode", [column("Scalars:scalars", floats(rows.mode[:n][decided]))],
                 decided)
-            put("/plots/planning_time", [column("Scalars:scalars", float64(
+            put("/plots/planning_time", [column("Scalars:scalars", floats(
                 rows.planning_time[:n][decided]))], decided)
         keep = ~np.isnan(rows.target[:n, 0])
         if keep.any():

@@ -68,28 +68,17 @@ def vec2(xy: np.ndarray) -> pa.Array:
     return pa.FixedSizeListArray.from_arrays(pa.array(flat), type=VEC2)
 
 
-def float32(x: np.ndarray) -> pa.Array:
-    """Values as float32 components (radii).
+def floats(x: np.ndarray, dtype: type = np.float64) -> pa.Array:
+    """Values as float components: float32 for radii, float64 for scalars.
 
     Args:
-        x: 1D array.
+        x: the values (any shape; flattened).
+        dtype: ``np.float32`` or ``np.float64``, the component's type.
 
     Returns:
-        A float32 Arrow array.
+        A float Arrow array.
     """
-    return pa.array(np.ascontiguousarray(x, dtype=np.float32).reshape(-1))
-
-
-def float64(x: np.ndarray) -> pa.Array:
-    """Values as float64 components (scalars).
-
-    Args:
-        x: 1D array.
-
-    Returns:
-        A float64 Arrow array.
-    """
-    return pa.array(np.ascontiguousarray(x, dtype=np.float64).reshape(-1))
+    return pa.array(np.ascontiguousarray(x, dtype=dtype).reshape(-1))
 
 
 def rgba(colors: np.ndarray) -> pa.Array:
