@@ -95,8 +95,9 @@ Y_UP = rr.Transform3D(scale=[1.0, -1.0, 1.0])
 #: Draw order of the map's layers (higher on top): rays under everything.
 LAYERS = {"rays": 5.0, "inflated": 10.0, "belief": 15.0, "obstacles": 20.0, "paths": 25.0,
           "robot": 30.0, "markers": 40.0}
-#: Rays' colours: hit within range, free to the range limit.
-_RAY_HIT, _RAY_FREE = (np.uint32(0xEB464696), np.uint32(0x50BE6E28))
+#: Rays' colours, packed as Rerun stores them: hit within range, free to the range limit.
+_RAY_HIT, _RAY_FREE = rgba(np.array([[235, 70, 70, 150], [80, 190, 110, 40]],
+                                    dtype=np.uint8)).to_numpy()
 
 
 def static_chunk(entity: str, archetype: Any) -> Chunk:

@@ -43,10 +43,11 @@ _NONE = np.zeros(0, dtype=int)
 class Samples:
     """A growing float array of samples, one row a physics step.
 
-    Appended to one row (the Python monitor) or a block of rows (the compiled steps) at a
-    time, and read as NumPy: ``len``, an index or a slice (a view of the rows so far),
-    ``np.asarray``. A row counts once it is written whole, so a signal inside an append
-    leaves the samples as they were. Rows already written never change.
+    Appended to one row at a time (the Python monitor), or written a block of rows in
+    place (the compiled steps: :meth:`tail`, then :meth:`commit`), and read as NumPy:
+    ``len``, an index or a slice (a view of the rows so far), ``np.asarray``. A row
+    counts once it is written whole, so a signal inside an append leaves the samples as
+    they were. Rows already written never change.
     """
 
     def __init__(self, width: int | None = None, capacity: int = 512) -> None:
@@ -72,13 +73,6 @@ class Samples:
         self._reserve(1)
         self._data[self._n] = row
         self._n += 1
-
-    def extend(self, rows: np.ndarray) -> None:
-        """Add a block of rows (copied)."""
-        k = len(rows)
-        self._reserve(k)
-        self._data[self._n:self._n + k] = rows
-        self._n += k
 
     def tail(self, k: int) -> np.ndarray:
         """Room for the next k rows, to be written in place and then :meth:`commit`-ted.
