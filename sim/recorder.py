@@ -251,7 +251,6 @@ class RerunRecorder:
         self._near_done = 0
         self._last_mode: str | None = None
         self._steps_sent = 0
-        self._sent: list[np.ndarray] = []  # the positions sent so far, flush by flush
         self._modes, self._paths, self._candidates = _Rows(), _Rows(), _Rows()
         b = ray_bearings(s.rays_per_sector).ravel()
         self._ray_dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
@@ -421,7 +420,6 @@ class RerunRecorder:
                 chunks.append(Chunk.from_columns("/plots/clearance", index, [
                     column("Scalars:scalars", floats(clear))]))
             self._steps_sent = end
-            self._sent.append(pos)
         chunks += self._tick_chunks()
         taken = self._modes.take()
         if taken is not None:
@@ -463,7 +461,7 @@ class RerunRecorder:
 
         if self._obstacles:
             centers = vec2(rows.obstacles[:n].reshape(-1, 2))
-            every = np.arange(0, self._obstacles * n + 1, self._obstacles, dtype=np.int32)
+            every = offsets_of(np.full(n, self._obstacles))
             put("/world/obstacles", [column("Points2D:positions", centers, every)])
             put("/world/obstacles/inflated", [column("Points2D:positions", centers, every)])
         put("/world/robot/velocity", [column("Arrows2D:origins", origins),
@@ -471,7 +469,7 @@ class RerunRecorder:
         put("/world/robot/command", [column("Arrows2D:origins", origins),
                                      column("Arrows2D:vectors", vec2(rows.command[:n]))])
         vs = rows.vs[:n]
-        twelve = np.arange(0, 12 * n + 1, 12, dtype=np.int32)
+        twelve = offsets_of(np.full(n, 12))
         put("/sensing/vs", [column("Scalars:scalars", floats(self._sector_rows + 0.8 * vs),
                                    twelve)])
         put("/sensing/vg", [column("Scalars:scalars", floats(
@@ -497,7 +495,7 @@ class RerunRecorder:
         if m:
             vectors, colors = self._rays(rows.ray_ranges[:m])
             per = rows.ray_ranges.shape[1]
-            each = np.arange(0, per * m + 1, per, dtype=np.int32)
+            each = offsets_of(np.full(m, per))
             chunks.append(Chunk.from_columns("/world/sensors/rays", [
                 rr.TimeColumn("sim_time", duration=rows.ray_times[:m].copy()),
                 rr.TimeColumn("tick", sequence=rows.ray_ticks[:m].copy())], [
@@ -540,9 +538,9 @@ class RerunRecorder:
         rec = self.rec
         self._log_events(self.episode)
         self.flush()
-        path = np.concatenate(self._sent) if self._sent else np.zeros((0, 2))
+        path = self.episode.task.log.positions[:self._steps_sent]  # those of /robot/state
         chunks = []
-        if len(path) > 1:  # the steps of /robot/state
+        if len(path) > 1:
             style = rr.LineStrips2D.from_fields(colors=[[90, 150, 255]], radii=0.01,
                                                 draw_order=LAYERS["paths"])
             chunks.append(Chunk.from_columns("/world/trajectory", [], [
