@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from psomfb import compiled
+from psomfb.geometry import row_norms
 from psomfb.local_search import Obstacles, Repairer
 from psomfb.objective import fitness
 from psomfb.params import PlannerParams
@@ -50,8 +51,8 @@ class PlanningProblem:
         hi = np.minimum(current + search_radius, np.maximum(arena[2:], current))
         # Candidates and their segments from ``current`` stay in the window, which
         # holds ``current``: circles that miss the window cannot matter.
-        near = np.clip(obstacles.centers, lo, hi)
-        gap = np.linalg.norm(obstacles.centers - near, axis=1)
+        near = np.minimum(np.maximum(obstacles.centers, lo), hi)  # np.clip, without its wrapper
+        gap = row_norms(obstacles.centers - near)
         keep = gap < obstacles.radii
         relevant = Obstacles(obstacles.centers[keep], obstacles.radii[keep])
         return PlanningProblem(current, goal, relevant, np.concatenate([lo, hi]))

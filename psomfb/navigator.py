@@ -330,15 +330,15 @@ class Navigator:
         Returns:
             True if Algorithm 2 sets this tick's target.
         """
-        return self.params.oda_static or bool(np.any((dist <= q) & self.map.moving))
+        return self.params.oda_static or bool(np.count_nonzero((dist <= q) & self.map.moving))
 
     def _avoid(self, obs: Observation, dist: np.ndarray, q: np.ndarray) -> Avoidance:
         # Algorithm 2's inputs: the obstacles within Q, their positions and radii.
         m = self.map
         sensed = dist <= q
-        if not sensed.any():
+        if not np.count_nonzero(sensed):
             sensed = dist == dist.min()
-        nearest = int(np.argmin(np.where(sensed, dist, np.inf)))
+        nearest = int(np.where(sensed, dist, np.inf).argmin())
         return avoid(obs.position, obs.goal, obs.sector_occupied, float(dist[nearest]),
                      float(m.radii[nearest]), self.config.robot_radius,
                      self.config.sensing_range, m.centers[sensed],
@@ -364,7 +364,7 @@ class Navigator:
             self.last = Decision("goal", None, self.waypoint)
             return Command(0.0, 0.0)
         m = self.map
-        if len(m.radii) and obs.sector_occupied.any():
+        if len(m.radii) and np.count_nonzero(obs.sector_occupied):
             # Q of each obstacle (r_MR + r_Obs + SR) and its centre distance
             dist = row_norms(m.centers - obs.position)
             q = self.config.robot_radius + m.radii + self.config.sensing_range

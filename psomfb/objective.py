@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from psomfb.geometry import wrap_angle
+from psomfb.geometry import row_norms, wrap_angle
 
 
 def distance_to_goal(candidates: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -17,7 +17,7 @@ def distance_to_goal(candidates: np.ndarray, goal: np.ndarray) -> np.ndarray:
     Returns:
         (N,) distances.
     """
-    return np.linalg.norm(candidates - goal, axis=-1)
+    return row_norms(candidates - goal)
 
 
 def heading_error(current: np.ndarray, candidates: np.ndarray, goal: np.ndarray) -> np.ndarray:

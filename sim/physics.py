@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -10,10 +11,12 @@ import mujoco
 import numba
 import numpy as np
 from dm_control.mujoco import Physics
+from dm_control.rl.control import PhysicsError
 
 from psomfb.sectors import N_SECTORS
 
 _NO_CONTACT = np.zeros(0, dtype=int)
+_NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 
 def nearest_per_sector(rays: np.ndarray, limit: float) -> np.ndarray:
@@ -75,6 +78,8 @@ class NavigationPhysics(Physics):
     substep_batch: Callable[[NavigationPhysics, int], tuple[int, bool]] | None = None
     #: Set by ``substep_after`` to stop the current ``step`` early (goal or collision).
     halt: bool = False
+    #: MuJoCo's warning counters (as bytes) when the current or last ``step`` began.
+    _warned: bytes = b""
 
     def _cache_ids(self) -> None:
         model = self.model
@@ -102,6 +107,7 @@ class NavigationPhysics(Physics):
         raw = self.data.ptr
         self._raw = raw
         self._addresses = (np.uint64(model.ptr._address), np.uint64(raw._address))
+        self._model_ptr = model.ptr
         self._mocap_pos = raw.mocap_pos
         self._robot_xpos = raw.xpos[self._robot_body]
         self._qvel = raw.qvel
@@ -146,8 +152,19 @@ class NavigationPhysics(Physics):
         """The robot's planar velocity (m/s)."""
         return np.array([self._qvel[self._dof_x], self._qvel[self._dof_y]])
 
-    def obstacle_positions(self) -> np.ndarray:
-        """(M, 2) obstacle centres as the mocap bodies stand now (a copy)."""
+    def obstacle_positions(self, out: np.ndarray | None = None) -> np.ndarray:
+        """(M, 2) obstacle centres as the mocap bodies stand now (a copy).
+
+        Args:
+            out: an (M, 2) array to write them into (default: a new one).
+
+        Returns:
+            The centres (``out`` where given).
+        """
+        if out is not None:
+            out[:] = self._mocap_pos[self._obstacle_mocap, :2] if self._obstacle_xy is None \
+                else self._obstacle_xy
+            return out
         if self._obstacle_xy is not None:
             return self._obstacle_xy.copy()
         return self._mocap_pos[self._obstacle_mocap, :2]
@@ -164,7 +181,7 @@ class NavigationPhysics(Physics):
 
         A ray reports no hit beyond the model's cutoff (``[sensing] max_range``).
         """
-        rays = self.data.sensordata.reshape(N_SECTORS, self.rays_per_sector).copy()
+        rays = self._raw.sensordata.reshape(N_SECTORS, self.rays_per_sector).copy()
         if self.max_range > 0.0:
             rays[rays >= self.max_range] = -1.0
         return rays
@@ -242,7 +259,7 @@ class NavigationPhysics(Physics):
 
     def set_command(self, velocity: np.ndarray) -> None:
         """Set the velocity actuators' targets (vx, vy) in m/s."""
-        self.data.ctrl[:2] = velocity
+        self._raw.ctrl[:2] = velocity
 
     # ------------------------------------------------------------------ stepping
 
@@ -265,40 +282,58 @@ class NavigationPhysics(Physics):
         Args:
             nstep: number of physics steps.
         """
-        model, data = self.model.ptr, self.data.ptr
+        model, data = self._model_ptr, self._raw
         before, after, batch = self.substep_before, self.substep_after, self.substep_batch
         opt = model.opt
         flags = opt.disableflags
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-        with self.check_invalid_state():
-            try:
-                # Rangefinders are read once per control period: cast the rays on the
-                # last step only.
-                opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-                i = 0
-                while i < nstep:
-                    last = i == nstep - 1
-                    if last:
-                        opt.disableflags = flags
-                    # The batch stops before the last step, which casts the rays.
-                    taken, pending = (0, False) if batch is None else batch(
-                        self, 1 if last else nstep - 1 - i)
-                    if taken:
-                        i += taken
-                        if pending and after is not None:
-                            after(self)
-                    else:
-                        step2(model, data)
-                        if before is not None:
-                            before(self, data.time)
-                        step1(model, data)
-                        if after is not None:
-                            after(self)
-                        i += 1
-                    if self.halt:
-                        break
-            finally:
-                opt.disableflags = flags
+        # dm_control's check_invalid_state, without its context manager: MuJoCo's warning
+        # counters only grow, so their bytes differ exactly when a warning was raised.
+        self._warned = self._warnings.tobytes()
+        try:
+            # Rangefinders are read once per control period: cast the rays on the
+            # last step only.
+            opt.disableflags = flags | _NO_SENSORS
+            i = 0
+            while i < nstep:
+                last = i == nstep - 1
+                if last:
+                    opt.disableflags = flags
+                # The batch stops before the last step, which casts the rays.
+                taken, pending = (0, False) if batch is None else batch(
+                    self, 1 if last else nstep - 1 - i)
+                if taken:
+                    i += taken
+                    if pending and after is not None:
+                        after(self)
+                else:
+                    step2(model, data)
+                    if before is not None:
+                        before(self, data.time)
+                    step1(model, data)
+                    if after is not None:
+                        after(self)
+                    i += 1
+                if self.halt:
+                    break
+        finally:
+            opt.disableflags = flags
+        self.check_warnings()
+
+    def check_warnings(self) -> None:
+        """Raise (or log) dm_control's ``PhysicsError`` naming the warnings of this ``step``.
+
+        Nothing when MuJoCo raised no warning since the current (or last) ``step`` began.
+        """
+        counts = self._warnings
+        if counts.tobytes() == self._warned:
+            return
+        new = counts > np.frombuffer(self._warned, dtype=counts.dtype)
+        names = ", ".join(np.compress(new, list(mujoco.mjtWarning.__members__)))
+        message = f"Physics state is invalid. Warning(s) raised: {names}"
+        if getattr(self, "_warnings_cause_exception", True):
+            raise PhysicsError(message)
+        logging.warning(message)
 
     def stepping_addresses(self) -> tuple[int, int]:
         """The ``mjModel`` and ``mjData`` addresses, for compiled code calling MuJoCo.

@@ -34,6 +34,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 import pyarrow as pa
 
@@ -49,7 +50,17 @@ from psomfb.sectors import ray_bearings  # noqa: E402
 from sim.episode import Episode  # noqa: E402
 from sim.outputs import move_into_place, temporary_beside  # noqa: E402
 from sim.reading import FORMAT  # noqa: E402
-from sim.rerun_columns import column, floats, offsets_of, rgba, strings, strips, vec2  # noqa: E402
+from sim.rerun_columns import (  # noqa: E402
+    any_values,
+    column,
+    floats,
+    offsets_of,
+    rgba,
+    row,
+    strings,
+    strips,
+    vec2,
+)
 
 APP_ID = "psomfb_testbed"
 MODE_CODE = {"pso": 1.0, "oda": 2.0, "hold": 0.0, "goal": 0.0}
@@ -112,6 +123,61 @@ def static_chunk(entity: str, archetype: Any) -> Chunk:
     """
     return Chunk.from_columns(entity, [], [b.partition([len(b.as_arrow_array())])
                                            for b in archetype.as_component_batches()])
+
+
+@numba.njit(cache=True)
+def ray_arrows(ranges: np.ndarray, dirs: np.ndarray, limit: float, hit_color: np.uint32,
+               free_color: np.uint32) -> tuple[np.ndarray, np.ndarray]:
+    """Each ray as a vector from the robot's centre to its hit (or the range limit).
+
+    The float64 products rounded to float32, as the recording stores them.
+
+    Args:
+        ranges: (T, R) readings of T ticks (-1: no hit).
+        dirs: (R, 2) the rays' unit directions.
+        limit: a reading under this is a hit (r_MR + SR).
+        hit_color, free_color: the packed colours of a hit and of a free ray.
+
+    Returns:
+        ``(vectors (T * R, 2) float32, packed colours (T * R,) uint32)``.
+    """
+    t, r = ranges.shape
+    vectors = np.empty((t * r, 2), dtype=np.float32)
+    colors = np.empty(t * r, dtype=np.uint32)
+    for i in range(t):
+        for j in range(r):
+            k = i * r + j
+            reading = ranges[i, j]
+            hit = 0.0 <= reading < limit
+            length = reading if hit else limit
+            vectors[k, 0] = length * dirs[j, 0]
+            vectors[k, 1] = length * dirs[j, 1]
+            colors[k] = hit_color if hit else free_color
+    return vectors, colors
+
+
+def _static(entity: str, components: dict[str, pa.Array]) -> Chunk:
+    """A static chunk of one row from ``{"Archetype:field": values}``."""
+    return Chunk.from_columns(entity, [], [row(c, v) for c, v in components.items()])
+
+
+def _colors(colors: list[list[int]]) -> pa.Array:
+    """RGB or RGBA colours (RGB opaque) as packed colour components."""
+    c = np.array([list(x) + [255] * (4 - len(x)) for x in colors], dtype=np.uint8)
+    return rgba(c)
+
+
+def _order(layer: str) -> pa.Array:
+    """The draw order of a layer of :data:`LAYERS`."""
+    return floats([LAYERS[layer]], np.float32)
+
+
+def _marker(at: np.ndarray, radius: float, color: list[int], label: str
+            ) -> dict[str, pa.Array]:
+    """A labelled point: the start or the goal."""
+    return {"Points2D:positions": vec2(np.reshape(at, (1, 2))),
+            "Points2D:radii": floats([radius], np.float32), "Points2D:colors": _colors([color]),
+            "Points2D:labels": strings([label]), "Points2D:draw_order": _order("markers")}
 
 
 def _style_chunks() -> list[Chunk]:
@@ -204,6 +270,9 @@ class _Ticks:
         self.n += 1
 
     def clear(self) -> None:
+        """Empty the rows (the target and gap rows to NaN: a tick without one writes none)."""
+        self.target[:self.n] = np.nan
+        self.gap[:self.n] = np.nan
         self.n = self.rays_n = 0
         self.beliefs = []
 
@@ -267,30 +336,30 @@ class RerunRecorder:
         box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]],
                         [lo[0], lo[1]]])
         chunks = [
-            static_chunk("/world/arena", rr.LineStrips2D([box], colors=[[150, 150, 150]],
-                                                         draw_order=LAYERS["paths"])),
-            static_chunk("/world/start", rr.Points2D(
-                [s.start], radii=0.08, colors=[[90, 150, 255]], labels=["start"],
-                draw_order=LAYERS["markers"])),
-            static_chunk("/world/goal", rr.Points2D(
-                [s.goal], radii=max(s.goal_tolerance, 0.08), colors=[[60, 220, 90]],
-                labels=["goal"], draw_order=LAYERS["markers"])),
-            static_chunk("/world/robot", rr.Points2D.from_fields(
-                radii=[s.robot_radius], colors=[[90, 150, 255, 200]],
-                draw_order=LAYERS["robot"])),
+            _static("/world/arena", {"LineStrips2D:strips": strips([box]),
+                                     "LineStrips2D:colors": _colors([[150, 150, 150]]),
+                                     "LineStrips2D:draw_order": _order("paths")}),
+            _static("/world/start", _marker(s.start, 0.08, [90, 150, 255], "start")),
+            _static("/world/goal", _marker(s.goal, max(s.goal_tolerance, 0.08),
+                                           [60, 220, 90], "goal")),
+            _static("/world/robot", {"Points2D:radii": floats([s.robot_radius], np.float32),
+                                     "Points2D:colors": _colors([[90, 150, 255, 200]]),
+                                     "Points2D:draw_order": _order("robot")}),
         ]
         m = len(s.obstacles)
         if m:
             labels = [f"obs{i} ({o.motion})" for i, o in enumerate(s.obstacles)]
             colors = [[240, 140, 60] if mv else [150, 165, 190] for mv in s.motion.moving]
-            chunks.append(static_chunk("/world/obstacles", rr.Points2D.from_fields(
-                radii=s.motion.radii, labels=labels, colors=colors,
-                draw_order=LAYERS["obstacles"])))
-            chunks.append(static_chunk("/world/obstacles/inflated", rr.Points2D.from_fields(
-                radii=s.motion.radii + s.robot_radius, colors=[[255, 225, 160, 85]] * m,
-                draw_order=LAYERS["inflated"])))
+            chunks.append(_static("/world/obstacles", {
+                "Points2D:radii": floats(s.motion.radii, np.float32),
+                "Points2D:colors": _colors(colors), "Points2D:labels": strings(labels),
+                "Points2D:draw_order": _order("obstacles")}))
+            chunks.append(_static("/world/obstacles/inflated", {
+                "Points2D:radii": floats(s.motion.radii + s.robot_radius, np.float32),
+                "Points2D:colors": _colors([[255, 225, 160, 85]] * m),
+                "Points2D:draw_order": _order("inflated")}))
         params = dict(s.planner.__dict__)
-        chunks.append(static_chunk("/meta", rr.AnyValues(
+        chunks.append(Chunk.from_columns("/meta", [], any_values(
             format=FORMAT, scenario=s.name, description=s.description, planner=ep.planner,
             seed=ep.seed,
             sensing=ep.task.sensing, perception=s.perception,
@@ -326,7 +395,7 @@ class RerunRecorder:
         rows.velocity[i] = observation["velocity"]
         rows.command[i] = command
         if self._obstacles:
-            rows.obstacles[i] = episode.physics.obstacle_positions()
+            episode.physics.obstacle_positions(out=rows.obstacles[i])
         rows.vs[i] = observation["sector_occupied"]
         with_rays = k % self.decimate == 0
         if with_rays:
@@ -343,22 +412,6 @@ class RerunRecorder:
         self._log_events(episode)
         if rows.n >= self.flush_ticks:
             self.flush()
-
-    def _rays(self, ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each ray as a vector from the robot's centre to its hit (or the range limit).
-
-        Args:
-            ranges: (T, R) readings of T ticks.
-
-        Returns:
-            ``(vectors (T * R, 2), packed colours (T * R,) uint32)``.
-        """
-        limit = self.episode.task.detect_limit
-        rays = ranges.ravel()
-        hit = (rays >= 0.0) & (rays < limit)
-        length = np.where(hit, rays, limit).reshape(ranges.shape)
-        vectors = (length[:, :, None] * self._ray_dirs[None]).reshape(-1, 2)
-        return vectors, np.where(hit, _RAY_HIT, _RAY_FREE)
 
     def _belief_chunks(self, index: list[Any], maps: list[ObstacleMap]) -> list[Chunk]:
         """What the planner believed beyond its prior map: circles with their margins."""
@@ -382,8 +435,6 @@ class RerunRecorder:
         rows = self._ticks
         d = nav.last
         rows.decided[i] = d is not None
-        rows.target[i] = np.nan
-        rows.gap[i] = np.nan
         if d is None:
             return
         if d.mode != self._last_mode:
@@ -493,14 +544,15 @@ class RerunRecorder:
             put("/world/oda/gap", [column("Arrows2D:origins", vec2(p[keep])),
                                    column("Arrows2D:vectors", vec2(rows.gap[:n][keep]))], keep)
         if m:
-            vectors, colors = self._rays(rows.ray_ranges[:m])
-            per = rows.ray_ranges.shape[1]
-            each = offsets_of(np.full(m, per))
+            vectors, colors = ray_arrows(rows.ray_ranges[:m], self._ray_dirs,
+                                         self.episode.task.detect_limit, _RAY_HIT, _RAY_FREE)
+            each = offsets_of(np.full(m, rows.ray_ranges.shape[1]))
+            # One origin a tick: Rerun clamps a shorter batch to the vectors', so every
+            # ray of the tick starts at the robot's centre.
             chunks.append(Chunk.from_columns("/world/sensors/rays", [
                 rr.TimeColumn("sim_time", duration=rows.ray_times[:m].copy()),
                 rr.TimeColumn("tick", sequence=rows.ray_ticks[:m].copy())], [
-                column("Arrows2D:origins", vec2(np.repeat(rows.ray_origins[:m], per, axis=0)),
-                       each),
+                column("Arrows2D:origins", vec2(rows.ray_origins[:m])),
                 column("Arrows2D:vectors", vec2(vectors), each),
                 column("Arrows2D:colors", pa.array(colors), each)]))
         if rows.beliefs:  # one map a tick (a signal may have cut the last tick short)
@@ -541,17 +593,17 @@ class RerunRecorder:
         path = self.episode.task.log.positions[:self._steps_sent]  # those of /robot/state
         chunks = []
         if len(path) > 1:
-            style = rr.LineStrips2D.from_fields(colors=[[90, 150, 255]], radii=0.01,
-                                                draw_order=LAYERS["paths"])
-            chunks.append(Chunk.from_columns("/world/trajectory", [], [
-                column("LineStrips2D:strips", strips([path])),
-                *(b.partition([1]) for b in style.as_component_batches())]))
+            chunks.append(_static("/world/trajectory", {
+                "LineStrips2D:strips": strips([path]),
+                "LineStrips2D:colors": _colors([[90, 150, 255]]),
+                "LineStrips2D:radii": floats([0.01], np.float32),
+                "LineStrips2D:draw_order": _order("paths")}))
         if summary is None:
             summary = self.episode.summary()
             summary["outcome"] = "incomplete"
             summary["reason"] = fault or "the episode did not finish"
         figures = {k: v for k, v in summary.items() if k != "trajectory"}
-        chunks.append(static_chunk("/meta/outcome", rr.AnyValues(
+        chunks.append(Chunk.from_columns("/meta/outcome", [], any_values(
             summary=json.dumps(figures), outcome=summary["outcome"])))
         text = "\n".join(f"- **{k}**: {v}" for k, v in figures.items()
                          if k not in ("planned_path", "collision_events", "near_misses"))

@@ -32,10 +32,12 @@ def _descriptors() -> dict[str, rr.ComponentDescriptor]:
     """Every component the recorder sends, keyed ``"Archetype:field"``, as Rerun names it."""
     one = np.zeros((1, 2))
     rgba = np.zeros((1, 4), dtype=np.uint8)
-    columns = [*rr.Points2D.columns(positions=one, radii=[1.0], colors=rgba),
+    columns = [*rr.Points2D.columns(positions=one, radii=[1.0], colors=rgba, labels=["x"],
+                                    draw_order=[1.0]),
                *rr.Arrows2D.columns(origins=one, vectors=one, colors=rgba),
                *rr.Scalars.columns(scalars=[0.0]),
-               *rr.LineStrips2D.columns(strips=[one]),
+               *rr.LineStrips2D.columns(strips=[one], colors=rgba, radii=[1.0],
+                                        draw_order=[1.0]),
                *rr.TextLog.columns(text=["x"], level=["DEBUG"])]
     return {c.component_descriptor().component: c.component_descriptor() for c in columns}
 
@@ -151,3 +153,36 @@ def column(component: str, values: pa.Array,
     if offsets is None:
         offsets = np.arange(len(values) + 1, dtype=np.int32)
     return rr.ComponentColumn(DESCRIPTORS[component], _Batch(values), offsets=offsets)
+
+
+def any_values(**fields: str | int | float | list) -> list[rr.ComponentColumn]:
+    """Named values of one row, as ``rr.AnyValues(**fields)`` makes them.
+
+    Strings, ints and floats are one item each; a list is one item per element (all of
+    one type).
+
+    Args:
+        **fields: the values by name.
+
+    Returns:
+        One column a field, each of one row.
+    """
+    out = []
+    for name, value in fields.items():
+        array = pa.array(value if isinstance(value, list) else [value])
+        out.append(rr.ComponentColumn(rr.ComponentDescriptor(name), _Batch(array),
+                                      offsets=np.array([0, len(array)], dtype=np.int32)))
+    return out
+
+
+def row(component: str, values: pa.Array) -> rr.ComponentColumn:
+    """One component of a single row holding all of ``values`` (a static log's batch).
+
+    Args:
+        component: the component as Rerun names it (``"Points2D:radii"``).
+        values: the row's items.
+
+    Returns:
+        The column of one row.
+    """
+    return column(component, values, np.array([0, len(values)], dtype=np.int32))

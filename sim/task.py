@@ -267,7 +267,7 @@ class NavigationTask(control.Task):
         log.clearances.append(lowest)
         if lowest < log.min_clearance:
             log.min_clearance = lowest
-        lowest_swept = float(swept.min())
+        lowest_swept = lowest if swept is clear else float(swept.min())
         if lowest_swept < log.swept_min_clearance:
             log.swept_min_clearance = lowest_swept
         touching = physics.robot_obstacle_contacts()
@@ -294,7 +294,7 @@ class NavigationTask(control.Task):
                 if clear[i] >= 0.0:
                     log.near_misses.append((t, int(i), float(clear[i])))
             self._was_close = close
-            self._any_close = bool(close.any())
+            self._any_close = bool(np.count_nonzero(close))
         if mujoco_contact or self._touching.size:
             for i in np.setdiff1d(touching, self._touching):
                 log.contact_onsets.append((t, int(i)))
@@ -375,6 +375,7 @@ class NavigationTask(control.Task):
             self.scenario.goal_tolerance, PROGRESS_EPS, self.stuck_window, self._prev_p,
             self._prev_c, state, times, positions, clears)
         if now != physics.now():
+            physics.check_warnings()  # MuJoCo reset the state it warned of
             raise RuntimeError(f"compiled steps' clock {now!r} is not MuJoCo's "
                                f"{physics.now()!r}")
         recorded = taken - int(pending)
@@ -526,7 +527,7 @@ class NavigationTask(control.Task):
         """The observation dict (see the class docstring); called once per control tick."""
         rays, ranges, occupied = self._read_sensors(physics)
         obs = collections.OrderedDict()
-        obs["time"] = np.array(physics.data.time)
+        obs["time"] = np.array(physics.now())
         obs["position"] = physics.robot_position()
         obs["velocity"] = physics.robot_velocity()
         obs["goal"] = self.scenario.goal.copy()

@@ -137,3 +137,27 @@ def test_the_compiled_scene_holds_the_scenario_values_exactly(tmp_path):
         assert tuple(model.actuator_forcerange[a]) == (-force, force)
     assert np.all(model.sensor_cutoff == scenario.max_range)
     assert model.nsensor == 12 * scenario.rays_per_sector
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_step_that_makes_mujoco_warn_raises_dm_controls_physics_error(dynamic_scenario,
+                                                                       compiled):
+    # A step in which MuJoCo raises a warning (here a NaN position, which it resets) is
+    # an invalid physics state: dm_control's PhysicsError, naming the warning, through the
+    # compiled steps and the plain ones alike; a clean step raises nothing.
+    from dm_control.rl.control import PhysicsError
+
+    env, _ = make_environment(dynamic_scenario)
+    env.reset()
+    physics = env.physics
+    if not compiled:
+        physics.substep_batch = None
+    physics.step(10)
+    physics.data.qpos[0] = np.nan
+    with pytest.raises(PhysicsError, match="mjWARN_BADQPOS"):
+        physics.step(10)
+    physics.step(10)  # the counters stand where they were: nothing new, nothing raised
+    if not compiled:
+        with physics.suppress_physics_errors():  # dm_control's switch: logged, not raised
+            physics.data.qpos[0] = np.nan
+            physics.step(10)

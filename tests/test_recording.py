@@ -249,6 +249,22 @@ def test_the_recorders_columns_are_the_arrays_rerun_itself_makes():
         (theirs(rr.TextLog.columns(text=texts, level=levels)),
          {"TextLog:text": rc.column("TextLog:text", rc.strings(texts)),
           "TextLog:level": rc.column("TextLog:level", rc.strings(levels))}),
+        # the one-row batches of the static logs (the scene, the trajectory's style)
+        (theirs(rr.Points2D.columns(positions=xy[:3], radii=radii[:3], colors=colors[:3],
+                                    labels=texts, draw_order=[40.0] * 3), [3]),
+         {"Points2D:positions": rc.row("Points2D:positions", rc.vec2(xy[:3])),
+          "Points2D:radii": rc.row("Points2D:radii", rc.floats(radii[:3], np.float32)),
+          "Points2D:colors": rc.row("Points2D:colors", rc.rgba(colors[:3])),
+          "Points2D:labels": rc.row("Points2D:labels", rc.strings(texts)),
+          "Points2D:draw_order": rc.row("Points2D:draw_order",
+                                        rc.floats([40.0] * 3, np.float32))}),
+        (theirs(rr.LineStrips2D.columns(strips=paths[:1], colors=colors[:1], radii=[0.01],
+                                        draw_order=[25.0])),
+         {"LineStrips2D:strips": rc.row("LineStrips2D:strips", rc.strips(paths[:1])),
+          "LineStrips2D:colors": rc.row("LineStrips2D:colors", rc.rgba(colors[:1])),
+          "LineStrips2D:radii": rc.row("LineStrips2D:radii", rc.floats([0.01], np.float32)),
+          "LineStrips2D:draw_order": rc.row("LineStrips2D:draw_order",
+                                            rc.floats([25.0], np.float32))}),
     ]
     for reference, ours in pairs:
         assert set(reference) == set(ours)
@@ -257,6 +273,69 @@ def test_the_recorders_columns_are_the_arrays_rerun_itself_makes():
             array = col.as_arrow_array()
             assert array.type == reference[name].type, name
             assert array.equals(reference[name]), name
+
+
+def test_named_values_are_the_batches_rerun_any_values_makes():
+    # /meta and /meta/outcome are built by rc.any_values: each field must be, descriptor,
+    # type and values, the batch rr.AnyValues makes of it (strings, ints, floats, lists).
+    fields = {"format": "psomfb-rrd/3", "seed": 7, "robot_radius": 0.3,
+              "obstacle_radii": [0.5, 0.25, 1.0], "obstacle_motion": ["static", "line"],
+              "parameters": '{"a": 1}'}
+    reference = {b.component_descriptor(): b.as_arrow_array()
+                 for b in rr.AnyValues(**fields).as_component_batches()}
+    ours = rc.any_values(**fields)
+    assert len(ours) == len(reference) == len(fields)
+    for name, col in zip(fields, ours, strict=True):
+        array = col.as_arrow_array()  # the one row: all of the field's items
+        expected = reference[col.component_descriptor()]
+        assert col.component_descriptor().component == name
+        assert array.type.value_type == expected.type, name
+        assert array.to_pylist() == [expected.to_pylist()], name
+
+
+def test_ray_arrows_are_the_readings_drawn_from_the_centre():
+    # Each ray's arrow: its reading along its direction where it hit within the limit,
+    # else the limit; red for a hit, green for a free ray (float64 products in float32).
+    from sim.recorder import _RAY_FREE, _RAY_HIT, ray_arrows
+
+    rng = np.random.default_rng(3)
+    ranges = rng.uniform(0.0, 3.0, size=(5, 108))
+    ranges[rng.random(ranges.shape) < 0.3] = -1.0
+    ranges[0, :4] = [1.5, 0.0, 1.4999, 3.0]  # at the limit (free), at 0 (hit), under it
+    angles = rng.uniform(-np.pi, np.pi, 108)
+    dirs = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    vectors, colors = ray_arrows(ranges, dirs, 1.5, _RAY_HIT, _RAY_FREE)
+    hit = (ranges >= 0.0) & (ranges < 1.5)
+    length = np.where(hit, ranges, 1.5)
+    expected = (length[:, :, None] * dirs[None]).reshape(-1, 2).astype(np.float32)
+    assert vectors.dtype == np.float32 and np.array_equal(vectors, expected)
+    assert np.array_equal(colors, np.where(hit.ravel(), _RAY_HIT, _RAY_FREE))
+    assert colors[:4].tolist() == [_RAY_FREE, _RAY_HIT, _RAY_HIT, _RAY_FREE]
+
+
+def test_each_ticks_rays_start_at_the_robot_once_a_row(tmp_path, dynamic_scenario):
+    # The rays' origin is logged once a tick (Rerun clamps it to the tick's arrows): it
+    # must be the robot's centre at that tick, as /world/robot/velocity starts there.
+    from rerun.chunk import RrdReader
+
+    path = tmp_path / "rays.rrd"
+    record(dynamic_scenario, path, seed=0)
+    origins, starts = {}, {}
+    for chunk in RrdReader(str(path)).stream():
+        if chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        if chunk.entity_path == "/world/sensors/rays":
+            for k, o, v in zip(batch.column("tick").to_pylist(),
+                               batch.column("Arrows2D:origins").to_pylist(),
+                               batch.column("Arrows2D:vectors").to_pylist(), strict=True):
+                assert len(o) == 1 and len(v) == 12 * dynamic_scenario.rays_per_sector
+                origins[k] = o[0]
+        elif chunk.entity_path == "/world/robot/velocity":
+            for k, o in zip(batch.column("tick").to_pylist(),
+                            batch.column("Arrows2D:origins").to_pylist(), strict=True):
+                starts[k] = o[0]
+    assert len(origins) > 100 and origins == starts
 
 
 def test_belief_circles_read_back_as_the_planner_believed_them_each_tick(tmp_path,
