@@ -44,6 +44,23 @@ def _nearest_per_sector(rays: np.ndarray, limit: float) -> np.ndarray:
 
 
 @numba.njit(cache=True)
+def _read_rays(sensordata: np.ndarray, rays_per_sector: int, max_range: float,
+               limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`NavigationPhysics.ray_ranges` and :func:`nearest_per_sector` in one pass."""
+    rays = np.empty((N_SECTORS, rays_per_sector))
+    nearest = np.full(N_SECTORS, np.inf)
+    for k in range(N_SECTORS):
+        for j in range(rays_per_sector):
+            r = sensordata[k * rays_per_sector + j]
+            if max_range > 0.0 and r >= max_range:
+                r = -1.0
+            rays[k, j] = r
+            if 0.0 <= r < limit and r < nearest[k]:
+                nearest[k] = r
+    return rays, nearest
+
+
+@numba.njit(cache=True)
 def _surface_gaps(centres: np.ndarray, robot: np.ndarray, offset: np.ndarray,
                   out: np.ndarray) -> float:
     """Fill ``out`` with centre distances minus ``offset``; return the smallest (inf if none).
@@ -186,13 +203,26 @@ class NavigationPhysics(Physics):
             rays[rays >= self.max_range] = -1.0
         return rays
 
+    def rays_and_nearest(self, limit: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`ray_ranges` and, of them, the nearest hit per sector (one compiled pass).
+
+        Args:
+            limit: detection distance from the robot centre, ``r_MR + SR``.
+
+        Returns:
+            ``(readings (12, N), nearest (12,))`` as :meth:`ray_ranges` and
+            :meth:`sector_ranges` give them.
+        """
+        return _read_rays(self._raw.sensordata, self.rays_per_sector, self.max_range,
+                          float(limit))
+
     def sector_ranges(self, limit: float) -> np.ndarray:
         """(12,) nearest rangefinder hit per sector closer than ``limit``, else ``inf``.
 
         Args:
             limit: detection distance from the robot centre, ``r_MR + SR``.
         """
-        return nearest_per_sector(self.ray_ranges(), limit)
+        return self.rays_and_nearest(limit)[1]
 
     def robot_obstacle_contacts(self) -> np.ndarray:
         """Indices of the obstacles MuJoCo reports in contact with the robot now."""

@@ -511,6 +511,10 @@ class NavigationTask(control.Task):
         stream of draws (and with it the run) is the same for the same seed.
         """
         realism = self.scenario.realism
+        if self.sensing != "geometric" and realism.noise_std == 0.0 and realism.dropout == 0.0:
+            rays, ranges = physics.rays_and_nearest(self.detect_limit)
+            self._readings.append((rays, ranges, np.isfinite(ranges)))
+            return self._readings[0]
         rays = physics.ray_ranges()
         if realism.noise_std > 0.0 or realism.dropout > 0.0:
             noise = self._sensor_rng.normal(0.0, realism.noise_std, rays.shape)

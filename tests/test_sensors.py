@@ -116,3 +116,27 @@ def test_sector_border_within_half_a_ray_spacing(sensor_physics):
     vs_geo, _ = geometric(well_over)
     assert vs_geo[1] and vs_rf[1]
     assert vs_rf.tolist() == vs_geo.tolist()
+
+
+def test_the_one_pass_reading_is_the_readings_and_their_nearest_hits(sensor_physics,
+                                                                     dynamic_scenario):
+    # rays_and_nearest (what the task reads each tick) must be ray_ranges() and
+    # nearest_per_sector of it, cutoff included: hits, misses and obstacles at the edge.
+    from sim.episode import make_environment
+    from sim.physics import nearest_per_sector
+
+    _, physics = sensor_physics
+    for centre in (polar(10.0, 0.9), polar(95.0, 1.05), polar(200.0, 2.5), polar(0.0, 50.0)):
+        physics.set_obstacle_positions(np.array([centre]))
+        physics.settle()
+        rays, nearest = physics.rays_and_nearest(LIMIT)
+        assert np.array_equal(rays, physics.ray_ranges())
+        assert np.array_equal(nearest, nearest_per_sector(physics.ray_ranges(), LIMIT))
+    env, task = make_environment(dynamic_scenario)
+    env.reset()
+    for _ in range(40):
+        env.step(np.array([0.3, 0.25]))
+        rays, nearest = env.physics.rays_and_nearest(task.detect_limit)
+        expected = env.physics.ray_ranges()
+        assert np.array_equal(rays, expected) and (expected == -1.0).any()
+        assert np.array_equal(nearest, nearest_per_sector(expected, task.detect_limit))
