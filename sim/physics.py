@@ -169,19 +169,8 @@ class NavigationPhysics(Physics):
         """The robot's planar velocity (m/s)."""
         return np.array([self._qvel[self._dof_x], self._qvel[self._dof_y]])
 
-    def obstacle_positions(self, out: np.ndarray | None = None) -> np.ndarray:
-        """(M, 2) obstacle centres as the mocap bodies stand now (a copy).
-
-        Args:
-            out: an (M, 2) array to write them into (default: a new one).
-
-        Returns:
-            The centres (``out`` where given).
-        """
-        if out is not None:
-            out[:] = self._mocap_pos[self._obstacle_mocap, :2] if self._obstacle_xy is None \
-                else self._obstacle_xy
-            return out
+    def obstacle_positions(self) -> np.ndarray:
+        """(M, 2) obstacle centres as the mocap bodies stand now (a copy)."""
         if self._obstacle_xy is not None:
             return self._obstacle_xy.copy()
         return self._mocap_pos[self._obstacle_mocap, :2]

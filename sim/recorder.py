@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +43,7 @@ os.environ.setdefault("RERUN_ANALYTICS", "0")
 
 import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
-from rerun.chunk import Chunk  # noqa: E402
+from rerun.chunk import Chunk, RrdReader  # noqa: E402
 
 from psomfb.navigator import Navigator, ObstacleMap  # noqa: E402
 from psomfb.oda import gap_vector  # noqa: E402
@@ -54,6 +55,7 @@ from sim.rerun_columns import (  # noqa: E402
     any_values,
     column,
     floats,
+    named,
     offsets_of,
     rgba,
     row,
@@ -69,14 +71,20 @@ PERCEPTION_NOTE = {
     "static": "the planner is given the static obstacles; moving ones only through its rays",
     "none": "the planner is given nothing; every obstacle only through its rays",
 }
-def blueprint() -> rrb.Blueprint:
+def blueprint(kind: type[rrb.Blueprint] = rrb.Blueprint) -> rrb.Blueprint:
     """The layout the recording opens with: the map (y up), one plot per unit, sensors, events.
 
     Rerun's 2D views grow y downward; ``/world`` carries a static transform that mirrors
     y (:data:`Y_UP`), and the map view looks at it from the root, so the arena appears as
     in the paper's figures, start at the bottom left. The data keep their coordinates.
+
+    Args:
+        kind: the class of the blueprint made (:class:`SharedLayout` for the recorder's).
+
+    Returns:
+        The blueprint.
     """
-    return rrb.Blueprint(
+    return kind(
         rrb.Horizontal(
             rrb.Spatial2DView(origin="/", contents="/world/**", name="map (x right, y up)"),
             rrb.Vertical(
@@ -97,6 +105,32 @@ def blueprint() -> rrb.Blueprint:
         ),
         collapse_panels=False,
     )
+
+
+class SharedLayout(rrb.Blueprint):
+    """:func:`blueprint`'s layout, sent to every recording of a process as the same chunks.
+
+    Rerun builds a blueprint's 40-odd entries in Python for each recording it is given to
+    (about 3 ms, the largest fixed cost of a file). The layout never changes, so this
+    blueprint makes its chunks once a process (Rerun writes them to a blueprint file,
+    read back at once) and sends those to each recording's blueprint stream: the same
+    layout, with the same view ids in every file of the process, as when one
+    ``rrb.Blueprint`` is given to many recordings. It is a whole :func:`blueprint`
+    itself, so a Rerun that logs blueprints another way still gets the layout.
+    """
+
+    _chunks: list[Chunk] | None = None
+
+    def _log_to_stream(self, stream: rr.RecordingStream) -> None:
+        if SharedLayout._chunks is None:
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / "layout.rbl"
+                # Rerun's own entries, once: a plain blueprint of this one's views
+                rrb.Blueprint(self.root_container, collapse_panels=self.collapse_panels
+                              ).save(APP_ID, str(path))
+                reader = RrdReader(str(path))
+                SharedLayout._chunks = list(reader.stream(store=reader.blueprints()[0]))
+        rr.send_chunks(SharedLayout._chunks, recording=stream)
 
 
 #: Belief circles' colours: still, moving.
@@ -156,6 +190,13 @@ def ray_arrows(ranges: np.ndarray, dirs: np.ndarray, limit: float, hit_color: np
     return vectors, colors
 
 
+def _event(t: float, text: str, level: str, **fields: str | int | float) -> Chunk:
+    """One ``/events`` row at ``sim_time`` t: its text line and its named values."""
+    return Chunk.from_columns("/events", [rr.TimeColumn("sim_time", duration=[t])], [
+        row("TextLog:text", strings([text])), row("TextLog:level", strings([level])),
+        *any_values(**fields)])
+
+
 def _static(entity: str, components: dict[str, pa.Array]) -> Chunk:
     """A static chunk of one row from ``{"Archetype:field": values}``."""
     return Chunk.from_columns(entity, [], [row(c, v) for c, v in components.items()])
@@ -206,6 +247,17 @@ def _style_chunks() -> list[Chunk]:
 
 #: Made once: Rerun sends a chunk to any number of recordings.
 STYLE_CHUNKS = _style_chunks()
+
+
+def _layout() -> SharedLayout:
+    """The recorder's blueprint, made at the first recording of the process."""
+    global _LAYOUT
+    if _LAYOUT is None:
+        _LAYOUT = blueprint(SharedLayout)
+    return _LAYOUT
+
+
+_LAYOUT: SharedLayout | None = None
 
 
 class _Rows:
@@ -315,7 +367,7 @@ class RerunRecorder:
         s = episode.scenario
         self.rec = rr.RecordingStream(APP_ID, recording_id=f"{s.name}-{episode.planner}-"
                                                            f"{episode.seed}")
-        self.rec.save(str(self.partial), default_blueprint=blueprint())
+        self.rec.save(str(self.partial), default_blueprint=_layout())
         self._events_done = 0
         self._near_done = 0
         self._last_mode: str | None = None
@@ -395,7 +447,8 @@ class RerunRecorder:
         rows.velocity[i] = observation["velocity"]
         rows.command[i] = command
         if self._obstacles:
-            episode.physics.obstacle_positions(out=rows.obstacles[i])
+            xy = episode.physics.obstacle_xy_view()  # MjData's own rows, copied once here
+            rows.obstacles[i] = xy if xy is not None else episode.physics.obstacle_positions()
         rows.vs[i] = observation["sector_occupied"]
         with_rays = k % self.decimate == 0
         if with_rays:
@@ -409,7 +462,10 @@ class RerunRecorder:
         if sensed is not None:  # what the planner believed beyond its prior map
             rows.beliefs.append(sensed)
         rows.commit(with_rays)
-        self._log_events(episode)
+        log = episode.task.log
+        if (len(log.contact_onsets) != self._events_done
+                or len(log.near_misses) != self._near_done):
+            self._log_events(episode)
         if rows.n >= self.flush_ticks:
             self.flush()
 
@@ -464,8 +520,9 @@ class RerunRecorder:
             index = [rr.TimeColumn("sim_time", duration=times)]
             chunks.append(Chunk.from_columns("/world/robot", index, [
                 column("Points2D:positions", vec2(pos))]))
-            chunks.append(Chunk.from_columns("/robot/state", index, rr.AnyValues.columns(
-                t=pa.array(times), x=pa.array(pos[:, 0]), y=pa.array(pos[:, 1]))))
+            chunks.append(Chunk.from_columns("/robot/state", index, [
+                named("t", pa.array(times)), named("x", pa.array(pos[:, 0])),
+                named("y", pa.array(pos[:, 1]))]))
             clear = np.array(log.clearances[start:end])
             if np.isfinite(clear).all():
                 chunks.append(Chunk.from_columns("/plots/clearance", index, [
@@ -565,18 +622,15 @@ class RerunRecorder:
         if (len(log.contact_onsets) == self._events_done
                 and len(log.near_misses) == self._near_done):
             return
-        for t, i in log.contact_onsets[self._events_done:]:
-            rec.set_time("sim_time", duration=t)
-            rec.log("/events", rr.TextLog(f"collision with obs{i} at t = {t:.3f} s",
-                                          level=rr.TextLogLevel.ERROR),
-                    rr.AnyValues(kind="collision", time=t, obstacle=i, clearance=0.0))
+        chunks = [_event(t, f"collision with obs{i} at t = {t:.3f} s", "ERROR",
+                         kind="collision", time=t, obstacle=i, clearance=0.0)
+                  for t, i in log.contact_onsets[self._events_done:]]
         self._events_done = len(log.contact_onsets)
-        for t, i, c in log.near_misses[self._near_done:]:
-            rec.set_time("sim_time", duration=t)
-            rec.log("/events", rr.TextLog(f"near miss: {c * 1000:.1f} mm from obs{i} at "
-                                          f"t = {t:.3f} s", level=rr.TextLogLevel.WARN),
-                    rr.AnyValues(kind="near_miss", time=t, obstacle=i, clearance=c))
+        chunks += [_event(t, f"near miss: {c * 1000:.1f} mm from obs{i} at t = {t:.3f} s",
+                          "WARN", kind="near_miss", time=t, obstacle=i, clearance=c)
+                   for t, i, c in log.near_misses[self._near_done:]]
         self._near_done = len(log.near_misses)
+        rr.send_chunks(chunks, recording=rec)  # at once: a viewer sees them as they happen
 
     # ------------------------------------------------------------------ end
 
@@ -607,8 +661,9 @@ class RerunRecorder:
             summary=json.dumps(figures), outcome=summary["outcome"])))
         text = "\n".join(f"- **{k}**: {v}" for k, v in figures.items()
                          if k not in ("planned_path", "collision_events", "near_misses"))
-        chunks.append(static_chunk("/meta/report", rr.TextDocument(
-            f"# {summary['scenario']}\n\n{text}", media_type=rr.MediaType.MARKDOWN)))
+        chunks.append(_static("/meta/report", {
+            "TextDocument:text": strings([f"# {summary['scenario']}\n\n{text}"]),
+            "TextDocument:media_type": strings([str(rr.MediaType.MARKDOWN)])}))
         rr.send_chunks(chunks, recording=rec)
         try:
             rec.flush()

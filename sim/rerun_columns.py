@@ -38,7 +38,8 @@ def _descriptors() -> dict[str, rr.ComponentDescriptor]:
                *rr.Scalars.columns(scalars=[0.0]),
                *rr.LineStrips2D.columns(strips=[one], colors=rgba, radii=[1.0],
                                         draw_order=[1.0]),
-               *rr.TextLog.columns(text=["x"], level=["DEBUG"])]
+               *rr.TextLog.columns(text=["x"], level=["DEBUG"]),
+               *rr.TextDocument.columns(text=["x"], media_type=["text/markdown"])]
     return {c.component_descriptor().component: c.component_descriptor() for c in columns}
 
 
@@ -173,6 +174,20 @@ def any_values(**fields: str | int | float | list) -> list[rr.ComponentColumn]:
         out.append(rr.ComponentColumn(rr.ComponentDescriptor(name), _Batch(array),
                                       offsets=np.array([0, len(array)], dtype=np.int32)))
     return out
+
+
+def named(name: str, values: pa.Array) -> rr.ComponentColumn:
+    """A named value over many rows, one a row, as ``rr.AnyValues.columns`` makes it.
+
+    Args:
+        name: the value's name (``"t"``).
+        values: one item a row.
+
+    Returns:
+        The column.
+    """
+    return rr.ComponentColumn(rr.ComponentDescriptor(name), _Batch(values),
+                              offsets=np.arange(len(values) + 1, dtype=np.int32))
 
 
 def row(component: str, values: pa.Array) -> rr.ComponentColumn:

@@ -167,6 +167,36 @@ def test_every_recording_of_a_process_has_the_shared_styles(tmp_path, dynamic_sc
         assert entity in a and a[entity] == b[entity], entity
 
 
+def test_every_recording_opens_with_the_layout_rerun_makes_of_the_blueprint(
+        tmp_path, dynamic_scenario):
+    # The recorder sends its layout as chunks made once a process (SharedLayout): each
+    # recording's blueprint store must hold what Rerun itself writes for that layout.
+    import rerun.blueprint as rrb
+    from rerun.chunk import RrdReader
+
+    from sim import recorder
+
+    def layout_of(path):
+        reader = RrdReader(str(path))
+        out = {}
+        for chunk in reader.stream(store=reader.blueprints()[0]):
+            batch = chunk.to_record_batch()
+            for name in batch.schema.names:
+                if "RowId" not in name and name != "log_time":
+                    out[chunk.entity_path, name] = batch.column(name).to_pylist()
+        return out
+
+    first, second = tmp_path / "first.rrd", tmp_path / "second.rrd"
+    record(dynamic_scenario, first, seed=0)
+    record(dynamic_scenario, second, seed=1)
+    shared = recorder._layout()
+    rrb.Blueprint(shared.root_container, collapse_panels=shared.collapse_panels).save(
+        recorder.APP_ID, str(tmp_path / "plain.rbl"))
+    expected = layout_of(tmp_path / "plain.rbl")
+    assert len({entity for entity, _ in expected}) > 10  # the views, the containers, ...
+    assert layout_of(first) == expected and layout_of(second) == expected
+
+
 def test_plot_run_draws_a_recording_and_rejects_bad_paths(tmp_path, dynamic_scenario):
     rrd = tmp_path / "r.rrd"
     summary = record(dynamic_scenario, rrd, seed=0)
@@ -266,6 +296,11 @@ def test_the_recorders_columns_are_the_arrays_rerun_itself_makes():
           "LineStrips2D:draw_order": rc.row("LineStrips2D:draw_order",
                                             rc.floats([25.0], np.float32))}),
     ]
+    pairs.append((theirs(rr.TextDocument.columns(text=["# a\n\n- b"],
+                                                 media_type=["text/markdown"])),
+                  {"TextDocument:text": rc.row("TextDocument:text", rc.strings(["# a\n\n- b"])),
+                   "TextDocument:media_type": rc.row("TextDocument:media_type",
+                                                     rc.strings(["text/markdown"]))}))
     for reference, ours in pairs:
         assert set(reference) == set(ours)
         for name, col in ours.items():
@@ -273,6 +308,11 @@ def test_the_recorders_columns_are_the_arrays_rerun_itself_makes():
             array = col.as_arrow_array()
             assert array.type == reference[name].type, name
             assert array.equals(reference[name]), name
+    # named values over many rows (/robot/state's t, x, y)
+    reference = theirs(rr.AnyValues.columns(t=scalars))
+    ours = rc.named("t", rc.floats(scalars))
+    assert ours.component_descriptor() == rr.ComponentDescriptor("t")
+    assert ours.as_arrow_array().equals(reference["t"])
 
 
 def test_named_values_are_the_batches_rerun_any_values_makes():
