@@ -12,7 +12,8 @@ Measures, in one process on models/scenarios/paper_dynamic.toml:
 - the planning time of a whole episode on the paper's static scene.
 
 Every timing is the best of ``--reps`` rounds; each round times bare ``mj_step``, every
-planner on every seed, and every seed recorded and plain back to back. On a shared
+planner on every seed, and every seed recorded and plain back to back (``--pairs``
+times: the recording's cost is the difference of two noisy times). On a shared
 machine another tenant can slow a run by half for a minute, never speed one up: the
 fastest round of each episode is the code's own cost, and a slow spell falls on all of
 them alike. Ratios are of these bests, measured in the same run.
@@ -93,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--reps", type=int, default=4,
                         help="rounds of every timed episode; each one's fastest counts")
+    parser.add_argument("--pairs", type=int, default=3,
+                        help="recorded and plain pairs of every seed in each round: the "
+                             "recording's cost is a difference of two noisy times")
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_loop.json")
     args = parser.parse_args(argv)
     scenario = load_scenario(ROOT / "models" / "scenarios" / "paper_dynamic.toml")
@@ -121,10 +125,13 @@ def main(argv: list[str] | None = None) -> int:
         for planner in PLANNERS:
             for seed in range(args.seeds):
                 runs[planner, seed].append(loop(scenario, planner, seed, False))
-        for seed in range(args.seeds):
-            for recording in ((False, True) if (k + seed) % 2 == 0 else (True, False)):
-                label = "pso-mfb + recording" if recording else "pso-mfb (beside recording)"
-                runs[label, seed].append(loop(scenario, "pso-mfb", seed, recording))
+        for j in range(args.pairs):
+            for seed in range(args.seeds):
+                first = (k + j + seed) % 2 == 0
+                for recording in ((False, True) if first else (True, False)):
+                    label = ("pso-mfb + recording" if recording
+                             else "pso-mfb (beside recording)")
+                    runs[label, seed].append(loop(scenario, "pso-mfb", seed, recording))
     fastest = {key: min(r, key=lambda x: x["us_per_step"]) for key, r in runs.items()}
     runs_of = {lab: [fastest[lab, s] for s in range(args.seeds)] for lab in labels[:-1]}
     ratios = [fastest["pso-mfb + recording", s]["us_per_step"]
@@ -157,8 +164,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['real_time_factor']:6.1f} {r['plan_ms_median']:12.2f} "
               f"{r['plan_ms_p99']:12.2f} {r['planner_share']:8.0%}")
     print(f"recording overhead on pso-mfb: {float(np.median(ratios)):.0%} (median over "
-          f"{len(ratios)} seeds, {min(ratios):.0%} to {max(ratios):.0%}; best of {args.reps} "
-          "rounds each, recorded and not, back to back)")
+          f"{len(ratios)} seeds, {min(ratios):.0%} to {max(ratios):.0%}; best of "
+          f"{args.reps * args.pairs} pairs each, recorded and not, back to back)")
     print("paper static scene, planning per episode: " + ", ".join(
         f"{p} {t * 1e3:.1f} ms" for p, t in static_planning.items()))
     args.out.parent.mkdir(exist_ok=True)

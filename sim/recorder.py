@@ -9,7 +9,8 @@ Entity paths (timelines ``sim_time`` and ``tick``):
   ``/world/robot/velocity`` and ``/world/robot/command`` arrows per tick;
   ``/world/trajectory``: the whole executed path, written at the end.
 - ``/world/sensors/rays``: the twelve sectors' rays as arrows from the robot's centre
-  (green: free to the range limit, red: hit within range).
+  (green: free to the range limit, red: hit within range); one origin a tick, which
+  Rerun repeats for every arrow of the row.
 - ``/world/planner/waypoint``, ``/world/planner/path`` (the waypoints chosen so far),
   ``/world/planner/candidates`` (the swarm's feasible candidates when it planned),
   ``/world/oda/gap`` (the gap Algorithm 2 chose).
