@@ -95,8 +95,6 @@ class NavigationPhysics(Physics):
     substep_batch: Callable[[NavigationPhysics, int], tuple[int, bool]] | None = None
     #: Set by ``substep_after`` to stop the current ``step`` early (goal or collision).
     halt: bool = False
-    #: MuJoCo's warning counters (as bytes) when the current or last ``step`` began.
-    _warned: bytes = b""
 
     def _cache_ids(self) -> None:
         model = self.model
@@ -125,6 +123,7 @@ class NavigationPhysics(Physics):
         self._raw = raw
         self._addresses = (np.uint64(model.ptr._address), np.uint64(raw._address))
         self._model_ptr = model.ptr
+        self._warned = self._warnings.tobytes()
         self._mocap_pos = raw.mocap_pos
         self._robot_xpos = raw.xpos[self._robot_body]
         self._qvel = raw.qvel
