@@ -305,8 +305,9 @@ class NavigationPhysics(Physics):
         opt = model.opt
         flags = opt.disableflags
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-        # dm_control's check_invalid_state, without its context manager: MuJoCo's warning
-        # counters only grow, so their bytes differ exactly when a warning was raised.
+        # dm_control's check_invalid_state, without its context manager: within a step
+        # MuJoCo's warning counters only grow, so their bytes stay the same unless a
+        # warning was raised (check_warnings then names it).
         self._warned = self._warnings.tobytes()
         try:
             # Rangefinders are read once per control period: cast the rays on the
@@ -347,6 +348,8 @@ class NavigationPhysics(Physics):
         if counts.tobytes() == self._warned:
             return
         new = counts > np.frombuffer(self._warned, dtype=counts.dtype)
+        if not np.count_nonzero(new):  # changed, none grew: a reset cleared them
+            return
         names = ", ".join(np.compress(new, list(mujoco.mjtWarning.__members__)))
         message = f"Physics state is invalid. Warning(s) raised: {names}"
         if getattr(self, "_warnings_cause_exception", True):
