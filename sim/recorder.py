@@ -30,6 +30,7 @@ Entity paths (timelines ``sim_time`` and ``tick``):
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import tempfile
@@ -250,15 +251,10 @@ def _style_chunks() -> list[Chunk]:
 STYLE_CHUNKS = _style_chunks()
 
 
+@functools.cache
 def _layout() -> SharedLayout:
     """The recorder's blueprint, made at the first recording of the process."""
-    global _LAYOUT
-    if _LAYOUT is None:
-        _LAYOUT = blueprint(SharedLayout)
-    return _LAYOUT
-
-
-_LAYOUT: SharedLayout | None = None
+    return blueprint(SharedLayout)
 
 
 class _Rows:
@@ -463,10 +459,7 @@ class RerunRecorder:
         if sensed is not None:  # what the planner believed beyond its prior map
             rows.beliefs.append(sensed)
         rows.commit(with_rays)
-        log = episode.task.log
-        if (len(log.contact_onsets) != self._events_done
-                or len(log.near_misses) != self._near_done):
-            self._log_events(episode)
+        self._log_events(episode)
         if rows.n >= self.flush_ticks:
             self.flush()
 
