@@ -9,6 +9,11 @@ points on a circle that no other circle covers. Built once, the graph answers th
 shortest path and the shortest paths that keep off chosen circles (other homotopy
 classes, :meth:`TangentGraph.routes`). This is the oracle of the benchmarks: for the
 paper's static scene (circles inflated by r_MR = 0.5) it gives 14.5249 m.
+
+The graph is built and searched by numba kernels (:func:`_build`, :func:`_dijkstra`):
+the global planner builds up to ten graphs a control tick. Their arithmetic is the
+closed form of each tangent, point by point; ``tests/test_global.py`` holds them to a
+NumPy construction of the same graph.
 """
 
 from __future__ import annotations
@@ -17,14 +22,14 @@ import heapq
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-
-from psomfb.geometry import point_segment_distance
 
 #: Arcs are drawn as chords of at most this angle (rad) in :attr:`ShortestPath.points`.
 ARC_STEP = math.radians(2.0)
 #: Samples along each arc tested against the other circles.
 ARC_SAMPLES = 15
+TWO_PI = 2.0 * math.pi
 
 
 @dataclass
@@ -45,24 +50,280 @@ class ShortestPath:
     circles: tuple[int, ...] = ()
 
 
-def _inside_others(p: np.ndarray, own: np.ndarray, centers: np.ndarray, radii: np.ndarray,
-                   tol: float) -> np.ndarray:
-    """(N,) True where point p[n] lies inside a circle other than ``own[n]``."""
-    if len(radii) == 0:
-        return np.zeros(len(p), dtype=bool)
-    d = np.linalg.norm(p[:, None, :] - centers[None], axis=-1) - radii[None]
-    rows = np.flatnonzero(own >= 0)
-    d[rows, own[rows]] = np.inf
-    return np.any(d < -tol, axis=1)
+@numba.njit(cache=True)
+def _inside_other(x: float, y: float, own: int, centers: np.ndarray, radii: np.ndarray,
+                  tol: float) -> bool:
+    """Whether (x, y) lies deeper than ``tol`` inside a circle other than ``own``."""
+    for m in range(len(radii)):
+        if m == own:
+            continue
+        dx, dy = x - centers[m, 0], y - centers[m, 1]
+        if math.sqrt(dx * dx + dy * dy) - radii[m] < -tol:
+            return True
+    return False
 
 
-def _clear(a: np.ndarray, b: np.ndarray, centers: np.ndarray, radii: np.ndarray,
-           tol: float) -> np.ndarray:
-    """(E,) True where segment a[e]-b[e] enters no circle."""
-    if len(radii) == 0 or len(a) == 0:
-        return np.ones(len(a), dtype=bool)
-    d = point_segment_distance(centers[None], a[:, None], b[:, None])  # (E, M)
-    return np.all(d >= radii[None] - tol, axis=1)
+@numba.njit(cache=True)
+def _segment_clear(ax: float, ay: float, bx: float, by: float, centers: np.ndarray,
+                   radii: np.ndarray, tol: float) -> bool:
+    """Whether the segment a-b keeps at least ``radii - tol`` from every centre."""
+    ux, uy = bx - ax, by - ay
+    uu = ux * ux + uy * uy
+    for m in range(len(radii)):
+        px, py = centers[m, 0], centers[m, 1]
+        s = ((px - ax) * ux + (py - ay) * uy) / uu if uu > 0 else 0.0
+        s = min(max(s, 0.0), 1.0)
+        dx, dy = px - (ax + s * ux), py - (ay + s * uy)
+        if not math.sqrt(dx * dx + dy * dy) >= radii[m] - tol:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _acos_ratio(num: float, den: float) -> float:
+    """``arccos(clip(num / max(den, 1e-300), -1, 1))``."""
+    return math.acos(min(max(num / max(den, 1e-300), -1.0), 1.0))
+
+
+@numba.njit(cache=True)
+def _build(ends: np.ndarray, c: np.ndarray, r: np.ndarray, tol: float):
+    """The graph's nodes and its adjacency (compressed rows).
+
+    Nodes: 0 the start, 1 the goal, then the tangent points from the start and the goal
+    to each circle they are outside of (the left tangents, then the right), then the
+    four bitangents of every pair (outer left, outer right, inner left, inner right),
+    each block the first circle's points, then the second's. Edges, in this order: the
+    tangent segments that enter no circle, the direct segment from start to goal, then
+    the arcs between consecutive tangent points of each circle that no other circle
+    covers. Each edge is two entries, one per direction, in the order the edges come.
+
+    Returns:
+        ``(coords, circle_of, angle_of, valid, blocked_ends, indptr, to, weight,
+        arc_circle, arc_from, arc_span)``: per node its point, circle (-1: start or
+        goal), angle on the circle and whether no other circle covers it; whether start
+        and goal lie inside a circle; per node ``indptr[u]:indptr[u + 1]`` its entries,
+        each with the node reached, the length, and for an arc its circle (-1 for a
+        segment), starting angle and signed span.
+    """
+    m = len(r)
+    n_max = 2 + 4 * m + 4 * m * (m - 1)
+    circle_of = np.full(n_max, -1, dtype=np.int64)
+    angle_of = np.zeros(n_max)
+    seg_u = np.empty(n_max, dtype=np.int64)
+    seg_v = np.empty(n_max, dtype=np.int64)
+    n, n_seg = 2, 0
+    for sign in (1.0, -1.0):  # tangents from start and goal
+        for e in range(2):
+            for i in range(m):
+                rx, ry = ends[e, 0] - c[i, 0], ends[e, 1] - c[i, 1]
+                d = math.sqrt(rx * rx + ry * ry)
+                if d > r[i]:
+                    circle_of[n] = i
+                    angle_of[n] = math.atan2(ry, rx) + sign * _acos_ratio(r[i], d)
+                    seg_u[n_seg], seg_v[n_seg] = e, n
+                    n += 1
+                    n_seg += 1
+    n_pair = m * (m - 1) // 2
+    pi_, pj = np.empty(n_pair, dtype=np.int64), np.empty(n_pair, dtype=np.int64)
+    k = 0
+    for i in range(m):
+        for j in range(i + 1, m):
+            pi_[k], pj[k] = i, j
+            k += 1
+    for kind in range(4):  # bitangents of every pair
+        first = n
+        count = 0
+        for k in range(n_pair):
+            i, j = pi_[k], pj[k]
+            dx, dy = c[j, 0] - c[i, 0], c[j, 1] - c[i, 1]
+            dd = math.sqrt(dx * dx + dy * dy)
+            if (dd > abs(r[i] - r[j])) if kind < 2 else (dd > r[i] + r[j]):
+                count += 1
+        at = 0
+        for k in range(n_pair):
+            i, j = pi_[k], pj[k]
+            dx, dy = c[j, 0] - c[i, 0], c[j, 1] - c[i, 1]
+            dd = math.sqrt(dx * dx + dy * dy)
+            bb = math.atan2(dy, dx)
+            if kind < 2:
+                if not dd > abs(r[i] - r[j]):
+                    continue
+                phi = _acos_ratio(r[i] - r[j], dd)
+                a1 = bb + phi if kind == 0 else bb - phi
+                a2 = a1
+            else:
+                if not dd > r[i] + r[j]:
+                    continue
+                phi = _acos_ratio(r[i] + r[j], dd)
+                a1 = bb + phi if kind == 2 else bb - phi
+                a2 = a1 + math.pi
+            circle_of[first + at], angle_of[first + at] = i, a1
+            circle_of[first + count + at], angle_of[first + count + at] = j, a2
+            seg_u[n_seg], seg_v[n_seg] = first + at, first + count + at
+            n_seg += 1
+            at += 1
+        n = first + 2 * count
+    seg_u[n_seg], seg_v[n_seg] = 0, 1
+    n_seg += 1
+    circle_of, angle_of = circle_of[:n].copy(), angle_of[:n].copy()
+    coords = np.empty((n, 2))
+    coords[:2] = ends
+    for u in range(2, n):
+        i = circle_of[u]
+        coords[u, 0] = c[i, 0] + r[i] * math.cos(angle_of[u])
+        coords[u, 1] = c[i, 1] + r[i] * math.sin(angle_of[u])
+    valid = np.ones(n, dtype=np.bool_)
+    for u in range(2, n):
+        valid[u] = not _inside_other(coords[u, 0], coords[u, 1], circle_of[u], c, r, tol)
+    blocked = np.zeros(2, dtype=np.bool_)
+    for e in range(2):
+        blocked[e] = _inside_other(ends[e, 0], ends[e, 1], -1, c, r, tol)
+    # undirected edges: the clear segments, then the free arcs
+    e_max = n_seg + 2 * n
+    eu, ev = np.empty(e_max, dtype=np.int64), np.empty(e_max, dtype=np.int64)
+    ew, e_circle = np.empty(e_max), np.full(e_max, -1, dtype=np.int64)
+    e_from, e_to_angle, e_span = np.zeros(e_max), np.zeros(e_max), np.zeros(e_max)
+    n_edge = 0
+    for s in range(n_seg):
+        a, b = seg_u[s], seg_v[s]
+        if not (valid[a] and valid[b]):
+            continue
+        if not _segment_clear(coords[a, 0], coords[a, 1], coords[b, 0], coords[b, 1],
+                              c, r, tol):
+            continue
+        dx, dy = coords[a, 0] - coords[b, 0], coords[a, 1] - coords[b, 1]
+        eu[n_edge], ev[n_edge], ew[n_edge] = a, b, math.sqrt(dx * dx + dy * dy)
+        n_edge += 1
+    # arcs: each circle's valid tangent points in angular order (ties by index)
+    on = np.empty(n, dtype=np.int64)
+    ang = np.empty(n)
+    for i in range(m):
+        g = 0
+        for u in range(2, n):
+            if circle_of[u] == i and valid[u]:
+                a = angle_of[u] % TWO_PI
+                p = g
+                while p > 0 and ang[p - 1] > a:  # stable insertion
+                    on[p], ang[p] = on[p - 1], ang[p - 1]
+                    p -= 1
+                on[p], ang[p] = u, a
+                g += 1
+        if g < 2:
+            continue
+        for p in range(g):
+            q = p + 1 if p + 1 < g else 0
+            span = (ang[q] - ang[p]) % TWO_PI
+            free = True
+            for s in range(1, ARC_SAMPLES + 1):
+                th = ang[p] + span * (s / (ARC_SAMPLES + 1))
+                if _inside_other(c[i, 0] + r[i] * math.cos(th), c[i, 1] + r[i] * math.sin(th),
+                                 i, c, r, tol):
+                    free = False
+                    break
+            if free:
+                eu[n_edge], ev[n_edge], ew[n_edge] = on[p], on[q], r[i] * span
+                e_circle[n_edge], e_from[n_edge], e_to_angle[n_edge] = i, ang[p], ang[q]
+                e_span[n_edge] = span
+                n_edge += 1
+    # compressed rows: each edge's two directions, in edge order
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    for e in range(n_edge):
+        indptr[eu[e] + 1] += 1
+        indptr[ev[e] + 1] += 1
+    for u in range(n):
+        indptr[u + 1] += indptr[u]
+    fill = indptr[:-1].copy()
+    to = np.empty(2 * n_edge, dtype=np.int64)
+    weight = np.empty(2 * n_edge)
+    arc_circle = np.empty(2 * n_edge, dtype=np.int64)
+    arc_from, arc_span = np.empty(2 * n_edge), np.empty(2 * n_edge)
+    for e in range(n_edge):
+        for a, b, a0, span in ((eu[e], ev[e], e_from[e], e_span[e]),
+                               (ev[e], eu[e], e_to_angle[e], -e_span[e])):
+            k = fill[a]
+            fill[a] += 1
+            to[k], weight[k], arc_circle[k] = b, ew[e], e_circle[e]
+            arc_from[k], arc_span[k] = a0, span
+    return (coords, circle_of, angle_of, valid, blocked, indptr, to, weight, arc_circle,
+            arc_from, arc_span)
+
+
+@numba.njit(cache=True)
+def _dijkstra(indptr: np.ndarray, to: np.ndarray, weight: np.ndarray,
+              circle_of: np.ndarray, avoid: np.ndarray):
+    """Dijkstra from node 0 to node 1, never entering a node of an avoided circle.
+
+    Returns:
+        ``(length, entries)``: the path's length (inf: none) and the adjacency entries
+        it takes, from the start.
+    """
+    n = len(indptr) - 1
+    dist = np.full(n, np.inf)
+    prev = np.full(n, -1, dtype=np.int64)  # the node and the entry that reached each node
+    via = np.full(n, -1, dtype=np.int64)
+    dist[0] = 0.0
+    heap = [(0.0, 0)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if u == 1:
+            break
+        if d > dist[u]:
+            continue
+        for k in range(indptr[u], indptr[u + 1]):
+            v = to[k]
+            if circle_of[v] >= 0 and avoid[circle_of[v]]:
+                continue
+            nd = d + weight[k]
+            if nd < dist[v] - 1e-12:
+                dist[v] = nd
+                prev[v], via[v] = u, k
+                heapq.heappush(heap, (nd, v))
+    if not np.isfinite(dist[1]):
+        return np.inf, np.zeros(0, dtype=np.int64)
+    count, u = 0, 1
+    while u != 0:
+        count += 1
+        u = prev[u]
+    entries = np.empty(count, dtype=np.int64)
+    u = 1
+    for p in range(count - 1, -1, -1):
+        entries[p] = via[u]
+        u = prev[u]
+    return dist[1], entries
+
+
+@numba.njit(cache=True)
+def _points(entries: np.ndarray, to: np.ndarray, arc_circle: np.ndarray,
+            arc_from: np.ndarray, arc_span: np.ndarray, coords: np.ndarray,
+            centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(K, 2) polyline of a path: its nodes, and its arcs as chords.
+
+    Each arc is drawn as chords of at most ``ARC_STEP``, at the angles ``np.linspace``
+    gives between the arc's ends.
+    """
+    steps = np.empty(len(entries), dtype=np.int64)
+    total = 1
+    for p in range(len(entries)):
+        k = entries[p]
+        steps[p] = max(2, math.ceil(abs(arc_span[k]) / ARC_STEP) + 1) if arc_circle[k] >= 0 else 2
+        total += steps[p] - 1
+    out = np.empty((total, 2))
+    out[0] = coords[0]
+    at = 1
+    for p in range(len(entries)):
+        k = entries[p]
+        i = arc_circle[k]
+        if i >= 0:  # a chord between two points of one circle is never clear
+            a0 = arc_from[k]
+            step = ((a0 + arc_span[k]) - a0) / (steps[p] - 1)
+            for q in range(1, steps[p] - 1):
+                th = q * step + a0
+                out[at, 0] = centers[i, 0] + radii[i] * math.cos(th)
+                out[at, 1] = centers[i, 1] + radii[i] * math.sin(th)
+                at += 1
+        out[at] = coords[to[k]]
+        at += 1
+    return out
 
 
 class TangentGraph:
@@ -81,106 +342,13 @@ class TangentGraph:
         """
         self.start = np.asarray(start, dtype=float)
         self.goal = np.asarray(goal, dtype=float)
-        self.centers = c = np.asarray(centers, dtype=float).reshape(-1, 2)
-        self.radii = r = np.asarray(radii, dtype=float).reshape(-1)
+        self.centers = np.ascontiguousarray(centers, dtype=float).reshape(-1, 2)
+        self.radii = np.ascontiguousarray(radii, dtype=float).reshape(-1)
         self.tol = tol
-        m = len(r)
-        ends = np.stack([self.start, self.goal])
-        self.blocked_ends = _inside_others(ends, np.array([-1, -1]), c, r, tol)
-        circle = [np.array([-1, -1])]
-        angle = [np.zeros(2)]
-        seg_u: list[np.ndarray] = []  # candidate straight edges, as node indices
-        seg_v: list[np.ndarray] = []
-        n = 2
-        # Tangents from start and goal to every circle they are outside of.
-        if m:
-            rel = ends[:, None, :] - c[None]  # (2, M, 2)
-            d = np.linalg.norm(rel, axis=-1)
-            out = d > r[None]
-            base = np.arctan2(rel[..., 1], rel[..., 0])
-            off = np.arccos(np.clip(r[None] / np.maximum(d, 1e-300), -1.0, 1.0))
-            e_idx, i_idx = np.nonzero(out)
-            for sign in (1.0, -1.0):
-                a = base[e_idx, i_idx] + sign * off[e_idx, i_idx]
-                circle.append(i_idx)
-                angle.append(a)
-                seg_u.append(e_idx)
-                seg_v.append(n + np.arange(len(a)))
-                n += len(a)
-            # Bitangents of every pair.
-            i, j = np.triu_indices(m, 1)
-            dc = c[j] - c[i]
-            dd = np.linalg.norm(dc, axis=1)
-            bb = np.arctan2(dc[:, 1], dc[:, 0])
-            ext = dd > np.abs(r[i] - r[j])
-            phi_e = np.arccos(np.clip((r[i] - r[j]) / np.maximum(dd, 1e-300), -1.0, 1.0))
-            inn = dd > r[i] + r[j]
-            phi_i = np.arccos(np.clip((r[i] + r[j]) / np.maximum(dd, 1e-300), -1.0, 1.0))
-            for ok, a1, a2 in ((ext, bb + phi_e, bb + phi_e), (ext, bb - phi_e, bb - phi_e),
-                               (inn, bb + phi_i, bb + phi_i + math.pi),
-                               (inn, bb - phi_i, bb - phi_i + math.pi)):
-                k = np.flatnonzero(ok)
-                circle += [i[k], j[k]]
-                angle += [a1[k], a2[k]]
-                seg_u.append(n + np.arange(len(k)))
-                seg_v.append(n + len(k) + np.arange(len(k)))
-                n += 2 * len(k)
-        self.circle_of = np.concatenate(circle).astype(int)
-        self.angle_of = np.concatenate(angle)
-        cc = c[np.maximum(self.circle_of, 0)] if m else np.zeros((n, 2))
-        unit = np.stack([np.cos(self.angle_of), np.sin(self.angle_of)], axis=1)
-        coords = cc + (r[np.maximum(self.circle_of, 0)] if m else np.zeros(n))[:, None] * unit
-        coords[:2] = ends
-        self.coords = coords
-        self.valid = ~_inside_others(coords, self.circle_of, c, r, tol)
-        self.valid[:2] = True
-        self.adj: list[list[tuple[int, float]]] = [[] for _ in range(n)]
-        self.arcs: dict[tuple[int, int], tuple[int, float, float]] = {}
-        u = np.concatenate(seg_u + [np.array([0])]).astype(int)
-        v = np.concatenate(seg_v + [np.array([1])]).astype(int)
-        keep = self.valid[u] & self.valid[v]
-        u, v = u[keep], v[keep]
-        ok = _clear(coords[u], coords[v], c, r, tol)
-        w = np.linalg.norm(coords[u] - coords[v], axis=1)
-        for a, b, length in zip(u[ok].tolist(), v[ok].tolist(), w[ok].tolist(), strict=True):
-            self.adj[a].append((b, length))
-            self.adj[b].append((a, length))
-        self._add_arcs()
-
-    def _add_arcs(self) -> None:
-        """Edges along each circle between consecutive tangent points."""
-        nodes = np.flatnonzero(self.valid & (self.circle_of >= 0))
-        if len(nodes) == 0:
-            return
-        two_pi = 2.0 * math.pi
-        ang = self.angle_of[nodes] % two_pi
-        order = np.lexsort((ang, self.circle_of[nodes]))
-        nodes, ang = nodes[order], ang[order]
-        circ = self.circle_of[nodes]
-        # successor on the same circle (wrapping around)
-        first = np.r_[True, circ[1:] != circ[:-1]]
-        group_start = np.maximum.accumulate(np.where(first, np.arange(len(nodes)), 0))
-        last = np.r_[circ[1:] != circ[:-1], True]
-        nxt = np.where(last, group_start, np.arange(len(nodes)) + 1)
-        pair = nxt != np.arange(len(nodes))
-        a_idx = np.flatnonzero(pair)
-        b_idx = nxt[a_idx]
-        span = (ang[b_idx] - ang[a_idx]) % two_pi
-        ci = circ[a_idx]
-        frac = np.linspace(0.0, 1.0, ARC_SAMPLES + 2)[1:-1]
-        th = ang[a_idx, None] + span[:, None] * frac[None]  # (A, S)
-        pts = self.centers[ci][:, None, :] + self.radii[ci][:, None, None] * np.stack(
-            [np.cos(th), np.sin(th)], axis=-1)
-        covered = _inside_others(pts.reshape(-1, 2), np.repeat(ci, ARC_SAMPLES),
-                                 self.centers, self.radii, self.tol).reshape(len(ci), -1)
-        free = ~covered.any(axis=1)
-        for k in np.flatnonzero(free).tolist():
-            uu, vv = int(nodes[a_idx[k]]), int(nodes[b_idx[k]])
-            length = float(self.radii[ci[k]] * span[k])
-            self.adj[uu].append((vv, length))
-            self.adj[vv].append((uu, length))
-            self.arcs[(uu, vv)] = (int(ci[k]), float(ang[a_idx[k]]), float(span[k]))
-            self.arcs[(vv, uu)] = (int(ci[k]), float(ang[b_idx[k]]), -float(span[k]))
+        (self.coords, self.circle_of, self.angle_of, self.valid, self.blocked_ends,
+         self._indptr, self._to, self._weight, self._arc_circle, self._arc_from,
+         self._arc_span) = _build(np.stack([self.start, self.goal]), self.centers,
+                                  self.radii, float(tol))
 
     def shortest(self, avoid: frozenset[int] = frozenset()) -> ShortestPath | None:
         """Dijkstra from start to goal.
@@ -194,50 +362,24 @@ class TangentGraph:
         """
         if self.blocked_ends.any():
             return None
-        dist = {0: 0.0}
-        prev: dict[int, int] = {}
-        heap = [(0.0, 0)]
-        circle_of = self.circle_of
-        while heap:
-            d, u = heapq.heappop(heap)
-            if u == 1:
-                break
-            if d > dist.get(u, math.inf):
-                continue
-            for v, w in self.adj[u]:
-                if circle_of[v] in avoid:
-                    continue
-                nd = d + w
-                if nd < dist.get(v, math.inf) - 1e-12:
-                    dist[v] = nd
-                    prev[v] = u
-                    heapq.heappush(heap, (nd, v))
-        if 1 not in dist:
+        mask = np.zeros(len(self.radii), dtype=bool)
+        mask[list(avoid)] = True
+        length, entries = _dijkstra(self._indptr, self._to, self._weight, self.circle_of,
+                                    mask)
+        if not np.isfinite(length):
             return None
-        order = [1]
-        while order[-1] != 0:
-            order.append(prev[order[-1]])
-        order.reverse()
-        return self._path(order, dist[1])
+        return self._path(entries, float(length))
 
-    def _path(self, order: list[int], length: float) -> ShortestPath:
-        points = [self.coords[order[0]]]
-        for u, v in zip(order, order[1:], strict=False):
-            arc = self.arcs.get((u, v))  # a chord between two points of one circle is never clear
-            if arc is not None:
-                i, a0, span = arc
-                steps = max(2, math.ceil(abs(span) / ARC_STEP) + 1)
-                th = np.linspace(a0, a0 + span, steps)[1:-1]
-                points.extend(self.centers[i] + self.radii[i] * np.stack(
-                    [np.cos(th), np.sin(th)], axis=1))
-            points.append(self.coords[v])
+    def _path(self, entries: np.ndarray, length: float) -> ShortestPath:
+        """The path that takes these adjacency entries from the start."""
+        order = np.concatenate([np.zeros(1, dtype=np.int64), self._to[entries]])
+        points = _points(entries, self._to, self._arc_circle, self._arc_from, self._arc_span,
+                         self.coords, self.centers, self.radii)
         touched: list[int] = []
-        for k in order:
-            ci = int(self.circle_of[k])
+        for ci in self.circle_of[order].tolist():
             if ci >= 0 and (not touched or touched[-1] != ci):
                 touched.append(ci)
-        return ShortestPath(float(length), np.array(points),
-                            np.array([self.coords[k] for k in order]), tuple(touched))
+        return ShortestPath(length, points, self.coords[order], tuple(touched))
 
     def routes(self, k: int) -> list[ShortestPath]:
         """Up to k short routes in different homotopy classes, shortest first.

@@ -5,9 +5,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planners.tangent_graph import shortest_path
+from planners.tangent_graph import TangentGraph, shortest_path
 from psomfb.geometry import path_min_clearance
 from psomfb.objective import path_length
+from tests.tangent_reference import ReferenceGraph
+
+#: A 2-degree chord is shorter than its arc by this factor.
+CHORD = np.sin(np.radians(1.0)) / np.radians(1.0)
 
 
 def test_straight_segment_when_clear():
@@ -56,3 +60,45 @@ def test_path_is_clear_and_no_shorter_than_straight(circles):
     assert sp.length >= np.hypot(*(goal - start)) - 1e-9
     assert path_min_clearance(sp.points, c, r) > -2e-3 * r.max()
     assert sp.points[0].tolist() == start.tolist() and sp.points[-1].tolist() == goal.tolist()
+
+
+def _worlds(n, seed=7):
+    """Random circles (overlapping, some on a 0.1 m grid for exact ties), start and goal."""
+    rng = np.random.default_rng(seed)
+    for k in range(n):
+        m = int(rng.integers(0, 13))
+        c, r = rng.uniform(0.0, 10.0, (m, 2)), rng.uniform(0.2, 1.5, m)
+        if k % 3 == 0:
+            c, r = np.round(c, 1), np.round(r, 1)
+        yield rng.uniform(0.0, 10.0, 2), rng.uniform(0.0, 10.0, 2), c, r
+
+
+def test_compiled_graph_is_the_numpy_construction():
+    # The same nodes, the same edges in the same order, the same shortest paths.
+    checked = 0
+    for start, goal, c, r in _worlds(300):
+        ref, graph = ReferenceGraph(start, goal, c, r), TangentGraph(start, goal, c, r)
+        assert np.array_equal(graph.coords, ref.coords)
+        assert np.array_equal(graph.circle_of, ref.circle_of)
+        assert np.array_equal(graph.valid, ref.valid)
+        assert np.array_equal(graph.blocked_ends, ref.blocked_ends)
+        for u, row in enumerate(ref.adj):
+            k = slice(graph._indptr[u], graph._indptr[u + 1])
+            assert list(zip(graph._to[k].tolist(), graph._weight[k].tolist(),
+                            strict=True)) == row
+        best = graph.shortest()
+        expected = ref.shortest()
+        assert (best is None) == (expected is None)
+        if best is None:
+            continue
+        checked += 1
+        for avoid in [frozenset(), *(frozenset({i}) for i in best.circles)]:
+            got, want = graph.shortest(avoid), ref.shortest(avoid)
+            assert (got is None) == (want is None)
+            if got is None:
+                continue
+            assert got.length == want[0]
+            assert got.waypoints.tolist() == ref.coords[want[1]].tolist()
+            # the arcs drawn are the ones whose lengths were summed
+            assert got.length * CHORD - 1e-9 <= path_length(got.points) <= got.length + 1e-9
+    assert checked > 150
