@@ -208,18 +208,31 @@ def shield(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: 
     # Each obstacle must be kept SHIELD_MARGIN clear; one the robot is already within
     # the margin of, only no nearer than now (it does not excuse nearing the others).
     need = np.minimum(SHIELD_MARGIN, clear_now - 1e-6)
-    gap = np.full(len(cands), np.inf)  # least clearance beyond the need
-    if still.any():  # the command, then the stop: the still obstacles must stay clear
-        path = position + rollout(drive, velocity, in_flight, cands)  # (K, S, 2)
-        gap = _least_gaps(path, centers[still], radii[still] + need[still],
-                          velocities[still], ROLLOUT_DT)
-    if (~still).any():  # the command kept for MOVER_HOLD: clear of the movers as predicted
-        path = position + rollout(drive, velocity, in_flight, cands, MOVER_HOLD)
-        gap = np.minimum(gap, _least_gaps(path, centers[~still], radii[~still] + need[~still],
-                                          velocities[~still], ROLLOUT_DT))
+    rollouts = (drive, position, velocity, in_flight)
+    obstacles = (centers, radii + need, velocities, still)
+    if _gaps(*rollouts, cands[:1], *obstacles)[0] >= 0.0:
+        return wanted  # the wanted command is safe (the others need not be rolled out)
+    gap = _gaps(*rollouts, cands, *obstacles)
     safe = np.flatnonzero(gap >= 0.0)
-    if len(safe) and safe[0] == 0:
-        return wanted
     if len(safe):
         return cands[safe[np.argmin(row_norms(cands[safe] - wanted))]]
     return cands[int(np.argmax(gap))]
+
+
+def _gaps(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: np.ndarray,
+          cands: np.ndarray, centers: np.ndarray, need: np.ndarray, velocities: np.ndarray,
+          still: np.ndarray) -> np.ndarray:
+    """(K,) each candidate's least clearance beyond the obstacles' ``need`` (radius included).
+
+    The still obstacles are judged along the command and the stop after it, the movers
+    along the command kept for ``MOVER_HOLD`` as they move on (inf: no obstacle).
+    """
+    gap = np.full(len(cands), np.inf)
+    if still.any():  # the command, then the stop: the still obstacles must stay clear
+        path = position + rollout(drive, velocity, in_flight, cands)  # (K, S, 2)
+        gap = _least_gaps(path, centers[still], need[still], velocities[still], ROLLOUT_DT)
+    if (~still).any():  # the command kept for MOVER_HOLD: clear of the movers as predicted
+        path = position + rollout(drive, velocity, in_flight, cands, MOVER_HOLD)
+        gap = np.minimum(gap, _least_gaps(path, centers[~still], need[~still],
+                                          velocities[~still], ROLLOUT_DT))
+    return gap

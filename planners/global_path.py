@@ -27,7 +27,7 @@ import numpy as np
 from planners.tangent_graph import ShortestPath, TangentGraph
 from psomfb.bat import PlanningProblem
 from psomfb.hybrid import pso_mfb
-from psomfb.local_search import Obstacles, Repairer
+from psomfb.local_search import Obstacles, clear_from
 from psomfb.objective import path_length
 from psomfb.params import PlannerParams
 
@@ -211,7 +211,7 @@ def _side_steps(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
                 via = start + side * n * step
                 if np.any(np.linalg.norm(obstacles.centers - via, axis=1) <= obstacles.radii):
                     continue
-                if not Repairer(start, obstacles, 0.0, 0.6, 1).clear(via[None])[0]:
+                if not clear_from(start, obstacles, via[None])[0]:
                     continue
                 rest = TangentGraph(via, goal, obstacles.centers, obstacles.radii).shortest()
                 if rest is None:
