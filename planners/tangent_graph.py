@@ -10,10 +10,12 @@ shortest path and the shortest paths that keep off chosen circles (other homotop
 classes, :meth:`TangentGraph.routes`). This is the oracle of the benchmarks: for the
 paper's static scene (circles inflated by r_MR = 0.5) it gives 14.5249 m.
 
-The graph is built and searched by numba kernels (:func:`_build`, :func:`_dijkstra`):
-the global planner builds up to ten graphs a control tick. Their arithmetic is the
-closed form of each tangent, point by point; ``tests/test_global.py`` holds them to a
-NumPy construction of the same graph.
+The graph is built, searched and drawn by numba kernels (:func:`_build`,
+:func:`_dijkstra`, :func:`_points`): the global planner builds up to ten graphs a plan.
+Their arithmetic is the closed form of each tangent, point by point;
+``tests/test_oracle.py`` holds them to a NumPy construction of the same graph
+(``tests/tangent_reference.py``): the same nodes, the same edges in the same order,
+the same paths.
 """
 
 from __future__ import annotations
