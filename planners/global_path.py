@@ -40,11 +40,10 @@ WAITS = (0.0, 0.5, 1.0, 2.0, 4.0)
 ROUTES = 6
 #: Predictions of the movers are trusted this far ahead (s).
 HORIZON = 4.0
-#: Movers (closing in fastest) the robot considers stepping aside from (each way out is
-#: a tangent graph of its own: 18 graphs a plan, cheap since the graph is compiled).
-SIDE_MOVERS = 3
+#: Movers (closing in fastest) the robot considers stepping aside from.
+SIDE_MOVERS = 2
 #: How far (m) the robot steps aside, perpendicular to a mover's velocity.
-SIDE_STEPS = (0.8, 1.6, 2.4)
+SIDE_STEPS = (0.8, 1.6)
 #: Seconds of arrival a plan pays per metre of predicted overlap with a mover.
 DEFICIT_COST = 200.0
 #: Seconds of arrival a new route must save to replace the one being followed.
