@@ -39,20 +39,11 @@ class ReferenceGraph:
 
     def __init__(self, start: np.ndarray, goal: np.ndarray, centers: np.ndarray,
                  radii: np.ndarray, tol: float = 1e-7) -> None:
-        """Build the graph.
-
-        Args:
-            start: (2,) start point.
-            goal: (2,) goal point.
-            centers: (M, 2) circle centres.
-            radii: (M,) radii (already inflated by the robot radius).
-            tol: slack allowed for tangency (m).
-        """
-        self.start = np.asarray(start, dtype=float)
-        self.goal = np.asarray(goal, dtype=float)
-        self.centers = c = np.asarray(centers, dtype=float).reshape(-1, 2)
-        self.radii = r = np.asarray(radii, dtype=float).reshape(-1)
-        self.tol = tol
+        """Build it from the arguments of :class:`planners.tangent_graph.TangentGraph`."""
+        c = np.asarray(centers, dtype=float).reshape(-1, 2)
+        r = np.asarray(radii, dtype=float).reshape(-1)
+        self.start, self.goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+        self.centers, self.radii, self.tol = c, r, tol
         m = len(r)
         ends = np.stack([self.start, self.goal])
         self.blocked_ends = _inside_others(ends, np.array([-1, -1]), c, r, tol)
