@@ -220,9 +220,12 @@ def shield(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: 
 
 
 def _gaps(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: np.ndarray,
-          cands: np.ndarray, centers: np.ndarray, need: np.ndarray, velocities: np.ndarray,
-          still: np.ndarray) -> np.ndarray:
-    """(K,) each candidate's least clearance beyond the obstacles' ``need`` (radius included).
+          cands: np.ndarray, centers: np.ndarray, keep_off: np.ndarray,
+          velocities: np.ndarray, still: np.ndarray) -> np.ndarray:
+    """(K,) each candidate's least ``distance - keep_off`` over its rollout and the obstacles.
+
+    ``keep_off`` is the distance each obstacle's centre must keep from the robot's: its
+    radius, the robot's, and the margin it must be kept beyond.
 
     The still obstacles are judged along the command and the stop after it, the movers
     along the command kept for ``MOVER_HOLD`` as they move on (inf: no obstacle).
@@ -230,9 +233,9 @@ def _gaps(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: n
     gap = np.full(len(cands), np.inf)
     if still.any():  # the command, then the stop: the still obstacles must stay clear
         path = position + rollout(drive, velocity, in_flight, cands)  # (K, S, 2)
-        gap = _least_gaps(path, centers[still], need[still], velocities[still], ROLLOUT_DT)
+        gap = _least_gaps(path, centers[still], keep_off[still], velocities[still], ROLLOUT_DT)
     if (~still).any():  # the command kept for MOVER_HOLD: clear of the movers as predicted
         path = position + rollout(drive, velocity, in_flight, cands, MOVER_HOLD)
-        gap = np.minimum(gap, _least_gaps(path, centers[~still], need[~still],
+        gap = np.minimum(gap, _least_gaps(path, centers[~still], keep_off[~still],
                                           velocities[~still], ROLLOUT_DT))
     return gap
