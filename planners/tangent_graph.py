@@ -127,37 +127,32 @@ def _build(ends: np.ndarray, c: np.ndarray, r: np.ndarray, tol: float):
                     n_seg += 1
     n_pair = m * (m - 1) // 2
     pi_, pj = np.empty(n_pair, dtype=np.int64), np.empty(n_pair, dtype=np.int64)
+    dd, bb = np.empty(n_pair), np.empty(n_pair)  # centre distance and bearing of each pair
     k = 0
     for i in range(m):
         for j in range(i + 1, m):
+            dx, dy = c[j, 0] - c[i, 0], c[j, 1] - c[i, 1]
             pi_[k], pj[k] = i, j
+            dd[k], bb[k] = math.sqrt(dx * dx + dy * dy), math.atan2(dy, dx)
             k += 1
-    for kind in range(4):  # bitangents of every pair
-        first = n
-        count = 0
+    for kind in range(4):  # bitangents of every pair: outer left, outer right, inner l., r.
+        ok = np.empty(n_pair, dtype=np.bool_)
         for k in range(n_pair):
             i, j = pi_[k], pj[k]
-            dx, dy = c[j, 0] - c[i, 0], c[j, 1] - c[i, 1]
-            dd = math.sqrt(dx * dx + dy * dy)
-            if (dd > abs(r[i] - r[j])) if kind < 2 else (dd > r[i] + r[j]):
-                count += 1
+            ok[k] = dd[k] > abs(r[i] - r[j]) if kind < 2 else dd[k] > r[i] + r[j]
+        first, count = n, int(np.count_nonzero(ok))
         at = 0
         for k in range(n_pair):
+            if not ok[k]:
+                continue
             i, j = pi_[k], pj[k]
-            dx, dy = c[j, 0] - c[i, 0], c[j, 1] - c[i, 1]
-            dd = math.sqrt(dx * dx + dy * dy)
-            bb = math.atan2(dy, dx)
             if kind < 2:
-                if not dd > abs(r[i] - r[j]):
-                    continue
-                phi = _acos_ratio(r[i] - r[j], dd)
-                a1 = bb + phi if kind == 0 else bb - phi
+                phi = _acos_ratio(r[i] - r[j], dd[k])
+                a1 = bb[k] + phi if kind == 0 else bb[k] - phi
                 a2 = a1
             else:
-                if not dd > r[i] + r[j]:
-                    continue
-                phi = _acos_ratio(r[i] + r[j], dd)
-                a1 = bb + phi if kind == 2 else bb - phi
+                phi = _acos_ratio(r[i] + r[j], dd[k])
+                a1 = bb[k] + phi if kind == 2 else bb[k] - phi
                 a2 = a1 + math.pi
             circle_of[first + at], angle_of[first + at] = i, a1
             circle_of[first + count + at], angle_of[first + count + at] = j, a2

@@ -44,20 +44,22 @@ def _nearest_per_sector(rays: np.ndarray, limit: float) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _read_rays(sensordata: np.ndarray, rays_per_sector: int, max_range: float,
-               limit: float) -> tuple[np.ndarray, np.ndarray]:
-    """:meth:`NavigationPhysics.ray_ranges` and :func:`nearest_per_sector` in one pass."""
+def _cut_rays(sensordata: np.ndarray, rays_per_sector: int, max_range: float) -> np.ndarray:
+    """(12, N) readings: MuJoCo's rangefinder values, -1 (no hit) at or beyond the cutoff."""
     rays = np.empty((N_SECTORS, rays_per_sector))
-    nearest = np.full(N_SECTORS, np.inf)
     for k in range(N_SECTORS):
         for j in range(rays_per_sector):
             r = sensordata[k * rays_per_sector + j]
-            if max_range > 0.0 and r >= max_range:
-                r = -1.0
-            rays[k, j] = r
-            if 0.0 <= r < limit and r < nearest[k]:
-                nearest[k] = r
-    return rays, nearest
+            rays[k, j] = -1.0 if max_range > 0.0 and r >= max_range else r
+    return rays
+
+
+@numba.njit(cache=True)
+def _read_rays(sensordata: np.ndarray, rays_per_sector: int, max_range: float,
+               limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`NavigationPhysics.ray_ranges` and :func:`nearest_per_sector` in one call."""
+    rays = _cut_rays(sensordata, rays_per_sector, max_range)
+    return rays, _nearest_per_sector(rays, limit)
 
 
 @numba.njit(cache=True)
@@ -186,13 +188,10 @@ class NavigationPhysics(Physics):
 
         A ray reports no hit beyond the model's cutoff (``[sensing] max_range``).
         """
-        rays = self._raw.sensordata.reshape(N_SECTORS, self.rays_per_sector).copy()
-        if self.max_range > 0.0:
-            rays[rays >= self.max_range] = -1.0
-        return rays
+        return _cut_rays(self._raw.sensordata, self.rays_per_sector, self.max_range)
 
     def rays_and_nearest(self, limit: float) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`ray_ranges` and, of them, the nearest hit per sector (one compiled pass).
+        """:meth:`ray_ranges` and, of them, the nearest hit per sector (one compiled call).
 
         Args:
             limit: detection distance from the robot centre, ``r_MR + SR``.

@@ -118,10 +118,19 @@ def test_sector_border_within_half_a_ray_spacing(sensor_physics):
     assert vs_rf.tolist() == vs_geo.tolist()
 
 
-def test_the_one_pass_reading_is_the_readings_and_their_nearest_hits(sensor_physics,
-                                                                     dynamic_scenario):
-    # rays_and_nearest (what the task reads each tick) must be ray_ranges() and
-    # nearest_per_sector of it, cutoff included: hits, misses and obstacles at the edge.
+def _readings_by_rule(physics, limit):
+    """The readings from MuJoCo's raw rangefinder values by the documented rule: a value at
+    or beyond the cutoff is no hit (-1); each sector's nearest hit closer than ``limit``."""
+    raw = np.array(physics.data.sensordata).reshape(12, -1)
+    rays = np.where(raw >= physics.max_range, -1.0, raw)
+    hits = np.where((rays >= 0.0) & (rays < limit), rays, np.inf)
+    return rays, hits.min(axis=1)
+
+
+def test_the_one_call_reading_is_the_readings_and_their_nearest_hits(sensor_physics,
+                                                                      dynamic_scenario):
+    # rays_and_nearest (what the task reads each tick), ray_ranges and sector_ranges
+    # follow the cutoff rule on MuJoCo's own values: hits, misses, obstacles at the edge.
     from sim.episode import make_environment
     from sim.physics import nearest_per_sector
 
@@ -129,14 +138,30 @@ def test_the_one_pass_reading_is_the_readings_and_their_nearest_hits(sensor_phys
     for centre in (polar(10.0, 0.9), polar(95.0, 1.05), polar(200.0, 2.5), polar(0.0, 50.0)):
         physics.set_obstacle_positions(np.array([centre]))
         physics.settle()
+        want_rays, want_nearest = _readings_by_rule(physics, LIMIT)
         rays, nearest = physics.rays_and_nearest(LIMIT)
-        assert np.array_equal(rays, physics.ray_ranges())
-        assert np.array_equal(nearest, nearest_per_sector(physics.ray_ranges(), LIMIT))
+        assert np.array_equal(rays, want_rays) and np.array_equal(physics.ray_ranges(), want_rays)
+        assert np.array_equal(nearest, want_nearest)
+        assert np.array_equal(physics.sector_ranges(LIMIT), want_nearest)
+        assert np.array_equal(nearest_per_sector(want_rays, LIMIT), want_nearest)
     env, task = make_environment(dynamic_scenario)
     env.reset()
     for _ in range(40):
         env.step(np.array([0.3, 0.25]))
+        want_rays, want_nearest = _readings_by_rule(env.physics, task.detect_limit)
         rays, nearest = env.physics.rays_and_nearest(task.detect_limit)
-        expected = env.physics.ray_ranges()
-        assert np.array_equal(rays, expected) and (expected == -1.0).any()
-        assert np.array_equal(nearest, nearest_per_sector(expected, task.detect_limit))
+        assert np.array_equal(rays, want_rays) and (want_rays == -1.0).any()
+        assert np.array_equal(nearest, want_nearest)
+
+
+def test_nearest_hit_per_sector_counts_hits_closer_than_the_limit_only():
+    # -1 is no hit; a reading at the limit is not within it; a reading of 0 (touching) is.
+    from sim.physics import nearest_per_sector
+
+    rays = np.full((12, 3), -1.0)
+    rays[0] = [1.5, 0.9, 1.2]
+    rays[1] = [LIMIT, -1.0, LIMIT + 0.1]
+    rays[2] = [0.0, 0.4, -1.0]
+    out = nearest_per_sector(rays, LIMIT)
+    assert out[0] == 0.9 and out[1] == np.inf and out[2] == 0.0
+    assert np.all(np.isinf(out[3:]))
