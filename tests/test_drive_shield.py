@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planners.drive_shield import Drive, rollout, shield
+from planners.drive_shield import Drive, candidates, rollout, shield
 from planners.global_path import Movers, plan_global
 from psomfb.local_search import Obstacles
 from sim.episode import make_environment
@@ -106,6 +106,17 @@ def test_the_shield_passes_a_clear_command_and_turns_from_a_mover():
     assert np.array_equal(shield(drive, p, v, v, v, ahead, np.array([0.6])), v)
     out = shield(drive, p, v, v, v, ahead, np.array([0.6]), np.array([[-0.3, 0.0]]))
     assert not np.array_equal(out, v)
+    # 0.1 m further off, some commands are safe: it changes the wanted one as little as
+    # it must. What it sends, it would pass as wanted; every candidate nearer to the
+    # wanted command it would not.
+    mover = (ahead + [0.1, 0.0], np.array([0.6]), np.array([[-0.3, 0.0]]))
+    out = shield(drive, p, v, v, v, *mover)
+    assert not np.array_equal(out, v)
+    assert np.array_equal(shield(drive, p, v, v, out, *mover), out)
+    nearer = [c for c in candidates(v, 0.5)
+              if np.linalg.norm(c - v) < np.linalg.norm(out - v) - 1e-12]
+    assert nearer and all(not np.array_equal(shield(drive, p, v, v, c, *mover), c)
+                          for c in nearer)
 
 
 def test_turning_onto_a_route_costs_time_under_a_lagging_drive():

@@ -8,11 +8,18 @@ from hypothesis import strategies as st
 
 from bench.worlds import random_world, suite_spec, world_scenario
 from planners.global_path import GlobalPlanner, Movers, mover_clearance, plan_global
-from planners.path_follower import PATH_MARGIN, TTC_HORIZON, PathNavigator, _closes_in
+from planners.path_follower import (
+    NEAR_PART,
+    PATH_MARGIN,
+    TTC_HORIZON,
+    MotionAwareNavigator,
+    PathNavigator,
+    _closes_in,
+)
 from planners.tangent_graph import TangentGraph, shortest_path
 from psomfb.geometry import path_min_clearance
 from psomfb.local_search import Obstacles
-from psomfb.navigator import NavigatorConfig, Observation
+from psomfb.navigator import NavigatorConfig, Observation, ObstacleMap
 from psomfb.objective import path_length
 from psomfb.params import PlannerParams
 from sim.episode import run_episode
@@ -103,6 +110,52 @@ def test_a_mover_crossing_the_way_is_not_met():
     assert mover_clearance(plan.points, movers, 0.5, np.array([plan.wait]))[0] >= 0.0
 
 
+def test_giving_way_in_a_corridor_is_a_wait_not_a_detour():
+    # A 1 m gap between two walls, a mover crossing it just as the robot would: waiting
+    # 2 s and going straight through arrives first (round a wall is metres longer).
+    walls = Obstacles(np.array([[5.0, 8.5], [5.0, 1.5]]), np.array([3.0, 3.0]))
+    movers = Movers(np.array([[5.0, 3.5]]), np.array([0.5]), np.array([[0.0, 0.375]]))
+    start, goal = np.array([3.0, 5.0]), np.array([9.0, 5.0])
+    straight = np.array([start, goal])
+    assert mover_clearance(straight, movers, 0.5, np.zeros(1))[0] < 0.0
+    plan = plan_global(start, goal, walls, movers, 0.5)
+    assert plan.wait > 0.0 and plan.clearance >= 0.0
+    assert plan.length == pytest.approx(6.0)  # through the gap
+    # without the waits the best it can do costs more time
+    go_now = plan_global(start, goal, walls, movers, 0.5, waits=(0.0,))
+    assert go_now.length / 0.5 > plan.wait + plan.length / 0.5
+
+
+def test_a_slow_mover_ahead_is_passed_round_where_it_stands():
+    # Moving away at 0.05 m/s, 1.4 m ahead: no wait lets the robot follow it, and the
+    # static map (empty) has only the straight way; the class round the mover where it
+    # stands now passes it.
+    movers = Movers(np.array([[3.0, 5.0]]), np.array([0.6]), np.array([[0.05, 0.0]]))
+    start, goal = np.array([1.0, 5.0]), np.array([9.0, 5.0])
+    straight = np.array([start, goal])
+    assert (mover_clearance(straight, movers, 0.5, np.array([0.0, 0.5, 1.0, 2.0, 4.0]))
+            < 0.0).all()
+    plan = plan_global(start, goal, Obstacles(np.zeros((0, 2)), np.zeros(0)), movers, 0.5)
+    assert plan.clearance >= 0.0 and plan.wait == 0.0
+    # round the circle where the mover stands now, not behind it
+    assert path_min_clearance(plan.points, movers.centers, movers.radii) >= -DIP * 0.6
+
+
+def test_the_route_being_followed_is_kept_unless_another_is_a_second_sooner():
+    # One circle just above the way: the shortest route passes below it. A route over
+    # it 0.31 m longer (0.62 s at 0.5 m/s) is kept; one 0.62 m longer (1.24 s) is not.
+    circle = Obstacles(np.array([[5.0, 5.1]]), np.array([1.0]))
+    start, goal = np.array([1.0, 5.0]), np.array([9.0, 5.0])
+    shortest = plan_global(start, goal, circle)
+    for height, kept in ((6.25, True), (6.6, False)):
+        over = np.array([start, [3.9, height], [6.1, height], goal])
+        assert path_min_clearance(over, circle.centers, circle.radii) > 0.0
+        plan = plan_global(start, goal, circle, keep=over)
+        assert np.array_equal(plan.points, over) == kept
+        if not kept:
+            assert np.array_equal(plan.points, shortest.points)
+
+
 def test_follower_executes_the_plan_within_half_a_permille(static_scenario):
     episode = run_episode(static_scenario, seed=0, planner="pso-mfb-global")
     s = episode.summary()
@@ -185,6 +238,105 @@ def test_a_stalled_route_follower_hands_over_to_the_papers_navigator():
     assert min(local_ticks) >= STALL_AFTER - 1e-9
     # the paper's navigator drove only in its windows, and the routes resumed between
     assert len(local_ticks) <= nav.handovers * round(LOCAL_FOR / 0.05) + 1
+
+
+class _Known:
+    """A world model that knows its still obstacles and its movers' motion exactly."""
+
+    def __init__(self, still, still_radii, movers, mover_radii, velocities):
+        self.still, self.still_radii = np.asarray(still, float), np.asarray(still_radii, float)
+        self.movers, self.mover_radii = np.asarray(movers, float), np.asarray(mover_radii,
+                                                                              float)
+        self.velocities = np.asarray(velocities, float)
+
+    def reset(self):
+        pass
+
+    def update(self, obs):
+        k, m = len(self.still_radii), len(self.mover_radii)
+        return ObstacleMap(np.vstack([self.still, self.movers + obs.time * self.velocities]),
+                         np.concatenate([self.still_radii, self.mover_radii]),
+                         np.arange(k + m) >= k,
+                         np.vstack([np.zeros((k, 2)), self.velocities]), np.zeros(k + m))
+
+
+def _drive_kinematically(nav, p, goal, ticks, period=0.05):
+    """Run the navigator on a robot that moves exactly as commanded; its decisions."""
+    decisions = []
+    nav.reset(p)
+    world = nav.world
+    sent = np.zeros(2)
+    for k in range(ticks):
+        # the sectors that see a mover within the sensing range (a stand-in for the rays)
+        at = world.movers + k * period * world.velocities - p
+        seen = np.linalg.norm(at, axis=1) - world.mover_radii <= 0.3 + 0.8
+        occupied = np.zeros(12, bool)
+        occupied[(np.degrees(np.arctan2(at[seen, 1], at[seen, 0])) % 360.0 // 30.0)
+                 .astype(int)] = True
+        obs = Observation(k * period, p.copy(), goal, np.zeros((0, 2)), np.zeros(0),
+                          np.zeros(0, bool), occupied, np.full(12, np.inf),
+                          velocity=sent)
+        sent = nav.act(obs).as_array()
+        decisions.append((obs.time, nav.last.mode, sent, p.copy()))
+        if nav.last.mode == "goal":
+            break
+        p = p + sent * period
+    return decisions
+
+
+def _motion_aware(world):
+    config = NavigatorConfig(0.3, 0.8, 0.5, 0.05, 0.05, np.array([0.0, 0.0, 10.0, 10.0]))
+    return MotionAwareNavigator(PlannerParams(), config, np.random.default_rng(0),
+                                GlobalPlanner(PlannerParams(), np.random.default_rng(0), 0.5),
+                                world=world)
+
+
+def test_the_follower_holds_through_the_wait_its_plan_chose():
+    # The corridor of the wait test, with physical radii: the plan waits for the mover
+    # to cross the gap, and the robot stands still until then, re-deciding nothing.
+    world = _Known([[5.0, 8.5], [5.0, 1.5]], [2.65, 2.65], [[5.0, 3.5]], [0.15], [[0.0, 0.375]])
+    nav = _motion_aware(world)
+    decisions = _drive_kinematically(nav, np.array([3.0, 5.0]), np.array([9.0, 5.0]), 600)
+    holds = [t for t, mode, _, _ in decisions if mode == "hold"]
+    assert holds and holds[0] == 0.0
+    first_move = next(t for t, mode, _, _ in decisions if mode != "hold")
+    assert first_move >= 1.0  # held for the wait (not re-planned away on the next tick)
+    assert all(np.array_equal(c, [0.0, 0.0]) for t, m, c, _ in decisions if t < first_move)
+    assert decisions[-1][1] == "goal"
+    # and it never came within the mover's circle on its way
+    for t, _, _, q in decisions:
+        mover = world.movers[0] + t * world.velocities[0]
+        assert np.linalg.norm(q - mover) > world.mover_radii[0] + 0.3
+
+
+def test_avoidance_engages_for_a_mover_closing_in_and_takes_a_clear_goal():
+    # A mover coming head on engages ODA (time to contact, not distance); one moving
+    # away at the same distance does not. Within a step of the goal, ODA goes for the
+    # goal itself when the way there stays clear of the mover's predicted motion.
+    p, goal = np.array([5.0, 5.0]), np.array([9.0, 5.0])
+    for vx, engaged in ((-0.5, True), (0.5, False)):
+        nav = _motion_aware(_Known(np.zeros((0, 2)), [], [[6.2, 5.0]], [0.3], [[vx, 0.0]]))
+        mode = _drive_kinematically(nav, p, goal, 1)[0][1]
+        assert (mode == "oda") == engaged, (vx, mode)
+    near_goal = np.array([8.75, 5.0])
+    nav = _motion_aware(_Known(np.zeros((0, 2)), [], [[8.9, 6.3]], [0.3], [[0.0, -0.6]]))
+    _drive_kinematically(nav, near_goal, goal, 1)
+    assert nav.last.mode == "oda" and np.array_equal(nav.last.target, goal)
+
+
+def test_in_a_squeeze_avoidance_takes_only_the_first_part_of_a_step():
+    # Eight movers closing in from all round: no full ODA step stays clear of them, so
+    # the robot takes the first part of the step with the most clearance (and
+    # re-decides next tick) rather than a whole step into a later collision.
+    p, goal = np.array([5.0, 5.0]), np.array([9.0, 5.0])
+    a = np.radians(np.arange(8) * 45.0 + 10.0)
+    unit = np.stack([np.cos(a), np.sin(a)], axis=1)
+    nav = _motion_aware(_Known(np.zeros((0, 2)), [], p + 1.35 * unit, [0.3] * 8,
+                               -0.5 * unit))
+    _drive_kinematically(nav, p, goal, 1)
+    assert nav.last.mode == "oda"
+    step = nav.last.avoidance.step
+    assert np.linalg.norm(nav.last.target - p) == pytest.approx(NEAR_PART * step)
 
 
 def test_the_shield_takes_no_velocity_from_an_obstacle_the_map_calls_still():
