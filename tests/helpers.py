@@ -1,6 +1,11 @@
-"""Small scenario files for tests."""
+"""Small scenario files for tests, and clean rays for a belief map."""
 
 from pathlib import Path
+
+import numpy as np
+
+from psomfb.navigator import Observation
+from sim.kinematic import cast_rays
 
 
 def scenario_text(name="t", start=(1.0, 1.0), goal=(9.0, 9.0), radius=0.3, obstacles=(),
@@ -25,3 +30,18 @@ def write_scenario(tmp_path: Path, filename="s.toml", **kw) -> Path:
     path = tmp_path / filename
     path.write_text(scenario_text(**kw))
     return path
+
+
+def feed_rays(belief, t, position, centres, radius=0.3):
+    """Feed a belief map one tick of clean rays from ``position`` onto circles at ``centres``.
+
+    ``radius`` is one radius for every circle or one per circle.
+    """
+    centres = np.asarray(centres, float).reshape(-1, 2)
+    radii = np.broadcast_to(np.asarray(radius, float), (len(centres),))
+    ranges = cast_rays(np.asarray(position, float), belief.dirs, centres, radii,
+                       belief.max_range)
+    belief.update(Observation(t, np.asarray(position, float), np.array([9.0, 9.0]),
+                              np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool),
+                              np.zeros(12, bool), np.full(12, np.inf),
+                              ray_ranges=ranges.reshape(12, -1)))

@@ -11,7 +11,7 @@ from psomfb.sectors import ray_bearings
 from sim.episode import make_environment, run_episode
 from sim.kinematic import cast_rays
 from sim.navigation import robot_observation
-from tests.helpers import write_scenario
+from tests.helpers import feed_rays, write_scenario
 from world.scenario import load_scenario
 
 STATIC = [{"center": (4.0, 3.5), "radius": 0.5}, {"center": (6.5, 6.0), "radius": 0.6}]
@@ -331,15 +331,6 @@ def test_through_noise_an_unseen_young_track_stands_where_it_was_seen():
     assert noisy.centers[0][1] < clean.centers[0][1] - 0.3  # ten ticks of 1 m/s, unseen
 
 
-def _scan(belief, t, position, centres, radius=0.3):
-    """Feed the belief one tick of clean rays from ``position`` onto circles at ``centres``."""
-    ranges = cast_rays(position, belief.dirs, np.asarray(centres, float).reshape(-1, 2),
-                       np.full(len(centres), radius), belief.max_range)
-    belief.update(Observation(t, np.asarray(position, float), np.array([9.0, 9.0]),
-                              np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool),
-                              np.zeros(12, bool), np.full(12, np.inf),
-                              ray_ranges=ranges.reshape(12, -1)))
-
 
 def test_a_landmark_is_remembered_out_of_reach_and_dropped_when_rays_pass_through_it():
     # A still circle seen for a second becomes a landmark. Out of the rays' reach it is
@@ -349,16 +340,16 @@ def test_a_landmark_is_remembered_out_of_reach_and_dropped_when_rays_pass_throug
     here, away = np.zeros(2), np.array([-3.0, 0.0])
     t = 0.0
     for _ in range(20):
-        _scan(belief, t, here, [[1.5, 0.0]])
+        feed_rays(belief, t, here, [[1.5, 0.0]])
         t += 0.05
     assert len(belief.landmarks) == 1 and len(belief.sensed.radii) == 1
     assert not belief.sensed.moving[0]
     assert np.allclose(belief.sensed.centers[0], [1.5, 0.0], atol=1e-6)
     for _ in range(60):  # 3 s looking from 4.5 m away with 3 m rays: nothing seen
-        _scan(belief, t, away, [])
+        feed_rays(belief, t, away, [])
         t += 0.05
     assert len(belief.sensed.radii) == 1  # remembered
-    _scan(belief, t, here, [])  # back within reach: the rays pass through it
+    feed_rays(belief, t, here, [])  # back within reach: the rays pass through it
     assert len(belief.landmarks) == 0 and len(belief.sensed.radii) == 0
 
 
@@ -372,7 +363,7 @@ def test_a_landmark_seen_scattered_keeps_a_margin_over_its_scatter():
         for k in range(20):
             centre = np.array([1.5, jitter * (-1) ** k])
             seen.append(centre)
-            _scan(belief, 0.05 * k, np.zeros(2), [centre])
+            feed_rays(belief, 0.05 * k, np.zeros(2), [centre])
         assert len(belief.landmarks) == 1
         m = belief.sensed
         margins[jitter] = m.margins[0]
@@ -389,6 +380,6 @@ def test_a_landmarks_radius_is_the_median_of_the_radii_it_was_seen_with():
     for k in range(12):
         radius = 0.30 if k % 2 else 0.33
         radii.append(radius)
-        _scan(belief, 0.05 * k, np.zeros(2), [[1.5, 0.0]], radius)
+        feed_rays(belief, 0.05 * k, np.zeros(2), [[1.5, 0.0]], radius)
     assert len(belief.landmarks) == 1
     assert belief.landmarks[0].radius == pytest.approx(np.median(radii), abs=1e-6)

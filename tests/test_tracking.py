@@ -5,11 +5,12 @@ import pytest
 
 from perception.belief import BeliefMap
 from perception.tracking import TrackTable, fit_circle
-from psomfb.navigator import ObstacleMap
+from psomfb.navigator import Observation, ObstacleMap
 from sim.episode import make_environment
+from sim.kinematic import cast_rays
 from sim.navigation import robot_observation
 from sim.tracking_report import TrackingLog
-from tests.helpers import write_scenario
+from tests.helpers import feed_rays, write_scenario
 from world.motion import Obstacle, ObstacleMotion
 from world.scenario import load_scenario
 
@@ -106,3 +107,109 @@ def test_tracking_report_judges_every_tick_against_the_truth():
     assert report["position_error_max"] == pytest.approx(0.05)
     assert report["velocity_error_mean"] == pytest.approx(0.03)  # only from the 6th fix
     assert log.report() == report  # judged once, the same when asked again
+
+
+# ------------------------------------------------------------------ tracks, clean rays
+
+def _mover_hidden(belief, speed, hidden, stop=False, period=0.05):
+    """A circle moving along x at ``speed``, seen 10 ticks, hidden ``hidden`` s, seen again.
+
+    With ``stop`` it stopped where it was hidden.
+    """
+    x0, t = 1.0, 0.0
+    for k in range(10):
+        feed_rays(belief, t, np.zeros(2), [[x0 + speed * t, 0.5]], 0.2)
+        t = (k + 1) * period
+    last_seen = t - period
+    hidden_ticks = round(hidden / period)
+    for _ in range(hidden_ticks):
+        feed_rays(belief, t, np.zeros(2), [])
+        t += period
+    x = x0 + speed * (last_seen + (0.0 if stop else t - last_seen))
+    feed_rays(belief, t, np.zeros(2), [[x, 0.5]], 0.2)
+
+
+def test_a_mover_that_stopped_while_hidden_is_still_its_own_track():
+    # 1 m/s, hidden 0.8 s, seen again where it stopped: 0.8 m short of where it was
+    # predicted, within the reach of how far it may have gone. One track, its history
+    # kept (not a new obstacle beside a phantom).
+    belief = BeliefMap(9, 3.0)
+    _mover_hidden(belief, 1.0, 0.8, stop=True)
+    assert len(belief.tracks) == 1 and len(belief.tracks[0].times) == 11
+
+
+def test_a_moving_track_is_forgotten_after_a_second_unseen():
+    for hidden, kept in ((0.9, True), (1.1, False)):
+        belief = BeliefMap(9, 3.0)
+        for k in range(10):  # 1 m/s, last seen at 0.45 s
+            feed_rays(belief, 0.05 * k, np.zeros(2), [[1.0 + 0.05 * k, 0.5]], 0.2)
+        for k in range(1, round(hidden / 0.05) + 1):
+            feed_rays(belief, 0.45 + 0.05 * k, np.zeros(2), [])
+        assert (len(belief.sensed.radii) == 1) == kept, hidden
+
+
+def test_an_unseen_tracks_margin_grows_with_its_velocitys_uncertainty_up_to_half_a_metre():
+    # Seen twice (velocity unknown: 0.5 m/s allowed) and then not for 1.5 s (forgotten
+    # only after 2 s): the margin grows with the time unseen, and stops at 0.5 m.
+    belief = BeliefMap(9, 3.0, forget=2.0)
+    for k in range(2):
+        feed_rays(belief, 0.05 * k, np.zeros(2), [[1.5, 0.5]], 0.2)
+    margins = []
+    for k in range(30):
+        feed_rays(belief, 0.05 * (k + 2), np.zeros(2), [])
+        margins.append(float(belief.sensed.margins[0]))
+    assert all(b > a for a, b in zip(margins[:15], margins[1:16], strict=True))
+    assert margins[0] < 0.1 and max(margins) == 0.5
+
+
+def test_a_rough_fit_widens_the_tracks_margin():
+    # The same mover seen through 1 cm of ranging noise: its fits' residuals widen the
+    # margin over the clean one's, seen the same ticks.
+    rng = np.random.default_rng(0)
+    clean, rough = BeliefMap(9, 3.0), BeliefMap(9, 3.0, tolerance=0.06)
+    for k in range(8):
+        centre = np.array([[1.5 + 0.02 * k, 0.5]])
+        feed_rays(clean, 0.05 * k, np.zeros(2), centre, 0.3)
+        ranges = cast_rays(np.zeros(2), rough.dirs, centre, np.array([0.3]), 3.0)
+        ranges = np.where(ranges > 0, ranges + rng.normal(0.0, 0.01, ranges.shape), ranges)
+        rough.update(Observation(0.05 * k, np.zeros(2), np.array([9.0, 9.0]),
+                                 np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool),
+                                 np.zeros(12, bool), np.full(12, np.inf),
+                                 ray_ranges=ranges.reshape(12, -1)))
+    assert len(clean.sensed.radii) == 1 and len(rough.sensed.radii) == 1
+    assert rough.sensed.margins[0] > clean.sensed.margins[0] + 0.005
+
+
+def _track_at(belief, point):
+    """The track whose first fix is at ``point``."""
+    return next(tr for tr in belief.tracks if np.allclose(tr.centres[0], point, atol=1e-6))
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_a_fit_joins_the_track_predicted_nearest_after_an_occlusion(side):
+    # A mover at 1 m/s hidden for half a second reappears 0.55 m from where it was last
+    # seen and 0.45 m from a still circle, within that one's reach of 0.5 m (beside its
+    # way on either side, so that either fit comes first in the scan). It joins its own
+    # track, predicted along its velocity to exactly there, not the nearer still one.
+    belief = BeliefMap(27, 3.0, associate=0.5, gap=0.1, settle_fixes=40)  # fine rays
+    still = np.array([2.0, 0.6 + side * 0.45])
+    for k in range(10):
+        feed_rays(belief, 0.05 * k, np.zeros(2), [[1.0 + 0.05 * k, 0.6], still], 0.15)
+    for k in range(10, 20):
+        feed_rays(belief, 0.05 * k, np.zeros(2), [still], 0.15)
+    back = np.array([2.0, 0.6])
+    feed_rays(belief, 1.0, np.zeros(2), [back, still], 0.15)
+    assert len(belief.tracks) == 2
+    assert np.allclose(_track_at(belief, still).centres, still, atol=1e-6)
+    assert np.allclose(_track_at(belief, [1.0, 0.6]).centres[-1], back, atol=1e-6)
+
+
+def test_a_track_takes_one_fit_a_tick():
+    # A circle appearing within reach of a tracked one the same tick as its fix: a new
+    # track, not a second fix of the old one.
+    belief = BeliefMap(9, 3.0, associate=1.0)
+    upper, lower = [2.0, 0.8], [2.0, 0.0]
+    for k in range(6):
+        feed_rays(belief, 0.05 * k, np.zeros(2), [upper], 0.2)
+    feed_rays(belief, 0.3, np.zeros(2), [lower, upper], 0.2)
+    assert sorted(len(tr.times) for tr in belief.tracks) == [1, 7]
