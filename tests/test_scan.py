@@ -68,3 +68,92 @@ def test_a_landmark_the_rays_run_through_is_contradicted():
     assert _fits(p, empty, there, landmarks=1)[0][0]  # the rays pass through it
     beyond = np.array([[2.5, 2.5]]), np.array([0.3])  # out of the rays' reach
     assert not _fits(p, empty, beyond, landmarks=1)[0][0]
+
+
+def _at(bearing_deg, distance):
+    b = np.radians(bearing_deg)
+    return (distance * np.cos(b), distance * np.sin(b))
+
+
+def test_a_free_ray_between_two_circles_separates_them():
+    # Two small circles 0.8 m off with one ray running free between them: their hits
+    # either side of it are 10 cm apart (within the gap), yet they are two circles.
+    p = np.zeros(2)
+    truth = [_at(20.0, 0.8), _at(42.0, 0.8)]
+    ranges = _cast(p, truth, [0.12, 0.12])
+    hit = np.flatnonzero(ranges > 0)
+    assert (np.diff(hit) == 2).sum() == 1  # exactly one free ray between the runs
+    _, centres, radii, _, _, _, _ = _fits(p, ranges)
+    assert len(radii) == 2
+    for c in truth:
+        assert np.linalg.norm(centres - c, axis=1).min() < 1e-9
+
+
+def test_neighbouring_hits_a_range_jump_apart_are_two_obstacles():
+    # A near circle and, on the very next rays, a far one behind it: one run of rays,
+    # broken where the range jumps by more than the gap. Each is fitted exactly.
+    p = np.zeros(2)
+    truth = [(1.0, 0.3), (2.2, -0.2)]
+    ranges = _cast(p, truth, [0.25, 0.3])
+    _, centres, radii, _, _, _, _ = _fits(p, ranges)
+    assert len(radii) == 2
+    for c, r in zip(truth, (0.25, 0.3), strict=True):
+        d = np.linalg.norm(centres - c, axis=1)
+        assert d.min() < 1e-9 and radii[np.argmin(d)] == pytest.approx(r, abs=1e-9)
+    # Too few hits to be split as two surfaces (three near, two far): the range jump
+    # alone keeps the near circle's fit clean (the far one has too few hits for a fit).
+    near, far = _at(18.0, 1.0), _at(26.0, 2.5)
+    ranges = _cast(p, [near, far], [0.08, 0.12])
+    assert ((ranges > 0) & (ranges < 1.5)).sum() == 3 and (ranges > 2.0).sum() == 2
+    _, centres, radii, _, _, _, _ = _fits(p, ranges)
+    assert len(radii) == 1 and centres[0] == pytest.approx(near, abs=1e-9)
+
+
+def test_a_ring_of_hits_round_the_robot_is_not_an_obstacle():
+    # Every ray reads 1 m (a wall all round, seen from inside): the circle they fit
+    # holds the robot, so it is no obstacle to steer round.
+    p = np.zeros(2)
+    _, _, radii, _, _, _, _ = _fits(p, np.full(len(BEARINGS), 1.0))
+    assert len(radii) == 0
+
+
+def test_a_fit_the_scans_own_rays_run_through_is_dropped_one_dropout_is_not():
+    # A circle whose rays all hit it is fitted; with one of its rays dropped out (read
+    # free) it still is (as two runs, both on it); with two dropped out, its fits are
+    # contradicted by the scan itself.
+    p = np.zeros(2)
+    truth = np.array([1.5, 0.6])
+    ranges = _cast(p, [truth], [0.4])
+    on = np.flatnonzero(ranges > 0)
+    middle = on[len(on) // 2]
+    for dropped, expect in (([], True), ([middle], True), ([middle, middle + 3], False)):
+        r = ranges.copy()
+        r[dropped] = -1.0
+        _, centres, _, _, _, _, _ = _fits(p, r)
+        found = len(centres) and np.linalg.norm(centres - truth, axis=1).min() < 1e-6
+        assert bool(found) == expect, dropped
+
+
+def test_a_wall_flatter_than_three_metres_radius_is_not_fitted_as_a_circle():
+    # A long, nearly flat wall (a circle of 5 m radius, every ray that reaches it hits
+    # it): no obstacle circle is made of it.
+    p = np.zeros(2)
+    ranges = _cast(p, [(6.0, 0.0)], [5.0])
+    assert (ranges > 0).sum() > 20
+    _, _, radii, _, _, _, _ = _fits(p, ranges)
+    assert len(radii) == 0
+
+
+def test_a_reading_at_the_cutoff_is_no_hit():
+    # A circle reaching past the cutoff, its far rays reading exactly the cutoff (what a
+    # rangefinder clipping there would report): only the readings short of it are hits,
+    # and they fit the circle exactly.
+    p = np.zeros(2)
+    truth, radius = np.array(_at(55.0, 3.4)), 0.6
+    b = DIRS @ truth
+    disc = b ** 2 - (truth @ truth - radius ** 2)
+    entry = np.where((disc > 0) & (b > 0), b - np.sqrt(np.maximum(disc, 0.0)), np.inf)
+    clipped = np.where(np.isfinite(entry), np.minimum(entry, MAX_RANGE), -1.0)
+    assert (clipped == MAX_RANGE).sum() == 2 and (clipped > 0).sum() == 7
+    _, centres, radii, _, _, _, _ = _fits(p, clipped)
+    assert len(radii) == 1 and centres[0] == pytest.approx(truth, abs=1e-9)
