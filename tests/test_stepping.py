@@ -75,3 +75,22 @@ def test_contacts_near_misses_and_tunnelling_are_left_to_the_monitor(tmp_path, m
             assert fast.log.swept_onsets
         _same(_log_fields(fast.log), _log_fields(plain.log))
         assert fast.log.compiled_steps > 0
+
+
+def test_a_run_far_from_everything_records_its_least_clearances_too(tmp_path, monkeypatch):
+    # Nothing ever comes near (a cylinder 3 m off, a bullet passing 2 m away): every
+    # step goes through the compiled loop, which must then keep the episode's least
+    # clearance and least swept clearance itself, as the monitor would.
+    obstacles = [{"center": (8.0, 5.0), "radius": 0.5},
+                 {"center": (-1995.5, 3.9), "radius": 0.05, "motion": "linear",
+                  "speed": 200.0, "heading_deg": 0.0}]
+    path = write_scenario(tmp_path, start=(5.0, 5.0), goal=(9.5, 9.5),
+                          obstacles=obstacles, time_limit=12.0)
+    scenario = load_scenario(path)
+    fast = _drive(scenario, [0.0, 0.1])
+    monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
+    plain = _drive(scenario, [0.0, 0.1])
+    assert fast.outcome is None and plain.outcome is None  # ran to the time limit
+    assert fast.log.compiled_steps > 0.9 * fast.log.physics_steps
+    assert np.isfinite(fast.log.min_clearance) and np.isfinite(fast.log.swept_min_clearance)
+    _same(_log_fields(fast.log), _log_fields(plain.log))
