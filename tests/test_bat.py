@@ -82,9 +82,11 @@ def test_eq16_local_walk_where_the_draw_exceeds_the_pulse_rate():
                                         PARAMS.sigma), lo, hi)
             w = it["walk"]
             assert np.array_equal(it["moved"][w], walked[w])
-            # the walk stays within sigma <A> of the best point
-            spread = np.abs(it["moved"][w] - np.repeat(it["best_before"][:, None], 5, 1)[w])
-            assert np.all(spread <= PARAMS.sigma * PARAMS.loudness0 + 1e-12)
+            # eq. 16 as written: z* + sigma eps <A>, <A> the run's mean loudness now
+            mean_loudness = it["loud_before"].mean(axis=1)
+            by_hand = (it["best_before"][:, None, :]
+                       + PARAMS.sigma * mean_loudness[:, None, None] * it["eps"])
+            assert np.allclose(it["moved"][w], np.clip(by_hand, lo, hi)[w], rtol=0, atol=1e-12)
             count += int(w.sum())
     assert count > 50
 
