@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from psomfb.sectors import ray_bearings
+from sim import stepping
 from sim.episode import make_environment, run_episode
 from sim.kinematic import cast_rays
 from tests.helpers import write_scenario
@@ -189,6 +190,11 @@ def test_side_swipe_plays_out_with_continue(tmp_path):
             assert task.log.peak_contact_force < 1e3
             shoved = np.array(task.log.positions[-1]) - scenario.start
             assert np.linalg.norm(shoved) > 0.05  # the obstacle pushed the robot away
+            # one swipe is one contact and one near miss (at their onsets, not every step
+            # they last), and the first collision is that contact's onset
+            assert len(task.log.contact_onsets) == 1 and len(task.log.near_misses) == 1
+            assert task.log.near_misses[0][0] < first and task.log.near_misses[0][2] >= 0.0
+            assert task.first_collision_time == first
 
 
 def test_continue_counts_every_onset_and_never_ends_on_collision(tmp_path):
@@ -220,3 +226,25 @@ def test_explicit_keys_override_the_profile(tmp_path):
     r = load_scenario(path).realism
     assert r.lag == 0.2 and r.max_accel == 1.0 and r.noise_std == 0.01
     assert load_scenario(path).with_planner(profile="ideal").realism.lag == 0.2
+
+
+def test_a_contact_mujoco_reports_where_the_geometry_is_clear_is_a_mismatch(tmp_path,
+                                                                           monkeypatch):
+    # The contact counters and the geometric rule are checked against each other on
+    # every step the monitor takes (all of them here; the compiled steps run only while
+    # the geometry keeps everything far): a contact MuJoCo reported with the robot 3 m
+    # from the cylinder is counted (as would be an overlap MuJoCo missed), and it still
+    # ends the episode.
+    monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
+    scenario, env, task = _env(tmp_path, "", [{"center": (8.0, 5.0), "radius": 0.5}],
+                               time_limit=2.0)
+    env.reset()
+    env.step(np.zeros(2))
+    assert task.log.mismatches == []
+    physics = env.physics
+    monkeypatch.setattr(type(physics), "robot_obstacle_contacts",
+                        lambda self: np.array([0]))
+    monkeypatch.setattr(type(physics), "robot_contact_depth", lambda self: 0.0)
+    env.step(np.zeros(2))
+    assert task.log.mismatches and task.log.mismatches[0][1:] == (True, False)
+    assert task.outcome == "collision"
