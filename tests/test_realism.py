@@ -89,6 +89,29 @@ def test_noise_and_dropout_are_as_set(tmp_path):
     assert lost / hits == pytest.approx(0.1, rel=0.10)
 
 
+def test_noisy_readings_are_still_readings(tmp_path):
+    # Noise of 0.5 m on hits 1.1 m off with a 2 m cutoff: a ray that meets nothing still
+    # reads -1 (noise never makes a hit); a hit pushed past the cutoff reads -1; one
+    # pushed below zero reads 0. Every reading is -1 or in [0, cutoff).
+    extra = "[sensing]\nnoise_std = 0.5\nmax_range = 2.0\n"
+    scenario, env, task = _env(tmp_path, extra, RING)
+    b = ray_bearings(scenario.rays_per_sector).ravel()
+    dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
+    truth = cast_rays(scenario.start, dirs, scenario.motion.center0, scenario.motion.radii,
+                      scenario.max_range)
+    seen = truth >= 0
+    assert seen.any() and (~seen).any()
+    ts = env.reset()
+    readings = []
+    for _ in range(40):
+        readings.append(ts.observation["ray_ranges"].ravel())
+        ts = env.step(np.zeros(2))
+    r = np.array(readings)
+    assert (r[:, ~seen] == -1.0).all()
+    assert ((r == -1.0) | ((r >= 0.0) & (r < 2.0))).all()
+    assert (r[:, seen] == 0.0).any() and (r[:, seen] == -1.0).any()  # both cuts happened
+
+
 def test_same_seed_same_noise_other_seed_other_noise(tmp_path, dynamic_scenario):
     real = dynamic_scenario.with_planner(profile="realistic")
     a = run_episode(real, seed=1, perception="all").trajectory()
