@@ -65,13 +65,18 @@ def test_ideal_and_realistic_drives_differ_as_the_model_says(tmp_path):
     assert v_ideal[19] > 0.4 and v_real[19] < 0.15
 
 
-def test_noise_and_dropout_are_as_set(tmp_path):
-    extra = "[sensing]\nnoise_std = 0.02\ndropout = 0.1\n"
-    scenario, env, task = _env(tmp_path, extra, RING)
+def _ring_and_truth(tmp_path, extra):
+    """The robot inside the ring of cylinders, and its rays' exact readings (-1: none)."""
+    scenario, env, _ = _env(tmp_path, extra, RING)
     b = ray_bearings(scenario.rays_per_sector).ravel()
     dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
     truth = cast_rays(scenario.start, dirs, scenario.motion.center0, scenario.motion.radii,
                       scenario.max_range)
+    return env, truth
+
+
+def test_noise_and_dropout_are_as_set(tmp_path):
+    env, truth = _ring_and_truth(tmp_path, "[sensing]\nnoise_std = 0.02\ndropout = 0.1\n")
     ts = env.reset()
     errors, lost, hits = [], 0, 0
     for _ in range(60):
@@ -93,12 +98,7 @@ def test_noisy_readings_are_still_readings(tmp_path):
     # Noise of 0.5 m on hits 1.1 m off with a 2 m cutoff: a ray that meets nothing still
     # reads -1 (noise never makes a hit); a hit pushed past the cutoff reads -1; one
     # pushed below zero reads 0. Every reading is -1 or in [0, cutoff).
-    extra = "[sensing]\nnoise_std = 0.5\nmax_range = 2.0\n"
-    scenario, env, task = _env(tmp_path, extra, RING)
-    b = ray_bearings(scenario.rays_per_sector).ravel()
-    dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
-    truth = cast_rays(scenario.start, dirs, scenario.motion.center0, scenario.motion.radii,
-                      scenario.max_range)
+    env, truth = _ring_and_truth(tmp_path, "[sensing]\nnoise_std = 0.5\nmax_range = 2.0\n")
     seen = truth >= 0
     assert seen.any() and (~seen).any()
     ts = env.reset()
