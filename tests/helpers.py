@@ -32,15 +32,19 @@ def write_scenario(tmp_path: Path, filename="s.toml", **kw) -> Path:
     return path
 
 
-def feed_rays(belief, t, position, centres, radius=0.3):
-    """Feed a belief map one tick of clean rays from ``position`` onto circles at ``centres``.
+def feed_rays(belief, t, position, centres, radius=0.3, noise=None):
+    """Feed a belief map one tick of rays from ``position`` onto circles at ``centres``.
 
-    ``radius`` is one radius for every circle or one per circle.
+    ``radius`` is one radius for every circle or one per circle. The rays are exact, or
+    with ``noise`` ``(rng, std)`` every hit is off by a normal draw.
     """
     centres = np.asarray(centres, float).reshape(-1, 2)
     radii = np.broadcast_to(np.asarray(radius, float), (len(centres),))
     ranges = cast_rays(np.asarray(position, float), belief.dirs, centres, radii,
                        belief.max_range)
+    if noise is not None:
+        rng, std = noise
+        ranges = np.where(ranges > 0, ranges + rng.normal(0.0, std, ranges.shape), ranges)
     belief.update(Observation(t, np.asarray(position, float), np.array([9.0, 9.0]),
                               np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool),
                               np.zeros(12, bool), np.full(12, np.inf),

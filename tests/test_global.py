@@ -255,21 +255,22 @@ class _Known:
     def update(self, obs):
         k, m = len(self.still_radii), len(self.mover_radii)
         return ObstacleMap(np.vstack([self.still, self.movers + obs.time * self.velocities]),
-                         np.concatenate([self.still_radii, self.mover_radii]),
-                         np.arange(k + m) >= k,
-                         np.vstack([np.zeros((k, 2)), self.velocities]), np.zeros(k + m))
+                           np.concatenate([self.still_radii, self.mover_radii]),
+                           np.arange(k + m) >= k,
+                           np.vstack([np.zeros((k, 2)), self.velocities]), np.zeros(k + m))
 
 
 def _drive_kinematically(nav, p, goal, ticks, period=0.05):
     """Run the navigator on a robot that moves exactly as commanded; its decisions."""
     decisions = []
     nav.reset(p)
-    world = nav.world
+    world, config = nav.world, nav.config
     sent = np.zeros(2)
     for k in range(ticks):
         # the sectors that see a mover within the sensing range (a stand-in for the rays)
         at = world.movers + k * period * world.velocities - p
-        seen = np.linalg.norm(at, axis=1) - world.mover_radii <= 0.3 + 0.8
+        seen = (np.linalg.norm(at, axis=1) - world.mover_radii
+                <= config.robot_radius + config.sensing_range)
         occupied = np.zeros(12, bool)
         occupied[(np.degrees(np.arctan2(at[seen, 1], at[seen, 0])) % 360.0 // 30.0)
                  .astype(int)] = True
@@ -306,7 +307,7 @@ def test_the_follower_holds_through_the_wait_its_plan_chose():
     # and it never came within the mover's circle on its way
     for t, _, _, q in decisions:
         mover = world.movers[0] + t * world.velocities[0]
-        assert np.linalg.norm(q - mover) > world.mover_radii[0] + 0.3
+        assert np.linalg.norm(q - mover) > world.mover_radii[0] + nav.config.robot_radius
 
 
 def test_avoidance_engages_for_a_mover_closing_in_and_takes_a_clear_goal():

@@ -331,7 +331,6 @@ def test_through_noise_an_unseen_young_track_stands_where_it_was_seen():
     assert noisy.centers[0][1] < clean.centers[0][1] - 0.3  # ten ticks of 1 m/s, unseen
 
 
-
 def test_a_landmark_is_remembered_out_of_reach_and_dropped_when_rays_pass_through_it():
     # A still circle seen for a second becomes a landmark. Out of the rays' reach it is
     # remembered (a moving track would be forgotten after a second); once the rays run

@@ -259,8 +259,8 @@ def test_a_contact_mujoco_reports_where_the_geometry_is_clear_is_a_mismatch(tmp_
     # from the cylinder is counted (as would be an overlap MuJoCo missed), and it still
     # ends the episode.
     monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
-    scenario, env, task = _env(tmp_path, "", [{"center": (8.0, 5.0), "radius": 0.5}],
-                               time_limit=2.0)
+    _, env, task = _env(tmp_path, "", [{"center": (8.0, 5.0), "radius": 0.5}],
+                        time_limit=2.0)
     env.reset()
     env.step(np.zeros(2))
     assert task.log.mismatches == []

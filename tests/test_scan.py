@@ -5,6 +5,7 @@ import pytest
 
 from perception.scan import scan_fits
 from psomfb.sectors import ray_bearings
+from sim.kinematic import cast_rays
 
 BEARINGS = ray_bearings(9).ravel()
 DIRS = np.stack([np.cos(BEARINGS), np.sin(BEARINGS)], axis=1)
@@ -150,10 +151,8 @@ def test_a_reading_at_the_cutoff_is_no_hit():
     # and they fit the circle exactly.
     p = np.zeros(2)
     truth, radius = np.array(_at(55.0, 3.4)), 0.6
-    b = DIRS @ truth
-    disc = b ** 2 - (truth @ truth - radius ** 2)
-    entry = np.where((disc > 0) & (b > 0), b - np.sqrt(np.maximum(disc, 0.0)), np.inf)
-    clipped = np.where(np.isfinite(entry), np.minimum(entry, MAX_RANGE), -1.0)
+    reach = cast_rays(p, DIRS, truth[None], np.array([radius]), 2.0 * MAX_RANGE)
+    clipped = np.where(reach > 0, np.minimum(reach, MAX_RANGE), -1.0)
     assert (clipped == MAX_RANGE).sum() == 2 and (clipped > 0).sum() == 7
     _, centres, radii, _, _, _, _ = _fits(p, clipped)
     assert len(radii) == 1 and centres[0] == pytest.approx(truth, abs=1e-9)

@@ -5,9 +5,8 @@ import pytest
 
 from perception.belief import BeliefMap
 from perception.tracking import TrackTable, fit_circle
-from psomfb.navigator import Observation, ObstacleMap
+from psomfb.navigator import ObstacleMap
 from sim.episode import make_environment
-from sim.kinematic import cast_rays
 from sim.navigation import robot_observation
 from sim.tracking_report import TrackingLog
 from tests.helpers import feed_rays, write_scenario
@@ -111,30 +110,16 @@ def test_tracking_report_judges_every_tick_against_the_truth():
 
 # ------------------------------------------------------------------ tracks, clean rays
 
-def _mover_hidden(belief, speed, hidden, stop=False, period=0.05):
-    """A circle moving along x at ``speed``, seen 10 ticks, hidden ``hidden`` s, seen again.
-
-    With ``stop`` it stopped where it was hidden.
-    """
-    x0, t = 1.0, 0.0
-    for k in range(10):
-        feed_rays(belief, t, np.zeros(2), [[x0 + speed * t, 0.5]], 0.2)
-        t = (k + 1) * period
-    last_seen = t - period
-    hidden_ticks = round(hidden / period)
-    for _ in range(hidden_ticks):
-        feed_rays(belief, t, np.zeros(2), [])
-        t += period
-    x = x0 + speed * (last_seen + (0.0 if stop else t - last_seen))
-    feed_rays(belief, t, np.zeros(2), [[x, 0.5]], 0.2)
-
-
 def test_a_mover_that_stopped_while_hidden_is_still_its_own_track():
-    # 1 m/s, hidden 0.8 s, seen again where it stopped: 0.8 m short of where it was
-    # predicted, within the reach of how far it may have gone. One track, its history
-    # kept (not a new obstacle beside a phantom).
+    # 1 m/s, last seen at 0.45 s, hidden 0.8 s, seen again where it stopped: 0.8 m short
+    # of where it was predicted, within the reach of how far it may have gone. One
+    # track, its history kept (not a new obstacle beside a phantom).
     belief = BeliefMap(9, 3.0)
-    _mover_hidden(belief, 1.0, 0.8, stop=True)
+    for k in range(10):
+        feed_rays(belief, 0.05 * k, np.zeros(2), [[1.0 + 0.05 * k, 0.5]], 0.2)
+    for k in range(10, 26):
+        feed_rays(belief, 0.05 * k, np.zeros(2), [])
+    feed_rays(belief, 1.3, np.zeros(2), [[1.45, 0.5]], 0.2)
     assert len(belief.tracks) == 1 and len(belief.tracks[0].times) == 11
 
 
@@ -170,12 +155,7 @@ def test_a_rough_fit_widens_the_tracks_margin():
     for k in range(8):
         centre = np.array([[1.5 + 0.02 * k, 0.5]])
         feed_rays(clean, 0.05 * k, np.zeros(2), centre, 0.3)
-        ranges = cast_rays(np.zeros(2), rough.dirs, centre, np.array([0.3]), 3.0)
-        ranges = np.where(ranges > 0, ranges + rng.normal(0.0, 0.01, ranges.shape), ranges)
-        rough.update(Observation(0.05 * k, np.zeros(2), np.array([9.0, 9.0]),
-                                 np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool),
-                                 np.zeros(12, bool), np.full(12, np.inf),
-                                 ray_ranges=ranges.reshape(12, -1)))
+        feed_rays(rough, 0.05 * k, np.zeros(2), centre, 0.3, noise=(rng, 0.01))
     assert len(clean.sensed.radii) == 1 and len(rough.sensed.radii) == 1
     assert rough.sensed.margins[0] > clean.sensed.margins[0] + 0.005
 
