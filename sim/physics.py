@@ -10,7 +10,8 @@ from collections.abc import Callable
 import mujoco
 import numba
 import numpy as np
-from dm_control.mujoco import Physics
+from dm_control.mujoco import Physics, index, wrapper
+from dm_control.mujoco.engine import NamedIndexStructs
 from dm_control.rl.control import PhysicsError
 
 from psomfb.sectors import N_SECTORS
@@ -140,9 +141,40 @@ class NavigationPhysics(Physics):
 
     def _reload_from_data(self, data: object) -> None:
         # dm_control builds (and rebuilds) the model and data here: the name lookups and
-        # buffer views are taken once for them, not on every access.
-        super()._reload_from_data(data)
+        # buffer views are taken once for them, not on every access. This is dm_control's
+        # own reload (the warning buffers, the rendering contexts freed, the kinematics
+        # updated) but for the named indexers: building them takes longer than
+        # compiling the scene, and an episode never uses them, so ``named`` builds
+        # them on first use.
+        if not isinstance(data, wrapper.MjData):
+            raise TypeError(f"expected wrapper.MjData, got {type(data)}")
+        self._data = data
+        self._warnings = data.warning.number
+        self._warnings_before = np.empty_like(self._warnings)
+        self._new_warnings = np.empty(len(self._warnings), dtype=bool)
+        with self._contexts_lock:
+            if self._contexts:
+                self._free_rendering_contexts()
+        try:
+            self.after_reset()
+        except PhysicsError as e:
+            logging.warning(e)
+        self._named = None
         self._cache_ids()
+
+    @property
+    def named(self) -> NamedIndexStructs:
+        """dm_control's named views of the model and data (``physics.named.data.qpos``).
+
+        Returns:
+            ``(model, data)`` indexers, built on the first call after a (re)load.
+        """
+        if self._named is None:
+            axes = index.make_axis_indexers(self.model)
+            self._named = NamedIndexStructs(
+                model=index.struct_indexer(self.model, "mjmodel", axes),
+                data=index.struct_indexer(self.data, "mjdata", axes))
+        return self._named
 
     # ------------------------------------------------------------------ accessors
 
@@ -293,8 +325,8 @@ class NavigationPhysics(Physics):
         new time, then recomputes positions and contacts (``mj_step1``) and calls
         ``substep_after``. Where ``substep_batch`` is set, runs of steps on which nothing
         happens are taken by it in one compiled call instead, with the same effect. The
-        rangefinders are cast on the last step only, since they are read once per call;
-        a step halted early leaves them stale.
+        rangefinders are cast once, for the state after the last step, since they are
+        read once per call; a step halted early leaves them stale.
 
         Args:
             nstep: number of physics steps.
@@ -308,18 +340,13 @@ class NavigationPhysics(Physics):
         # MuJoCo's warning counters only grow, so their bytes stay the same unless a
         # warning was raised (check_warnings then names it).
         self._warned = self._warnings.tobytes()
+        i = 0
         try:
-            # Rangefinders are read once per control period: cast the rays on the
-            # last step only.
+            # Rangefinders are read once per control period: the steps cast no rays,
+            # and the rays are cast once for the state the last step left.
             opt.disableflags = flags | _NO_SENSORS
-            i = 0
             while i < nstep:
-                last = i == nstep - 1
-                if last:
-                    opt.disableflags = flags
-                # The batch stops before the last step, which casts the rays.
-                taken, pending = (0, False) if batch is None else batch(
-                    self, 1 if last else nstep - 1 - i)
+                taken, pending = (0, False) if batch is None else batch(self, nstep - i)
                 if taken:
                     i += taken
                     if pending and after is not None:
@@ -336,6 +363,8 @@ class NavigationPhysics(Physics):
                     break
         finally:
             opt.disableflags = flags
+        if i == nstep:
+            mujoco.mj_sensorPos(model, data)
         self.check_warnings()
 
     def check_warnings(self) -> None:

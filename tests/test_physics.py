@@ -1,5 +1,6 @@
 """Headless collision checks: MuJoCo contacts against the contract's geometric rule."""
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -161,3 +162,36 @@ def test_a_step_that_makes_mujoco_warn_raises_dm_controls_physics_error(dynamic_
         with physics.suppress_physics_errors():  # dm_control's switch: logged, not raised
             physics.data.qpos[0] = np.nan
             physics.step(10)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_rays_after_a_control_period_are_mujocos_own_for_the_state_it_left(dynamic_scenario,
+                                                                           compiled):
+    # The steps between two readings cast no rays; the rays read after them are the
+    # ones MuJoCo's full forward pass gives for the state the last step left.
+    env, _ = make_environment(dynamic_scenario)
+    env.reset()
+    physics = env.physics
+    if not compiled:
+        physics.substep_batch = None
+    model, data = physics.model.ptr, physics.data.ptr
+    probe = mujoco.MjData(model)
+    for _ in range(6):
+        before = data.sensordata.copy()
+        env.step(np.array([0.3, 0.2]))
+        mujoco.mj_copyData(probe, model, data)
+        mujoco.mj_forward(model, probe)
+        assert np.array_equal(data.sensordata, probe.sensordata)
+        assert not np.array_equal(data.sensordata, before)  # the movers moved
+
+
+def test_dm_controls_named_views_read_the_model_and_the_data(dynamic_scenario):
+    env, _ = make_environment(dynamic_scenario)
+    env.reset()
+    env.step(np.array([0.3, 0.2]))
+    for physics in (env.physics, env.physics.copy()):
+        named = physics.named
+        x = physics.model.jnt_qposadr[physics.model.name2id("slide_x", "joint")]
+        assert named.data.qpos["slide_x"] == physics.data.qpos[x] != 0.0
+        assert named.model.geom_size["body"][0] == dynamic_scenario.robot_radius
+        assert np.array_equal(named.data.xpos["robot"][:2], physics.robot_position())
