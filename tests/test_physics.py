@@ -140,6 +140,15 @@ def test_the_compiled_scene_holds_the_scenario_values_exactly(tmp_path):
     assert model.nsensor == 12 * scenario.rays_per_sector
 
 
+def started(scenario, compiled):
+    """A reset environment and its physics; ``compiled`` False: every step the plain way."""
+    env, _ = make_environment(scenario)
+    env.reset()
+    if not compiled:
+        env.physics.substep_batch = None
+    return env, env.physics
+
+
 @pytest.mark.parametrize("compiled", [True, False])
 def test_a_step_that_makes_mujoco_warn_raises_dm_controls_physics_error(dynamic_scenario,
                                                                        compiled):
@@ -148,11 +157,7 @@ def test_a_step_that_makes_mujoco_warn_raises_dm_controls_physics_error(dynamic_
     # compiled steps and the plain ones alike; a clean step raises nothing.
     from dm_control.rl.control import PhysicsError
 
-    env, _ = make_environment(dynamic_scenario)
-    env.reset()
-    physics = env.physics
-    if not compiled:
-        physics.substep_batch = None
+    _, physics = started(dynamic_scenario, compiled)
     physics.step(10)
     physics.data.qpos[0] = np.nan
     with pytest.raises(PhysicsError, match="mjWARN_BADQPOS"):
@@ -169,11 +174,7 @@ def test_rays_after_a_control_period_are_mujocos_own_for_the_state_it_left(dynam
                                                                            compiled):
     # The steps between two readings cast no rays; the rays read after them are the
     # ones MuJoCo's full forward pass gives for the state the last step left.
-    env, _ = make_environment(dynamic_scenario)
-    env.reset()
-    physics = env.physics
-    if not compiled:
-        physics.substep_batch = None
+    env, physics = started(dynamic_scenario, compiled)
     model, data = physics.model.ptr, physics.data.ptr
     probe = mujoco.MjData(model)
     for _ in range(6):
