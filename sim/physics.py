@@ -85,9 +85,9 @@ class NavigationPhysics(Physics):
     """Physics of one scene: a disc robot among mocap cylinders, read as named quantities.
 
     ``step(n)`` advances n physics steps; after every single step it calls
-    ``substep_hook(self)`` (the task sets it) with the state consistent: positions,
-    contacts and rangefinders all belong to ``data.time``, and the obstacles stand where
-    the hook's ``before`` callback put them for that time.
+    ``substep_after(self)`` (the task sets it) with the state consistent: positions and
+    contacts belong to ``data.time``, and the obstacles stand where the ``substep_before``
+    callback put them for that time. The rangefinders are cast once, after the last step.
     """
 
     substep_before: Callable[[NavigationPhysics, float], None] | None = None
