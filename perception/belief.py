@@ -23,10 +23,12 @@ a track's centre is fitted with its known (median) radius once it has three fixe
 only a track a full window has shown moving has a velocity; with sensing latency each
 scan is cast from the robot's pose when it was taken and its fixes are dated then.
 
-The scan's geometry (explained hits, clusters, fits, splits, contradictions) is one
-compiled call, :func:`perception.scan.scan_fits`; the tracks live in a
+The scan's geometry (explained hits, clusters, fits, splits, contradictions) is
+:func:`perception.scan.scan_fits`; the tracks live in a
 :class:`perception.tracking.TrackTable`, whose association, stillness test, forgetting
-and believed map are another; the landmarks are kept here.
+and believed map are :func:`perception.tracking.table_tick`. A tick makes both in one
+compiled call (:func:`scan_and_tick`) unless a landmark is contradicted or the table
+must grow, when they are two; the landmarks are kept here.
 
 Nothing here reads the simulator's state.
 """
@@ -35,10 +37,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from perception.scan import scan_fits
-from perception.tracking import TrackTable, TrackView
+from perception.tracking import TrackTable, TrackView, table_tick
 from psomfb.navigator import Observation, ObstacleMap
 from psomfb.sectors import ray_bearings
 
@@ -56,6 +59,65 @@ class Landmark:
     centre: np.ndarray
     radius: float
     spread: float
+
+
+#: What :func:`scan_and_tick` did: the map is made; a track settles (the caller makes
+#: the landmarks); a landmark is contradicted, or the table has no room for the fits
+#: (nothing was changed: the caller makes the two calls).
+DONE, SETTLING, CONTRADICTED, NO_ROOM = 0, 1, 2, 3
+
+
+@numba.njit(cache=True)
+def scan_and_tick(position: np.ndarray, dirs: np.ndarray, ranges: np.ndarray,
+                  max_range: float, gap: float, tolerance: float, known_c: np.ndarray,
+                  known_r: np.ndarray, known_moving: np.ndarray, known_margins: np.ndarray,
+                  landmarks: int, t: float, now: float, noisy: bool, window: int,
+                  reach: float, settle_fixes: int, still_speed: float, forget: float,
+                  moving_speed: float, f: np.ndarray, n: np.ndarray, size: np.ndarray
+                  ) -> tuple:
+    """One tick's scan and track update in one call: ``scan_fits``, then ``table_tick``.
+
+    Args:
+        position: (2,) where the scan was taken.
+        dirs: (R, 2) unit ray directions.
+        ranges: (R,) readings (-1: no hit).
+        max_range: the cutoff (m).
+        gap: neighbouring hits farther apart start a new run (m).
+        tolerance: a hit this close to a known surface is explained (m).
+        known_c: (K, 2) the known circles: the prior's, then the landmarks.
+        known_r: (K,) their radii.
+        known_moving: (K,) their moving flags.
+        known_margins: (K,) their margins.
+        landmarks: how many of the known circles (the last ones) are landmarks.
+        t: the scan's time (s).
+        now: the time of the map (s).
+        noisy: the ranging is noisy.
+        window: fixes of a velocity.
+        reach: the association distance (m).
+        settle_fixes: fixes of the stillness test.
+        still_speed: m/s.
+        forget: seconds unseen before a track is dropped.
+        moving_speed: m/s.
+        f: the track table's float block.
+        n: its integer block.
+        size: its track count, (1,).
+
+    Returns:
+        ``(status, still, centres, radii, moving, velocities, margins, fixes)``:
+        ``status`` one of ``DONE``, ``SETTLING``, ``CONTRADICTED``, ``NO_ROOM``; the rest
+        as ``table_tick`` gives it (``DONE``, ``SETTLING``) or empty.
+    """
+    contradicted, centres, radii, rms, first, count, points = scan_fits(
+        position, dirs, ranges, max_range, gap, tolerance, known_c, known_r, landmarks)
+    if contradicted.any() or size[0] + len(radii) > n.shape[1]:
+        status = CONTRADICTED if contradicted.any() else NO_ROOM
+        return (status, contradicted, np.empty((0, 2)), np.empty(0), np.empty(0, np.bool_),
+                np.empty((0, 2)), np.empty(0), np.empty(0, np.int64))
+    still, settling, c, r, mv, v, mg, fixes = table_tick(
+        t, now, position[0], position[1], centres, radii, rms, first, count, points, noisy,
+        window, reach, settle_fixes, still_speed, forget, moving_speed, known_c, known_r,
+        known_moving, known_margins, f, n, size)
+    return (SETTLING if settling else DONE), still, c, r, mv, v, mg, fixes
 
 
 def _median(values: list[float]) -> float:
@@ -148,17 +210,26 @@ class BeliefMap:
         prior_r = np.ascontiguousarray(obs.prior_radii, dtype=float).reshape(-1)
         prior_moving = np.ascontiguousarray(obs.prior_moving, dtype=bool).reshape(-1)
         known = self._known(prior_c, prior_r, prior_moving)
-        contradicted, *fits = scan_fits(p, self.dirs, ranges, self.max_range, self.gap,
-                                        self.tolerance, known[0], known[1],
-                                        len(self.landmarks))
-        if self.landmarks and contradicted.any():  # rays pass through them: not there
-            self.landmarks = [lm for lm, bad in zip(self.landmarks, contradicted, strict=True)
-                              if not bad]
-            self._landmark_map = None
-            known = self._known(prior_c, prior_r, prior_moving)
-        still, settling, *out = self.table.tick(
-            t, now, p, tuple(fits), self.window, self.associate, self.noisy,
-            self.settle_fixes, self.still_speed, self.forget, self.moving_speed, known)
+        table = self.table
+        status, still, *out = scan_and_tick(
+            p, self.dirs, ranges, self.max_range, self.gap, self.tolerance, *known,
+            len(self.landmarks), t, now, self.noisy, self.window, self.associate,
+            self.settle_fixes, self.still_speed, self.forget, self.moving_speed, table.f,
+            table.n, table.size)
+        if status == CONTRADICTED or status == NO_ROOM:  # the scan and the tick apart
+            contradicted, *fits = scan_fits(p, self.dirs, ranges, self.max_range, self.gap,
+                                            self.tolerance, known[0], known[1],
+                                            len(self.landmarks))
+            if self.landmarks and contradicted.any():  # rays pass through them: not there
+                self.landmarks = [lm for lm, bad
+                                  in zip(self.landmarks, contradicted, strict=True) if not bad]
+                self._landmark_map = None
+                known = self._known(prior_c, prior_r, prior_moving)
+            still, settling, *out = table.tick(
+                t, now, p, tuple(fits), self.window, self.associate, self.noisy,
+                self.settle_fixes, self.still_speed, self.forget, self.moving_speed, known)
+            status = SETTLING if settling else DONE
+        settling = status == SETTLING
         if settling:  # still tracks seen long enough become landmarks
             self._settle(still)
             self.table.keep(now, self.forget)

@@ -496,8 +496,8 @@ class TrackTable:
             tracks as ``_believed`` gives them, and the tracks' fix counts.
         """
         self._room(len(fits[1]))
-        return _tick(t, now, float(viewpoint[0]), float(viewpoint[1]), *fits, noisy, window,
-                     reach, settle_fixes, still_speed, forget, moving_speed, *known,
+        return table_tick(t, now, float(viewpoint[0]), float(viewpoint[1]), *fits, noisy,
+                          window, reach, settle_fixes, still_speed, forget, moving_speed, *known,
                      self.f, self.n, self.size)
 
     def after(self, now: float, window: int, moving_speed: float, noisy: bool,
@@ -588,13 +588,16 @@ class TrackTable:
 
 
 @numba.njit(cache=True)
-def _tick(t: float, now: float, px: float, py: float, centres: np.ndarray, radii: np.ndarray,
-          rms: np.ndarray, first: np.ndarray, count: np.ndarray, points: np.ndarray,
-          noisy: bool, window: int, reach: float, settle_fixes: int, still_speed: float,
-          forget: float, moving_speed: float, known_c: np.ndarray, known_r: np.ndarray,
-          known_moving: np.ndarray, known_margins: np.ndarray, f: np.ndarray, n: np.ndarray,
-          size: np.ndarray) -> tuple:
+def table_tick(t: float, now: float, px: float, py: float, centres: np.ndarray,
+               radii: np.ndarray, rms: np.ndarray, first: np.ndarray, count: np.ndarray,
+               points: np.ndarray, noisy: bool, window: int, reach: float, settle_fixes: int,
+               still_speed: float, forget: float, moving_speed: float, known_c: np.ndarray,
+               known_r: np.ndarray, known_moving: np.ndarray, known_margins: np.ndarray,
+               f: np.ndarray, n: np.ndarray, size: np.ndarray) -> tuple:
     """One scan: associate, then (unless a track settles) forget and believe, after the known.
+
+    :meth:`TrackTable.tick` compiled, callable from other kernels; the table must have
+    room for the fits (:meth:`TrackTable.tick` makes it).
 
     Returns ``(still, settling, map arrays...)``; with a settling track the map arrays
     are empty and the caller finishes the tick (it makes the landmarks). ``f`` and ``n``

@@ -442,3 +442,190 @@ def avoid(px: float, py: float, gx: float, gy: float, vg: np.ndarray, d_sh: floa
         if usable[k] and (chosen < 0 or distances[k] < best):
             best, chosen = distances[k], k
     return step, free, positions, distances, chosen, len(centers) > 0 and chosen < 0
+
+
+# ----------------------------------------------------------------- Algorithm 3's tick
+#
+# The navigator's per-tick arithmetic on the believed map, as ``navigator.py`` wrote it
+# in NumPy: a centre distance is ``row_norms``' sum ``dx * dx + dy * dy``, Q is summed
+# ``r_MR + r_Obs + SR`` left to right, an inflated radius ``(r + margin) + by``.
+
+
+@numba.njit(cache=True)
+def reach(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
+          robot_radius: float, sensing_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each obstacle's centre distance from the robot and its Q (Algorithm 2, line 6).
+
+    Args:
+        px: robot centre x.
+        py: robot centre y.
+        centers: (M, 2) the map's centres.
+        radii: (M,) their physical radii.
+        robot_radius: r_MR.
+        sensing_range: SR.
+
+    Returns:
+        ``(dist, q)``, both (M,): ``|c - p|`` and ``Q = r_MR + r_Obs + SR``.
+    """
+    m = len(radii)
+    dist = np.empty(m)
+    q = np.empty(m)
+    for i in range(m):
+        dx = centers[i, 0] - px
+        dy = centers[i, 1] - py
+        dist[i] = math.sqrt(dx * dx + dy * dy)
+        q[i] = robot_radius + radii[i] + sensing_range
+    return dist, q
+
+
+@numba.njit(cache=True)
+def mover_within(dist: np.ndarray, q: np.ndarray, moving: np.ndarray) -> bool:
+    """Whether an obstacle believed to move lies within its Q.
+
+    Args:
+        dist: (M,) centre distances.
+        q: (M,) each one's Q.
+        moving: (M,) bool, believed to move.
+
+    Returns:
+        True if one does.
+    """
+    for i in range(len(dist)):
+        if moving[i] and dist[i] <= q[i]:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def oda_choice(px: float, py: float, gx: float, gy: float, occupied: np.ndarray,
+               dist: np.ndarray, q: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+               robot_radius: float, sensing_range: float, margin: float, units: np.ndarray
+               ) -> tuple[float, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray, int,
+                          bool]:
+    """Algorithm 2 on the map's obstacles within Q, as the navigator hands them to ``avoid``.
+
+    The sensed obstacles are those within their Q (the nearest alone if none is); the
+    nearest of them gives ``d_sh`` and ``r_Obs`` (lines 1-6); Vg is Vs with each
+    sector's next (the gap vector); the sensed ones, inflated by ``r_MR + margin``, are
+    the body check of :func:`avoid`.
+
+    Args:
+        px: robot centre x.
+        py: robot centre y.
+        gx: goal x.
+        gy: goal y.
+        occupied: (12,) bool Vs.
+        dist: (M,) centre distances (M >= 1).
+        q: (M,) each one's Q.
+        centers: (M, 2) the map's centres.
+        radii: (M,) their physical radii.
+        robot_radius: r_MR.
+        sensing_range: SR.
+        margin: ODA's clearance margin (m).
+        units: (12, 2) the gaps' unit directions.
+
+    Returns:
+        ``(Q of the nearest, vg, step, free gaps (0-based), their positions, their
+        distances to the goal, the chosen entry of the free gaps or -1, fallback)`` as
+        :func:`avoid` gives them.
+    """
+    m = len(dist)
+    sensed = np.empty(m, np.bool_)
+    k = 0
+    for i in range(m):
+        sensed[i] = dist[i] <= q[i]
+        if sensed[i]:
+            k += 1
+    if k == 0:  # none within Q: the nearest stands for them
+        low = dist[0]
+        for i in range(1, m):
+            low = min(low, dist[i])
+        for i in range(m):
+            sensed[i] = dist[i] == low
+            if sensed[i]:
+                k += 1
+    nearest, best = 0, math.inf
+    for i in range(m):
+        if sensed[i] and dist[i] < best:
+            nearest, best = i, dist[i]
+    q_near = robot_radius + radii[nearest] + sensing_range
+    n_sec = len(occupied)
+    vg = np.empty(n_sec, np.bool_)
+    for s in range(n_sec):
+        vg[s] = occupied[s] or occupied[(s + 1) % n_sec]
+    sensed_c = np.empty((k, 2))
+    inflated = np.empty(k)
+    j = 0
+    for i in range(m):
+        if sensed[i]:
+            sensed_c[j, 0], sensed_c[j, 1] = centers[i, 0], centers[i, 1]
+            inflated[j] = radii[i] + robot_radius + margin
+            j += 1
+    step, free, positions, distances, chosen, fallback = avoid(
+        px, py, gx, gy, vg, dist[nearest], q_near, units, sensed_c, inflated)
+    return q_near, vg, step, free, positions, distances, chosen, fallback
+
+
+@numba.njit(cache=True)
+def planning_circles(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
+                     margins: np.ndarray, by: float, virtual: np.ndarray,
+                     virtual_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The circles the planner avoids: the map inflated, the stall points, none around p.
+
+    Each obstacle's radius plus its margin is inflated by ``by`` (r_MR + the planner's
+    margin); the virtual circles follow; a circle the robot is in shrinks to just below
+    its distance (1 um), so that moving away stays possible.
+
+    Args:
+        px: robot centre x.
+        py: robot centre y.
+        centers: (M, 2) the map's centres.
+        radii: (M,) their physical radii.
+        margins: (M,) their uncertainty margins.
+        by: r_MR plus the planner's margin.
+        virtual: (V, 2) the stall points.
+        virtual_radius: their radius.
+
+    Returns:
+        ``(centres (M + V, 2), radii (M + V,))``.
+    """
+    m, v = len(radii), len(virtual)
+    c = np.empty((m + v, 2))
+    r = np.empty(m + v)
+    for i in range(m):
+        c[i, 0], c[i, 1] = centers[i, 0], centers[i, 1]
+        r[i] = radii[i] + margins[i] + by
+    for i in range(v):
+        c[m + i, 0], c[m + i, 1] = virtual[i, 0], virtual[i, 1]
+        r[m + i] = virtual_radius
+    for i in range(m + v):
+        dx = c[i, 0] - px
+        dy = c[i, 1] - py
+        d = math.sqrt(dx * dx + dy * dy)
+        if d <= r[i]:
+            r[i] = max(d - 1e-6, 0.0)
+    return c, r
+
+
+@numba.njit(cache=True)
+def velocity_to(px: float, py: float, tx: float, ty: float, max_speed: float,
+                control_period: float) -> tuple[float, float]:
+    """The command toward a target: capped at ``max_speed``, not overshooting in a period.
+
+    Args:
+        px: robot centre x.
+        py: robot centre y.
+        tx: target x.
+        ty: target y.
+        max_speed: the cap (m/s).
+        control_period: seconds until the next command.
+
+    Returns:
+        ``(vx, vy)`` (m/s); zero at the target.
+    """
+    dx, dy = tx - px, ty - py
+    dist = math.hypot(dx, dy)  # NumPy's hypot: both are the C library's
+    if dist <= 1e-12:
+        return 0.0, 0.0
+    speed = min(max_speed, dist / control_period)
+    return dx / dist * speed, dy / dist * speed

@@ -130,7 +130,7 @@ class Repairer:
         Returns:
             (N,) True where the segment is clear (tangency counts as meeting).
         """
-        return _clear_from(self.px, self.py, self.cx, self.cy, self.radii,
+        return clear_from_kernel(self.px, self.py, self.cx, self.cy, self.radii,
                            np.ascontiguousarray(points, dtype=float))
 
 
@@ -200,15 +200,29 @@ def clear_from(current: np.ndarray, obstacles: Obstacles, points: np.ndarray) ->
         (N,) True where the segment is clear (tangency counts as meeting).
     """
     c = np.ascontiguousarray(obstacles.centers, dtype=float).reshape(-1, 2)
-    return _clear_from(float(current[0]), float(current[1]), c[:, 0], c[:, 1],
+    return clear_from_kernel(float(current[0]), float(current[1]), c[:, 0], c[:, 1],
                        np.ascontiguousarray(obstacles.radii, dtype=float),
                        np.ascontiguousarray(points, dtype=float))
 
 
 @numba.njit(cache=True)
-def _clear_from(px: float, py: float, cx: np.ndarray, cy: np.ndarray, radii: np.ndarray,
+def clear_from_kernel(px: float, py: float, cx: np.ndarray, cy: np.ndarray, radii: np.ndarray,
                 points: np.ndarray) -> np.ndarray:
-    """:meth:`Repairer.clear` compiled: ``_contact``'s arithmetic, pair by pair."""
+    """:meth:`Repairer.clear` compiled, callable from other kernels.
+
+    ``_contact``'s arithmetic, pair by pair.
+
+    Args:
+        px: the segments' start x.
+        py: the segments' start y.
+        cx: (M,) inflated circles' centre x.
+        cy: (M,) their centre y.
+        radii: (M,) their radii.
+        points: (N, 2) segment ends (C-contiguous float64).
+
+    Returns:
+        (N,) True where the segment is clear (tangency counts as meeting).
+    """
     out = np.ones(len(points), dtype=np.bool_)
     for n in range(len(points)):
         ux = points[n, 0] - px
@@ -225,6 +239,24 @@ def _clear_from(px: float, py: float, cx: np.ndarray, cy: np.ndarray, radii: np.
                 out[n] = False
                 break
     return out
+
+
+@numba.njit(cache=True)
+def clear_from_centres(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
+                       points: np.ndarray) -> np.ndarray:
+    """:func:`clear_from_kernel` with the centres as one (M, 2) array.
+
+    Args:
+        px: the segments' start x.
+        py: the segments' start y.
+        centers: (M, 2) inflated circles' centres.
+        radii: (M,) their radii.
+        points: (N, 2) segment ends (C-contiguous float64).
+
+    Returns:
+        (N,) True where the segment is clear (tangency counts as meeting).
+    """
+    return clear_from_kernel(px, py, centers[:, 0], centers[:, 1], radii, points)
 
 
 def repair(

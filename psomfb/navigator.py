@@ -27,11 +27,11 @@ from typing import Protocol
 
 import numpy as np
 
+from psomfb import compiled
 from psomfb.bat import PlanningProblem
-from psomfb.geometry import row_norms
 from psomfb.hybrid import WaypointChoice, mfb_only, pso_mfb
-from psomfb.local_search import Obstacles, clear_from
-from psomfb.oda import Avoidance, avoid
+from psomfb.local_search import Obstacles, clear_from, clear_from_centres
+from psomfb.oda import Avoidance, avoid, gap_directions
 from psomfb.params import PlannerParams
 
 
@@ -268,18 +268,12 @@ class Navigator:
         added as virtual circles (see :meth:`_note_progress`).
         """
         m = self.map
-        inflated = Obstacles.inflate(
-            m.centers, m.radii + m.margins,
-            self.config.robot_radius + self.params.margin,
-        )
-        if virtual and self.virtual:
-            inflated = Obstacles(np.vstack([inflated.centers, np.array(self.virtual)]),
-                                 np.concatenate([inflated.radii,
-                                                 np.full(len(self.virtual),
-                                                         self.params.escape_radius)]))
-        dist = row_norms(inflated.centers - obs.position)
-        radii = np.where(dist <= inflated.radii, np.maximum(dist - 1e-6, 0.0), inflated.radii)
-        return Obstacles(inflated.centers, radii)
+        virtual_points = np.array(self.virtual) if virtual and self.virtual else _NO_POINTS
+        centers, radii = compiled.planning_circles(
+            float(obs.position[0]), float(obs.position[1]), m.centers, m.radii, m.margins,
+            self.config.robot_radius + self.params.margin, virtual_points,
+            self.params.escape_radius)
+        return Obstacles(centers, radii)
 
     def _note_progress(self, obs: Observation) -> None:
         """Remember where the robot stalls, so that the planner stops choosing it.
@@ -312,12 +306,19 @@ class Navigator:
         return trail[idx[0]].copy() if len(idx) else None
 
     def _velocity_to(self, position: np.ndarray, target: np.ndarray) -> Command:
-        delta = target - position
-        dist = float(np.hypot(delta[0], delta[1]))
-        if dist <= 1e-12:
-            return Command(0.0, 0.0)
-        speed = min(self.config.max_speed, dist / self.config.control_period)
-        return Command(float(delta[0] / dist * speed), float(delta[1] / dist * speed))
+        """A velocity toward ``target``, capped and slowed not to overshoot in a period.
+
+        Args:
+            position: (2,) robot centre.
+            target: (2,) the point steered to.
+
+        Returns:
+            The command (zero at the target).
+        """
+        vx, vy = compiled.velocity_to(float(position[0]), float(position[1]),
+                                      float(target[0]), float(target[1]),
+                                      self.config.max_speed, self.config.control_period)
+        return Command(vx, vy)
 
     def _oda_engaged(self, obs: Observation, dist: np.ndarray, q: np.ndarray) -> bool:
         """Vs has an occupied sector: whether ODA takes over (the map's movers within Q).
@@ -330,19 +331,39 @@ class Navigator:
         Returns:
             True if Algorithm 2 sets this tick's target.
         """
-        return self.params.oda_static or bool(np.count_nonzero((dist <= q) & self.map.moving))
+        return self.params.oda_static or compiled.mover_within(dist, q, self.map.moving)
 
     def _avoid(self, obs: Observation, dist: np.ndarray, q: np.ndarray) -> Avoidance:
-        # Algorithm 2's inputs: the obstacles within Q, their positions and radii.
-        m = self.map
-        sensed = dist <= q
-        if not np.count_nonzero(sensed):
-            sensed = dist == dist.min()
-        nearest = int(np.where(sensed, dist, np.inf).argmin())
-        return avoid(obs.position, obs.goal, obs.sector_occupied, float(dist[nearest]),
-                     float(m.radii[nearest]), self.config.robot_radius,
-                     self.config.sensing_range, m.centers[sensed],
-                     m.radii[sensed], self.params.oda_margin)
+        """Algorithm 2 on the map's obstacles within Q (the nearest alone if none is).
+
+        Args:
+            obs: the observation.
+            dist: (M,) the map's centre distances from the robot (M >= 1).
+            q: (M,) each one's Q.
+
+        Returns:
+            What Algorithm 2 decided (:func:`psomfb.oda.avoid` of the obstacles within
+            Q, the nearest of them giving ``d_sh`` and ``r_Obs``).
+        """
+        m, p, goal = self.map, obs.position, obs.goal
+        q_near, vg, step, free, positions, distances, k, fallback = compiled.oda_choice(
+            float(p[0]), float(p[1]), float(goal[0]), float(goal[1]),
+            np.asarray(obs.sector_occupied, dtype=bool), dist, q, m.centers, m.radii,
+            self.config.robot_radius, self.config.sensing_range, self.params.oda_margin,
+            gap_directions())
+        if fallback:  # no free gap clears the body: avoid's fallback, in NumPy
+            sensed = dist <= q
+            if not np.count_nonzero(sensed):
+                sensed = dist == dist.min()
+            nearest = int(np.where(sensed, dist, np.inf).argmin())
+            return avoid(p, goal, obs.sector_occupied, float(dist[nearest]),
+                         float(m.radii[nearest]), self.config.robot_radius,
+                         self.config.sensing_range, m.centers[sensed], m.radii[sensed],
+                         self.params.oda_margin)
+        if k < 0:
+            return Avoidance(vg, free + 1, positions, distances, None, None, step, q_near)
+        return Avoidance(vg, free + 1, positions, distances, int(free[k] + 1),
+                         positions[k].copy(), step, q_near)
 
     def act(self, obs: Observation) -> Command:
         """Decide the command for this control tick (Algorithm 3, lines 4-14).
@@ -366,8 +387,8 @@ class Navigator:
         m = self.map
         if len(m.radii) and np.count_nonzero(obs.sector_occupied):
             # Q of each obstacle (r_MR + r_Obs + SR) and its centre distance
-            dist = row_norms(m.centers - obs.position)
-            q = self.config.robot_radius + m.radii + self.config.sensing_range
+            dist, q = compiled.reach(float(p[0]), float(p[1]), m.centers, m.radii,
+                                     self.config.robot_radius, self.config.sensing_range)
             engaged = self._oda_engaged(obs, dist, q)
         else:
             engaged = False
@@ -390,7 +411,8 @@ class Navigator:
         """Algorithm 3's PSO-MFB branch: follow, and re-plan, waypoints."""
         obstacles = self._planning_obstacles(obs)
         ends = goal[None, :] if self.waypoint is None else np.array([goal, self.waypoint])
-        clear = clear_from(p, obstacles, ends)
+        clear = clear_from_centres(float(p[0]), float(p[1]), obstacles.centers,
+                                   obstacles.radii, ends)
         choice = None
         elapsed = 0.0
         if clear[0] and not _same_point(self.waypoint, goal):
@@ -447,6 +469,9 @@ class Navigator:
         self.last = Decision("pso", self.waypoint, self.waypoint, choice=choice,
                              planning_time=elapsed)
         return self._velocity_to(p, self.waypoint)
+
+
+_NO_POINTS = np.zeros((0, 2))  # no stall points (empty: nothing to write)
 
 
 def _same_point(a: np.ndarray | None, b: np.ndarray) -> bool:
