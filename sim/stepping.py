@@ -9,12 +9,14 @@ then the clearances, the continuous minimum over the step and the goal distance.
 calls MuJoCo's C functions by address (the same ``libmujoco`` the Python bindings
 loaded), so the compiled loop and the bindings share one model and one data.
 
-The kernel handles only steps on which nothing happens: the robot farther than the
-task's threshold from every obstacle, at the ends and over the step, not at the goal,
-not stuck. At the first step where anything could happen it stops and leaves that step
-to the task's Python monitor (the step is taken, not recorded), which decides contacts,
-near misses, tunnelling, collisions and the outcome exactly as it does for every step
-when this module is unavailable. (A MuJoCo error inside the kernel would not become a
+The kernel handles the steps on which nothing happens but near misses: the robot
+farther than the task's contact threshold from every obstacle, at the ends and over the
+step, not at the goal, not stuck. It notes near misses as the monitor does (an approach
+opens when a clearance falls under the near-miss distance, and closes when it is back
+over it). At the first step where anything else could happen it stops and leaves that
+step to the task's Python monitor (the step is taken, not recorded), which decides
+contacts, tunnelling, collisions and the outcome exactly as it does for every step when
+this module is unavailable. (A MuJoCo error inside the kernel would not become a
 Python exception as it does through the bindings; the steps it takes have no contacts
 and the smallest memory needs of any.)
 """
@@ -33,9 +35,10 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-#: :func:`advance`'s slots of the monitor's scalar state (a float64 array, read and written).
-T_PREV, LOW_PREV, MIN_CLEAR, SWEPT_MIN, BEST_DIST, BEST_TIME, HAS_PREV = range(7)
-STATE_SIZE = 7
+#: :func:`advance`'s slots of the monitor's scalar state (a float64 array, read and written);
+#: ANY_CLOSE is 1 while an approach is open (a clearance under the near-miss distance).
+T_PREV, LOW_PREV, MIN_CLEAR, SWEPT_MIN, BEST_DIST, BEST_TIME, HAS_PREV, ANY_CLOSE = range(8)
+STATE_SIZE = 8
 
 
 def _load_entry_points() -> tuple[int, int] | None:
@@ -83,8 +86,10 @@ def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint6
             goal_x: float, goal_y: float, goal_tolerance: float, progress_eps: float,
             stuck_window: float, prev_p: np.ndarray, prev_c: np.ndarray,
             state: np.ndarray, times: np.ndarray, positions: np.ndarray,
-            clearances: np.ndarray) -> tuple[int, bool, float]:
-    """Take up to ``n`` physics steps; record those on which nothing happens.
+            clearances: np.ndarray, near_miss: float, was_close: np.ndarray,
+            near_times: np.ndarray, near_index: np.ndarray, near_clear: np.ndarray
+            ) -> tuple[int, bool, float, int]:
+    """Take up to ``n`` physics steps; record those on which nothing but near misses happen.
 
     Each step: ``mj_step2`` (time advances by ``timestep``, as MuJoCo's own clock),
     the obstacles to ``placed[row + j]`` (when ``placed`` has rows), ``mj_step1``, then
@@ -113,12 +118,17 @@ def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint6
         prev_p, prev_c: (2,), (M, 2) the robot and the obstacles at the last record.
         state: (STATE_SIZE,) the monitor's scalars (see the module's slots).
         times, positions, clearances: (n,), (n, 2), (n,) the records written.
+        near_miss: the near-miss distance (m).
+        was_close: (M,) bool, each obstacle's approach is open.
+        near_times, near_index, near_clear: (n * M,) the near misses written.
 
     Returns:
-        ``(steps taken, the last one left to the monitor, data.time now)``.
+        ``(steps taken, the last one left to the monitor, data.time now, near misses
+        written)``.
     """
     m = offset.shape[0]
     clear = np.empty(m)
+    near = 0
     for j in range(n):
         _call_mujoco(step2, model, data)
         time += timestep
@@ -135,7 +145,7 @@ def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint6
             if clear[i] < lowest:
                 lowest = clear[i]
         if lowest <= threshold:
-            return j + 1, True, time
+            return j + 1, True, time, near
         swept_low = lowest
         if m > 0 and state[HAS_PREV] > 0.0:
             moved = math.hypot(px - prev_p[0], py - prev_p[1]) + obstacle_step
@@ -155,13 +165,13 @@ def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint6
                     if gap < swept_low:
                         swept_low = gap
                 if swept_low <= threshold:
-                    return j + 1, True, time
+                    return j + 1, True, time, near
         dist = math.hypot(goal_x - px, goal_y - py)
         if dist <= goal_tolerance:
-            return j + 1, True, time
+            return j + 1, True, time, near
         progress = dist < state[BEST_DIST] - progress_eps
         if not progress and time - state[BEST_TIME] > stuck_window:
-            return j + 1, True, time
+            return j + 1, True, time, near
         # Nothing happened: record the step as the monitor would.
         times[j] = time
         positions[j, 0] = px
@@ -181,4 +191,16 @@ def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint6
         if progress:
             state[BEST_DIST] = dist
             state[BEST_TIME] = time
-    return n, False, time
+        if lowest < near_miss or state[ANY_CLOSE] > 0.0:
+            state[ANY_CLOSE] = 0.0
+            for i in range(m):
+                close = clear[i] < near_miss
+                if close and not was_close[i] and clear[i] >= 0.0:
+                    near_times[near] = time
+                    near_index[near] = i
+                    near_clear[near] = clear[i]
+                    near += 1
+                was_close[i] = close
+                if close:
+                    state[ANY_CLOSE] = 1.0
+    return n, False, time, near

@@ -34,8 +34,8 @@ PROGRESS_EPS = 0.05
 #: element by element: the centres do not depend on how the times are batched).
 PLACE_AHEAD_TICKS = 50
 #: The compiled steps (``sim.stepping``) hand a step to the Python monitor when the robot
-#: comes this close to contact distance (MuJoCo's margin), or within the near-miss
-#: distance, whichever is farther (m).
+#: comes this close to contact distance (MuJoCo's margin); near misses farther out they
+#: note themselves (m).
 CONTACT_GUARD = 0.01
 _NONE = np.zeros(0, dtype=int)
 
@@ -330,17 +330,16 @@ class NavigationTask(control.Task):
     def _batch(self, physics: NavigationPhysics, n: int) -> tuple[int, bool]:
         """Take up to n steps in one compiled call (``sim.stepping.advance``).
 
-        Only while nothing is near: no obstacle within the threshold, no contact or near
-        miss open, no outcome. The placement of the obstacles is the one
-        :meth:`_place_obstacles` computes (same rows), the records those of
-        :meth:`_monitor`.
+        Only while nothing is near: no obstacle within the contact threshold, no contact
+        open, no outcome. The placement of the obstacles is the one
+        :meth:`_place_obstacles` computes (same rows), the records (near misses
+        included) those of :meth:`_monitor`.
 
         Returns:
             ``(steps taken, the last one left to the monitor)``; ``(0, False)`` to let
             the physics take the next step the plain way.
         """
-        if (self._fast is None or self.outcome is not None or self._any_close
-                or self._touching.size):
+        if self._fast is None or self.outcome is not None or self._touching.size:
             return 0, False
         log = self.log
         timestep = self.scenario.timestep
@@ -362,18 +361,24 @@ class NavigationTask(control.Task):
         state[stepping.SWEPT_MIN] = log.swept_min_clearance
         state[stepping.BEST_DIST] = self._best_dist
         state[stepping.BEST_TIME] = self._best_time
+        state[stepping.ANY_CLOSE] = 1.0 if self._any_close else 0.0
+        room = n * len(self._clear_offset)
+        if len(self._near_index) < room:
+            self._near_times, self._near_clear = np.empty(room), np.empty(room)
+            self._near_index = np.empty(room, dtype=np.int64)
         # the compiled steps write their records straight into the log's arrays
         times, positions, clears = log.times.tail(n), log.positions.tail(n), \
             log.clearances.tail(n)
         model, data = physics.stepping_addresses()
         step1, step2 = self._fast
-        taken, pending, now = stepping.advance(
+        taken, pending, now, near = stepping.advance(
             step1, step2, model, data, n, t, timestep, placed, row, self._fast_xy,
             physics.robot_xpos_view(), self._clear_offset, self._swept_reach,
             self._obstacle_step, self._fast_threshold, CONTACT_TOLERANCE,
             self._goal[0], self._goal[1],
             self.scenario.goal_tolerance, PROGRESS_EPS, self.stuck_window, self._prev_p,
-            self._prev_c, state, times, positions, clears)
+            self._prev_c, state, times, positions, clears, self.near_miss, self._was_close,
+            self._near_times, self._near_index, self._near_clear)
         if now != physics.now():
             physics.check_warnings()  # MuJoCo reset the state it warned of
             raise RuntimeError(f"compiled steps' clock {now!r} is not MuJoCo's "
@@ -389,6 +394,10 @@ class NavigationTask(control.Task):
             log.swept_min_clearance = float(state[stepping.SWEPT_MIN])
             self._best_dist = float(state[stepping.BEST_DIST])
             self._best_time = float(state[stepping.BEST_TIME])
+            self._any_close = state[stepping.ANY_CLOSE] > 0.0
+            log.near_misses.extend(zip(self._near_times[:near].tolist(),
+                                       self._near_index[:near].tolist(),
+                                       self._near_clear[:near].tolist(), strict=True))
             if state[stepping.HAS_PREV] > 0.0:
                 self._prev = (self._prev_p.copy(), self._prev_c.copy(),
                               float(state[stepping.T_PREV]), float(state[stepping.LOW_PREV]))
@@ -454,7 +463,9 @@ class NavigationTask(control.Task):
         self._fast = stepping.ENTRY_POINTS if self._fast_xy is not None else None
         physics.substep_batch = self._batch
         margin = float(physics.model.geom_margin.max(initial=0.0))
-        self._fast_threshold = max(self.near_miss, margin + CONTACT_GUARD)
+        self._fast_threshold = margin + CONTACT_GUARD
+        self._near_times = self._near_clear = np.zeros(0)
+        self._near_index = np.zeros(0, dtype=np.int64)
         self._fast_state = np.zeros(stepping.STATE_SIZE)
         self._prev_p = np.zeros(2)
         self._prev_c = np.zeros((len(self.scenario.obstacles), 2))

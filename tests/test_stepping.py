@@ -94,3 +94,26 @@ def test_a_run_far_from_everything_records_its_least_clearances_too(tmp_path, mo
     assert fast.log.compiled_steps > 0.9 * fast.log.physics_steps
     assert np.isfinite(fast.log.min_clearance) and np.isfinite(fast.log.swept_min_clearance)
     _same(_log_fields(fast.log), _log_fields(plain.log))
+
+
+def test_near_misses_are_noted_by_the_compiled_loop_as_the_monitor_notes_them(tmp_path,
+                                                                              monkeypatch):
+    # The robot drives past a still cylinder 3 cm off, then meets a mover coming the
+    # other way in the next lane, 2 cm off: two approaches open and close, no contact.
+    # The compiled loop must note them itself (no step left to the monitor) and as the
+    # monitor would, step for step.
+    obstacles = [{"center": (6.5, 5.0 + 0.3 + 0.3 + 0.03), "radius": 0.3},
+                 {"center": (9.9, 5.0 - 0.3 - 0.2 - 0.02), "radius": 0.2,
+                  "motion": "linear", "speed": 0.25, "heading_deg": 180.0}]
+    path = write_scenario(tmp_path, start=(5.0, 5.0), goal=(9.5, 9.5),
+                          obstacles=obstacles, time_limit=14.0)
+    scenario = load_scenario(path)
+    fast = _drive(scenario, [0.25, 0.0])
+    monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
+    plain = _drive(scenario, [0.25, 0.0])
+    assert [i for _, i, _ in fast.log.near_misses] == [0, 1]
+    assert all(0.0 <= c < fast.near_miss for _, _, c in fast.log.near_misses)
+    assert not fast.log.contact_onsets and fast.log.min_clearance < 0.04
+    # none left to the monitor but the reset's record at t = 0
+    assert fast.log.compiled_steps == fast.log.physics_steps - 1 and fast.log.times[0] == 0.0
+    _same(_log_fields(fast.log), _log_fields(plain.log))
