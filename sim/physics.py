@@ -130,6 +130,8 @@ class NavigationPhysics(Physics):
         self._mocap_pos = raw.mocap_pos
         self._robot_xpos = raw.xpos[self._robot_body]
         self._qvel = raw.qvel
+        self._velocity_dofs = np.array([self._dof_x, self._dof_y])
+        self._command = raw.ctrl[:2]
         m = len(self._obstacle_mocap)
         if np.array_equal(self._obstacle_mocap, np.arange(m)):
             self._obstacle_xy = raw.mocap_pos[:m, :2]  # a view: no copy per step
@@ -200,7 +202,7 @@ class NavigationPhysics(Physics):
 
     def robot_velocity(self) -> np.ndarray:
         """The robot's planar velocity (m/s)."""
-        return np.array([self._qvel[self._dof_x], self._qvel[self._dof_y]])
+        return self._qvel[self._velocity_dofs]
 
     def obstacle_positions(self) -> np.ndarray:
         """(M, 2) obstacle centres as the mocap bodies stand now (a copy)."""
@@ -308,7 +310,7 @@ class NavigationPhysics(Physics):
 
     def set_command(self, velocity: np.ndarray) -> None:
         """Set the velocity actuators' targets (vx, vy) in m/s."""
-        self._raw.ctrl[:2] = velocity
+        self._command[:] = velocity
 
     # ------------------------------------------------------------------ stepping
 

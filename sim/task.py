@@ -17,6 +17,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import mujoco
+import numba
 import numpy as np
 from dm_control.rl import control
 from dm_env import specs
@@ -38,6 +39,12 @@ PLACE_AHEAD_TICKS = 50
 #: note themselves (m).
 CONTACT_GUARD = 0.01
 _NONE = np.zeros(0, dtype=int)
+
+
+@numba.njit(cache=True)
+def _speed(vx: float, vy: float) -> float:
+    """``np.hypot(vx, vy)`` for two floats (numba's hypot is the C library's, as NumPy's)."""
+    return math.hypot(vx, vy)
 
 
 class Samples:
@@ -395,9 +402,10 @@ class NavigationTask(control.Task):
             self._best_dist = float(state[stepping.BEST_DIST])
             self._best_time = float(state[stepping.BEST_TIME])
             self._any_close = state[stepping.ANY_CLOSE] > 0.0
-            log.near_misses.extend(zip(self._near_times[:near].tolist(),
-                                       self._near_index[:near].tolist(),
-                                       self._near_clear[:near].tolist(), strict=True))
+            if near:
+                log.near_misses.extend(zip(self._near_times[:near].tolist(),
+                                           self._near_index[:near].tolist(),
+                                           self._near_clear[:near].tolist(), strict=True))
             if state[stepping.HAS_PREV] > 0.0:
                 self._prev = (self._prev_p.copy(), self._prev_c.copy(),
                               float(state[stepping.T_PREV]), float(state[stepping.LOW_PREV]))
@@ -485,7 +493,7 @@ class NavigationTask(control.Task):
         v = np.array(action, dtype=float).reshape(2)  # a copy: the caller keeps its array
         if not (math.isfinite(v[0]) and math.isfinite(v[1])):
             v = np.where(np.isfinite(v), v, 0.0)
-        speed = float(np.hypot(v[0], v[1]))
+        speed = _speed(float(v[0]), float(v[1]))
         if speed > self.scenario.max_speed:
             v = v * (self.scenario.max_speed / speed)
         self._commands.append(v)

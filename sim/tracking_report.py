@@ -113,6 +113,10 @@ class TrackingLog:
              fixes: np.ndarray | None = None) -> None:
         """Keep one tick's sensed obstacles beside the truth.
 
+        The sensed map's arrays and the true centres are kept as they are given, not
+        copied: hand each tick its own arrays (the world models and the physics make
+        new ones every tick).
+
         Args:
             t: time (s).
             robot: (2,) the robot's centre.
@@ -122,8 +126,10 @@ class TrackingLog:
         """
         if not len(self._idx):
             return
+        # The arrays are kept as given (the caller hands fresh ones each tick); the
+        # true centres are cut to the obstacles not given when judged.
         self._ticks.append((float(t), np.array(robot, dtype=float), sensed.centers,
-                            sensed.velocities, true_centers[self._idx],
+                            sensed.velocities, true_centers,
                             None if fixes is None else np.array(fixes, dtype=np.int64)))
         self._report = None
 
@@ -161,7 +167,8 @@ class TrackingLog:
                 times, np.array([tick[1] for tick in ticks]), offsets,
                 np.concatenate([tick[2] for tick in ticks]).reshape(-1, 2).astype(float),
                 np.concatenate([tick[3] for tick in ticks]).reshape(-1, 2).astype(float),
-                fixes, np.array([tick[4] for tick in ticks]).reshape(len(ticks), u, 2),
+                fixes,
+                np.array([tick[4] for tick in ticks])[:, self._idx].reshape(len(ticks), u, 2),
                 np.ascontiguousarray(truth), np.ascontiguousarray(self.motion.radii[self._idx]),
                 self.max_range, self.window)
         seen = ~np.isnan(in_range)
