@@ -444,6 +444,50 @@ def avoid(px: float, py: float, gx: float, gy: float, vg: np.ndarray, d_sh: floa
     return step, free, positions, distances, chosen, len(centers) > 0 and chosen < 0
 
 
+@numba.njit(cache=True)
+def avoid_fallback(px: float, py: float, step: float, units: np.ndarray,
+                   centers: np.ndarray, inflated: np.ndarray) -> int:
+    """Algorithm 2's fallback as ``oda.avoid`` computes it: the clearest of the bearings.
+
+    No free gap keeps the body clear: of the twelve moves ``step`` along the gap
+    bearings, the one whose segment keeps the most clearance from the inflated circles
+    (rounded to 1 nm) wins, ties to the one that ends farthest from them, then to the
+    first. NumPy's arithmetic throughout: the move's end is ``p + step u``, its
+    segment ``end - p``, ``np.round`` is ``rint(x * 1e9) / 1e9``.
+
+    Args:
+        px: robot centre x.
+        py: robot centre y.
+        step: the step length.
+        units: (12, 2) the gaps' unit directions.
+        centers: (K, 2) the sensed circles (K >= 1).
+        inflated: (K,) their inflated radii.
+
+    Returns:
+        The chosen bearing's index (0-based).
+    """
+    best_k, best_gap, best_end = -1, 0.0, 0.0
+    for g in range(len(units)):
+        ex = px + step * units[g, 0]
+        ey = py + step * units[g, 1]
+        ux, uy = ex - px, ey - py
+        uu = ux * ux + uy * uy
+        gap = math.inf
+        end = math.inf
+        for j in range(len(inflated)):
+            s = ((centers[j, 0] - px) * ux + (centers[j, 1] - py) * uy) / uu if uu > 0 else 0.0
+            s = min(max(s, 0.0), 1.0)
+            dx = centers[j, 0] - (px + s * ux)
+            dy = centers[j, 1] - (py + s * uy)
+            gap = min(gap, math.sqrt(dx * dx + dy * dy) - inflated[j])
+            fx, fy = ex - centers[j, 0], ey - centers[j, 1]
+            end = min(end, math.sqrt(fx * fx + fy * fy) - inflated[j])
+        gap = np.rint(gap * 1e9) / 1e9
+        if best_k < 0 or gap > best_gap or (gap == best_gap and end > best_end):
+            best_k, best_gap, best_end = g, gap, end
+    return best_k
+
+
 # ----------------------------------------------------------------- Algorithm 3's tick
 #
 # The navigator's per-tick arithmetic on the believed map, as ``navigator.py`` wrote it
@@ -526,8 +570,8 @@ def oda_choice(px: float, py: float, gx: float, gy: float, occupied: np.ndarray,
 
     Returns:
         ``(Q of the nearest, vg, step, free gaps (0-based), their positions, their
-        distances to the goal, the chosen entry of the free gaps or -1, fallback)`` as
-        :func:`avoid` gives them.
+        distances to the goal, chosen, fallback)`` as :func:`avoid` gives them, except
+        that with ``fallback`` ``chosen`` is :func:`avoid_fallback`'s bearing (0-based).
     """
     m = len(dist)
     sensed = np.empty(m, np.bool_)
@@ -563,6 +607,8 @@ def oda_choice(px: float, py: float, gx: float, gy: float, occupied: np.ndarray,
             j += 1
     step, free, positions, distances, chosen, fallback = avoid(
         px, py, gx, gy, vg, dist[nearest], q_near, units, sensed_c, inflated)
+    if fallback:
+        chosen = avoid_fallback(px, py, step, units, sensed_c, inflated)
     return q_near, vg, step, free, positions, distances, chosen, fallback
 
 

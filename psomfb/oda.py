@@ -168,8 +168,8 @@ def avoid(
         sensed_radii: (K,) their physical radii.
         margin: extra clearance for the body check (m).
         reference: run this NumPy code rather than its compiled form
-            (``psomfb.compiled.avoid``: the same arithmetic, one call), which the
-            navigator uses; the fallback runs here either way.
+            (``psomfb.compiled.avoid`` and ``avoid_fallback``: the same arithmetic),
+            which the navigator uses.
 
     Returns:
         The gap vector, every free gap's position and distance, and the choice.
@@ -185,11 +185,15 @@ def avoid(
         step, free, positions, distances, k, fallback = compiled.avoid(
             float(position[0]), float(position[1]), float(goal[0]), float(goal[1]), vg,
             float(d_sh), q, gap_directions(), centers, inflated)
-        if not fallback:
-            if k < 0:
-                return Avoidance(vg, free + 1, positions, distances, None, None, step, q)
-            return Avoidance(vg, free + 1, positions, distances, int(free[k] + 1),
-                             positions[k].copy(), step, q)
+        if fallback:
+            k = compiled.avoid_fallback(float(position[0]), float(position[1]), step,
+                                        gap_directions(), centers, inflated)
+            return Avoidance(vg, free + 1, positions, distances, k + 1,
+                             (position + step * gap_directions())[k], step, q)
+        if k < 0:
+            return Avoidance(vg, free + 1, positions, distances, None, None, step, q)
+        return Avoidance(vg, free + 1, positions, distances, int(free[k] + 1),
+                         positions[k].copy(), step, q)
     free = np.flatnonzero(~vg)  # line 7, 0-based
     # lines 10-14; d_sh == Q/2 (Table 1's case) takes line 13 whatever the order in which
     # Q's three terms were summed: equality is judged to within rounding.

@@ -130,7 +130,10 @@ class NavigationPhysics(Physics):
         self._mocap_pos = raw.mocap_pos
         self._robot_xpos = raw.xpos[self._robot_body]
         self._qvel = raw.qvel
-        self._velocity_dofs = np.array([self._dof_x, self._dof_y])
+        # x and y are one slice of qvel when their dofs are neighbours (the robot's own)
+        self._velocity_dofs = (slice(self._dof_x, self._dof_x + 2)
+                               if self._dof_y == self._dof_x + 1
+                               else np.array([self._dof_x, self._dof_y]))
         self._command = raw.ctrl[:2]
         m = len(self._obstacle_mocap)
         if np.array_equal(self._obstacle_mocap, np.arange(m)):
@@ -202,7 +205,7 @@ class NavigationPhysics(Physics):
 
     def robot_velocity(self) -> np.ndarray:
         """The robot's planar velocity (m/s)."""
-        return self._qvel[self._velocity_dofs]
+        return self._qvel[self._velocity_dofs].copy()
 
     def obstacle_positions(self) -> np.ndarray:
         """(M, 2) obstacle centres as the mocap bodies stand now (a copy)."""

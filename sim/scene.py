@@ -10,6 +10,7 @@ milliseconds a scene, where an episode of a sweep lasts a fraction of a second.
 
 from __future__ import annotations
 
+import functools
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from pathlib import Path
@@ -107,11 +108,38 @@ def scene_xml(scenario: Scenario) -> str:
     sensors = root.find("sensor")
     if sensors is None:
         sensors = ET.SubElement(root, "sensor")
-    bearings = ray_bearings(scenario.rays_per_sector)
+    # The fan (216 elements) is the same for every scene of the same rays and range:
+    # its text is made once and put where its placeholders stand.
+    ET.SubElement(robot, _FAN_SITES)
+    ET.SubElement(sensors, _FAN_SENSORS)
+    sites, rangefinders = _fan_xml(scenario.rays_per_sector, scenario.max_range)
+    text = ET.tostring(root, encoding="unicode")
+    return text.replace(f"<{_FAN_SITES} />", sites, 1).replace(f"<{_FAN_SENSORS} />",
+                                                              rangefinders, 1)
+
+
+_FAN_SITES, _FAN_SENSORS = "fan_sites_here", "fan_sensors_here"
+
+
+@functools.lru_cache(maxsize=8)
+def _fan_xml(rays_per_sector: int, max_range: float) -> tuple[str, str]:
+    """The rangefinder fan's MJCF text: its sites (on the robot) and its sensors.
+
+    Args:
+        rays_per_sector: N, rays per 30-degree sector.
+        max_range: the rangefinders' cutoff (m).
+
+    Returns:
+        ``(sites, rangefinders)``: the ``<site>`` elements, ray by ray, sector by
+        sector, and the ``<rangefinder>`` elements in the same order.
+    """
+    robot, sensors = ET.Element("body"), ET.Element("sensor")
+    bearings = ray_bearings(rays_per_sector)
     for k in range(N_SECTORS):
         for j, angle in enumerate(bearings[k]):
             name = f"ray_{k + 1:02d}_{j:02d}"
             _add(robot, "site", name=name, pos=[0, 0, 0], size=[0.005],
                  zaxis=[float(np.cos(angle)), float(np.sin(angle)), 0.0], group=4)
-            _add(sensors, "rangefinder", name=name, site=name, cutoff=scenario.max_range)
-    return ET.tostring(root, encoding="unicode")
+            _add(sensors, "rangefinder", name=name, site=name, cutoff=max_range)
+    return ("".join(ET.tostring(e, encoding="unicode") for e in robot),
+            "".join(ET.tostring(e, encoding="unicode") for e in sensors))
