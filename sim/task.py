@@ -39,6 +39,9 @@ PLACE_AHEAD_TICKS = 50
 #: note themselves (m).
 CONTACT_GUARD = 0.01
 _NONE = np.zeros(0, dtype=int)
+#: ``NavigationTask._prev`` when the last record's robot and obstacles are the compiled
+#: steps' (in their state arrays), not yet read back.
+_IN_STATE = object()
 
 
 @numba.njit(cache=True)
@@ -247,6 +250,11 @@ class NavigationTask(control.Task):
 
     def _monitor(self, physics: NavigationPhysics) -> None:
         log = self.log
+        self._synced = False
+        if self._prev is _IN_STATE:  # the last record is the compiled steps'
+            state = self._fast_state
+            self._prev = (self._prev_p.copy(), self._prev_c.copy(),
+                          float(state[stepping.T_PREV]), float(state[stepping.LOW_PREV]))
         t = physics.now()
         p = physics.robot_position()
         log.times.append(t)
@@ -356,19 +364,21 @@ class NavigationTask(control.Task):
             row = self._placement_rows(round(t / timestep) + 1, n)
             placed = self._placed
         state = self._fast_state
-        if self._prev is not None:
-            p0, c0, t0, low0 = self._prev
-            self._prev_p[:] = p0
-            self._prev_c[:] = c0
-            state[stepping.T_PREV], state[stepping.LOW_PREV] = t0, low0
-            state[stepping.HAS_PREV] = 1.0
-        else:
-            state[stepping.HAS_PREV] = 0.0
-        state[stepping.MIN_CLEAR] = log.min_clearance
-        state[stepping.SWEPT_MIN] = log.swept_min_clearance
-        state[stepping.BEST_DIST] = self._best_dist
-        state[stepping.BEST_TIME] = self._best_time
-        state[stepping.ANY_CLOSE] = 1.0 if self._any_close else 0.0
+        if not self._synced:  # the monitor (or a reset) moved on since the last batch
+            if self._prev is not None:
+                p0, c0, t0, low0 = self._prev
+                self._prev_p[:] = p0
+                self._prev_c[:] = c0
+                state[stepping.T_PREV], state[stepping.LOW_PREV] = t0, low0
+                state[stepping.HAS_PREV] = 1.0
+            else:
+                state[stepping.HAS_PREV] = 0.0
+            state[stepping.MIN_CLEAR] = log.min_clearance
+            state[stepping.SWEPT_MIN] = log.swept_min_clearance
+            state[stepping.BEST_DIST] = self._best_dist
+            state[stepping.BEST_TIME] = self._best_time
+            state[stepping.ANY_CLOSE] = 1.0 if self._any_close else 0.0
+            self._synced = True
         room = n * len(self._clear_offset)
         if len(self._near_index) < room:
             self._near_times, self._near_clear = np.empty(room), np.empty(room)
@@ -407,8 +417,7 @@ class NavigationTask(control.Task):
                                            self._near_index[:near].tolist(),
                                            self._near_clear[:near].tolist(), strict=True))
             if state[stepping.HAS_PREV] > 0.0:
-                self._prev = (self._prev_p.copy(), self._prev_c.copy(),
-                              float(state[stepping.T_PREV]), float(state[stepping.LOW_PREV]))
+                self._prev = _IN_STATE  # the monitor reads it back if it needs it
         return taken, pending
 
     # ------------------------------------------------------------------ Task API
@@ -443,6 +452,7 @@ class NavigationTask(control.Task):
                            motion_law.orbit_radius * (1.0 - np.cos(half_turn)), 0.0)
         self._swept_reach = (motion_law.radii + self.scenario.robot_radius) + sagitta
         self._prev = None
+        self._synced = False  # the compiled steps' state is to be written afresh
         self._no_frac = np.zeros(len(self.scenario.obstacles))
         # The farthest any obstacle moves in one step (its speed, a chord at most).
         speeds = np.array([o.speed for o in self.scenario.obstacles], dtype=float)
