@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import math
 import time
@@ -18,6 +19,42 @@ from psomfb.sectors import N_SECTORS
 
 _NO_CONTACT = np.zeros(0, dtype=int)
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+#: Bytes at the start of ``mjModel`` searched for ``opt.disableflags`` (the sizes, then
+#: ``mjOption``, come first; the struct is several times longer).
+_OPTION_SEARCH_BYTES = 2048
+
+
+def option_flags_view(model: mujoco.MjModel) -> np.ndarray | None:
+    """A one-element int32 array that is ``model.opt.disableflags`` in the model's memory.
+
+    The bindings give the field only as a property; compiled code that switches a
+    flag for one call needs its address. It is found by toggling the field through the
+    property and seeing which word of the struct follows, twice with different bits.
+
+    Args:
+        model: the compiled model (the view lives as long as it does).
+
+    Returns:
+        The view, or None if the field was not found exactly once.
+    """
+    words = np.ctypeslib.as_array(
+        (ctypes.c_int32 * (_OPTION_SEARCH_BYTES // 4)).from_address(model._address))
+    flags = model.opt.disableflags
+    found = None
+    try:
+        for bit in (int(mujoco.mjtDisableBit.mjDSBL_WARMSTART),
+                    int(mujoco.mjtDisableBit.mjDSBL_MIDPHASE)):
+            before = words.copy()
+            model.opt.disableflags = flags ^ bit
+            changed = np.flatnonzero(words != before)
+            model.opt.disableflags = flags
+            if (len(changed) != 1 or (found is not None and changed[0] != found)
+                    or before[changed[0]] != flags or words[changed[0]] != flags):
+                return None
+            found = int(changed[0])
+    finally:
+        model.opt.disableflags = flags
+    return words[found:found + 1]
 
 
 def nearest_per_sector(rays: np.ndarray, limit: float) -> np.ndarray:
@@ -126,6 +163,12 @@ class NavigationPhysics(Physics):
         self._raw = raw
         self._addresses = (np.uint64(model.ptr._address), np.uint64(raw._address))
         self._model_ptr = model.ptr
+        self._opt = model.ptr.opt  # MjOption, a view into the model
+        flags = option_flags_view(model.ptr)
+        origin = model.body_pos[self._robot_body]
+        self._stepping_robot = (raw.qpos, int(self._joint_x), int(self._joint_y),
+                                float(origin[0]), float(origin[1]),
+                                np.zeros(0, np.int32) if flags is None else flags)
         self._warned = self._warnings.tobytes()
         self._mocap_pos = raw.mocap_pos
         self._robot_xpos = raw.xpos[self._robot_body]
@@ -338,7 +381,7 @@ class NavigationPhysics(Physics):
         """
         model, data = self._model_ptr, self._raw
         before, after, batch = self.substep_before, self.substep_after, self.substep_batch
-        opt = model.opt
+        opt = self._opt
         flags = opt.disableflags
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         # dm_control's check_invalid_state, without its context manager: within a step
@@ -388,6 +431,15 @@ class NavigationPhysics(Physics):
         if getattr(self, "_warnings_cause_exception", True):
             raise PhysicsError(message)
         logging.warning(message)
+
+    def stepping_robot(self) -> tuple[np.ndarray, int, int, float, float, np.ndarray]:
+        """What compiled steps need to place the robot before MuJoCo does, and the flags.
+
+        Returns:
+            ``(qpos view, the x and y slide joints' qpos entries, the robot body's x and
+            y, opt.disableflags as a one-element view or empty)``.
+        """
+        return self._stepping_robot
 
     def stepping_addresses(self) -> tuple[int, int]:
         """The ``mjModel`` and ``mjData`` addresses, for compiled code calling MuJoCo.

@@ -11,7 +11,11 @@ loaded), so the compiled loop and the bindings share one model and one data.
 
 The kernel handles the steps on which nothing happens but near misses: the robot
 farther than the task's contact threshold from every obstacle, at the ends and over the
-step, not at the goal, not stuck. It notes near misses as the monitor does (an approach
+step, not at the goal, not stuck. Where the robot, as its joints put it before
+``mj_step1``, is that far from every obstacle, MuJoCo's contact detection is switched
+off for that call (``mjDSBL_CONTACT``, back on after it): it could find nothing there
+(the threshold is MuJoCo's contact margin plus a centimetre), and the step is the same
+to the bit. It notes near misses as the monitor does (an approach
 opens when a clearance falls under the near-miss distance, and closes when it is back
 over it). At the first step where anything else could happen it stops and leaves that
 step to the task's Python monitor (the step is taken, not recorded), which decides
@@ -87,8 +91,9 @@ def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint6
             stuck_window: float, prev_p: np.ndarray, prev_c: np.ndarray,
             state: np.ndarray, times: np.ndarray, positions: np.ndarray,
             clearances: np.ndarray, near_miss: float, was_close: np.ndarray,
-            near_times: np.ndarray, near_index: np.ndarray, near_clear: np.ndarray
-            ) -> tuple[int, bool, float, int]:
+            near_times: np.ndarray, near_index: np.ndarray, near_clear: np.ndarray,
+            qpos: np.ndarray, joint_x: int, joint_y: int, origin_x: float, origin_y: float,
+            option_flags: np.ndarray, no_contact: int) -> tuple[int, bool, float, int]:
     """Take up to ``n`` physics steps; record those on which nothing but near misses happen.
 
     Each step: ``mj_step2`` (time advances by ``timestep``, as MuJoCo's own clock),
@@ -121,6 +126,12 @@ def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint6
         near_miss: the near-miss distance (m).
         was_close: (M,) bool, each obstacle's approach is open.
         near_times, near_index, near_clear: (n * M,) the near misses written.
+        qpos, joint_x, joint_y, origin_x, origin_y: MjData's qpos, the robot's slide
+            joints' entries and its body's position: the robot centre before
+            ``mj_step1`` computes it.
+        option_flags: ``mjModel.opt.disableflags`` as a one-element view (empty:
+            MuJoCo's contact detection is never switched off).
+        no_contact: the ``mjDSBL_CONTACT`` bit.
 
     Returns:
         ``(steps taken, the last one left to the monitor, data.time now, near misses
@@ -129,12 +140,29 @@ def advance(step1: np.uint64, step2: np.uint64, model: np.uint64, data: np.uint6
     m = offset.shape[0]
     clear = np.empty(m)
     near = 0
+    flags = option_flags[0] if option_flags.shape[0] > 0 else 0
     for j in range(n):
         _call_mujoco(step2, model, data)
         time += timestep
         if placed.shape[0] > 0:
             obstacle_xy[:, :] = placed[row + j]
+        # Where the robot stands (its joints, integrated) clearer than the threshold of
+        # every obstacle, MuJoCo can find no contact: its detection is skipped.
+        far = option_flags.shape[0] > 0
+        if far:
+            rx = origin_x + qpos[joint_x]
+            ry = origin_y + qpos[joint_y]
+            for i in range(m):
+                dx = obstacle_xy[i, 0] - rx
+                dy = obstacle_xy[i, 1] - ry
+                if math.sqrt(dx * dx + dy * dy) - offset[i] <= threshold:
+                    far = False
+                    break
+        if far:
+            option_flags[0] = flags | no_contact
         _call_mujoco(step1, model, data)
+        if far:
+            option_flags[0] = flags
         px = robot_xpos[0]
         py = robot_xpos[1]
         lowest = math.inf

@@ -39,6 +39,7 @@ PLACE_AHEAD_TICKS = 50
 #: note themselves (m).
 CONTACT_GUARD = 0.01
 _NONE = np.zeros(0, dtype=int)
+_NO_CONTACT = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
 #: ``NavigationTask._prev`` when the last record's robot and obstacles are the compiled
 #: steps' (in their state arrays), not yet read back.
 _IN_STATE = object()
@@ -395,7 +396,8 @@ class NavigationTask(control.Task):
             self._goal[0], self._goal[1],
             self.scenario.goal_tolerance, PROGRESS_EPS, self.stuck_window, self._prev_p,
             self._prev_c, state, times, positions, clears, self.near_miss, self._was_close,
-            self._near_times, self._near_index, self._near_clear)
+            self._near_times, self._near_index, self._near_clear,
+            *physics.stepping_robot(), _NO_CONTACT)
         if now != physics.now():
             physics.check_warnings()  # MuJoCo reset the state it warned of
             raise RuntimeError(f"compiled steps' clock {now!r} is not MuJoCo's "

@@ -1,10 +1,12 @@
 """The compiled stepping (sim.stepping) records exactly what the Python monitor would."""
 
+import mujoco
 import numpy as np
 import pytest
 
 from sim import stepping
 from sim.episode import make_environment, run_episode
+from sim.physics import option_flags_view
 from tests.helpers import write_scenario
 from world.scenario import load_scenario
 
@@ -22,12 +24,12 @@ def _log_fields(log):
             "force": log.peak_contact_force}
 
 
-def _drive(scenario, command):
+def _drive(scenario, command, with_physics=False):
     env, task = make_environment(scenario)
     ts = env.reset()
     while not ts.last():
         ts = env.step(np.asarray(command, dtype=float))
-    return task
+    return (task, env.physics) if with_physics else task
 
 
 def _same(a, b):
@@ -87,11 +89,17 @@ def test_a_run_far_from_everything_records_its_least_clearances_too(tmp_path, mo
     path = write_scenario(tmp_path, start=(5.0, 5.0), goal=(9.5, 9.5),
                           obstacles=obstacles, time_limit=12.0)
     scenario = load_scenario(path)
-    fast = _drive(scenario, [0.0, 0.1])
+    fast, fast_physics = _drive(scenario, [0.0, 0.1], with_physics=True)
     monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
-    plain = _drive(scenario, [0.0, 0.1])
+    plain, plain_physics = _drive(scenario, [0.0, 0.1], with_physics=True)
     assert fast.outcome is None and plain.outcome is None  # ran to the time limit
     assert fast.log.compiled_steps > 0.9 * fast.log.physics_steps
+    # Far from everything MuJoCo's contact detection was skipped (its broad phase ran
+    # on the reset's steps only), and the flags are MuJoCo's own again after the steps.
+    broad = mujoco.mjtTimer.mjTIMER_COL_BROAD
+    assert fast_physics.data.timer[broad].number < 5
+    assert plain_physics.data.timer[broad].number >= plain.log.physics_steps
+    assert fast_physics.model.opt.disableflags == plain_physics.model.opt.disableflags
     assert np.isfinite(fast.log.min_clearance) and np.isfinite(fast.log.swept_min_clearance)
     _same(_log_fields(fast.log), _log_fields(plain.log))
 
@@ -117,3 +125,15 @@ def test_near_misses_are_noted_by_the_compiled_loop_as_the_monitor_notes_them(tm
     # none left to the monitor but the reset's record at t = 0
     assert fast.log.compiled_steps == fast.log.physics_steps - 1 and fast.log.times[0] == 0.0
     _same(_log_fields(fast.log), _log_fields(plain.log))
+
+
+def test_the_option_flags_view_is_the_models_disableflags():
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><joint type='slide'/><geom size='0.1'/></body>"
+        "</worldbody></mujoco>")
+    view = option_flags_view(model)
+    assert view is not None and view[0] == model.opt.disableflags
+    view[0] = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    assert model.opt.disableflags == int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    model.opt.disableflags = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
+    assert view[0] == int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
