@@ -287,7 +287,9 @@ class Navigator:
         """
         if self.params.escape_after <= 0.0:
             return
-        dist = math.hypot(obs.goal[0] - obs.position[0], obs.goal[1] - obs.position[1])
+        (gx, gy), (px, py) = np.asarray(obs.goal, float).tolist(), \
+            np.asarray(obs.position, float).tolist()
+        dist = math.hypot(gx - px, gy - py)
         if dist < self._best_dist - 0.05:
             self._best_dist = dist
             self._best_time = obs.time
@@ -370,19 +372,20 @@ class Navigator:
         """
         p = np.asarray(obs.position, dtype=float)
         goal = np.asarray(obs.goal, dtype=float)
+        (px, py), (gx, gy) = p.tolist(), goal.tolist()
         self.map = self.world.update(obs)
         self._note_progress(obs)
         self._trail.append(p.copy())
         if len(self._trail) > 40:
             self._trail.pop(0)
-        if math.hypot(goal[0] - p[0], goal[1] - p[1]) <= self.config.goal_tolerance:
+        if math.hypot(gx - px, gy - py) <= self.config.goal_tolerance:
             self.last = Decision("goal", None, self.waypoint)
             return Command(0.0, 0.0)
         m = self.map
         if len(m.radii) and np.count_nonzero(obs.sector_occupied):
             # Q of each obstacle (r_MR + r_Obs + SR) and its centre distance
-            dist, q = compiled.reach(float(p[0]), float(p[1]), m.centers, m.radii,
-                                     self.config.robot_radius, self.config.sensing_range)
+            dist, q = compiled.reach(px, py, m.centers, m.radii, self.config.robot_radius,
+                                     self.config.sensing_range)
             engaged = self._oda_engaged(obs, dist, q)
         else:
             engaged = False
@@ -393,9 +396,10 @@ class Navigator:
                 self.last = Decision("hold", None, None, avoidance=avoidance)
                 return Command(0.0, 0.0)
             # ODA's step is kept in the arena (widened to hold the robot itself).
-            b, (tx, ty) = self.config.bounds, avoidance.target
-            target = np.array([min(max(tx, min(b[0], p[0])), max(b[2], p[0])),
-                               min(max(ty, min(b[1], p[1])), max(b[3], p[1]))])
+            b = np.asarray(self.config.bounds, dtype=float).tolist()
+            tx, ty = avoidance.target.tolist()
+            target = np.array([min(max(tx, min(b[0], px)), max(b[2], px)),
+                               min(max(ty, min(b[1], py)), max(b[3], py))])
             avoidance.target = target
             self.last = Decision("oda", target, None, avoidance=avoidance)
             return self._velocity_to(p, target)
