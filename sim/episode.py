@@ -9,7 +9,7 @@ from typing import Any, Protocol
 import numpy as np
 from dm_control.rl import control
 
-from psomfb.navigator import Navigator
+from psomfb.navigator import Navigator, Observation
 from psomfb.objective import path_length
 from sim.navigation import hand_truth, navigator_for, robot_observation
 from sim.physics import NavigationPhysics
@@ -31,8 +31,40 @@ class TickListener(Protocol):
         """Called after the navigator decided and the physics stepped."""
 
 
+class NavigationEnvironment(control.Environment):
+    """dm_control's ``Environment`` of a navigation task, with the episode loop's own step.
+
+    :meth:`step` is dm_control's (a ``dm_env.TimeStep`` of the observation dict).
+    :meth:`step_robot` takes the same step and gives the robot's
+    :class:`~psomfb.navigator.Observation` instead, built from the same readings
+    without the dict: the loop of :func:`run_loop` when nothing records it.
+    """
+
+    def step_robot(self, action: np.ndarray) -> tuple[Observation, bool]:
+        """One control period, as :meth:`step`, returning what the robot observes.
+
+        Args:
+            action: the velocity command.
+
+        Returns:
+            ``(observation, last)``: ``last`` as ``TimeStep.last()`` of :meth:`step`.
+        """
+        if self._reset_next_step:
+            raise RuntimeError("the episode has ended: reset() starts the next one")
+        task, physics = self._task, self._physics
+        task.before_step(action, physics)
+        physics.step(self._n_sub_steps)
+        task.after_step(physics)
+        observation = task.robot_observation(physics)
+        self._step_count += 1
+        last = (self._step_count >= self._step_limit
+                or task.get_termination(physics) is not None)
+        self._reset_next_step = last
+        return observation, last
+
+
 def make_environment(scenario: Scenario, sensing: str | None = None
-                     ) -> tuple[control.Environment, NavigationTask]:
+                     ) -> tuple[NavigationEnvironment, NavigationTask]:
     """Build the dm_control environment of a scenario.
 
     Args:
@@ -45,8 +77,8 @@ def make_environment(scenario: Scenario, sensing: str | None = None
     physics = NavigationPhysics.from_xml_string(scene_xml(scenario))
     task = NavigationTask(scenario, sensing)
     n_sub = max(1, int(round(scenario.control_period / scenario.timestep)))
-    env = control.Environment(physics, task, time_limit=scenario.time_limit,
-                              n_sub_steps=n_sub, flat_observation=False)
+    env = NavigationEnvironment(physics, task, time_limit=scenario.time_limit,
+                                n_sub_steps=n_sub, flat_observation=False)
     return env, task
 
 
@@ -57,7 +89,7 @@ class Episode:
     scenario: Scenario
     planner: str
     seed: int
-    env: control.Environment
+    env: NavigationEnvironment
     task: NavigationTask
     navigator: Navigator
     wall_time: float = 0.0
@@ -205,8 +237,8 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
     t0 = time.perf_counter()
     try:
         ts = env.reset()
+        obs = robot_observation(ts.observation)
         while True:
-            obs = robot_observation(ts.observation)
             truth = episode.physics.obstacle_positions()
             hand_truth(nav, scenario, truth)
             command = nav.act(obs).as_array()
@@ -221,11 +253,15 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
                                   f"{STALL_SECONDS:g} s")
                 break
             step_start = episode.task.log.physics_steps
-            ts = env.step(command)
-            episode.ticks += 1
-            if listener is not None:
+            if listener is None:  # nothing needs dm_env's dict: the robot's view alone
+                obs, last = env.step_robot(command)
+                episode.ticks += 1
+            else:
+                ts = env.step(command)
+                episode.ticks += 1
                 listener.tick(episode, ts.observation, nav, command, step_start)
-            if ts.last():
+                obs, last = robot_observation(ts.observation), ts.last()
+            if last:
                 episode.outcome = episode.task.outcome or "timeout"
                 episode.reason = episode.task.reason or (
                     f"time limit of {scenario.time_limit:g} s reached"

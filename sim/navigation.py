@@ -2,7 +2,9 @@
 
 Both backends (MuJoCo, :mod:`sim.episode`, and the kinematic one, :mod:`sim.kinematic`)
 build their navigator here, from the registry of :mod:`planners.registry`, and turn
-their observation into the robot's :class:`~psomfb.navigator.Observation` here. The
+their observation into the robot's :class:`~psomfb.navigator.Observation` here (the
+MuJoCo task also builds it straight from its readings, for the unrecorded loop:
+``NavigationTask.robot_observation``, the same values). The
 true obstacles cross to a planner only through :func:`hand_truth`, and only to oracles.
 """
 

@@ -22,6 +22,7 @@ import numpy as np
 from dm_control.rl import control
 from dm_env import specs
 
+from psomfb.navigator import Observation
 from psomfb.oda import sector_vector_geometric
 from sim import stepping
 from sim.physics import NavigationPhysics, nearest_per_sector
@@ -558,25 +559,50 @@ class NavigationTask(control.Task):
         self._readings.append((rays, ranges, occupied))
         return self._readings[0]
 
+    def _observed(self, physics: NavigationPhysics) -> tuple:
+        """The tick's readings, once: the sensors (drawing their noise), the robot, the prior."""
+        rays, ranges, occupied = self._read_sensors(physics)
+        prior = (physics.obstacle_positions().copy() if self.scenario.perception == "all"
+                 else self._prior_centers)
+        return (physics.now(), physics.robot_position(), physics.robot_velocity(),
+                self.scenario.goal.copy(), rays, ranges, occupied, prior)
+
     def get_observation(self, physics: NavigationPhysics) -> collections.OrderedDict:
         """The observation dict (see the class docstring); called once per control tick."""
-        rays, ranges, occupied = self._read_sensors(physics)
+        now, position, velocity, goal, rays, ranges, occupied, prior = self._observed(physics)
         obs = collections.OrderedDict()
-        obs["time"] = np.array(physics.now())
-        obs["position"] = physics.robot_position()
-        obs["velocity"] = physics.robot_velocity()
-        obs["goal"] = self.scenario.goal.copy()
+        obs["time"] = np.array(now)
+        obs["position"] = position
+        obs["velocity"] = velocity
+        obs["goal"] = goal
         obs["ray_ranges"] = rays
         obs["sector_ranges"] = ranges
         obs["sector_occupied"] = occupied
+        obs["prior_centers"] = prior
         if self.scenario.perception == "all":
-            obs["prior_centers"] = physics.obstacle_positions().copy()
-            obs["obstacle_positions"] = obs["prior_centers"]
-        else:
-            obs["prior_centers"] = self._prior_centers
+            obs["obstacle_positions"] = prior
         obs["prior_radii"] = self._prior_radii
         obs["prior_moving"] = self._prior_moving
         return obs
+
+    def robot_observation(self, physics: NavigationPhysics) -> Observation:
+        """:meth:`get_observation` as the robot's :class:`~psomfb.navigator.Observation`.
+
+        The same readings (one draw of the sensors' noise, as for the dict) in the form
+        :func:`sim.navigation.robot_observation` makes of the dict, without the dict:
+        the episode loop's own step (``NavigationEnvironment.step_robot``).
+
+        Args:
+            physics: the physics.
+
+        Returns:
+            The observation the navigator takes.
+        """
+        now, position, velocity, goal, rays, ranges, occupied, prior = self._observed(physics)
+        return Observation(time=now, position=position, goal=goal,
+                           prior_centers=prior.reshape(-1, 2), prior_radii=self._prior_radii,
+                           prior_moving=self._prior_moving, sector_occupied=occupied,
+                           sector_ranges=ranges, ray_ranges=rays, velocity=velocity)
 
     def get_reward(self, physics: NavigationPhysics) -> float:
         """1 once the goal is reached, else 0."""

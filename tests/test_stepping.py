@@ -1,5 +1,7 @@
 """The compiled stepping (sim.stepping) records exactly what the Python monitor would."""
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -137,3 +139,40 @@ def test_the_option_flags_view_is_the_models_disableflags():
     assert model.opt.disableflags == int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     model.opt.disableflags = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
     assert view[0] == int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
+
+
+class _Watching:
+    """A listener that only watches: the loop then steps through dm_env's TimeStep."""
+
+    def __init__(self):
+        self.ticks = 0
+
+    def tick(self, episode, observation, navigator, command, step_start):
+        self.ticks += 1
+
+
+@pytest.mark.parametrize("planner, profile, perception, time_limit", [
+    ("pso-mfb", "ideal", None, None), ("pso-mfb", "realistic", "none", None),
+    ("pso-mfb-global", "realistic", None, None), ("mfb", "ideal", "all", None),
+    ("pso-mfb", "realistic", None, 4.0)])
+def test_the_loops_own_step_is_dm_envs_step(dynamic_scenario, planner, profile, perception,
+                                            time_limit):
+    # Unrecorded, the loop takes its steps with ``step_robot`` (the robot's Observation
+    # straight from the task); recorded, through dm_env's TimeStep and its dict. The two
+    # are the same run to the bit: the same sensor draws, the same commands, the same
+    # summary, and the environment ends the episode the same way.
+    scenario = dynamic_scenario.with_planner(profile=profile)
+    if time_limit is not None:  # the environment's step limit ends it
+        scenario = dataclasses.replace(scenario, time_limit=time_limit)
+    fast = run_episode(scenario, seed=2, planner=planner, perception=perception)
+    watching = _Watching()
+    slow = run_episode(scenario, seed=2, planner=planner, perception=perception,
+                       listener=watching)
+    a, b = fast.summary(), slow.summary()
+    for summary in (a, b):
+        del summary["wall_time"], summary["planning_time"], summary["real_time_factor"]
+    assert a == b and (time_limit is None or a["outcome"] == "timeout")
+    assert watching.ticks == fast.ticks == slow.ticks > 0
+    assert fast.env._step_count == slow.env._step_count
+    if fast.outcome != "stuck":  # the environment saw the end, and resets next
+        assert fast.env.step(np.zeros(2)).first() and slow.env.step(np.zeros(2)).first()
