@@ -37,7 +37,7 @@ class NavigationEnvironment(control.Environment):
     :meth:`step` is dm_control's (a ``dm_env.TimeStep`` of the observation dict).
     :meth:`step_robot` takes the same step and gives the robot's
     :class:`~psomfb.navigator.Observation` instead, built from the same readings
-    without the dict: the loop of :func:`run_loop` when nothing records it.
+    without the dict: the loop of :func:`run_loop`.
     """
 
     def step_robot(self, action: np.ndarray) -> tuple[Observation, bool]:
@@ -253,14 +253,11 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
                                   f"{STALL_SECONDS:g} s")
                 break
             step_start = episode.task.log.physics_steps
-            if listener is None:  # nothing needs dm_env's dict: the robot's view alone
-                obs, last = env.step_robot(command)
-                episode.ticks += 1
-            else:
-                ts = env.step(command)
-                episode.ticks += 1
-                listener.tick(episode, ts.observation, nav, command, step_start)
-                obs, last = robot_observation(ts.observation), ts.last()
+            obs, last = env.step_robot(command)
+            episode.ticks += 1
+            if listener is not None:  # it is given dm_env's dict of the same readings
+                listener.tick(episode, episode.task.observation_dict(), nav, command,
+                              step_start)
             if last:
                 episode.outcome = episode.task.outcome or "timeout"
                 episode.reason = episode.task.reason or (

@@ -569,7 +569,17 @@ class NavigationTask(control.Task):
 
     def get_observation(self, physics: NavigationPhysics) -> collections.OrderedDict:
         """The observation dict (see the class docstring); called once per control tick."""
-        now, position, velocity, goal, rays, ranges, occupied, prior = self._observed(physics)
+        self._readings_now = self._observed(physics)
+        return self.observation_dict()
+
+    def observation_dict(self) -> collections.OrderedDict:
+        """The observation dict of the readings last taken (no new reading, no draw).
+
+        Returns:
+            What :meth:`get_observation` returned, or would have, for the last tick read
+            (by it or by :meth:`robot_observation`).
+        """
+        now, position, velocity, goal, rays, ranges, occupied, prior = self._readings_now
         obs = collections.OrderedDict()
         obs["time"] = np.array(now)
         obs["position"] = position
@@ -579,18 +589,19 @@ class NavigationTask(control.Task):
         obs["sector_ranges"] = ranges
         obs["sector_occupied"] = occupied
         obs["prior_centers"] = prior
-        if self.scenario.perception == "all":
-            obs["obstacle_positions"] = prior
         obs["prior_radii"] = self._prior_radii
         obs["prior_moving"] = self._prior_moving
+        if self.scenario.perception == "all":  # last, as in observation_spec
+            obs["obstacle_positions"] = prior
         return obs
 
     def robot_observation(self, physics: NavigationPhysics) -> Observation:
         """:meth:`get_observation` as the robot's :class:`~psomfb.navigator.Observation`.
 
         The same readings (one draw of the sensors' noise, as for the dict) in the form
-        :func:`sim.navigation.robot_observation` makes of the dict, without the dict:
-        the episode loop's own step (``NavigationEnvironment.step_robot``).
+        :func:`sim.navigation.robot_observation` makes of the dict, without the dict
+        (:meth:`observation_dict` makes it if wanted): the episode loop's own step
+        (``NavigationEnvironment.step_robot``).
 
         Args:
             physics: the physics.
@@ -598,7 +609,8 @@ class NavigationTask(control.Task):
         Returns:
             The observation the navigator takes.
         """
-        now, position, velocity, goal, rays, ranges, occupied, prior = self._observed(physics)
+        self._readings_now = readings = self._observed(physics)
+        now, position, velocity, goal, rays, ranges, occupied, prior = readings
         return Observation(time=now, position=position, goal=goal,
                            prior_centers=prior.reshape(-1, 2), prior_radii=self._prior_radii,
                            prior_moving=self._prior_moving, sector_occupied=occupied,

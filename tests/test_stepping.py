@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from sim import stepping
-from sim.episode import make_environment, run_episode
+from sim.episode import STALL_SECONDS, make_environment, run_episode, start_episode
+from sim.navigation import hand_truth, robot_observation
 from sim.physics import option_flags_view
 from tests.helpers import write_scenario
 from world.scenario import load_scenario
@@ -142,13 +143,40 @@ def test_the_option_flags_view_is_the_models_disableflags():
 
 
 class _Watching:
-    """A listener that only watches: the loop then steps through dm_env's TimeStep."""
+    """A listener that keeps the observation dicts it is given."""
 
     def __init__(self):
-        self.ticks = 0
+        self.observations = []
 
     def tick(self, episode, observation, navigator, command, step_start):
-        self.ticks += 1
+        self.observations.append(observation)
+
+
+def _through_dm_env(scenario, seed, planner, perception):
+    """The episode loop written on dm_env's own step and observation dict."""
+    episode = start_episode(scenario, seed, planner, perception=perception)
+    env, nav = episode.env, episode.navigator
+    stall = int(round(STALL_SECONDS / episode.scenario.control_period))
+    observations = []
+    ts = env.reset()
+    while True:
+        obs = robot_observation(ts.observation)
+        truth = episode.physics.obstacle_positions()
+        hand_truth(nav, episode.scenario, truth)
+        command = nav.act(obs).as_array()
+        if episode.tracking is not None:
+            episode.tracking.note(obs.time, obs.position, nav.world.sensed, truth,
+                                  nav.world.sensed_fixes)
+        if nav.failed_plans >= stall:
+            episode.outcome = "stuck"
+            break
+        ts = env.step(command)
+        observations.append(ts.observation)
+        episode.ticks += 1
+        if ts.last():
+            episode.outcome = episode.task.outcome or "timeout"
+            break
+    return episode, observations
 
 
 @pytest.mark.parametrize("planner, profile, perception, time_limit", [
@@ -157,22 +185,32 @@ class _Watching:
     ("pso-mfb", "realistic", None, 4.0)])
 def test_the_loops_own_step_is_dm_envs_step(dynamic_scenario, planner, profile, perception,
                                             time_limit):
-    # Unrecorded, the loop takes its steps with ``step_robot`` (the robot's Observation
-    # straight from the task); recorded, through dm_env's TimeStep and its dict. The two
-    # are the same run to the bit: the same sensor draws, the same commands, the same
-    # summary, and the environment ends the episode the same way.
+    # The loop steps with ``step_robot`` (the robot's Observation straight from the
+    # task, and dm_env's dict of the same readings for a listener). Written on dm_env's
+    # step and dict instead, it is the same run to the bit: the same sensor draws, the
+    # same commands and records, the same dicts, and the environment ends the episode
+    # the same way.
     scenario = dynamic_scenario.with_planner(profile=profile)
     if time_limit is not None:  # the environment's step limit ends it
         scenario = dataclasses.replace(scenario, time_limit=time_limit)
-    fast = run_episode(scenario, seed=2, planner=planner, perception=perception)
     watching = _Watching()
-    slow = run_episode(scenario, seed=2, planner=planner, perception=perception,
+    fast = run_episode(scenario, seed=2, planner=planner, perception=perception,
                        listener=watching)
+    slow, observations = _through_dm_env(scenario, 2, planner, perception)
+    assert fast.outcome == slow.outcome and fast.ticks == slow.ticks > 0
+    assert time_limit is None or fast.outcome == "timeout"
     a, b = fast.summary(), slow.summary()
     for summary in (a, b):
-        del summary["wall_time"], summary["planning_time"], summary["real_time_factor"]
-    assert a == b and (time_limit is None or a["outcome"] == "timeout")
-    assert watching.ticks == fast.ticks == slow.ticks > 0
+        for key in ("wall_time", "planning_time", "real_time_factor", "reason"):
+            del summary[key]
+    assert a == b
+    assert len(watching.observations) == len(observations)
+    spec = fast.env.observation_spec()
+    for got, want in zip(watching.observations, observations, strict=True):
+        assert list(got) == list(want) == list(spec)
+        assert all(np.array_equal(got[k], want[k]) for k in want)
+        for key, array_spec in spec.items():
+            array_spec.validate(got[key])  # dm_env's spec: shape and dtype
     assert fast.env._step_count == slow.env._step_count
     if fast.outcome != "stuck":  # the environment saw the end, and resets next
         assert fast.env.step(np.zeros(2)).first() and slow.env.step(np.zeros(2)).first()
