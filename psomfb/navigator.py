@@ -287,8 +287,8 @@ class Navigator:
         """
         if self.params.escape_after <= 0.0:
             return
-        (gx, gy), (px, py) = np.asarray(obs.goal, float).tolist(), \
-            np.asarray(obs.position, float).tolist()
+        gx, gy = np.asarray(obs.goal, dtype=float).tolist()
+        px, py = np.asarray(obs.position, dtype=float).tolist()
         dist = math.hypot(gx - px, gy - py)
         if dist < self._best_dist - 0.05:
             self._best_dist = dist

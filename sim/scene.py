@@ -4,8 +4,10 @@ The robot comes from ``models/disc_robot.xml``; the scenario sets its start, rad
 mass and drive, and adds the floor, the goal marker, one mocap cylinder per obstacle,
 the cameras and the rangefinder fan. Numbers are written with Python's ``repr`` (the
 shortest text that reads back as the same double), so the compiled model holds exactly
-the scenario's values. The standard library's ElementTree builds the tree: a few
-milliseconds a scene, where an episode of a sweep lasts a fraction of a second.
+the scenario's values. The standard library's ElementTree builds the tree; the
+rangefinder fan, the same for every scene of the same rays and range, is made once a
+process and put in as text: half a millisecond a scene, where an episode of a sweep
+lasts a tenth of a second.
 """
 
 from __future__ import annotations
