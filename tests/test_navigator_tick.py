@@ -18,7 +18,7 @@ from psomfb import compiled
 from psomfb.navigator import Navigator, NavigatorConfig, Observation, ObstacleMap
 from psomfb.oda import avoid
 from psomfb.params import PlannerParams
-from tests.helpers import feed_rays
+from tests.helpers import assert_same_avoidance, avoidance_branch, feed_rays
 
 RR, SR = 0.3, 0.8
 
@@ -78,17 +78,9 @@ def test_odas_inputs_and_choice_are_the_numpy_references(seed):
         ref = avoid(p, obs.goal, obs.sector_occupied, float(dist[nearest]),
                     float(m.radii[nearest]), RR, SR, m.centers[sensed], m.radii[sensed],
                     0.05, reference=True)
-        got = nav._avoid(obs, dist, q)
-        for name in ("vg", "free_gaps", "positions", "distances", "target"):
-            a, b = getattr(got, name), getattr(ref, name)
-            assert (a is None and b is None) or np.array_equal(a, b), name
-        assert (got.chosen, got.step, got.q) == (ref.chosen, ref.step, ref.q)
-        assert ref.chosen is not None  # with obstacles given, a direction is always taken
-        if ref.chosen in ref.free_gaps and np.array_equal(
-                ref.target, ref.positions[list(ref.free_gaps).index(ref.chosen)]):
-            branches.add("gap")
-        else:
-            branches.add("fallback")
+        assert_same_avoidance(nav._avoid(obs, dist, q), ref)
+        assert avoidance_branch(ref) != "none"  # with obstacles given, a bearing is taken
+        branches.add(avoidance_branch(ref))
     assert branches == {"gap", "fallback", "none within Q"}
     # two sensed at the same distance: the first is the nearest (its r_Obs gives Q)
     p = np.array([5.0, 5.0])

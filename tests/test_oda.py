@@ -7,6 +7,7 @@ import pytest
 
 from psomfb.geometry import segments_clear
 from psomfb.oda import avoid, gap_vector, sector_vector_geometric
+from tests.helpers import assert_same_avoidance, avoidance_branch
 
 ROBOT = np.array([3.0, 3.0])
 GOAL = np.array([10.0, 10.0])
@@ -191,15 +192,6 @@ def test_compiled_algorithm_2_makes_the_reference_choice_field_for_field(seed):
         extra = {} if rng.random() < 0.2 else {"sensed_centers": centers,
                                                 "sensed_radii": radii, "margin": 0.05}
         fast, ref = avoid(*args, **extra), avoid(*args, **extra, reference=True)
-        for name in ("vg", "free_gaps", "positions", "distances", "target"):
-            a, b = getattr(fast, name), getattr(ref, name)
-            assert (a is None and b is None) or np.array_equal(a, b), name
-        assert (fast.chosen, fast.step, fast.q) == (ref.chosen, ref.step, ref.q)
-        if ref.chosen is None:
-            branches.add("none")
-        elif ref.chosen in ref.free_gaps and np.array_equal(
-                ref.target, ref.positions[list(ref.free_gaps).index(ref.chosen)]):
-            branches.add("gap")
-        else:
-            branches.add("fallback")
+        assert_same_avoidance(fast, ref)
+        branches.add(avoidance_branch(ref))
     assert branches == {"gap", "none", "fallback"}
