@@ -599,9 +599,36 @@ def table_tick(t: float, now: float, px: float, py: float, centres: np.ndarray,
     :meth:`TrackTable.tick` compiled, callable from other kernels; the table must have
     room for the fits (:meth:`TrackTable.tick` makes it).
 
-    Returns ``(still, settling, map arrays...)``; with a settling track the map arrays
-    are empty and the caller finishes the tick (it makes the landmarks). ``f`` and ``n``
-    are the table's two blocks (see :class:`TrackTable`).
+    Args:
+        t: the scan's time (s).
+        now: the time of the map (s).
+        px: the viewpoint's x (where the rays were cast from).
+        py: its y.
+        centres: (F, 2) fitted centres.
+        radii: (F,) fitted radii.
+        rms: (F,) fit residuals.
+        first: (F,) each fit's first hit point in ``points``.
+        count: (F,) its number of hit points.
+        points: (P, 2) hit points.
+        noisy: the ranging is noisy.
+        window: fixes of a velocity.
+        reach: the association distance (m).
+        settle_fixes: fixes of the stillness test.
+        still_speed: m/s.
+        forget: seconds unseen before a track is dropped.
+        moving_speed: m/s.
+        known_c: (K, 2) the known obstacles' centres, put first in the map.
+        known_r: (K,) their radii.
+        known_moving: (K,) their moving flags.
+        known_margins: (K,) their margins.
+        f: the table's float block (see :class:`TrackTable`).
+        n: its integer block.
+        size: its track count, (1,).
+
+    Returns:
+        ``(still, settling, centres, radii, moving, velocities, margins, fixes)``; with
+        a settling track the map arrays are empty and the caller finishes the tick (it
+        makes the landmarks).
     """
     ts, xs, ys, rs, es = f[0], f[1], f[2], f[3], f[4]
     fixes, moved, alive, order = n[0], n[1], n[2], n[3]
