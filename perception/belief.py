@@ -41,7 +41,7 @@ import numba
 import numpy as np
 
 from perception.scan import scan_fits
-from perception.tracking import TrackTable, TrackView, table_tick
+from perception.tracking import TrackTable, TrackView, empty_map, table_tick
 from psomfb.navigator import Observation, ObstacleMap
 from psomfb.sectors import ray_bearings
 
@@ -111,8 +111,7 @@ def scan_and_tick(position: np.ndarray, dirs: np.ndarray, ranges: np.ndarray,
         position, dirs, ranges, max_range, gap, tolerance, known_c, known_r, landmarks)
     if contradicted.any() or size[0] + len(radii) > n.shape[1]:
         status = CONTRADICTED if contradicted.any() else NO_ROOM
-        return (status, contradicted, np.empty((0, 2)), np.empty(0), np.empty(0, np.bool_),
-                np.empty((0, 2)), np.empty(0), np.empty(0, np.int64))
+        return (status, contradicted) + empty_map()
     still, settling, c, r, mv, v, mg, fixes = table_tick(
         t, now, position[0], position[1], centres, radii, rms, first, count, points, noisy,
         window, reach, settle_fixes, still_speed, forget, moving_speed, known_c, known_r,

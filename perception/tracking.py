@@ -497,8 +497,8 @@ class TrackTable:
         """
         self._room(len(fits[1]))
         return table_tick(t, now, float(viewpoint[0]), float(viewpoint[1]), *fits, noisy,
-                          window, reach, settle_fixes, still_speed, forget, moving_speed, *known,
-                     self.f, self.n, self.size)
+                          window, reach, settle_fixes, still_speed, forget, moving_speed,
+                          *known, self.f, self.n, self.size)
 
     def after(self, now: float, window: int, moving_speed: float, noisy: bool,
               known: tuple) -> tuple:
@@ -588,6 +588,13 @@ class TrackTable:
 
 
 @numba.njit(cache=True)
+def empty_map() -> tuple:
+    """A believed map of no obstacle, as ``table_tick`` returns one (its six arrays)."""
+    return (np.empty((0, 2)), np.empty(0), np.empty(0, np.bool_), np.empty((0, 2)),
+            np.empty(0), np.empty(0, np.int64))
+
+
+@numba.njit(cache=True)
 def table_tick(t: float, now: float, px: float, py: float, centres: np.ndarray,
                radii: np.ndarray, rms: np.ndarray, first: np.ndarray, count: np.ndarray,
                points: np.ndarray, noisy: bool, window: int, reach: float, settle_fixes: int,
@@ -636,8 +643,7 @@ def table_tick(t: float, now: float, px: float, py: float, centres: np.ndarray,
                order, size, alive, ts, xs, ys, rs, es, fixes, moved)
     still = _still(t, settle_fixes, still_speed, order, size, ts, xs, ys, fixes)
     if still.any():
-        return (still, True, np.empty((0, 2)), np.empty(0), np.empty(0, np.bool_),
-                np.empty((0, 2)), np.empty(0), np.empty(0, np.int64))
+        return (still, True) + empty_map()
     _keep(now, forget, still, order, size, alive, ts, fixes)
     return (still, False) + _after(now, window, moving_speed, noisy, known_c, known_r,
                              known_moving, known_margins, order, size, ts, xs, ys, rs, es,

@@ -131,7 +131,7 @@ class Repairer:
             (N,) True where the segment is clear (tangency counts as meeting).
         """
         return clear_from_kernel(self.px, self.py, self.cx, self.cy, self.radii,
-                           np.ascontiguousarray(points, dtype=float))
+                                 np.ascontiguousarray(points, dtype=float))
 
 
     def __call__(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -201,13 +201,13 @@ def clear_from(current: np.ndarray, obstacles: Obstacles, points: np.ndarray) ->
     """
     c = np.ascontiguousarray(obstacles.centers, dtype=float).reshape(-1, 2)
     return clear_from_kernel(float(current[0]), float(current[1]), c[:, 0], c[:, 1],
-                       np.ascontiguousarray(obstacles.radii, dtype=float),
-                       np.ascontiguousarray(points, dtype=float))
+                             np.ascontiguousarray(obstacles.radii, dtype=float),
+                             np.ascontiguousarray(points, dtype=float))
 
 
 @numba.njit(cache=True)
-def clear_from_kernel(px: float, py: float, cx: np.ndarray, cy: np.ndarray, radii: np.ndarray,
-                points: np.ndarray) -> np.ndarray:
+def clear_from_kernel(px: float, py: float, cx: np.ndarray, cy: np.ndarray,
+                      radii: np.ndarray, points: np.ndarray) -> np.ndarray:
     """:meth:`Repairer.clear` compiled, callable from other kernels.
 
     ``_contact``'s arithmetic, pair by pair.

@@ -31,7 +31,7 @@ from psomfb import compiled
 from psomfb.bat import PlanningProblem
 from psomfb.hybrid import WaypointChoice, mfb_only, pso_mfb
 from psomfb.local_search import Obstacles, clear_from, clear_from_centres
-from psomfb.oda import Avoidance, gap_directions
+from psomfb.oda import Avoidance, compiled_avoidance, gap_directions
 from psomfb.params import PlannerParams
 
 
@@ -353,13 +353,8 @@ class Navigator:
             np.asarray(obs.sector_occupied, dtype=bool), dist, q, m.centers, m.radii,
             self.config.robot_radius, self.config.sensing_range, self.params.oda_margin,
             gap_directions())
-        if fallback:  # no free gap clears the body: the clearest bearing k
-            target = np.asarray(p, dtype=float) + step * gap_directions()[k]
-            return Avoidance(vg, free + 1, positions, distances, k + 1, target, step, q_near)
-        if k < 0:
-            return Avoidance(vg, free + 1, positions, distances, None, None, step, q_near)
-        return Avoidance(vg, free + 1, positions, distances, int(free[k] + 1),
-                         positions[k].copy(), step, q_near)
+        return compiled_avoidance(p, vg, step, q_near, free, positions, distances, k,
+                                  fallback)
 
     def act(self, obs: Observation) -> Command:
         """Decide the command for this control tick (Algorithm 3, lines 4-14).

@@ -134,6 +134,35 @@ class Avoidance:
     q: float
 
 
+def compiled_avoidance(position: np.ndarray, vg: np.ndarray, step: float, q: float,
+                       free: np.ndarray, positions: np.ndarray, distances: np.ndarray,
+                       chosen: int, fallback: bool) -> Avoidance:
+    """The :class:`Avoidance` of the compiled Algorithm 2's result.
+
+    Args:
+        position: (2,) robot centre.
+        vg: (12,) bool gap vector.
+        step: the step length.
+        q: Q of the nearest sensed obstacle.
+        free: the free gaps, 0-based.
+        positions: (len(free), 2) their positions.
+        distances: their distances to the goal.
+        chosen: the chosen entry of ``free`` (-1: none), or with ``fallback`` the
+            chosen bearing (``compiled.avoid_fallback``), both 0-based.
+        fallback: no free gap's move clears the body.
+
+    Returns:
+        The decision, as :func:`avoid` reports it.
+    """
+    if fallback:
+        target = np.asarray(position, dtype=float) + step * gap_directions()[chosen]
+        return Avoidance(vg, free + 1, positions, distances, chosen + 1, target, step, q)
+    if chosen < 0:
+        return Avoidance(vg, free + 1, positions, distances, None, None, step, q)
+    return Avoidance(vg, free + 1, positions, distances, int(free[chosen] + 1),
+                     positions[chosen].copy(), step, q)
+
+
 def avoid(
     position: np.ndarray,
     goal: np.ndarray,
@@ -188,12 +217,8 @@ def avoid(
         if fallback:
             k = compiled.avoid_fallback(float(position[0]), float(position[1]), step,
                                         gap_directions(), centers, inflated)
-            return Avoidance(vg, free + 1, positions, distances, k + 1,
-                             (position + step * gap_directions())[k], step, q)
-        if k < 0:
-            return Avoidance(vg, free + 1, positions, distances, None, None, step, q)
-        return Avoidance(vg, free + 1, positions, distances, int(free[k] + 1),
-                         positions[k].copy(), step, q)
+        return compiled_avoidance(position, vg, step, q, free, positions, distances, k,
+                                  fallback)
     free = np.flatnonzero(~vg)  # line 7, 0-based
     # lines 10-14; d_sh == Q/2 (Table 1's case) takes line 13 whatever the order in which
     # Q's three terms were summed: equality is judged to within rounding.

@@ -32,6 +32,8 @@ OBSTACLE_HALF_HEIGHT = 0.25
 #: pair and mixes solref): rubber bumper on painted furniture, a stiff contact.
 CONTACT_FRICTION = [0.5, 0.005, 0.0001]
 CONTACT_SOLREF = [0.01, 1.0]
+#: Placeholders where the fan's text goes (see :func:`_fan_xml`).
+_FAN_SITES, _FAN_SENSORS = "fan_sites_here", "fan_sensors_here"
 
 
 def _num(values: float | Iterable[float]) -> str:
@@ -118,9 +120,6 @@ def scene_xml(scenario: Scenario) -> str:
     text = ET.tostring(root, encoding="unicode")
     return text.replace(f"<{_FAN_SITES} />", sites, 1).replace(f"<{_FAN_SENSORS} />",
                                                               rangefinders, 1)
-
-
-_FAN_SITES, _FAN_SENSORS = "fan_sites_here", "fan_sensors_here"
 
 
 @functools.lru_cache(maxsize=8)

@@ -195,6 +195,7 @@ class NavigationTask(control.Task):
         self.reason = ""
         self.first_collision_time: float | None = None
         self.log = EpisodeLog()
+        self._readings_now: tuple | None = None  # the last tick's readings (_observed)
 
     # ------------------------------------------------------------------ hooks
 

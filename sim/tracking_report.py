@@ -126,8 +126,7 @@ class TrackingLog:
         """
         if not len(self._idx):
             return
-        # The arrays are kept as given (the caller hands fresh ones each tick); the
-        # true centres are cut to the obstacles not given when judged.
+        # the true centres are cut to the obstacles not given when judged
         self._ticks.append((float(t), np.array(robot, dtype=float), sensed.centers,
                             sensed.velocities, true_centers,
                             None if fixes is None else np.array(fixes, dtype=np.int64)))
