@@ -4,12 +4,21 @@ Each plan is reproducible: OMPL's random seeds are reset from the episode's seed
 the plan's index before the planner is built, and the planner stops after a number of
 iterations, never on the clock. A wall-clock budget is an explicit option only
 (``[planner] budget`` > 0), and then runs differ from run to run.
+
+A motion (the straight segment between two states) is checked the way OMPL's default
+``DiscreteMotionValidator`` checks it: its end state, then the states at ``j / n`` of
+the way for ``j = 1 .. n - 1``, ``n`` the state space's ``validSegmentCount``, each
+against every inflated circle. :class:`CircleMotionValidator` does those checks in one
+compiled call a motion instead of one Python call a state (some 10^5 a plan); the
+answers are the same, so the planners make the same choices.
 """
 
 from __future__ import annotations
 
 import heapq
+import math
 
+import numba
 import numpy as np
 from ompl import base as ob
 from ompl import geometric as og
@@ -21,6 +30,79 @@ from psomfb.local_search import Obstacles
 
 #: Baseline name -> OMPL planner class.
 OMPL_PLANNERS = {"ompl-rrtstar": "RRTstar", "ompl-bitstar": "BITstar", "ompl-prmstar": "PRMstar"}
+
+
+@numba.njit(cache=True)
+def _clear_of(x: float, y: float, cx: np.ndarray, cy: np.ndarray, r2: np.ndarray) -> bool:
+    """Whether the point is outside every circle (the state validity test)."""
+    for i in range(len(cx)):
+        dx, dy = cx[i] - x, cy[i] - y
+        if not dx * dx + dy * dy > r2[i]:  # inside or on the inflated circle
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def motion_clear(x1: float, y1: float, x2: float, y2: float, segment: float, factor: int,
+                 cx: np.ndarray, cy: np.ndarray, r2: np.ndarray) -> bool:
+    """OMPL's discrete motion check of the segment (x1, y1) -> (x2, y2) on the circles.
+
+    The same states as ``DiscreteMotionValidator::checkMotion`` on a 2D real vector
+    space, computed with the same arithmetic: ``n = factor * ceil(distance / segment)``
+    and ``from + (to - from) * (j / n)``. The start is taken as valid, as OMPL takes it.
+
+    Args:
+        x1, y1, x2, y2: the motion's start and end states.
+        segment: the space's longest valid segment length.
+        factor: the space's valid segment count factor.
+        cx, cy, r2: the circles' centres and squared radii.
+
+    Returns:
+        True if the end state and every intermediate state are clear of every circle.
+    """
+    if not _clear_of(x2, y2, cx, cy, r2):
+        return False
+    dx, dy = x1 - x2, y1 - y2
+    n = factor * int(math.ceil(math.sqrt(dx * dx + dy * dy) / segment))
+    for j in range(1, n):
+        t = float(j) / float(n)
+        if not _clear_of(x1 + (x2 - x1) * t, y1 + (y2 - y1) * t, cx, cy, r2):
+            return False
+    return True
+
+
+class CircleMotionValidator(ob.MotionValidator):
+    """OMPL's discrete motion checks against inflated circles, one compiled call a motion.
+
+    Set on a space information whose state space is set up (its segment length read
+    here); OMPL then calls :meth:`checkMotion` for every motion it checks.
+    """
+
+    def __init__(self, si: ob.SpaceInformation, cx: np.ndarray, cy: np.ndarray,
+                 r2: np.ndarray) -> None:
+        """Read the space's segment rule and keep the circles.
+
+        Args:
+            si: the space information (2D real vector space, set up).
+            cx, cy, r2: the circles' centres and squared radii, C-contiguous float64.
+        """
+        super().__init__(si)
+        space = si.getStateSpace()
+        self._segment = float(space.getLongestValidSegmentLength())
+        self._factor = int(space.getValidSegmentCountFactor())
+        self._cx, self._cy, self._r2 = cx, cy, r2
+
+    def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:  # noqa: N802 (OMPL's name)
+        """Whether the motion s1 -> s2 is valid (OMPL's discrete check).
+
+        Args:
+            s1, s2: its start and end states.
+
+        Returns:
+            True if valid.
+        """
+        return motion_clear(s1[0], s1[1], s2[0], s2[1], self._segment, self._factor,
+                            self._cx, self._cy, self._r2)
 
 
 def _query_roadmap(planner: og.PRMstar, si: ob.SpaceInformation, start: np.ndarray,
@@ -55,8 +137,10 @@ def _query_roadmap(planner: og.PRMstar, si: ob.SpaceInformation, start: np.ndarr
             break
         if d > dist.get(u, np.inf):
             continue
-        for v in adjacency.get(u, []):
-            nd = d + float(np.linalg.norm(nodes[u] - nodes[v]))
+        near = adjacency.get(u, [])
+        lengths = np.linalg.norm(nodes[u] - nodes[near], axis=1).tolist() if near else []
+        for v, length in zip(near, lengths, strict=True):
+            nd = d + length
             if nd < dist.get(v, np.inf):
                 dist[v], prev[v] = nd, u
                 heapq.heappush(heap, (nd, v))
@@ -100,18 +184,12 @@ def make_ompl_planner(kind: str, iterations: int = 2000, seed: int = 0, budget: 
             box.setHigh(i, float(hi[i]))
         space.setBounds(box)
         si = ob.SpaceInformation(space)
-        # Plain floats: OMPL calls this some 10^4 times a plan, with one state each,
-        # where NumPy's cost per call is many times the arithmetic.
-        circles = list(zip(obstacles.centers[:, 0].tolist(), obstacles.centers[:, 1].tolist(),
-                           (obstacles.radii ** 2).tolist(), strict=True))
+        cx = np.ascontiguousarray(obstacles.centers[:, 0], dtype=float)
+        cy = np.ascontiguousarray(obstacles.centers[:, 1], dtype=float)
+        r2 = np.ascontiguousarray(obstacles.radii, dtype=float) ** 2
 
         def valid(state) -> bool:
-            x, y = state[0], state[1]
-            for cx, cy, r2 in circles:
-                dx, dy = cx - x, cy - y
-                if not dx * dx + dy * dy > r2:  # inside or on the inflated circle
-                    return False
-            return True
+            return _clear_of(state[0], state[1], cx, cy, r2)
 
         if not valid(goal):
             # No path ends inside an obstacle. BIT* would wait for a valid goal sample
@@ -120,7 +198,8 @@ def make_ompl_planner(kind: str, iterations: int = 2000, seed: int = 0, budget: 
             return None
         si.setStateValidityChecker(valid)
         si.setStateValidityCheckingResolution(0.002)
-        si.setup()
+        si.setup()  # the space's segment length, which the motion validator reads
+        si.setMotionValidator(CircleMotionValidator(si, cx, cy, r2))
         pdef = ob.ProblemDefinition(si)
         s, g = space.allocState(), space.allocState()
         s[0], s[1] = float(start[0]), float(start[1])

@@ -114,6 +114,11 @@ def main(argv: list[str] | None = None) -> int:
     for planner in PLANNERS:  # warm-up: loads (or compiles) the numba kernels, untimed
         loop(scenario, planner, 0, False)
     loop(scenario, "pso-mfb", 0, True)  # and Rerun's first recording stream
+    # What the process holds now (modules, kernels, MuJoCo's bindings) is left out of
+    # the collections before each episode: they then sweep only what episodes made, in
+    # about 1 ms instead of 90.
+    gc.collect()
+    gc.freeze()
     # Rounds: each times bare mj_step, every planner on every seed, and every seed
     # recorded and plain back to back; a slow spell of the machine then falls on all of
     # them alike, and each episode's fastest round counts.
@@ -153,6 +158,7 @@ def main(argv: list[str] | None = None) -> int:
                                                for _ in range(args.reps))
                                            for s in range(args.seeds)]))
                        for p in ("pso-mfb", "pso-mfb-global")}
+    gc.unfreeze()  # the frozen objects freed at exit as usual (nanobind checks for leaks)
     print(f"paper dynamic scene, {rays} rays, timestep {scenario.timestep} s, "
           f"control period {scenario.control_period} s, {args.seeds} seeds")
     print(f"bare mj_step: {bare_us:.1f} us ({bare:,.0f} steps/s); physics + sensing + task "
