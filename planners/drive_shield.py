@@ -159,13 +159,18 @@ def _span(drive: Drive) -> float:
     return (n_lat + max(n_cmd + n_stop, n_hold) + 2) * ROLLOUT_DT
 
 
+def _holding(wanted: np.ndarray) -> bool:
+    """Whether the wanted command is a stop (no speed to turn or slow)."""
+    return float(np.hypot(wanted[0], wanted[1])) <= 1e-9
+
+
 def candidates(wanted: np.ndarray, max_speed: float) -> np.ndarray:
     """(K, 2) the wanted command first, then turned and slowed versions of it, then stop."""
-    speed = float(np.hypot(wanted[0], wanted[1]))
-    if speed <= 1e-9:
+    if _holding(wanted):
         wanted, speed = np.array([max_speed, 0.0]), max_speed  # holding: any way out
         first = [np.zeros(2)]
     else:
+        speed = float(np.hypot(wanted[0], wanted[1]))
         first = [np.asarray(wanted, float)]
     heading = np.arctan2(wanted[1], wanted[0])
     ang = heading + _TURNS
@@ -203,15 +208,16 @@ def shield(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: 
     clear_now = row_norms(centers - position) - radii
     if clear_now.min() - _reach(drive, velocity, in_flight, velocities) > SHIELD_MARGIN:
         return wanted  # nothing within reach of any candidate: every one is safe
-    cands = candidates(wanted, drive.max_speed)
     still = ~np.any(velocities != 0.0, axis=1)
     # Each obstacle must be kept SHIELD_MARGIN clear; one the robot is already within
     # the margin of, only no nearer than now (it does not excuse nearing the others).
     need = np.minimum(SHIELD_MARGIN, clear_now - 1e-6)
     rollouts = (drive, position, velocity, in_flight)
     obstacles = (centers, radii + need, velocities, still)
-    if _gaps(*rollouts, cands[:1], *obstacles)[0] >= 0.0:
-        return wanted  # the wanted command is safe (the others need not be rolled out)
+    first = np.zeros((1, 2)) if _holding(wanted) else wanted[None]  # candidates' first
+    if _gaps(*rollouts, first, *obstacles)[0] >= 0.0:
+        return wanted  # the wanted command is safe (the others need not be made)
+    cands = candidates(wanted, drive.max_speed)
     gap = _gaps(*rollouts, cands, *obstacles)
     safe = np.flatnonzero(gap >= 0.0)
     if len(safe):
@@ -230,12 +236,29 @@ def _gaps(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: n
     The still obstacles are judged along the command and the stop after it, the movers
     along the command kept for ``MOVER_HOLD`` as they move on (inf: no obstacle).
     """
+    return _gaps_kernel(np.asarray(position, dtype=float), np.asarray(velocity, dtype=float),
+                        np.asarray(in_flight, dtype=float),
+                        np.ascontiguousarray(cands, dtype=float), centers, keep_off,
+                        velocities, still, _phases(drive, None), _phases(drive, MOVER_HOLD),
+                        ROLLOUT_DT)
+
+
+@numba.njit(cache=True)
+def _gaps_kernel(position: np.ndarray, velocity: np.ndarray, in_flight: np.ndarray,
+                 cands: np.ndarray, centers: np.ndarray, keep_off: np.ndarray,
+                 velocities: np.ndarray, still: np.ndarray,
+                 braking: tuple[float, float, int, int, int],
+                 holding: tuple[float, float, int, int, int], dt: float) -> np.ndarray:
+    """:func:`_gaps` compiled: the two rollouts (``_phases``' tuples) and their gaps."""
     gap = np.full(len(cands), np.inf)
     if still.any():  # the command, then the stop: the still obstacles must stay clear
-        path = position + rollout(drive, velocity, in_flight, cands)  # (K, S, 2)
-        gap = _least_gaps(path, centers[still], keep_off[still], velocities[still], ROLLOUT_DT)
-    if (~still).any():  # the command kept for MOVER_HOLD: clear of the movers as predicted
-        path = position + rollout(drive, velocity, in_flight, cands, MOVER_HOLD)
-        gap = np.minimum(gap, _least_gaps(path, centers[~still], keep_off[~still],
-                                          velocities[~still], ROLLOUT_DT))
+        a, lag, n_lat, n_cmd, n_stop = braking
+        path = position + _rollout(velocity, in_flight, cands, a, lag, n_lat, n_cmd, n_stop, dt)
+        gap = _least_gaps(path, centers[still], keep_off[still], velocities[still], dt)
+    moving = ~still
+    if moving.any():  # the command kept for MOVER_HOLD: clear of the movers as predicted
+        a, lag, n_lat, n_cmd, n_stop = holding
+        path = position + _rollout(velocity, in_flight, cands, a, lag, n_lat, n_cmd, n_stop, dt)
+        gap = np.minimum(gap, _least_gaps(path, centers[moving], keep_off[moving],
+                                          velocities[moving], dt))
     return gap

@@ -106,10 +106,13 @@ def _interp(s: float, cum: np.ndarray, fp: np.ndarray, j: int) -> float:
 
 
 @numba.njit(cache=True)
-def _mover_clearance(route: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+def mover_clearance_kernel(route: np.ndarray, centers: np.ndarray, radii: np.ndarray,
                      velocities: np.ndarray, speed: float, waits: np.ndarray,
                      horizon: float, spacing: float) -> np.ndarray:
-    """:func:`mover_clearance` compiled (its arithmetic, sample by sample)."""
+    """:func:`mover_clearance` compiled (its arithmetic, sample by sample).
+
+    Callable from other kernels: every array C-contiguous float64.
+    """
     k_pts = len(route)
     cum = np.zeros(k_pts)
     for i in range(1, k_pts):
@@ -181,7 +184,7 @@ def mover_clearance(route: np.ndarray, movers: Movers, speed: float,
     waits = np.ascontiguousarray(waits, dtype=float).reshape(-1)
     if len(movers.radii) == 0:
         return np.full(len(waits), np.inf)
-    return _mover_clearance(np.ascontiguousarray(route, dtype=float),
+    return mover_clearance_kernel(np.ascontiguousarray(route, dtype=float),
                             np.ascontiguousarray(movers.centers, dtype=float),
                             np.ascontiguousarray(movers.radii, dtype=float),
                             np.ascontiguousarray(movers.velocities, dtype=float),

@@ -9,9 +9,16 @@ import numba
 import numpy as np
 
 from planners.drive_shield import Drive, shield
-from planners.global_path import GlobalPlanner, Movers, PathPlanner, mover_clearance
+from planners.global_path import (
+    HORIZON,
+    SAMPLE_SPACING,
+    GlobalPlanner,
+    Movers,
+    PathPlanner,
+    mover_clearance_kernel,
+)
 from psomfb.geometry import row_norms
-from psomfb.local_search import Obstacles, clear_from
+from psomfb.local_search import Obstacles, clear_from, clear_from_kernel
 from psomfb.navigator import (
     Command,
     Decision,
@@ -165,6 +172,52 @@ def _widen(base: Obstacles, p: np.ndarray) -> Obstacles:
     return Obstacles(base.centers, np.where(dist <= wide, np.maximum(dist - 1e-6, 0.0), wide))
 
 
+@numba.njit(cache=True)
+def _route_checks(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
+                  moving: np.ndarray, velocities: np.ndarray, ahead: np.ndarray,
+                  wait_left: float, speed: float) -> tuple[np.ndarray, bool, bool]:
+    """The motion-aware follower's per-tick checks of its route, compiled.
+
+    :func:`_widen`'s radii; whether the map's still obstacles cut the route's next leg
+    (:func:`~psomfb.local_search.clear_from`); whether a mover, on the widened circles
+    and kept to its velocity, comes within reach of the route driven after the wait
+    left (:func:`~planners.global_path.mover_clearance`). The same arithmetic.
+
+    Args:
+        px, py: the robot's position.
+        centers: (M, 2) the planning circles' centres.
+        radii: (M,) their radii.
+        moving: (M,) which the map believes move.
+        velocities: (M, 2) their velocities.
+        ahead: (K, 2) the robot's position, then the route's points (K = 1: no route).
+        wait_left: seconds of the chosen wait still to come.
+        speed: the robot's speed along the route.
+
+    Returns:
+        ``(widened radii (M,), blocked, threatened)``.
+    """
+    m = len(radii)
+    wide = np.empty(m)
+    for i in range(m):
+        w = radii[i] + PATH_MARGIN
+        dx, dy = centers[i, 0] - px, centers[i, 1] - py
+        dist = math.sqrt(dx * dx + dy * dy)
+        wide[i] = max(dist - 1e-6, 0.0) if dist <= w else w
+    if len(ahead) < 2:
+        return wide, False, False
+    still = ~moving
+    cs = centers[still]
+    blocked = not clear_from_kernel(px, py, cs[:, 0].copy(), cs[:, 1].copy(), radii[still],
+                                    ahead[1:2])[0]
+    threatened = False
+    if moving.any():
+        waits = np.full(1, wait_left)
+        threatened = mover_clearance_kernel(ahead, centers[moving], wide[moving],
+                                            velocities[moving], speed, waits, HORIZON,
+                                            SAMPLE_SPACING)[0] < 0.0
+    return wide, blocked, threatened
+
+
 class MotionAwareNavigator(PathNavigator):
     """The ``pso-mfb-global`` navigator: routes timed against the movers, ODA by time to contact.
 
@@ -313,22 +366,19 @@ class MotionAwareNavigator(PathNavigator):
             return command
         vel = self._mover_velocities(obs)
         base = self._planning_obstacles(obs)
-        wide = _widen(base, p)
         moving = self.map.moving
-        static = Obstacles(wide.centers[~moving], wide.radii[~moving])
-        movers = Movers(wide.centers[moving], wide.radii[moving], vel[moving])
         while self.path and _reached(self.path[0], p, self.config.goal_tolerance):
             self.path.pop(0)  # reached; an emptied path (a partial one) is re-planned
-        ahead = np.array([p, *self.path]) if self.path else None
-        blocked = ahead is not None and not clear_from(
-            p, Obstacles(base.centers[~moving], base.radii[~moving]), ahead[1:2])[0]
+        ahead = np.array([p, *self.path])
         # A wait the plan chose is kept while it still works: the route is judged as it
         # will be driven, after the rest of the wait (re-deciding every tick would put
         # off the start for ever behind a mover whose prediction keeps moving).
         wait_left = max(self.hold_until - obs.time, 0.0)
-        threatened = (ahead is not None and len(movers.radii) > 0
-                      and mover_clearance(ahead, movers, self.config.max_speed,
-                                          np.array([wait_left]))[0] < 0.0)
+        wide, blocked, threatened = _route_checks(
+            float(p[0]), float(p[1]), np.ascontiguousarray(base.centers, dtype=float),
+            np.ascontiguousarray(base.radii, dtype=float), moving, vel, ahead, wait_left,
+            float(self.config.max_speed))
+        ahead = ahead if self.path else None
         due = obs.time - self._planned_at >= 0.5 * self.params.replan_period - 1e-9
         elapsed = 0.0
         if not self.path or ((blocked or threatened) and due):
@@ -336,6 +386,8 @@ class MotionAwareNavigator(PathNavigator):
             t0 = time.perf_counter()
             # The route being followed competes too, if the static map still lets it.
             keep = ahead if ahead is not None and not blocked else None
+            static = Obstacles(base.centers[~moving], wide[~moving])
+            movers = Movers(base.centers[moving], wide[moving], vel[moving])
             plan = self.global_planner(p, goal, static, self.config.bounds, movers, keep,
                                        obs.velocity)
             elapsed = time.perf_counter() - t0

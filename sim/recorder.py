@@ -370,6 +370,7 @@ class RerunRecorder:
         self._last_mode: str | None = None
         self._steps_sent = 0
         self._modes, self._paths, self._candidates = _Rows(), _Rows(), _Rows()
+        self._planned: list[np.ndarray] = []  # the navigator's planned path (it only grows)
         b = ray_bearings(s.rays_per_sector).ravel()
         self._ray_dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
         self._sector_rows = np.arange(1.0, 13.0)
@@ -459,7 +460,10 @@ class RerunRecorder:
         if sensed is not None:  # what the planner believed beyond its prior map
             rows.beliefs.append(sensed)
         rows.commit(with_rays)
-        self._log_events(episode)
+        log = episode.task.log
+        if (len(log.contact_onsets) != self._events_done
+                or len(log.near_misses) != self._near_done):
+            self._log_events(episode)
         if rows.n >= self.flush_ticks:
             self.flush()
 
@@ -495,7 +499,10 @@ class RerunRecorder:
         if d.target is not None:
             rows.target[i] = d.target
         if d.choice is not None:
-            self._paths.add(t, k, np.array(nav.planned_path))
+            # The planned path only grows during an episode: a tick's path is the first
+            # so many points of it, cut out at the flush.
+            self._planned = nav.planned_path
+            self._paths.add(t, k, len(nav.planned_path))
             if len(d.choice.candidates) and with_rays:
                 self._candidates.add(t, k, d.choice.candidates)
         if d.avoidance is not None and d.avoidance.target is not None:
@@ -531,9 +538,10 @@ class RerunRecorder:
                 column("TextLog:level", strings(["DEBUG"] * len(texts)))]))
         taken = self._paths.take()
         if taken is not None:
-            index, paths = taken
+            index, lengths = taken
+            points = np.array(self._planned[:max(lengths)])
             chunks.append(Chunk.from_columns("/world/planner/path", index, [
-                column("LineStrips2D:strips", strips(paths))]))
+                column("LineStrips2D:strips", strips([points[:n] for n in lengths]))]))
         taken = self._candidates.take()
         if taken is not None:
             index, points = taken
@@ -612,10 +620,8 @@ class RerunRecorder:
         return chunks
 
     def _log_events(self, episode: Episode) -> None:
+        """Send the collisions and near misses logged since the last call, if any."""
         rec, log = self.rec, episode.task.log
-        if (len(log.contact_onsets) == self._events_done
-                and len(log.near_misses) == self._near_done):
-            return
         chunks = [_event(t, f"collision with obs{i} at t = {t:.3f} s", "ERROR",
                          kind="collision", time=t, obstacle=i, clearance=0.0)
                   for t, i in log.contact_onsets[self._events_done:]]
@@ -624,7 +630,8 @@ class RerunRecorder:
                           "WARN", kind="near_miss", time=t, obstacle=i, clearance=c)
                    for t, i, c in log.near_misses[self._near_done:]]
         self._near_done = len(log.near_misses)
-        rr.send_chunks(chunks, recording=rec)  # at once: a viewer sees them as they happen
+        if chunks:
+            rr.send_chunks(chunks, recording=rec)  # at once: a viewer sees them as they happen
 
     # ------------------------------------------------------------------ end
 

@@ -15,10 +15,12 @@ from planners.path_follower import (
     MotionAwareNavigator,
     PathNavigator,
     _closes_in,
+    _route_checks,
+    _widen,
 )
 from planners.tangent_graph import TangentGraph, shortest_path
 from psomfb.geometry import path_min_clearance
-from psomfb.local_search import Obstacles
+from psomfb.local_search import Obstacles, clear_from
 from psomfb.navigator import NavigatorConfig, Observation, ObstacleMap
 from psomfb.objective import path_length
 from psomfb.params import PlannerParams
@@ -410,3 +412,38 @@ def test_avoidance_engages_by_the_closest_approach_within_the_horizon():
     assert not _closes_in(centers, need, moving, toward, 0.0, 0.0, 0.0, 0.0, 0.5)
     assert not _closes_in(centers, need, np.array([False]), toward, 0.0, 0.0, 0.0, 0.0,
                           TTC_HORIZON)
+
+
+def test_route_checks_are_the_widening_and_the_route_tests_they_compile():
+    """The compiled per-tick checks equal _widen, clear_from and mover_clearance.
+
+    Random maps (movers and still circles, the robot inside some widened ones) and
+    routes of 0 to 3 points, waits included: the widened radii bit for bit, and both
+    verdicts, each of which comes out both ways over the cases.
+    """
+    rng = np.random.default_rng(3)
+    verdicts = set()
+    for _ in range(400):
+        m = int(rng.integers(1, 8))
+        centers = rng.uniform(0.0, 6.0, (m, 2))
+        radii = rng.uniform(0.2, 0.8, m)
+        moving = rng.random(m) < 0.5
+        vel = np.where(moving[:, None], rng.normal(0.0, 0.3, (m, 2)), 0.0)
+        p = rng.uniform(0.0, 6.0, 2)
+        route = rng.uniform(0.0, 6.0, (int(rng.integers(0, 4)), 2))
+        ahead = np.vstack([p, route])
+        wait = float(rng.choice([0.0, rng.uniform(0.0, 3.0)]))
+        wide, blocked, threatened = _route_checks(p[0], p[1], centers, radii, moving, vel,
+                                                  ahead, wait, 0.5)
+        widened = _widen(Obstacles(centers, radii), p)
+        assert np.array_equal(wide, widened.radii)
+        if len(route) == 0:
+            assert not blocked and not threatened
+            continue
+        still = Obstacles(centers[~moving], radii[~moving])
+        assert blocked == (not clear_from(p, still, ahead[1:2])[0])
+        movers = Movers(centers[moving], widened.radii[moving], vel[moving])
+        assert threatened == (moving.any()
+                              and mover_clearance(ahead, movers, 0.5, np.array([wait]))[0] < 0)
+        verdicts.add((blocked, threatened))
+    assert verdicts == {(False, False), (False, True), (True, False), (True, True)}
