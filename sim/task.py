@@ -52,6 +52,22 @@ def _speed(vx: float, vy: float) -> float:
     return math.hypot(vx, vy)
 
 
+@numba.njit(cache=True)
+def _noisy_rays(rays: np.ndarray, noise: np.ndarray, lost: np.ndarray,
+                max_range: float) -> np.ndarray:
+    """Readings with their noise and dropout: NumPy's expressions of ``_read_sensors``.
+
+    A ray that hit and is not lost reads ``max(reading + noise, 0)``, or no hit (-1)
+    from ``max_range`` on; the others read no hit.
+    """
+    out = np.empty_like(rays)
+    for i in range(rays.size):
+        r = rays.flat[i]
+        noisy = max(r + noise.flat[i], 0.0)
+        out.flat[i] = noisy if r >= 0.0 and not lost.flat[i] and noisy < max_range else -1.0
+    return out
+
+
 class Samples:
     """A growing float array of samples, one row a physics step.
 
@@ -552,10 +568,7 @@ class NavigationTask(control.Task):
         if realism.noise_std > 0.0 or realism.dropout > 0.0:
             noise = self._sensor_rng.normal(0.0, realism.noise_std, rays.shape)
             lost = self._sensor_rng.random(rays.shape) < realism.dropout
-            hit = rays >= 0.0
-            noisy = np.maximum(rays + noise, 0.0)
-            noisy = np.where(noisy < self.scenario.max_range, noisy, -1.0)
-            rays = np.where(hit & ~lost, noisy, -1.0)
+            rays = _noisy_rays(rays, noise, lost, self.scenario.max_range)
         occupied, ranges = self.sector_vector(physics, rays)
         self._readings.append((rays, ranges, occupied))
         return self._readings[0]
