@@ -27,7 +27,8 @@ import argparse
 import dataclasses
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -113,8 +114,16 @@ def episode(task: tuple[str, str, dict | None, int]) -> dict:
             "evaluations_per_plan": s["fitness_evaluations"] / max(s["plans"], 1)}
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run both measures and print the table."""
+def main(argv: list[str] | None = None, pool: Executor | None = None) -> int:
+    """Run both measures and print the table.
+
+    Args:
+        argv: the command line (None: ``sys.argv``).
+        pool: worker processes to run the episodes in (None: ``--workers`` new ones).
+
+    Returns:
+        The exit code (0).
+    """
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, default=30, help="seeds per planning state")
     parser.add_argument("--episodes", type=int, default=10, help="seeds on the paper scene")
@@ -128,8 +137,8 @@ def main(argv: list[str] | None = None) -> int:
               for k in range(args.worlds)]
     tasks = [(n, "paper-static", None, s) for n in VARIANTS for s in range(args.episodes)]
     tasks += [(n, w["name"], w, s) for n in VARIANTS for w in worlds for s in range(2)]
-    with ProcessPoolExecutor(args.workers) as pool:
-        rows = list(pool.map(episode, tasks, chunksize=2))
+    with nullcontext(pool) if pool else ProcessPoolExecutor(args.workers) as workers:
+        rows = list(workers.map(episode, tasks, chunksize=2))
     print("| variant | evaluations / choice | chosen fitness / best variant's (mean over "
           "states) | states within 0.1 % of the best "
           "| paper static: length to goal (m), mean | best | random static: success "

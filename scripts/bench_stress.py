@@ -18,7 +18,8 @@ import os
 import sys
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -95,8 +96,16 @@ def one(seed: int, planner: str = "pso-mfb", profile: str = "ideal",
             "warnings": s["mujoco_warnings"], "reason": s["reason"]}
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the stress sweep and print what it found."""
+def main(argv: list[str] | None = None, pool: Executor | None = None) -> int:
+    """Run the stress sweep and print what it found.
+
+    Args:
+        argv: the command line (None: ``sys.argv``).
+        pool: worker processes to run the episodes in (None: ``--workers`` new ones).
+
+    Returns:
+        The exit code: 1 if an episode crashed or a collision went undetected.
+    """
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--episodes", type=int, default=500)
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
@@ -107,8 +116,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_stress.json")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(args.workers) as pool:
-        rows = list(pool.map(one, range(args.episodes), [args.planner] * args.episodes,
+    with nullcontext(pool) if pool else ProcessPoolExecutor(args.workers) as workers:
+        rows = list(workers.map(one, range(args.episodes), [args.planner] * args.episodes,
                              [args.profile] * args.episodes,
                              [args.perception] * args.episodes, chunksize=4))
     wall = time.perf_counter() - t0

@@ -19,7 +19,8 @@ import hashlib
 import os
 import sys
 import tempfile
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -168,7 +169,8 @@ def expected_cost(task: tuple) -> int:
 
 
 def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
-              ray_address: str | None = None, progress: bool = True) -> list[dict[str, Any]]:
+              ray_address: str | None = None, progress: bool = True,
+              pool: Executor | None = None) -> list[dict[str, Any]]:
     """Run the tasks not yet in ``out``; return all rows.
 
     Args:
@@ -178,6 +180,7 @@ def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
         workers: parallel episodes (process backend; Ray uses its cluster).
         ray_address: Ray cluster address (None: a local Ray).
         progress: show a progress bar.
+        pool: worker processes for the process backend (None: ``workers`` new ones).
 
     Returns:
         Every row, old and new.
@@ -210,8 +213,8 @@ def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
             write_rows(out, rows)
             bar.update(1)
     else:
-        with ProcessPoolExecutor(workers) as pool:
-            futures = [pool.submit(run_one, t) for t in todo]
+        with nullcontext(pool) if pool else ProcessPoolExecutor(workers) as executor:
+            futures = [executor.submit(run_one, t) for t in todo]
             for future in as_completed(futures):
                 rows.append({**future.result(), "code": code})
                 write_rows(out, rows)
@@ -361,8 +364,16 @@ def path_figures(planners: list[str], folder: Path) -> list[Path]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Parse the command line, run the sweep, print tables."""
+def main(argv: list[str] | None = None, pool: Executor | None = None) -> int:
+    """Parse the command line, run the sweep, print tables.
+
+    Args:
+        argv: the command line (None: ``sys.argv``).
+        pool: worker processes for the process backend (None: ``--workers`` new ones).
+
+    Returns:
+        The exit code (0).
+    """
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--planners", default=",".join(p for p in PLANNERS
                                                          if not is_ablation(p)))
@@ -402,7 +413,7 @@ def main(argv: list[str] | None = None) -> int:
                       for s in range(seeds) for perc in perceptions for rung in rungs
                       if perc == perceptions[0] or not is_oracle(p)]
     rows = run_sweep(tasks, args.out, args.backend, args.workers, args.ray_address,
-                     not args.no_progress)
+                     not args.no_progress, pool)
     print(summarise(rows))
     # Figures are named after the results file (results.csv: length_ratio.png, ...;
     # ladder.csv: ladder_realism_ladder.png), so the sweeps of make bench keep theirs.

@@ -1,11 +1,14 @@
 """The benchmark harness: one row per episode, resume, and the Ray backend."""
 
 import csv
+import json
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
 
 from planners.tangent_graph import shortest_path
+from scripts import bench_stress
 from scripts.bench_stress import overlaps
 from scripts.benchmark import TIMING, code_fingerprint, read_rows, run_sweep, suite_tasks
 from sim.episode import run_episode
@@ -111,3 +114,22 @@ def test_stress_overlap_check_refines_only_where_it_can_matter(tmp_path):
         assert overlaps(scenario, traj) == full
         answers.append(full)
     assert any(answers) and not all(answers)
+
+
+def test_sweeps_share_one_pool_and_leave_it_open(swept, tmp_path):
+    """make bench's sweeps in one pool of workers: the same rows and reports as alone."""
+    def cells(found):  # in the order of the tasks, not of their completion
+        return sorted(({k: v for k, v in r.items() if k not in TIMING} for r in found),
+                      key=lambda r: (r["scenario"], r["planner"]))
+
+    alone = tmp_path / "alone.json"
+    assert bench_stress.main(["--episodes", "4", "--out", str(alone)]) == 0
+    with ProcessPoolExecutor(2) as pool:
+        shared = run_sweep(TASKS, tmp_path / "shared.csv", "process", 2, progress=False,
+                           pool=pool)
+        out = tmp_path / "stress.json"
+        assert bench_stress.main(["--episodes", "4", "--out", str(out)], pool) == 0
+        assert pool.submit(int, "7").result() == 7  # still open for the next sweep
+    assert cells(shared) == cells(swept[1])
+    a, b = json.loads(alone.read_text()), json.loads(out.read_text())
+    assert a.pop("wall_time") > 0 and b.pop("wall_time") > 0 and a == b
