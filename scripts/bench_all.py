@@ -77,9 +77,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     os.chdir(ROOT)  # the stages' --out paths are the repository's
     start = time.perf_counter()
-    with ProcessPoolExecutor(args.workers) as pool:
-        # Forked now, from a process with no other thread yet (no Rerun stream, no
-        # MuJoCo renderer): all the workers start at the first submit.
+    pool = ProcessPoolExecutor(args.workers)
+    try:
+        # Forked now, before any stage has run (no recording or renderer open yet):
+        # all the workers start at the first submit.
         pool.submit(os.getpid).result()
         for k, (name, stage_argv) in enumerate(STAGES, 1):
             command = " ".join(["scripts/" + name + ".py", *stage_argv])
@@ -91,6 +92,11 @@ def main(argv: list[str] | None = None) -> int:
             if code:
                 print(f"error: {command} exited with {code}", file=sys.stderr)
                 return code
+    except KeyboardInterrupt:
+        print("error: stopped", file=sys.stderr)
+        return 130
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)  # nothing queued is run after a stop
     print(f"== make bench: {len(STAGES)} stages in {time.perf_counter() - start:.0f} s")
     return 0
 

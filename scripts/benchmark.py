@@ -19,6 +19,7 @@ import hashlib
 import os
 import sys
 import tempfile
+import time
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from contextlib import nullcontext
 from pathlib import Path
@@ -41,6 +42,9 @@ FIELDS = ["suite", "scenario", "planner", "perception", "rung", "seed", "outcome
           "collisions", "sim_time", "wall_time", "planning_time", "fitness",
           "swept_min_clearance", "contact_mismatches", "code"]
 TIMING = ("wall_time", "planning_time")
+#: Seconds between two rewrites of the results file during a sweep (and at its end):
+#: a stopped sweep loses at most this much of its work.
+SAVE_EVERY = 2.0
 #: What an episode's result depends on: the fingerprint ``code`` of a row hashes them.
 CODE_DIRS = ("psomfb", "perception", "planners", "world", "sim", "bench", "models")
 
@@ -175,7 +179,7 @@ def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
 
     Args:
         tasks: ``(suite, scenario, world, planner, seed, perception, rung)`` tuples.
-        out: the results CSV (read for resuming, rewritten after every episode).
+        out: the results CSV (read for resuming, rewritten every ``SAVE_EVERY`` s).
         backend: ``"process"`` or ``"ray"``.
         workers: parallel episodes (process backend; Ray uses its cluster).
         ray_address: Ray cluster address (None: a local Ray).
@@ -200,25 +204,38 @@ def run_sweep(tasks: list[tuple], out: Path, backend: str, workers: int,
                   key=expected_cost)
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), disable=not progress,
                desc="episodes", unit="ep")
-    if backend == "ray":
-        import ray
+    saved = time.monotonic()
 
-        ray.init(address=ray_address, ignore_reinit_error=True, include_dashboard=False,
-                 log_to_driver=False, num_cpus=None if ray_address else workers)
-        remote = ray.remote(run_one)
-        pending = [remote.remote(t) for t in todo]
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            rows.append({**ray.get(ready[0]), "code": code})
+    def finished(row: dict[str, Any]) -> None:
+        nonlocal saved
+        rows.append({**row, "code": code})
+        bar.update(1)
+        if time.monotonic() - saved >= SAVE_EVERY:
             write_rows(out, rows)
-            bar.update(1)
-    else:
-        with nullcontext(pool) if pool else ProcessPoolExecutor(workers) as executor:
-            futures = [executor.submit(run_one, t) for t in todo]
-            for future in as_completed(futures):
-                rows.append({**future.result(), "code": code})
-                write_rows(out, rows)
-                bar.update(1)
+            saved = time.monotonic()
+
+    try:
+        if backend == "ray":
+            import ray
+
+            ray.init(address=ray_address, ignore_reinit_error=True, include_dashboard=False,
+                     log_to_driver=False, num_cpus=None if ray_address else workers)
+            remote = ray.remote(run_one)
+            pending = [remote.remote(t) for t in todo]
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                finished(ray.get(ready[0]))
+        else:
+            with nullcontext(pool) if pool else ProcessPoolExecutor(workers) as executor:
+                futures = [executor.submit(run_one, t) for t in todo]
+                try:
+                    for future in as_completed(futures):
+                        finished(future.result())
+                finally:  # a stopped sweep leaves nothing queued (in a shared pool too)
+                    for future in futures:
+                        future.cancel()
+    finally:
+        write_rows(out, rows)  # whatever finished, also when the sweep is stopped
     bar.close()
     return read_rows(out)
 

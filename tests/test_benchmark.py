@@ -133,3 +133,22 @@ def test_sweeps_share_one_pool_and_leave_it_open(swept, tmp_path):
     assert cells(shared) == cells(swept[1])
     a, b = json.loads(alone.read_text()), json.loads(out.read_text())
     assert a.pop("wall_time") > 0 and b.pop("wall_time") > 0 and a == b
+
+
+def test_a_stopped_sweep_keeps_the_rows_it_finished(tmp_path, monkeypatch):
+    """Stopped after its second episode, a sweep's file holds those rows, whole."""
+    import tqdm
+
+    seen = []
+
+    def stop_after_two(self, n=1):
+        seen.append(n)
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(tqdm.tqdm, "update", stop_after_two)
+    out = tmp_path / "stopped.csv"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(TASKS, out, "process", 2, progress=False)
+    rows = read_rows(out)
+    assert len(rows) == 2 and all(r["outcome"] for r in rows)
