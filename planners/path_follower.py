@@ -17,7 +17,6 @@ from planners.global_path import (
     PathPlanner,
     mover_clearance_kernel,
 )
-from psomfb.geometry import row_norms
 from psomfb.local_search import Obstacles, clear_from, clear_from_kernel
 from psomfb.navigator import (
     Command,
@@ -167,9 +166,22 @@ def _widen(base: Obstacles, p: np.ndarray) -> Obstacles:
     Paths are planned PATH_MARGIN wider than the map; a path is called blocked only when
     the map itself (not the margin band the robot follows) cuts its next leg.
     """
-    wide = base.radii + PATH_MARGIN
-    dist = row_norms(base.centers - p)
-    return Obstacles(base.centers, np.where(dist <= wide, np.maximum(dist - 1e-6, 0.0), wide))
+    centers = np.ascontiguousarray(base.centers, dtype=float).reshape(-1, 2)
+    return Obstacles(base.centers, _widened_radii(
+        float(p[0]), float(p[1]), centers, np.ascontiguousarray(base.radii, dtype=float)))
+
+
+@numba.njit(cache=True)
+def _widened_radii(px: float, py: float, centers: np.ndarray, radii: np.ndarray
+                   ) -> np.ndarray:
+    """:func:`_widen`'s radii, compiled (callable from other kernels)."""
+    wide = np.empty(len(radii))
+    for i in range(len(radii)):
+        w = radii[i] + PATH_MARGIN
+        dx, dy = centers[i, 0] - px, centers[i, 1] - py
+        dist = math.sqrt(dx * dx + dy * dy)
+        wide[i] = max(dist - 1e-6, 0.0) if dist <= w else w
+    return wide
 
 
 @numba.njit(cache=True)
@@ -196,13 +208,7 @@ def _route_checks(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
     Returns:
         ``(widened radii (M,), blocked, threatened)``.
     """
-    m = len(radii)
-    wide = np.empty(m)
-    for i in range(m):
-        w = radii[i] + PATH_MARGIN
-        dx, dy = centers[i, 0] - px, centers[i, 1] - py
-        dist = math.sqrt(dx * dx + dy * dy)
-        wide[i] = max(dist - 1e-6, 0.0) if dist <= w else w
+    wide = _widened_radii(px, py, centers, radii)
     if len(ahead) < 2:
         return wide, False, False
     still = ~moving

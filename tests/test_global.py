@@ -435,14 +435,17 @@ def test_route_checks_are_the_widening_and_the_route_tests_they_compile():
         wait = float(rng.choice([0.0, rng.uniform(0.0, 3.0)]))
         wide, blocked, threatened = _route_checks(p[0], p[1], centers, radii, moving, vel,
                                                   ahead, wait, 0.5)
-        widened = _widen(Obstacles(centers, radii), p)
-        assert np.array_equal(wide, widened.radii)
+        dist = np.linalg.norm(centers - p, axis=1)  # the circles widened, cut at the robot
+        widened = np.where(dist <= radii + PATH_MARGIN, np.maximum(dist - 1e-6, 0.0),
+                           radii + PATH_MARGIN)
+        assert np.array_equal(wide, widened)
+        assert np.array_equal(_widen(Obstacles(centers, radii), p).radii, widened)
         if len(route) == 0:
             assert not blocked and not threatened
             continue
         still = Obstacles(centers[~moving], radii[~moving])
         assert blocked == (not clear_from(p, still, ahead[1:2])[0])
-        movers = Movers(centers[moving], widened.radii[moving], vel[moving])
+        movers = Movers(centers[moving], widened[moving], vel[moving])
         assert threatened == (moving.any()
                               and mover_clearance(ahead, movers, 0.5, np.array([wait]))[0] < 0)
         verdicts.add((blocked, threatened))
