@@ -16,7 +16,9 @@ planner on every seed, and every seed recorded and plain back to back (``--pairs
 times: the recording's cost is the difference of two noisy times). On a shared
 machine another tenant can slow a run by half for a minute, never speed one up: the
 fastest round of each episode is the code's own cost, and a slow spell falls on all of
-them alike. Ratios are of these bests, measured in the same run.
+them alike. Ratios are of these bests, measured in the same run, except the recording's:
+that is the median, over a seed's pairs, of a recorded run against the plain run right
+beside it (a plain run's best can fall in a quiet minute its recorded partner missed).
 Writes logs/bench_loop.json.
 """
 
@@ -125,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     labels = [*PLANNERS, "pso-mfb + recording", "pso-mfb (beside recording)"]
     runs: dict[tuple[str, int], list[dict]] = {(lab, s): [] for lab in labels
                                                for s in range(args.seeds)}
+    pair_ratios: list[list[float]] = [[] for _ in range(args.seeds)]
     for k in range(args.reps):
         reference()
         for planner in PLANNERS:
@@ -133,15 +136,24 @@ def main(argv: list[str] | None = None) -> int:
         for j in range(args.pairs):
             for seed in range(args.seeds):
                 first = (k + j + seed) % 2 == 0
+                pair = {}
                 for recording in ((False, True) if first else (True, False)):
                     label = ("pso-mfb + recording" if recording
                              else "pso-mfb (beside recording)")
-                    runs[label, seed].append(loop(scenario, "pso-mfb", seed, recording))
+                    pair[recording] = loop(scenario, "pso-mfb", seed, recording)
+                    runs[label, seed].append(pair[recording])
+                pair_ratios[seed].append(pair[True]["us_per_step"]
+                                         / pair[False]["us_per_step"] - 1.0)
     fastest = {key: min(r, key=lambda x: x["us_per_step"]) for key, r in runs.items()}
     runs_of = {lab: [fastest[lab, s] for s in range(args.seeds)] for lab in labels[:-1]}
-    ratios = [fastest["pso-mfb + recording", s]["us_per_step"]
-              / fastest["pso-mfb (beside recording)", s]["us_per_step"] - 1.0
-              for s in range(args.seeds)]
+    # The recording's cost: each recorded run against the plain run right beside it,
+    # the median of a seed's pairs. (The fastest recorded run against the fastest plain
+    # one, also kept, is thrown off when a plain run falls in a fast spell of the
+    # machine that its recorded partner missed.)
+    ratios = [float(np.median(r)) for r in pair_ratios]
+    best_ratios = [fastest["pso-mfb + recording", s]["us_per_step"]
+                   / fastest["pso-mfb (beside recording)", s]["us_per_step"] - 1.0
+                   for s in range(args.seeds)]
     alone, bare = max(alone_rates), max(bare_rates)
     bare_us = 1e6 / bare
     for label, best in runs_of.items():
@@ -154,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
                        "planner_share": float(np.median([r["share"] for r in best]))}
     rows["pso-mfb + recording"]["recording_overhead"] = float(np.median(ratios))
     rows["pso-mfb + recording"]["recording_overhead_by_seed"] = ratios
+    rows["pso-mfb + recording"]["recording_overhead_fastest_by_seed"] = best_ratios
     static_planning = {p: float(np.median([min(loop(static, p, s, False)["planning_time"]
                                                for _ in range(args.reps))
                                            for s in range(args.seeds)]))
@@ -170,8 +183,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['real_time_factor']:6.1f} {r['plan_ms_median']:12.2f} "
               f"{r['plan_ms_p99']:12.2f} {r['planner_share']:8.0%}")
     print(f"recording overhead on pso-mfb: {float(np.median(ratios)):.0%} (median over "
-          f"{len(ratios)} seeds, {min(ratios):.0%} to {max(ratios):.0%}; best of "
-          f"{args.reps * args.pairs} pairs each, recorded and not, back to back)")
+          f"{len(ratios)} seeds, {min(ratios):.0%} to {max(ratios):.0%}; each seed the "
+          f"median of {args.reps * args.pairs} pairs, recorded and not, back to back; "
+          f"fastest against fastest: {float(np.median(best_ratios)):.0%})")
     print("paper static scene, planning per episode: " + ", ".join(
         f"{p} {t * 1e3:.1f} ms" for p, t in static_planning.items()))
     args.out.parent.mkdir(exist_ok=True)

@@ -13,6 +13,28 @@ import numpy as np
 from planners.tangent_graph import ARC_SAMPLES
 from psomfb.geometry import point_segment_distance
 
+# libm's atan2, acos, cos and sin, element by element. The compiled graph calls libm;
+# NumPy's own vectorised arctan2, arccos, cos and sin are other implementations on CPUs
+# with AVX-512, which differ from libm's in the last bit on some inputs.
+_ATAN2, _ACOS = np.frompyfunc(math.atan2, 2, 1), np.frompyfunc(math.acos, 1, 1)
+_COS, _SIN = np.frompyfunc(math.cos, 1, 1), np.frompyfunc(math.sin, 1, 1)
+
+
+def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return np.asarray(_ATAN2(y, x), dtype=float)
+
+
+def _acos(x: np.ndarray) -> np.ndarray:
+    return np.asarray(_ACOS(x), dtype=float)
+
+
+def _cos(x: np.ndarray) -> np.ndarray:
+    return np.asarray(_COS(x), dtype=float)
+
+
+def _sin(x: np.ndarray) -> np.ndarray:
+    return np.asarray(_SIN(x), dtype=float)
+
 
 def _inside_others(p: np.ndarray, own: np.ndarray, centers: np.ndarray, radii: np.ndarray,
                    tol: float) -> np.ndarray:
@@ -57,8 +79,8 @@ class ReferenceGraph:
             rel = ends[:, None, :] - c[None]  # (2, M, 2)
             d = np.linalg.norm(rel, axis=-1)
             out = d > r[None]
-            base = np.arctan2(rel[..., 1], rel[..., 0])
-            off = np.arccos(np.clip(r[None] / np.maximum(d, 1e-300), -1.0, 1.0))
+            base = _atan2(rel[..., 1], rel[..., 0])
+            off = _acos(np.clip(r[None] / np.maximum(d, 1e-300), -1.0, 1.0))
             e_idx, i_idx = np.nonzero(out)
             for sign in (1.0, -1.0):
                 a = base[e_idx, i_idx] + sign * off[e_idx, i_idx]
@@ -71,11 +93,11 @@ class ReferenceGraph:
             i, j = np.triu_indices(m, 1)
             dc = c[j] - c[i]
             dd = np.linalg.norm(dc, axis=1)
-            bb = np.arctan2(dc[:, 1], dc[:, 0])
+            bb = _atan2(dc[:, 1], dc[:, 0])
             ext = dd > np.abs(r[i] - r[j])
-            phi_e = np.arccos(np.clip((r[i] - r[j]) / np.maximum(dd, 1e-300), -1.0, 1.0))
+            phi_e = _acos(np.clip((r[i] - r[j]) / np.maximum(dd, 1e-300), -1.0, 1.0))
             inn = dd > r[i] + r[j]
-            phi_i = np.arccos(np.clip((r[i] + r[j]) / np.maximum(dd, 1e-300), -1.0, 1.0))
+            phi_i = _acos(np.clip((r[i] + r[j]) / np.maximum(dd, 1e-300), -1.0, 1.0))
             for ok, a1, a2 in ((ext, bb + phi_e, bb + phi_e), (ext, bb - phi_e, bb - phi_e),
                                (inn, bb + phi_i, bb + phi_i + math.pi),
                                (inn, bb - phi_i, bb - phi_i + math.pi)):
@@ -88,7 +110,7 @@ class ReferenceGraph:
         self.circle_of = np.concatenate(circle).astype(int)
         self.angle_of = np.concatenate(angle)
         cc = c[np.maximum(self.circle_of, 0)] if m else np.zeros((n, 2))
-        unit = np.stack([np.cos(self.angle_of), np.sin(self.angle_of)], axis=1)
+        unit = np.stack([_cos(self.angle_of), _sin(self.angle_of)], axis=1)
         coords = cc + (r[np.maximum(self.circle_of, 0)] if m else np.zeros(n))[:, None] * unit
         coords[:2] = ends
         self.coords = coords
@@ -130,7 +152,7 @@ class ReferenceGraph:
         frac = np.linspace(0.0, 1.0, ARC_SAMPLES + 2)[1:-1]
         th = ang[a_idx, None] + span[:, None] * frac[None]  # (A, S)
         pts = self.centers[ci][:, None, :] + self.radii[ci][:, None, None] * np.stack(
-            [np.cos(th), np.sin(th)], axis=-1)
+            [_cos(th), _sin(th)], axis=-1)
         covered = _inside_others(pts.reshape(-1, 2), np.repeat(ci, ARC_SAMPLES),
                                  self.centers, self.radii, self.tol).reshape(len(ci), -1)
         free = ~covered.any(axis=1)
