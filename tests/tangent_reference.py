@@ -7,33 +7,24 @@ form computes each kind of node and each test for all candidates at once.
 
 import heapq
 import math
+from collections.abc import Callable
 
 import numpy as np
 
 from planners.tangent_graph import ARC_SAMPLES
 from psomfb.geometry import point_segment_distance
 
+
 # libm's atan2, acos, cos and sin, element by element. The compiled graph calls libm;
 # NumPy's own vectorised arctan2, arccos, cos and sin are other implementations on CPUs
 # with AVX-512, which differ from libm's in the last bit on some inputs.
-_ATAN2, _ACOS = np.frompyfunc(math.atan2, 2, 1), np.frompyfunc(math.acos, 1, 1)
-_COS, _SIN = np.frompyfunc(math.cos, 1, 1), np.frompyfunc(math.sin, 1, 1)
+def _libm(f: Callable[..., float], arity: int) -> Callable[..., np.ndarray]:
+    each = np.frompyfunc(f, arity, 1)
+    return lambda *x: np.asarray(each(*x), dtype=float)
 
 
-def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return np.asarray(_ATAN2(y, x), dtype=float)
-
-
-def _acos(x: np.ndarray) -> np.ndarray:
-    return np.asarray(_ACOS(x), dtype=float)
-
-
-def _cos(x: np.ndarray) -> np.ndarray:
-    return np.asarray(_COS(x), dtype=float)
-
-
-def _sin(x: np.ndarray) -> np.ndarray:
-    return np.asarray(_SIN(x), dtype=float)
+_atan2, _acos, _cos, _sin = (_libm(math.atan2, 2), _libm(math.acos, 1), _libm(math.cos, 1),
+                             _libm(math.sin, 1))
 
 
 def _inside_others(p: np.ndarray, own: np.ndarray, centers: np.ndarray, radii: np.ndarray,
