@@ -8,7 +8,9 @@ Measures, in one process on models/scenarios/paper_dynamic.toml:
   per physics step, loop / bare, real-time factor, plan times (median, p99) and the
   planner's share of the wall time;
 - the Rerun recording's overhead on top of the ``pso-mfb`` loop, from the same seeds
-  run recorded and not, back to back (which goes first alternates);
+  run recorded and not, back to back (which goes first alternates), split into its part
+  in the loop (the ticks' rows and the sends) and the time to open and close the file,
+  and as microseconds and bare steps per physics step;
 - the planning time of a whole episode on the paper's static scene.
 
 Every timing is the best of ``--reps`` rounds; each round times bare ``mj_step``, every
@@ -69,21 +71,32 @@ def loop(scenario, planner: str, seed: int, recording: bool) -> dict[str, float 
     The recording's cost is its opening, its tick calls (inside the loop) and its close.
     The summary it stores is made first, untimed: a run makes it whether it records or
     not. A garbage collection before the episode starts each one from the same state.
+
+    Returns:
+        ``us_per_step`` (the whole run, a recording's opening and closing included),
+        ``loop_us_per_step`` (the loop alone), ``file_ms`` (opening and closing the
+        recording, 0 without one), ``rtf``, ``share`` (the planner's), ``plan_times``
+        and ``planning_time``.
     """
     episode = start_episode(scenario, seed, planner)
+    opened = closed = 0.0
     with tempfile.TemporaryDirectory() as tmp:
         gc.collect()
         t0 = time.perf_counter()
         recorder = RerunRecorder(Path(tmp) / "b.rrd", episode) if recording else None
         opened = time.perf_counter() - t0
         run_loop(episode, recorder)
+        looped = episode.wall_time
         if recorder is not None:
             summary = episode.summary()
             t0 = time.perf_counter()
             recorder.close(summary)
-            episode.wall_time += opened + time.perf_counter() - t0
+            closed = time.perf_counter() - t0
+            episode.wall_time += opened + closed
     s = episode.summary()
     return {"us_per_step": 1e6 * episode.wall_time / s["physics_steps"],
+            "loop_us_per_step": 1e6 * looped / s["physics_steps"],
+            "file_ms": 1e3 * (opened + closed),
             "rtf": s["sim_time"] / episode.wall_time,
             "share": s["planning_time"] / episode.wall_time,
             "plan_times": list(episode.navigator.plan_times),
@@ -128,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[tuple[str, int], list[dict]] = {(lab, s): [] for lab in labels
                                                for s in range(args.seeds)}
     pair_ratios: list[list[float]] = [[] for _ in range(args.seeds)]
+    loop_ratios: list[list[float]] = [[] for _ in range(args.seeds)]
+    file_ms: list[list[float]] = [[] for _ in range(args.seeds)]
     for k in range(args.reps):
         reference()
         for planner in PLANNERS:
@@ -144,6 +159,9 @@ def main(argv: list[str] | None = None) -> int:
                     runs[label, seed].append(pair[recording])
                 pair_ratios[seed].append(pair[True]["us_per_step"]
                                          / pair[False]["us_per_step"] - 1.0)
+                loop_ratios[seed].append(pair[True]["loop_us_per_step"]
+                                         / pair[False]["us_per_step"] - 1.0)
+                file_ms[seed].append(pair[True]["file_ms"])
     fastest = {key: min(r, key=lambda x: x["us_per_step"]) for key, r in runs.items()}
     runs_of = {lab: [fastest[lab, s] for s in range(args.seeds)] for lab in labels[:-1]}
     # The recording's cost: each recorded run against the plain run right beside it,
@@ -167,6 +185,18 @@ def main(argv: list[str] | None = None) -> int:
     rows["pso-mfb + recording"]["recording_overhead"] = float(np.median(ratios))
     rows["pso-mfb + recording"]["recording_overhead_by_seed"] = ratios
     rows["pso-mfb + recording"]["recording_overhead_fastest_by_seed"] = best_ratios
+    # The same pairs split: the recorded run's loop alone (its tick calls and the sends
+    # between) against the plain run, and the time to open and close the file; and the
+    # whole cost per physics step, in microseconds and in bare steps, on the fastest
+    # plain loop (the table's).
+    in_loop = [float(np.median(r)) for r in loop_ratios]
+    per_file = [float(np.median(r)) for r in file_ms]
+    plain_us = rows["pso-mfb"]["us_per_step"]
+    rows["pso-mfb + recording"].update({
+        "recording_in_loop": float(np.median(in_loop)), "recording_in_loop_by_seed": in_loop,
+        "recording_file_ms": float(np.median(per_file)), "recording_file_ms_by_seed": per_file,
+        "recording_us_per_step": float(np.median(ratios)) * plain_us,
+        "recording_over_bare": float(np.median(ratios)) * plain_us / bare_us})
     static_planning = {p: float(np.median([min(loop(static, p, s, False)["planning_time"]
                                                for _ in range(args.reps))
                                            for s in range(args.seeds)]))
@@ -186,6 +216,11 @@ def main(argv: list[str] | None = None) -> int:
           f"{len(ratios)} seeds, {min(ratios):.0%} to {max(ratios):.0%}; each seed the "
           f"median of {args.reps * args.pairs} pairs, recorded and not, back to back; "
           f"fastest against fastest: {float(np.median(best_ratios)):.0%})")
+    rec = rows["pso-mfb + recording"]
+    print(f"  in the loop (the ticks' rows and the sends): {rec['recording_in_loop']:.0%}; "
+          f"opening and closing the file: {rec['recording_file_ms']:.1f} ms a run; in all "
+          f"{rec['recording_us_per_step']:.1f} us a physics step, "
+          f"{rec['recording_over_bare']:.2f} of a bare mj_step")
     print("paper static scene, planning per episode: " + ", ".join(
         f"{p} {t * 1e3:.1f} ms" for p, t in static_planning.items()))
     args.out.parent.mkdir(exist_ok=True)
