@@ -79,7 +79,7 @@ def loop(scenario, planner: str, seed: int, recording: bool) -> dict[str, float 
         and ``planning_time``.
     """
     episode = start_episode(scenario, seed, planner)
-    opened = closed = 0.0
+    closed = 0.0
     with tempfile.TemporaryDirectory() as tmp:
         gc.collect()
         t0 = time.perf_counter()
@@ -217,8 +217,10 @@ def main(argv: list[str] | None = None) -> int:
           f"median of {args.reps * args.pairs} pairs, recorded and not, back to back; "
           f"fastest against fastest: {float(np.median(best_ratios)):.0%})")
     rec = rows["pso-mfb + recording"]
-    print(f"  in the loop (the ticks' rows and the sends): {rec['recording_in_loop']:.0%}; "
-          f"opening and closing the file: {rec['recording_file_ms']:.1f} ms a run; in all "
+    print(f"  in the loop (the ticks' rows and the sends): {rec['recording_in_loop']:.0%} "
+          f"({min(in_loop):.0%} to {max(in_loop):.0%}); opening and closing the file: "
+          f"{rec['recording_file_ms']:.1f} ms a run ({min(per_file):.1f} to "
+          f"{max(per_file):.1f}); in all "
           f"{rec['recording_us_per_step']:.1f} us a physics step, "
           f"{rec['recording_over_bare']:.2f} of a bare mj_step")
     print("paper static scene, planning per episode: " + ", ".join(
