@@ -26,9 +26,10 @@ scan is cast from the robot's pose when it was taken and its fixes are dated the
 The scan's geometry (explained hits, clusters, fits, splits, contradictions) is
 :func:`perception.scan.scan_fits`; the tracks live in a
 :class:`perception.tracking.TrackTable`, whose association, stillness test, forgetting
-and believed map are :func:`perception.tracking.table_tick`. A tick makes both in one
-compiled call (:func:`scan_and_tick`) unless a landmark is contradicted or the table
-must grow, when they are two; the landmarks are kept here.
+and believed map are :func:`perception.tracking.table_tick`. A tick is one compiled
+call, :func:`belief_tick`: the scan, the contradicted landmarks left out, the track
+update. When a track settles the call stops short and the landmark is made here (the
+landmarks are kept here), then the map.
 
 Nothing here reads the simulator's state.
 """
@@ -40,8 +41,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from perception.records import BeliefSettings, Known, Scan, TrackMap, Tracks
 from perception.scan import scan_fits
-from perception.tracking import TrackTable, TrackView, empty_map, table_tick
+from perception.tracking import TrackTable, TrackView, believed_map, table_tick
 from psomfb.navigator import Observation, ObstacleMap
 from psomfb.sectors import ray_bearings
 
@@ -61,62 +63,46 @@ class Landmark:
     spread: float
 
 
-#: What :func:`scan_and_tick` did: the map is made; a track settles (the caller makes
-#: the landmarks); a landmark is contradicted, or the table has no room for the fits
-#: (nothing was changed: the caller makes the two calls).
-DONE, SETTLING, CONTRADICTED, NO_ROOM = 0, 1, 2, 3
+@numba.njit(cache=True)
+def _without(known: Known, contradicted: np.ndarray) -> Known:
+    """The known circles less the contradicted landmarks (the last ``landmarks`` of them)."""
+    k = len(known.radii)
+    kept = np.ones(k, np.bool_)
+    for j in range(known.landmarks):
+        kept[k - known.landmarks + j] = not contradicted[j]
+    return Known(known.centres[kept], known.radii[kept], known.moving[kept],
+                 known.margins[kept], known.landmarks - int(contradicted.sum()))
 
 
 @numba.njit(cache=True)
-def scan_and_tick(position: np.ndarray, dirs: np.ndarray, ranges: np.ndarray,
-                  max_range: float, gap: float, tolerance: float, known_c: np.ndarray,
-                  known_r: np.ndarray, known_moving: np.ndarray, known_margins: np.ndarray,
-                  landmarks: int, t: float, now: float, noisy: bool, window: int,
-                  reach: float, settle_fixes: int, still_speed: float, forget: float,
-                  moving_speed: float, f: np.ndarray, n: np.ndarray, size: np.ndarray
-                  ) -> tuple:
-    """One tick's scan and track update in one call: ``scan_fits``, then ``table_tick``.
+def belief_tick(scan: Scan, now: float, known: Known, settings: BeliefSettings,
+                tracks: Tracks) -> tuple[np.ndarray, np.ndarray, bool, TrackMap]:
+    """One tick of the belief: the scan's fits, then the track update.
+
+    Landmarks that the scan's rays run through are left out of the known circles the
+    map puts first (the scan's hits were explained with them still in: they were
+    there to be explained away only if real, and a contradicted one is not).
 
     Args:
-        position: (2,) where the scan was taken.
-        dirs: (R, 2) unit ray directions.
-        ranges: (R,) readings (-1: no hit).
-        max_range: the cutoff (m).
-        gap: neighbouring hits farther apart start a new run (m).
-        tolerance: a hit this close to a known surface is explained (m).
-        known_c: (K, 2) the known circles: the prior's, then the landmarks.
-        known_r: (K,) their radii.
-        known_moving: (K,) their moving flags.
-        known_margins: (K,) their margins.
-        landmarks: how many of the known circles (the last ones) are landmarks.
-        t: the scan's time (s).
+        scan: the rays, cast from where and when they were taken.
         now: the time of the map (s).
-        noisy: the ranging is noisy.
-        window: fixes of a velocity.
-        reach: the association distance (m).
-        settle_fixes: fixes of the stillness test.
-        still_speed: m/s.
-        forget: seconds unseen before a track is dropped.
-        moving_speed: m/s.
-        f: the track table's float block.
-        n: its integer block.
-        size: its track count, (1,).
+        known: the prior map's circles, then the landmarks.
+        settings: the belief's settings.
+        tracks: the track table's arrays, with room for the scan's fits (changed in
+            place).
 
     Returns:
-        ``(status, still, centres, radii, moving, velocities, margins, fixes)``:
-        ``status`` one of ``DONE``, ``SETTLING``, ``CONTRADICTED``, ``NO_ROOM``; the rest
-        as ``table_tick`` gives it (``DONE``, ``SETTLING``) or empty.
+        ``(contradicted, still, settling, map)``: the landmarks the rays ran through;
+        the tracks still long enough to settle (in track order) and whether any is;
+        the believed map (empty while a track settles: the caller makes the landmark,
+        drops the track and asks :func:`perception.tracking.believed_map`).
     """
-    contradicted, centres, radii, rms, first, count, points = scan_fits(
-        position, dirs, ranges, max_range, gap, tolerance, known_c, known_r, landmarks)
-    if contradicted.any() or size[0] + len(radii) > n.shape[1]:
-        status = CONTRADICTED if contradicted.any() else NO_ROOM
-        return (status, contradicted) + empty_map()
-    still, settling, c, r, mv, v, mg, fixes = table_tick(
-        t, now, position[0], position[1], centres, radii, rms, first, count, points, noisy,
-        window, reach, settle_fixes, still_speed, forget, moving_speed, known_c, known_r,
-        known_moving, known_margins, f, n, size)
-    return (SETTLING if settling else DONE), still, c, r, mv, v, mg, fixes
+    contradicted, fits = scan_fits(scan, known, settings)
+    if contradicted.any():
+        known = _without(known, contradicted)
+    still, settling, believed = table_tick(scan.t, now, scan.position, fits, known,
+                                           settings, tracks)
+    return contradicted, still, settling, believed
 
 
 def _median(values: list[float]) -> float:
@@ -129,52 +115,29 @@ def _median(values: list[float]) -> float:
 class BeliefMap:
     """World model from the rangefinders and the prior map (see the module docstring)."""
 
-    def __init__(self, rays_per_sector: int, max_range: float, tolerance: float = 0.03,
-                 window: int = 6, associate: float = 0.4, forget: float = 1.0,
-                 moving_speed: float = 0.05, settle_fixes: int = 12,
-                 still_speed: float = 0.02, gap: float = 0.25,
-                 noisy: bool = False, latency: float = 0.0) -> None:
+    def __init__(self, rays_per_sector: int, max_range: float,
+                 settings: BeliefSettings | None = None, latency: float = 0.0) -> None:
         """Create an empty belief.
 
         Args:
             rays_per_sector: the fan's N.
             max_range: the rangefinders' cutoff (m); readings at or beyond it are no hit.
-            tolerance: a hit within this of a known surface is explained by it (m).
-            window: fixes used for a track's velocity.
-            associate: a fit joins the track predicted within this (m, plus the
-                track's motion since its last fix).
-            forget: a moving track unseen this long is dropped (s).
-            moving_speed: a track faster than this is believed to move (m/s).
-            settle_fixes: fixes before a still track becomes a landmark.
-            still_speed: a track slower than this over ``settle_fixes`` is still (m/s).
-            gap: neighbouring hits farther apart than this belong to different obstacles.
-            noisy: the ranging is noisy (its data sheet gives a noise). Once a track
-                has three fixes its centre is fitted with the median of its radii
-                (:func:`perception.tracking.fit_centre`), not freely: a free fit's
-                centre slides along the line of sight. Only a track a full window has
-                shown moving has a velocity (the slope of fewer noisy fits is noise).
+            settings: how the rays are read and the tracks kept (default: the
+                defaults of :class:`perception.records.BeliefSettings`).
             latency: the rangefinders' latency (s), from their data sheet: the rays
                 delivered now were taken this long ago, from where the robot was then
                 (its own past positions, remembered), and their fixes are dated then.
         """
         bearings = ray_bearings(rays_per_sector).ravel()
         self.dirs = np.stack([np.cos(bearings), np.sin(bearings)], axis=1)
-        self.max_range = max_range
-        self.tolerance = tolerance
-        self.window = window
-        self.associate = associate
-        self.forget = forget
-        self.moving_speed = moving_speed
-        self.settle_fixes = settle_fixes
-        self.still_speed = still_speed
-        self.gap = gap
-        self.noisy = noisy
+        self.max_range = float(max_range)
+        self.settings = (BeliefSettings() if settings is None else settings).typed()
         self.latency = latency
         self.reset()
 
     def reset(self) -> None:
         """Forget every track and landmark."""
-        self.table = TrackTable(max(self.window, self.settle_fixes))
+        self.table = TrackTable(max(self.settings.window, self.settings.settle_fixes))
         self.landmarks: list[Landmark] = []
         self.sensed = ObstacleMap.given(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=bool))
         self.sensed_fixes = np.zeros(0, dtype=int)
@@ -203,45 +166,31 @@ class BeliefMap:
             The believed map: the prior, then the landmarks, then the live tracks.
         """
         now = float(obs.time)
-        t, p = self._scan_pose(now, np.asarray(obs.position, dtype=float))
-        ranges = np.asarray(obs.ray_ranges, dtype=float).ravel()
-        prior_c = np.ascontiguousarray(obs.prior_centers, dtype=float).reshape(-1, 2)
-        prior_r = np.ascontiguousarray(obs.prior_radii, dtype=float).reshape(-1)
-        prior_moving = np.ascontiguousarray(obs.prior_moving, dtype=bool).reshape(-1)
-        known = self._known(prior_c, prior_r, prior_moving)
-        table = self.table
-        status, still, *out = scan_and_tick(
-            p, self.dirs, ranges, self.max_range, self.gap, self.tolerance, *known,
-            len(self.landmarks), t, now, self.noisy, self.window, self.associate,
-            self.settle_fixes, self.still_speed, self.forget, self.moving_speed, table.f,
-            table.n, table.size)
-        if status == CONTRADICTED or status == NO_ROOM:  # the scan and the tick apart
-            contradicted, *fits = scan_fits(p, self.dirs, ranges, self.max_range, self.gap,
-                                            self.tolerance, known[0], known[1],
-                                            len(self.landmarks))
-            if self.landmarks and contradicted.any():  # rays pass through them: not there
-                self.landmarks = [lm for lm, bad
-                                  in zip(self.landmarks, contradicted, strict=True) if not bad]
-                self._landmark_map = None
-                known = self._known(prior_c, prior_r, prior_moving)
-            still, settling, *out = table.tick(
-                t, now, p, tuple(fits), self.window, self.associate, self.noisy,
-                self.settle_fixes, self.still_speed, self.forget, self.moving_speed, known)
-            status = SETTLING if settling else DONE
-        settling = status == SETTLING
+        t, p = self._scan_pose(now, np.ascontiguousarray(obs.position, dtype=float))
+        ranges = np.ascontiguousarray(obs.ray_ranges, dtype=float).ravel()
+        prior = (np.ascontiguousarray(obs.prior_centers, dtype=float).reshape(-1, 2),
+                 np.ascontiguousarray(obs.prior_radii, dtype=float).reshape(-1),
+                 np.ascontiguousarray(obs.prior_moving, dtype=bool).reshape(-1))
+        self.table.room(len(ranges))  # a scan has fewer fits than rays
+        contradicted, still, settling, believed = belief_tick(
+            Scan(p, self.dirs, ranges, self.max_range, float(t)), now, self._known(*prior),
+            self.settings, self.table.arrays)
+        if contradicted.any():  # rays pass through them: not there
+            self.landmarks = [lm for lm, bad
+                              in zip(self.landmarks, contradicted, strict=True) if not bad]
+            self._landmark_map = None
         if settling:  # still tracks seen long enough become landmarks
             self._settle(still)
-            self.table.keep(now, self.forget)
-            known = self._known(prior_c, prior_r, prior_moving)
-            out = self.table.after(now, self.window, self.moving_speed, self.noisy, known)
-        centres, radii, moving, velocities, margins, fixes = out
-        believed = ObstacleMap(centres, radii, moving, velocities, margins)
-        k = len(prior_r)
+            self.table.keep(now, self.settings.forget)
+            believed = believed_map(now, self.settings, self._known(*prior), self.table.arrays)
+        centres, radii, moving, velocities, margins, fixes = believed
+        k = len(prior[1])
         self.sensed = ObstacleMap(centres[k:], radii[k:], moving[k:], velocities[k:],
                                   margins[k:])
-        self.sensed_fixes = (np.concatenate([np.full(len(self.landmarks), self.settle_fixes),
-                                             fixes]) if self.landmarks else fixes)
-        return believed
+        self.sensed_fixes = (np.concatenate([np.full(len(self.landmarks),
+                                                     self.settings.settle_fixes), fixes])
+                             if self.landmarks else fixes)
+        return ObstacleMap(centres, radii, moving, velocities, margins)
 
     @property
     def tracks(self) -> list[TrackView]:
@@ -251,24 +200,24 @@ class BeliefMap:
     def _settle(self, still: np.ndarray) -> None:
         """The tracks marked ``still`` (in track order) become landmarks and are dropped."""
         for index in np.flatnonzero(still):
-            c = self.table.centres(int(index), self.settle_fixes)
+            c = self.table.centres(int(index), self.settings.settle_fixes)
             spread = float(np.linalg.norm(c.std(axis=0)))
             self.landmarks.append(Landmark(c.mean(axis=0),
-                                           _median(self.table.radii(int(index),
-                                                                    self.settle_fixes)),
+                                           _median(self.table.radii(
+                                               int(index), self.settings.settle_fixes)),
                                            spread))
         self.table.keep(0.0, np.inf, still)
         self._landmark_map = None
 
     def _known(self, prior_c: np.ndarray, prior_r: np.ndarray, prior_moving: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The given obstacles, then the landmarks: centres, radii, moving, margins."""
+               ) -> Known:
+        """The given obstacles, then the landmarks."""
         if not self.landmarks:
-            return prior_c, prior_r, prior_moving, np.zeros(len(prior_r))
+            return Known(prior_c, prior_r, prior_moving, np.zeros(len(prior_r)), 0)
         lm = self._landmarks()
-        return (np.concatenate([prior_c, lm.centers]), np.concatenate([prior_r, lm.radii]),
-                np.concatenate([prior_moving, lm.moving]),
-                np.concatenate([np.zeros(len(prior_r)), lm.margins]))
+        return Known(np.concatenate([prior_c, lm.centers]), np.concatenate([prior_r, lm.radii]),
+                     np.concatenate([prior_moving, lm.moving]),
+                     np.concatenate([np.zeros(len(prior_r)), lm.margins]), len(self.landmarks))
 
     def _landmarks(self) -> ObstacleMap:
         """The landmarks as a map (still; margin twice their spread, at most 0.3 m)."""

@@ -18,6 +18,7 @@ import math
 import numba
 import numpy as np
 
+from perception.records import BeliefSettings, Fits, Known, Scan
 from perception.tracking import circle_rms, fit_circle_span
 
 _MIN_RADIUS, _MAX_RADIUS = 0.01, 3.0  # a fit outside these is not an obstacle
@@ -70,36 +71,30 @@ def _explain(pts: np.ndarray, keep: np.ndarray, centres: np.ndarray, radii: np.n
 
 
 @numba.njit(cache=True)
-def scan_fits(position: np.ndarray, dirs: np.ndarray, ranges: np.ndarray, max_range: float,
-              gap: float, tolerance: float, known_centres: np.ndarray, known_radii: np.ndarray,
-              landmarks: int) -> tuple:
+def scan_fits(scan: Scan, known: Known, settings: BeliefSettings) -> tuple[np.ndarray, Fits]:
     """The circles one scan shows, beside what the known circles explain.
 
-    Hits (readings in ``[0, max_range)``) on a known circle's surface are set aside.
-    The rest are grouped into runs of neighbouring rays whose hits lie within ``gap``
-    of each other (a run across the last and first ray is one). Each run of three or
-    more hits is fitted with a circle; a run of six or more whose fit leaves an RMS
-    residual over ``tolerance / 2`` is two surfaces side by side and is split at its
-    farthest interior hit, both halves keeping that hit. A fit is kept if its radius is
-    in (0.01, 3] m, it leaves the robot outside, and fewer than two of the scan's rays
-    run on through it.
+    Hits (readings in ``[0, max_range)``) within ``settings.tolerance`` of a known
+    circle's surface are set aside. The rest are grouped into runs of neighbouring rays
+    whose hits lie within ``settings.gap`` of each other (a run across the last and
+    first ray is one). Each run of three or more hits is fitted with a circle; a run of
+    six or more whose fit leaves an RMS residual over ``tolerance / 2`` is two surfaces
+    side by side and is split at its farthest interior hit, both halves keeping that
+    hit. A fit is kept if its radius is in (0.01, 3] m, it leaves the robot outside, and
+    fewer than two of the scan's rays run on through it.
 
     Args:
-        position: (2,) where the scan was taken.
-        dirs: (R, 2) unit ray directions, in order around the robot.
-        ranges: (R,) readings (-1: no hit).
-        max_range: the cutoff (m).
-        gap: neighbouring hits farther apart start a new run (m).
-        tolerance: a hit this close to a known surface is explained (m).
-        known_centres: (K, 2) the known circles: the prior's, then the landmarks.
-        known_radii: (K,) their radii.
-        landmarks: how many of the known circles (the last ones) are landmarks.
+        scan: the rays.
+        known: the known circles (the prior's, then the landmarks).
+        settings: the belief's settings (``tolerance``, ``gap``).
 
     Returns:
-        ``(contradicted (landmarks,) bool, centres (F, 2), radii (F,), rms (F,),
-        first (F,), count (F,), points (P, 2))``: each fit's hits are
-        ``points[first:first + count]``; fits in the order they were found.
+        ``(contradicted, fits)``: ``contradicted`` (landmarks,) bool, the landmarks at
+        least two rays run on through; the fits in the order they were found.
     """
+    position, dirs, ranges, max_range = scan.position, scan.dirs, scan.ranges, scan.max_range
+    gap, tolerance = settings.gap, settings.tolerance
+    known_centres, known_radii, landmarks = known.centres, known.radii, known.landmarks
     n_rays = len(ranges)
     px, py = position[0], position[1]
     hit = np.empty(n_rays, dtype=np.bool_)
@@ -198,5 +193,5 @@ def scan_fits(position: np.ndarray, dirs: np.ndarray, ranges: np.ndarray, max_ra
         f_c[fits, 0], f_c[fits, 1] = cx, cy
         f_r[fits], f_rms[fits], f_lo[fits], f_n[fits] = radius, rms, lo, n
         fits += 1
-    return (contradicted, f_c[:fits].copy(), f_r[:fits].copy(), f_rms[:fits].copy(),
-            f_lo[:fits].copy(), f_n[:fits].copy(), buf[:w].copy())
+    return contradicted, Fits(f_c[:fits].copy(), f_r[:fits].copy(), f_rms[:fits].copy(),
+                              f_lo[:fits].copy(), f_n[:fits].copy(), buf[:w].copy())

@@ -4,7 +4,7 @@ A circle fitted to the hits of a cluster of rays (algebraic least squares,
 :func:`fit_circle`, or with its radius known, :func:`fit_centre`; both compiled with
 numba, being on the belief map's per-tick path), and the table of tracks whose
 velocities are the least-squares slopes of their centres over their last fixes, with
-the compiled per-scan work on it (:class:`TrackTable`).
+the compiled per-scan work on it (:func:`table_tick`, on a :class:`TrackTable`'s arrays).
 :mod:`perception.scan` clusters a scan's hits and fits them; :mod:`perception.belief`
 puts the pieces together. Nothing here reads the simulator's state.
 """
@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+
+from perception.records import BeliefSettings, Fits, Known, TrackMap, Tracks
 
 
 @numba.njit(cache=True)
@@ -148,18 +150,15 @@ def fit_centre(points: np.ndarray, radius: float, vx: float, vy: float,
 
 # ----------------------------------------------------------------- the track table
 #
-# Every track's last ``memory`` fixes, in rows of ring buffers (fix j of a track is in
-# column j % memory), and its fix count. Tracks are kept in ``order`` (slots of the
-# table, oldest track first); a dropped track's slot is free for the next new one.
 # The kernels below are the per-tick work of :class:`perception.belief.BeliefMap` on
-# these arrays. Sums run oldest fix first, from 0.0, each term as written: the
-# arithmetic of the plain-float code they replaced.
+# the table's arrays (:class:`perception.records.Tracks`). Sums run oldest fix first,
+# from 0.0, each term as written.
 
 
 @numba.njit(cache=True)
-def _ring_slope(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, s: int, lo: int, hi: int
-                ) -> tuple[float, float]:
+def _ring_slope(tracks: Tracks, s: int, lo: int, hi: int) -> tuple[float, float]:
     """Least-squares slope of x(t) and y(t) over fixes ``lo:hi`` of slot ``s``."""
+    ts, xs, ys = tracks.ts, tracks.xs, tracks.ys
     memory = ts.shape[1]
     n = hi - lo
     tm = 0.0
@@ -186,25 +185,21 @@ def _ring_slope(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, s: int, lo: int,
 
 
 @numba.njit(cache=True)
-def ring_velocity(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, fixes: np.ndarray, s: int,
-                  window: int) -> tuple[float, float]:
+def ring_velocity(tracks: Tracks, s: int, window: int) -> tuple[float, float]:
     """A track's least-squares velocity over its last ``window`` fixes (0 with fewer than 2).
 
     Args:
-        ts: (S, memory) fix times of the table.
-        xs: (S, memory) fix centres x.
-        ys: (S, memory) fix centres y.
-        fixes: (S,) fix counts.
+        tracks: the table's arrays.
         s: the track's slot.
         window: how many of the last fixes (at most ``memory``).
 
     Returns:
         ``(vx, vy)`` (m/s).
     """
-    n = fixes[s]
+    n = tracks.fixes[s]
     if n < 2:
         return 0.0, 0.0
-    return _ring_slope(ts, xs, ys, s, max(n - window, 0), n)
+    return _ring_slope(tracks, s, max(n - window, 0), n)
 
 
 @numba.njit(cache=True)
@@ -223,12 +218,29 @@ def _ring_median(values: np.ndarray, fixes: np.ndarray, s: int, k: int) -> float
 
 
 @numba.njit(cache=True)
-def _associate(t: float, px: float, py: float, centres: np.ndarray, radii: np.ndarray,
-               rms: np.ndarray, first: np.ndarray, count: np.ndarray, points: np.ndarray,
-               noisy: bool, window: int, reach: float, order: np.ndarray, size: np.ndarray,
-               alive: np.ndarray, ts: np.ndarray, xs: np.ndarray, ys: np.ndarray,
-               rs: np.ndarray, es: np.ndarray, fixes: np.ndarray, moved: np.ndarray) -> None:
-    """Each fit joins the nearest untaken track predicted within reach, else a new track."""
+def associate(t: float, viewpoint: np.ndarray, fits: Fits, settings: BeliefSettings,
+              tracks: Tracks) -> None:
+    """Add one scan's fits to the tracks as fixes (the table must have room for them).
+
+    Each fit, in order, joins the track whose centre, predicted along its velocity
+    (over ``settings.window`` fixes) to ``t``, is nearest within ``settings.reach``
+    plus the track's motion since its last fix, and was not taken by an earlier fit of
+    this scan; otherwise it starts a track in the first free slot. Through noise
+    (``settings.noisy``) a track with three fixes or more is refitted with the median
+    of its last ``window`` radii, seen from ``viewpoint``.
+
+    Args:
+        t: the scan's time (s).
+        viewpoint: (2,) where the rays were cast from.
+        fits: the scan's fits.
+        settings: the belief's settings.
+        tracks: the table's arrays (changed in place).
+    """
+    ts, xs, ys, rs, es = tracks.ts, tracks.xs, tracks.ys, tracks.rs, tracks.es
+    fixes, moved, alive, order, size = (tracks.fixes, tracks.moved, tracks.alive,
+                                        tracks.order, tracks.size)
+    window = settings.window
+    px, py = viewpoint[0], viewpoint[1]
     memory = ts.shape[1]
     m = size[0]
     ax = np.empty(m)
@@ -236,15 +248,15 @@ def _associate(t: float, px: float, py: float, centres: np.ndarray, radii: np.nd
     allowance = np.empty(m)
     for i in range(m):  # each track's predicted centre now and how far it may have gone
         s = order[i]
-        vx, vy = ring_velocity(ts, xs, ys, fixes, s, window)
+        vx, vy = ring_velocity(tracks, s, window)
         last = (fixes[s] - 1) % memory
         age = t - ts[s, last]
         ax[i] = xs[s, last] + vx * age
         ay[i] = ys[s, last] + vy * age
-        allowance[i] = reach + math.hypot(vx, vy) * age
+        allowance[i] = settings.reach + math.hypot(vx, vy) * age
     taken = np.zeros(m, np.bool_)
-    for f in range(len(radii)):
-        cx, cy = centres[f, 0], centres[f, 1]
+    for f in range(len(fits.radii)):
+        cx, cy = fits.centres[f, 0], fits.centres[f, 1]
         best, best_d = -1, np.inf
         for i in range(m):
             if taken[i]:
@@ -264,39 +276,48 @@ def _associate(t: float, px: float, py: float, centres: np.ndarray, radii: np.nd
         else:
             taken[best] = True
             s = order[best]
-        residual = rms[f]
-        if noisy and fixes[s] >= 3:
+        residual = fits.rms[f]
+        lo, count = fits.first[f], fits.count[f]
+        if settings.noisy and fixes[s] >= 3:
             known = _ring_median(rs, fixes, s, min(fixes[s], window))
-            cx, cy = fit_centre(points[first[f]:first[f] + count[f]], known, px, py, 6)
-            residual = circle_rms(points, first[f], count[f], cx, cy, known)
+            cx, cy = fit_centre(fits.points[lo:lo + count], known, px, py, 6)
+            residual = circle_rms(fits.points, lo, count, cx, cy, known)
         j = fixes[s] % memory
         ts[s, j] = t
         xs[s, j] = cx
         ys[s, j] = cy
-        rs[s, j] = radii[f]
+        rs[s, j] = fits.radii[f]
         es[s, j] = residual
         fixes[s] += 1
 
 
 @numba.njit(cache=True)
-def _still(t: float, settle_fixes: int, still_speed: float, order: np.ndarray,
-           size: np.ndarray, ts: np.ndarray, xs: np.ndarray, ys: np.ndarray,
-           fixes: np.ndarray) -> np.ndarray:
-    """Which tracks (by position in ``order``) are seen now and still over ``settle_fixes``."""
+def _still(t: float, settings: BeliefSettings, tracks: Tracks) -> np.ndarray:
+    """Which tracks (by position in order) are seen now and still over ``settle_fixes``."""
+    ts, fixes, order = tracks.ts, tracks.fixes, tracks.order
+    settle_fixes = settings.settle_fixes
     memory = ts.shape[1]
-    out = np.zeros(size[0], np.bool_)
-    for i in range(size[0]):
+    out = np.zeros(tracks.size[0], np.bool_)
+    for i in range(tracks.size[0]):
         s = order[i]
         if fixes[s] >= settle_fixes and ts[s, (fixes[s] - 1) % memory] == t:
-            vx, vy = ring_velocity(ts, xs, ys, fixes, s, settle_fixes)
-            out[i] = math.hypot(vx, vy) <= still_speed
+            vx, vy = ring_velocity(tracks, s, settle_fixes)
+            out[i] = math.hypot(vx, vy) <= settings.still_speed
     return out
 
 
 @numba.njit(cache=True)
-def _keep(now: float, forget: float, drop: np.ndarray, order: np.ndarray, size: np.ndarray,
-          alive: np.ndarray, ts: np.ndarray, fixes: np.ndarray) -> None:
-    """Drop the tracks marked in ``drop`` and those unseen for more than ``forget`` s."""
+def keep(now: float, forget: float, drop: np.ndarray, tracks: Tracks) -> None:
+    """Drop the tracks marked in ``drop`` and those unseen for more than ``forget`` s.
+
+    Args:
+        now: the time (s).
+        forget: seconds.
+        drop: (tracks,) bool, in track order.
+        tracks: the table's arrays (changed in place; the survivors keep their order).
+    """
+    ts, fixes, order, alive, size = (tracks.ts, tracks.fixes, tracks.order, tracks.alive,
+                                     tracks.size)
     memory = ts.shape[1]
     m = 0
     for i in range(size[0]):
@@ -310,11 +331,7 @@ def _keep(now: float, forget: float, drop: np.ndarray, order: np.ndarray, size: 
 
 
 @numba.njit(cache=True)
-def _believed(now: float, window: int, moving_speed: float, noisy: bool, order: np.ndarray,
-              size: np.ndarray, ts: np.ndarray, xs: np.ndarray, ys: np.ndarray,
-              rs: np.ndarray, es: np.ndarray, fixes: np.ndarray, moved: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                         np.ndarray]:
+def _believed(now: float, settings: BeliefSettings, tracks: Tracks) -> TrackMap:
     """The live tracks extrapolated to ``now``, with the margins of their estimates.
 
     A track's centre is its last fix moved along its velocity (least squares over
@@ -326,11 +343,13 @@ def _believed(now: float, window: int, moving_speed: float, noisy: bool, order: 
     ``moving_speed`` (and from then on), or while it has fewer than three fixes;
     through noise (``noisy``) only a track shown to move has a velocity.
 
-    Returns ``(centres (M, 2), radii, moving, velocities (M, 2), margins, fixes)`` in
-    track order.
+    Returns the tracks' map arrays and fix counts, in track order.
     """
+    ts, xs, ys, rs, es = tracks.ts, tracks.xs, tracks.ys, tracks.rs, tracks.es
+    fixes, moved, order = tracks.fixes, tracks.moved, tracks.order
+    window = settings.window
     memory = ts.shape[1]
-    m = size[0]
+    m = tracks.size[0]
     centres = np.empty((m, 2))
     radii = np.empty(m)
     moving = np.empty(m, np.bool_)
@@ -340,7 +359,7 @@ def _believed(now: float, window: int, moving_speed: float, noisy: bool, order: 
     for i in range(m):
         s = order[i]
         n = fixes[s]
-        vx, vy = ring_velocity(ts, xs, ys, fixes, s, window)
+        vx, vy = ring_velocity(tracks, s, window)
         last = (n - 1) % memory
         age = now - ts[s, last]
         k = min(n, window)
@@ -362,9 +381,9 @@ def _believed(now: float, window: int, moving_speed: float, noisy: bool, order: 
             sv = 0.5  # velocity unknown: a generous allowance for its motion
         # A mover once a full window of fixes has shown it faster than moving_speed,
         # and from then on (see BeliefMap).
-        if n >= window and math.hypot(vx, vy) > moving_speed:
+        if n >= window and math.hypot(vx, vy) > settings.moving_speed:
             moved[s] = True
-        if noisy and not moved[s]:
+        if settings.noisy and not moved[s]:
             vx, vy = 0.0, 0.0
         centres[i, 0] = xs[s, last] + vx * age
         centres[i, 1] = ys[s, last] + vy * age
@@ -374,7 +393,77 @@ def _believed(now: float, window: int, moving_speed: float, noisy: bool, order: 
         velocities[i, 1] = vy
         margins[i] = min(noise + sv * (age + 0.05), 0.5)
         counts[i] = n
-    return centres, radii, moving, velocities, margins, counts
+    return TrackMap(centres, radii, moving, velocities, margins, counts)
+
+
+@numba.njit(cache=True)
+def believed_map(now: float, settings: BeliefSettings, known: Known, tracks: Tracks
+                 ) -> TrackMap:
+    """The known circles (no velocity), then the live tracks extrapolated to ``now``.
+
+    Args:
+        now: the time of the map (s).
+        settings: the belief's settings.
+        known: the circles put first.
+        tracks: the table's arrays (a track's ``moved`` flag is set here).
+
+    Returns:
+        The map; its ``fixes`` are the tracks' alone.
+    """
+    own = _believed(now, settings, tracks)
+    k = len(known.radii)
+    m = len(own.radii)
+    centres = np.empty((k + m, 2))
+    centres[:k] = known.centres
+    centres[k:] = own.centres
+    radii = np.empty(k + m)
+    radii[:k] = known.radii
+    radii[k:] = own.radii
+    moving = np.empty(k + m, np.bool_)
+    moving[:k] = known.moving
+    moving[k:] = own.moving
+    velocities = np.zeros((k + m, 2))
+    velocities[k:] = own.velocities
+    margins = np.empty(k + m)
+    margins[:k] = known.margins
+    margins[k:] = own.margins
+    return TrackMap(centres, radii, moving, velocities, margins, own.fixes)
+
+
+@numba.njit(cache=True)
+def empty_map() -> TrackMap:
+    """A believed map of no obstacle (what :func:`table_tick` gives while a track settles)."""
+    return TrackMap(np.empty((0, 2)), np.empty(0), np.empty(0, np.bool_), np.empty((0, 2)),
+                    np.empty(0), np.empty(0, np.int64))
+
+
+@numba.njit(cache=True)
+def table_tick(t: float, now: float, viewpoint: np.ndarray, fits: Fits, known: Known,
+               settings: BeliefSettings, tracks: Tracks) -> tuple[np.ndarray, bool, TrackMap]:
+    """One scan's fits: associate, then (unless a track settles) forget and believe.
+
+    The table must have room for the fits (:meth:`TrackTable.room`).
+
+    Args:
+        t: the scan's time (s).
+        now: the time of the map (s).
+        viewpoint: (2,) where the rays were cast from.
+        fits: the scan's fits.
+        known: the circles put first in the map.
+        settings: the belief's settings.
+        tracks: the table's arrays (changed in place).
+
+    Returns:
+        ``(still, settling, map)``: ``still`` in track order, ``settling`` whether any
+        is; with a settling track the map is empty and nothing was dropped (the caller
+        makes the landmarks, :func:`keep`s and calls :func:`believed_map`).
+    """
+    associate(t, viewpoint, fits, settings, tracks)
+    still = _still(t, settings, tracks)
+    if still.any():
+        return still, True, empty_map()
+    keep(now, settings.forget, still, tracks)
+    return still, False, believed_map(now, settings, known, tracks)
 
 
 @dataclass(frozen=True)
@@ -399,7 +488,7 @@ class TrackView:
 
 
 class TrackTable:
-    """The tracks of a belief map, as arrays the compiled per-tick kernels work on."""
+    """The tracks of a belief map: the arrays (:class:`Tracks`) the kernels work on."""
 
     def __init__(self, memory: int, slots: int = 16) -> None:
         """Create an empty table.
@@ -412,111 +501,49 @@ class TrackTable:
         self._allocate(slots)
 
     def _allocate(self, slots: int) -> None:
-        # Two blocks, so that the per-scan kernel takes two arrays, not nine: fix times,
-        # centres x, y, radii and residuals; fix counts, moved and alive flags, order.
-        self.f = np.zeros((5, slots, self.memory))
-        self.n = np.zeros((4, slots), np.int64)
-        self.ts, self.xs, self.ys, self.rs, self.es = self.f
-        self.fixes, self.moved, self.alive, self.order = self.n
-        self.size = np.zeros(1, np.int64)
+        # Two blocks (fix times, centres x, y, radii, residuals; fix counts, moved and
+        # alive flags, order), so that growing copies two arrays.
+        self._f = np.zeros((5, slots, self.memory))
+        self._n = np.zeros((4, slots), np.int64)
+        self.arrays = Tracks(*self._f, *self._n, np.zeros(1, np.int64))
 
     def clear(self) -> None:
         """Forget every track."""
-        self.alive[:] = 0
-        self.size[0] = 0
+        self.arrays.alive[:] = 0
+        self.arrays.size[0] = 0
 
     def __len__(self) -> int:
-        return int(self.size[0])
+        return int(self.arrays.size[0])
 
-    def _room(self, extra: int) -> None:
-        """Grow so that ``extra`` new tracks fit (copying the live rows)."""
-        slots = len(self.alive)
-        if self.size[0] + extra <= slots:
+    def room(self, extra: int) -> None:
+        """Grow so that ``extra`` new tracks fit (copying the live rows).
+
+        Args:
+            extra: tracks to make room for.
+        """
+        slots = self._n.shape[1]
+        size = len(self)
+        if size + extra <= slots:
             return
-        grown = max(2 * slots, int(self.size[0]) + extra)
-        f, n, size = self.f, self.n, int(self.size[0])
-        self._allocate(grown)
-        self.f[:, :slots] = f
-        self.n[:, :slots] = n
-        self.size[0] = size
+        f, n = self._f, self._n
+        self._allocate(max(2 * slots, size + extra))
+        self._f[:, :slots] = f
+        self._n[:, :slots] = n
+        self.arrays.size[0] = size
 
-    def associate(self, t: float, viewpoint: np.ndarray, centres: np.ndarray,
-                  radii: np.ndarray, rms: np.ndarray, first: np.ndarray, count: np.ndarray,
-                  points: np.ndarray, window: int, reach: float, noisy: bool) -> None:
-        """Add one scan's fits as fixes (see :class:`perception.belief.BeliefMap`).
-
-        Each fit, in order, joins the track whose centre, predicted along its velocity
-        (over ``window`` fixes) to ``t``, is nearest within ``reach`` plus the track's
-        motion since its last fix, and was not taken by an earlier fit of this scan;
-        otherwise it starts a track. Through noise (``noisy``) a track with three fixes
-        or more is refitted with the median of its last ``window`` radii.
+    def associate(self, t: float, viewpoint: np.ndarray, fits: Fits,
+                  settings: BeliefSettings) -> None:
+        """Add one scan's fits as fixes (:func:`associate`), growing the table first.
 
         Args:
             t: the scan's time (s).
             viewpoint: (2,) where the rays were cast from.
-            centres: (F, 2) fitted centres.
-            radii: (F,) fitted radii.
-            rms: (F,) fit residuals.
-            first: (F,) each fit's first hit point in ``points``.
-            count: (F,) its number of hit points.
-            points: (P, 2) hit points.
-            window: fixes of a velocity.
-            reach: the association distance (m).
-            noisy: the ranging is noisy.
+            fits: the scan's fits.
+            settings: the belief's settings (``window``, ``reach``, ``noisy``).
         """
-        self._room(len(radii))
-        _associate(t, float(viewpoint[0]), float(viewpoint[1]), centres, radii, rms, first,
-                   count, points, noisy, window, reach, self.order, self.size, self.alive,
-                   self.ts, self.xs, self.ys, self.rs, self.es, self.fixes, self.moved)
-
-    def tick(self, t: float, now: float, viewpoint: np.ndarray, fits: tuple,
-             window: int, reach: float, noisy: bool, settle_fixes: int, still_speed: float,
-             forget: float, moving_speed: float, known: tuple) -> tuple:
-        """One scan in one call: :meth:`associate`, :meth:`still`, :meth:`keep` and the map.
-
-        Args:
-            t: the scan's time (s).
-            now: the time of the map (s).
-            viewpoint: (2,) where the rays were cast from.
-            fits: ``(centres, radii, rms, first, count, points)`` as for :meth:`associate`.
-            window: fixes of a velocity.
-            reach: the association distance (m).
-            noisy: the ranging is noisy.
-            settle_fixes: fixes of the stillness test.
-            still_speed: m/s.
-            forget: seconds unseen before a track is dropped.
-            moving_speed: m/s.
-            known: ``(centres, radii, moving, margins)`` of the obstacles put first.
-
-        Returns:
-            ``(still, settling, centres, radii, moving, velocities, margins, fixes)``:
-            ``still`` in track order, ``settling`` whether any is; if one is, the rest
-            is empty and nothing was dropped (the caller makes the landmarks,
-            :meth:`keep`s and calls :meth:`after`); else the known obstacles then the
-            tracks as ``_believed`` gives them, and the tracks' fix counts.
-        """
-        self._room(len(fits[1]))
-        return table_tick(t, now, float(viewpoint[0]), float(viewpoint[1]), *fits, noisy,
-                          window, reach, settle_fixes, still_speed, forget, moving_speed,
-                          *known, self.f, self.n, self.size)
-
-    def after(self, now: float, window: int, moving_speed: float, noisy: bool,
-              known: tuple) -> tuple:
-        """The known obstacles, then the tracks extrapolated to ``now`` (``_believed``).
-
-        Args:
-            now: the time (s).
-            window: fixes of a velocity.
-            moving_speed: m/s.
-            noisy: the ranging is noisy.
-            known: ``(centres, radii, moving, margins)`` of the obstacles put first.
-
-        Returns:
-            ``(centres, radii, moving, velocities, margins, fixes)``.
-        """
-        f, n = self.f, self.n
-        return _after(now, window, moving_speed, noisy, *known, n[3], self.size, f[0], f[1],
-                      f[2], f[3], f[4], n[0], n[1])
+        self.room(len(fits.radii))
+        associate(float(t), np.ascontiguousarray(viewpoint, dtype=float), fits,
+                  settings.typed(), self.arrays)
 
     def centres(self, index: int, k: int) -> np.ndarray:
         """A track's last ``k`` centres, oldest first.
@@ -528,9 +555,10 @@ class TrackTable:
         Returns:
             (k, 2).
         """
-        s = self.order[index]
-        cols = np.arange(self.fixes[s] - k, self.fixes[s]) % self.memory
-        return np.stack([self.xs[s, cols], self.ys[s, cols]], axis=1)
+        a = self.arrays
+        s = a.order[index]
+        cols = np.arange(a.fixes[s] - k, a.fixes[s]) % self.memory
+        return np.stack([a.xs[s, cols], a.ys[s, cols]], axis=1)
 
     def radii(self, index: int, k: int) -> list[float]:
         """A track's last ``k`` fitted radii, oldest first.
@@ -542,8 +570,9 @@ class TrackTable:
         Returns:
             The radii.
         """
-        s = self.order[index]
-        return self.rs[s, np.arange(self.fixes[s] - k, self.fixes[s]) % self.memory].tolist()
+        a = self.arrays
+        s = a.order[index]
+        return a.rs[s, np.arange(a.fixes[s] - k, a.fixes[s]) % self.memory].tolist()
 
     def keep(self, now: float, forget: float, drop: np.ndarray | None = None) -> None:
         """Drop the tracks in ``drop`` (in track order) and those unseen over ``forget`` s.
@@ -555,7 +584,7 @@ class TrackTable:
         """
         if drop is None:
             drop = np.zeros(len(self), np.bool_)
-        _keep(now, forget, drop, self.order, self.size, self.alive, self.ts, self.fixes)
+        keep(float(now), float(forget), drop, self.arrays)
 
     def velocity(self, index: int, window: int) -> tuple[float, float]:
         """A track's least-squares velocity over its last ``window`` fixes.
@@ -567,8 +596,7 @@ class TrackTable:
         Returns:
             ``(vx, vy)`` (m/s); 0 with fewer than two fixes.
         """
-        return ring_velocity(self.ts, self.xs, self.ys, self.fixes, int(self.order[index]),
-                             window)
+        return ring_velocity(self.arrays, int(self.arrays.order[index]), int(window))
 
     def views(self) -> list[TrackView]:
         """Copies of the live tracks' remembered fixes, in track order.
@@ -576,103 +604,13 @@ class TrackTable:
         Returns:
             One :class:`TrackView` per track.
         """
+        a = self.arrays
         out = []
         for index in range(len(self)):
-            s = self.order[index]
-            k = int(min(self.fixes[s], self.memory))
-            cols = np.arange(self.fixes[s] - k, self.fixes[s]) % self.memory
-            out.append(TrackView(self.ts[s, cols].copy(), self.centres(index, k),
-                                 self.rs[s, cols].copy(), self.es[s, cols].copy(),
-                                 int(self.fixes[s]), bool(self.moved[s])))
+            s = a.order[index]
+            k = int(min(a.fixes[s], self.memory))
+            cols = np.arange(a.fixes[s] - k, a.fixes[s]) % self.memory
+            out.append(TrackView(a.ts[s, cols].copy(), self.centres(index, k),
+                                 a.rs[s, cols].copy(), a.es[s, cols].copy(),
+                                 int(a.fixes[s]), bool(a.moved[s])))
         return out
-
-
-@numba.njit(cache=True)
-def empty_map() -> tuple:
-    """A believed map of no obstacle, as ``table_tick`` returns one (its six arrays)."""
-    return (np.empty((0, 2)), np.empty(0), np.empty(0, np.bool_), np.empty((0, 2)),
-            np.empty(0), np.empty(0, np.int64))
-
-
-@numba.njit(cache=True)
-def table_tick(t: float, now: float, px: float, py: float, centres: np.ndarray,
-               radii: np.ndarray, rms: np.ndarray, first: np.ndarray, count: np.ndarray,
-               points: np.ndarray, noisy: bool, window: int, reach: float, settle_fixes: int,
-               still_speed: float, forget: float, moving_speed: float, known_c: np.ndarray,
-               known_r: np.ndarray, known_moving: np.ndarray, known_margins: np.ndarray,
-               f: np.ndarray, n: np.ndarray, size: np.ndarray) -> tuple:
-    """One scan: associate, then (unless a track settles) forget and believe, after the known.
-
-    :meth:`TrackTable.tick` compiled, callable from other kernels; the table must have
-    room for the fits (:meth:`TrackTable.tick` makes it).
-
-    Args:
-        t: the scan's time (s).
-        now: the time of the map (s).
-        px: the viewpoint's x (where the rays were cast from).
-        py: its y.
-        centres: (F, 2) fitted centres.
-        radii: (F,) fitted radii.
-        rms: (F,) fit residuals.
-        first: (F,) each fit's first hit point in ``points``.
-        count: (F,) its number of hit points.
-        points: (P, 2) hit points.
-        noisy: the ranging is noisy.
-        window: fixes of a velocity.
-        reach: the association distance (m).
-        settle_fixes: fixes of the stillness test.
-        still_speed: m/s.
-        forget: seconds unseen before a track is dropped.
-        moving_speed: m/s.
-        known_c: (K, 2) the known obstacles' centres, put first in the map.
-        known_r: (K,) their radii.
-        known_moving: (K,) their moving flags.
-        known_margins: (K,) their margins.
-        f: the table's float block (see :class:`TrackTable`).
-        n: its integer block.
-        size: its track count, (1,).
-
-    Returns:
-        ``(still, settling, centres, radii, moving, velocities, margins, fixes)``; with
-        a settling track the map arrays are empty and the caller finishes the tick (it
-        makes the landmarks).
-    """
-    ts, xs, ys, rs, es = f[0], f[1], f[2], f[3], f[4]
-    fixes, moved, alive, order = n[0], n[1], n[2], n[3]
-    _associate(t, px, py, centres, radii, rms, first, count, points, noisy, window, reach,
-               order, size, alive, ts, xs, ys, rs, es, fixes, moved)
-    still = _still(t, settle_fixes, still_speed, order, size, ts, xs, ys, fixes)
-    if still.any():
-        return (still, True) + empty_map()
-    _keep(now, forget, still, order, size, alive, ts, fixes)
-    return (still, False) + _after(now, window, moving_speed, noisy, known_c, known_r,
-                             known_moving, known_margins, order, size, ts, xs, ys, rs, es,
-                             fixes, moved)
-
-
-@numba.njit(cache=True)
-def _after(now: float, window: int, moving_speed: float, noisy: bool, known_c: np.ndarray,
-           known_r: np.ndarray, known_moving: np.ndarray, known_margins: np.ndarray,
-           order: np.ndarray, size: np.ndarray, ts: np.ndarray, xs: np.ndarray,
-           ys: np.ndarray, rs: np.ndarray, es: np.ndarray, fixes: np.ndarray,
-           moved: np.ndarray) -> tuple:
-    """The known obstacles (no velocity), then the believed tracks, as one map's arrays."""
-    c, r, mv, v, mg, counts = _believed(now, window, moving_speed, noisy, order, size, ts, xs,
-                                        ys, rs, es, fixes, moved)
-    k = len(known_r)
-    m = len(r)
-    centres = np.empty((k + m, 2))
-    centres[:k] = known_c
-    centres[k:] = c
-    radii = np.empty(k + m)
-    radii[:k] = known_r
-    radii[k:] = r
-    moving = np.empty(k + m, np.bool_)
-    moving[:k] = known_moving
-    moving[k:] = mv
-    velocities = np.zeros((k + m, 2))
-    velocities[k:] = v
-    margins = np.empty(k + m)
-    margins[:k] = known_margins
-    margins[k:] = mg
-    return centres, radii, moving, velocities, margins, counts

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from perception.belief import BeliefMap
+from perception.records import BeliefSettings
 from planners.ablation import random_ls
 from planners.baselines import StraightLineNavigator, tangent_graph_path
 from planners.global_path import GlobalPlanner
@@ -210,7 +211,9 @@ def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.rando
     elif perception == "all":
         world = GivenMap()
     else:
-        world = BeliefMap(rays_per_sector, max_range, tolerance=0.03 + 3.0 * noise_std,
-                          window=6 if noise_std == 0.0 else 15,
-                          noisy=noise_std > 0.0, latency=sensing_latency)
+        world = BeliefMap(rays_per_sector, max_range,
+                          BeliefSettings(tolerance=0.03 + 3.0 * noise_std,
+                                         window=6 if noise_std == 0.0 else 15,
+                                         noisy=noise_std > 0.0),
+                          latency=sensing_latency)
     return entry.build(params, config, rng, rays_per_sector, world)

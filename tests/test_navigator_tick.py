@@ -3,8 +3,8 @@
 Each control tick the navigator measures the believed map from the robot (centre
 distances, each obstacle's Q), decides whether ODA engages, hands Algorithm 2 the
 obstacles within Q, inflates the map into the planner's circles and turns a target
-into a command; the belief map fuses its scan and its track update into one call.
-These run as numba kernels (``psomfb.compiled``, ``perception.belief.scan_and_tick``).
+into a command. These run as numba kernels (``psomfb.compiled``); the belief map's
+tick is tested on its behaviour in ``tests/test_perception.py``.
 Here each is checked against the NumPy it replaced, written out below as the
 reference, on random maps, so that a changed sum, comparison or order fails.
 """
@@ -12,13 +12,11 @@ reference, on random maps, so that a changed sum, comparison or order fails.
 import numpy as np
 import pytest
 
-import perception.belief as belief_module
-from perception.belief import BeliefMap
 from psomfb import compiled
 from psomfb.navigator import Navigator, NavigatorConfig, Observation, ObstacleMap
 from psomfb.oda import avoid
 from psomfb.params import PlannerParams
-from tests.helpers import assert_same_avoidance, avoidance_branch, feed_rays
+from tests.helpers import assert_same_avoidance, avoidance_branch
 
 RR, SR = 0.3, 0.8
 
@@ -127,37 +125,3 @@ def test_the_command_toward_a_target_is_numpys():
         assert (cmd.vx, cmd.vy) == (float(delta[0] / dist * speed),
                                     float(delta[1] / dist * speed))
     assert nav._velocity_to(p, p.copy()).as_array().tolist() == [0.0, 0.0]
-
-
-def _a_still_circle_then_gone(belief: BeliefMap) -> list[ObstacleMap]:
-    # a still circle that settles into a landmark, a mover crossing, then the circle
-    # gone where the rays can see (the landmark contradicted)
-    maps, t = [], 0.0
-    for k in range(40):
-        mover = [3.0 - 0.05 * k, 1.2]
-        if k < 30:
-            feed_rays(belief, t, np.zeros(2), [[1.5, 0.0], mover], radius=[0.3, 0.2])
-        else:
-            feed_rays(belief, t, np.zeros(2), [mover], radius=0.2)
-        maps.append(belief.sensed)
-        t += 0.05
-    return maps
-
-
-def test_the_beliefs_one_call_tick_is_its_two_calls(monkeypatch):
-    one = BeliefMap(9, 3.0)
-    fused = _a_still_circle_then_gone(one)
-    assert len(one.landmarks) == 0  # settled, then contradicted
-    apart = BeliefMap(9, 3.0)
-
-    def declined(*args):  # the fused kernel declines: every tick takes the two calls
-        return (belief_module.NO_ROOM, np.zeros(0, bool)) + (None,) * 6
-
-    monkeypatch.setattr(belief_module, "scan_and_tick", declined)
-    two = _a_still_circle_then_gone(apart)
-    settled = False
-    for a, b in zip(fused, two, strict=True):
-        for name in ("centers", "radii", "moving", "velocities", "margins"):
-            assert np.array_equal(getattr(a, name), getattr(b, name)), name
-        settled |= len(a.radii) == 2 and not a.moving[0]
-    assert settled  # the landmark was there for a while

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from perception.belief import BeliefMap
+from perception.records import BeliefSettings
 from psomfb.navigator import Observation
 from psomfb.sectors import ray_bearings
 from sim.episode import make_environment, run_episode
@@ -124,7 +125,7 @@ def _watch(tmp_path, mover, seconds, max_range=4.0, static=(), noise=0.0):
     scenario = load_scenario(path)
     env, _ = make_environment(scenario)
     belief = BeliefMap(scenario.rays_per_sector, scenario.max_range,
-                       tolerance=0.03 + 3.0 * noise)
+                       BeliefSettings(tolerance=0.03 + 3.0 * noise))
     ts = env.reset()
     rows = []
     for _ in range(int(seconds / scenario.control_period)):
@@ -253,8 +254,8 @@ def test_a_known_radius_places_a_noisy_mover_better_than_a_free_fit(tmp_path):
     # centre is pinned. Both beliefs see the same rays.
     mover = {"center": (4.5, 3.0), "radius": 0.4, "motion": "linear", "speed": 0.15,
              "heading_deg": 90.0}
-    free = BeliefMap(9, 4.0, tolerance=0.06, window=15)
-    known = BeliefMap(9, 4.0, tolerance=0.06, window=15, noisy=True)
+    free = BeliefMap(9, 4.0, BeliefSettings(tolerance=0.06, window=15))
+    known = BeliefMap(9, 4.0, BeliefSettings(tolerance=0.06, window=15, noisy=True))
     _, rows = _feed(tmp_path, [mover], 20.0, (0.0, 0.0), [free, known],
                     extra="[sensing]\nnoise_std = 0.01\n")
     err = {0: [], 1: []}
@@ -292,7 +293,7 @@ def test_with_noisy_ranging_a_track_two_fixes_old_has_no_velocity(tmp_path):
     # the noisy belief reports none until a third fix, while still calling it a
     # possible mover.
     obstacle = {"center": (4.6, 5.0), "radius": 0.4}
-    noisy = BeliefMap(9, 4.0, tolerance=0.06, window=15, noisy=True)
+    noisy = BeliefMap(9, 4.0, BeliefSettings(tolerance=0.06, window=15, noisy=True))
     _, rows = _feed(tmp_path, [obstacle], 0.5, (0.0, 0.0), [noisy],
                     extra="[sensing]\nnoise_std = 0.01\n")
     young = [(sensed[0], fixes[0]) for _, sensed, fixes, _ in rows
@@ -312,7 +313,8 @@ def test_through_noise_an_unseen_young_track_stands_where_it_was_seen():
     # it was last seen instead of carrying it along the jumps' slope (the phantom that
     # ran into a robot at 1 m/s); told the ranging is clean, the slope is a velocity.
     bearings = ray_bearings(9).ravel()
-    beliefs = [BeliefMap(9, 3.0, tolerance=0.06, window=15, noisy=True), BeliefMap(9, 3.0)]
+    beliefs = [BeliefMap(9, 3.0, BeliefSettings(tolerance=0.06, window=15, noisy=True)),
+               BeliefMap(9, 3.0)]
     for k in range(14):
         centre = np.array([1.5, 0.05 * min(k, 3)])
         rel = centre
@@ -382,3 +384,61 @@ def test_a_landmarks_radius_is_the_median_of_the_radii_it_was_seen_with():
         feed_rays(belief, 0.05 * k, np.zeros(2), [[1.5, 0.0]], radius)
     assert len(belief.landmarks) == 1
     assert belief.landmarks[0].radius == pytest.approx(np.median(radii), abs=1e-6)
+
+
+# ------------------------------------------------------------- the belief's one tick
+
+def test_a_still_circle_becomes_a_landmark_on_its_settle_fixes_th_sighting():
+    # Exact rays on a still circle: its fits do not move, so on the tick of its
+    # settle_fixes-th fix (not before) the track becomes a landmark where it stands.
+    for settle in (12, 5):
+        belief = BeliefMap(9, 3.0, BeliefSettings(settle_fixes=settle))
+        for k in range(settle):
+            assert len(belief.landmarks) == 0, (settle, k)
+            feed_rays(belief, 0.05 * k, np.zeros(2), [[1.5, 0.4]], 0.3)
+            if k < settle - 1:
+                assert len(belief.tracks) == 1 and belief.tracks[0].fixes == k + 1
+        assert len(belief.landmarks) == 1 and len(belief.tracks) == 0
+        assert belief.landmarks[0].centre == pytest.approx([1.5, 0.4], abs=1e-9)
+        assert belief.landmarks[0].radius == pytest.approx(0.3, abs=1e-9)
+        m = belief.sensed
+        assert len(m.radii) == 1 and not m.moving[0]
+        assert belief.sensed_fixes.tolist() == [settle]
+
+
+def test_a_movers_velocity_is_the_slope_of_its_fixes_on_exact_rays():
+    # A circle moving at (0.4, -0.3) m/s seen every 50 ms: once it has a window of
+    # fixes it is a mover, placed where it is now, with the true velocity.
+    truth = np.array([0.4, -0.3])
+    belief = BeliefMap(9, 3.0)
+    for k in range(20):
+        t = 0.05 * k
+        centre = np.array([1.2, 0.6]) + truth * t
+        feed_rays(belief, t, np.zeros(2), [centre], 0.2)
+        m = belief.sensed
+        assert len(m.radii) == 1
+        if k >= 5:  # a full window (6 fixes)
+            assert m.moving[0]
+            assert m.velocities[0] == pytest.approx(truth, abs=1e-6)
+            assert m.centers[0] == pytest.approx(centre, abs=1e-9)
+            assert m.radii[0] == pytest.approx(0.2, abs=1e-9)
+    # 0.02 m/s, under moving_speed (0.05) and over still_speed: a track, not a mover
+    slow = BeliefMap(9, 3.0, BeliefSettings(settle_fixes=40))
+    for k in range(10):
+        feed_rays(slow, 0.05 * k, np.zeros(2), [[1.2 + 0.001 * k, 0.6]], 0.2)
+    assert not slow.sensed.moving[0]
+    assert slow.sensed.velocities[0] == pytest.approx([0.02, 0.0], abs=1e-6)
+
+
+def test_twenty_circles_at_once_are_twenty_tracks():
+    # More circles in one scan than the track table starts with room for (16): the
+    # table grows and every circle is its own track, placed where it is.
+    angles = np.radians(np.arange(20) * 18.0 + 5.0)
+    centres = 2.0 * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    belief = BeliefMap(27, 3.0)
+    for k in range(3):
+        feed_rays(belief, 0.05 * k, np.zeros(2), centres, 0.15)
+    assert len(belief.tracks) == 20 and all(tr.fixes == 3 for tr in belief.tracks)
+    got = belief.sensed.centers
+    nearest = np.linalg.norm(got[:, None] - centres[None], axis=2).min(axis=1)
+    assert nearest.max() < 1e-6

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from perception.records import BeliefSettings, Known, Scan
 from perception.scan import scan_fits
 from psomfb.sectors import ray_bearings
 from sim.kinematic import cast_rays
@@ -26,9 +27,15 @@ def _cast(position, centres, radii):
 
 
 def _fits(position, ranges, known=NONE, landmarks=0):
-    return scan_fits(position, DIRS, ranges, MAX_RANGE, 0.25, 0.03,
-                     np.ascontiguousarray(known[0], dtype=float),
-                     np.ascontiguousarray(known[1], dtype=float), landmarks)
+    """``(contradicted, centres, radii, rms, first, count, points)`` of one scan."""
+    c = np.ascontiguousarray(known[0], dtype=float).reshape(-1, 2)
+    r = np.ascontiguousarray(known[1], dtype=float)
+    scan = Scan(np.asarray(position, dtype=float), DIRS, np.asarray(ranges, dtype=float),
+                MAX_RANGE, 0.0)
+    contradicted, fits = scan_fits(scan, Known(c, r, np.zeros(len(r), bool), np.zeros(len(r)),
+                                               landmarks),
+                                   BeliefSettings(tolerance=0.03, gap=0.25))
+    return (contradicted, *fits)
 
 
 def test_an_obstacle_across_the_first_and_last_ray_is_one_circle():

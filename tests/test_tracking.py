@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from perception.belief import BeliefMap
+from perception.records import BeliefSettings, Fits
 from perception.tracking import TrackTable, fit_circle
 from psomfb.navigator import ObstacleMap
 from sim.episode import make_environment
@@ -55,9 +56,9 @@ def test_track_velocity_is_the_least_squares_slope_of_its_last_fixes():
     for t in times:
         centre = np.array([1.0, 2.0]) + truth * t + rng.normal(0.0, 0.01, 2)
         centres.append(centre)
-        table.associate(float(t), np.zeros(2), centre[None], np.array([0.3]), np.zeros(1),
-                        np.zeros(1, np.int64), np.ones(1, np.int64), centre[None], 6, 1.0,
-                        False)
+        fit = Fits(centre[None], np.array([0.3]), np.zeros(1), np.zeros(1, np.int64),
+                   np.ones(1, np.int64), centre[None])
+        table.associate(float(t), np.zeros(2), fit, BeliefSettings(window=6, reach=1.0))
         n = len(centres)
         assert len(table) == 1 and table.views()[0].fixes == n
         for window in (2, 6, 10):
@@ -123,20 +124,21 @@ def test_a_mover_that_stopped_while_hidden_is_still_its_own_track():
     assert len(belief.tracks) == 1 and len(belief.tracks[0].times) == 11
 
 
-def test_a_moving_track_is_forgotten_after_a_second_unseen():
-    for hidden, kept in ((0.9, True), (1.1, False)):
-        belief = BeliefMap(9, 3.0)
+def test_a_moving_track_is_forgotten_after_forget_seconds_unseen():
+    for forget, hidden, kept in ((1.0, 0.9, True), (1.0, 1.1, False), (0.5, 0.45, True),
+                                 (0.5, 0.55, False)):
+        belief = BeliefMap(9, 3.0, BeliefSettings(forget=forget))
         for k in range(10):  # 1 m/s, last seen at 0.45 s
             feed_rays(belief, 0.05 * k, np.zeros(2), [[1.0 + 0.05 * k, 0.5]], 0.2)
         for k in range(1, round(hidden / 0.05) + 1):
             feed_rays(belief, 0.45 + 0.05 * k, np.zeros(2), [])
-        assert (len(belief.sensed.radii) == 1) == kept, hidden
+        assert (len(belief.sensed.radii) == 1) == kept, (forget, hidden)
 
 
 def test_an_unseen_tracks_margin_grows_with_its_velocitys_uncertainty_up_to_half_a_metre():
     # Seen twice (velocity unknown: 0.5 m/s allowed) and then not for 1.5 s (forgotten
     # only after 2 s): the margin grows with the time unseen, and stops at 0.5 m.
-    belief = BeliefMap(9, 3.0, forget=2.0)
+    belief = BeliefMap(9, 3.0, BeliefSettings(forget=2.0))
     for k in range(2):
         feed_rays(belief, 0.05 * k, np.zeros(2), [[1.5, 0.5]], 0.2)
     margins = []
@@ -151,7 +153,7 @@ def test_a_rough_fit_widens_the_tracks_margin():
     # The same mover seen through 1 cm of ranging noise: its fits' residuals widen the
     # margin over the clean one's, seen the same ticks.
     rng = np.random.default_rng(0)
-    clean, rough = BeliefMap(9, 3.0), BeliefMap(9, 3.0, tolerance=0.06)
+    clean, rough = BeliefMap(9, 3.0), BeliefMap(9, 3.0, BeliefSettings(tolerance=0.06))
     for k in range(8):
         centre = np.array([[1.5 + 0.02 * k, 0.5]])
         feed_rays(clean, 0.05 * k, np.zeros(2), centre, 0.3)
@@ -171,7 +173,7 @@ def test_a_fit_joins_the_track_predicted_nearest_after_an_occlusion(side):
     # seen and 0.45 m from a still circle, within that one's reach of 0.5 m (beside its
     # way on either side, so that either fit comes first in the scan). It joins its own
     # track, predicted along its velocity to exactly there, not the nearer still one.
-    belief = BeliefMap(27, 3.0, associate=0.5, gap=0.1, settle_fixes=40)  # fine rays
+    belief = BeliefMap(27, 3.0, BeliefSettings(reach=0.5, gap=0.1, settle_fixes=40))  # fine rays
     still = np.array([2.0, 0.6 + side * 0.45])
     for k in range(10):
         feed_rays(belief, 0.05 * k, np.zeros(2), [[1.0 + 0.05 * k, 0.6], still], 0.15)
@@ -187,7 +189,7 @@ def test_a_fit_joins_the_track_predicted_nearest_after_an_occlusion(side):
 def test_a_track_takes_one_fit_a_tick():
     # A circle appearing within reach of a tracked one the same tick as its fix: a new
     # track, not a second fix of the old one.
-    belief = BeliefMap(9, 3.0, associate=1.0)
+    belief = BeliefMap(9, 3.0, BeliefSettings(reach=1.0))
     upper, lower = [2.0, 0.8], [2.0, 0.0]
     for k in range(6):
         feed_rays(belief, 0.05 * k, np.zeros(2), [upper], 0.2)
