@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -58,7 +59,42 @@ class Drive:
     max_speed: float
 
 
+class Phases(NamedTuple):
+    """A rollout's drive and its phases, in rollout steps.
+
+    Attributes:
+        accel: per-axis acceleration limit (m/s^2; 1e9 for an instant drive).
+        lag: servo time constant (s), at least one rollout step.
+        latency_steps: steps the command in flight acts.
+        command_steps: steps the candidate acts.
+        stop_steps: steps of the stop command after it (0: none).
+    """
+
+    accel: float
+    lag: float
+    latency_steps: int
+    command_steps: int
+    stop_steps: int
+
+
+class Keepoff(NamedTuple):
+    """The obstacles a rollout must keep clear of.
+
+    Attributes:
+        centers: (N, 2) centres now.
+        keep_off: (N,) the distance each centre must keep from the robot's.
+        velocities: (N, 2) their velocities (0: still).
+        still: (N,) which are still (judged along the command and the stop after it).
+    """
+
+    centers: np.ndarray
+    keep_off: np.ndarray
+    velocities: np.ndarray
+    still: np.ndarray
+
+
 _TURNS = np.deg2rad(np.array(TURNS))
+
 
 def rollout(drive: Drive, velocity: np.ndarray, in_flight: np.ndarray,
             commands: np.ndarray, hold: float | None = None) -> np.ndarray:
@@ -74,29 +110,29 @@ def rollout(drive: Drive, velocity: np.ndarray, in_flight: np.ndarray,
     Returns:
         (K, S, 2) displacement from the robot's position after each rollout step.
     """
-    a, lag, n_lat, n_cmd, n_stop = _phases(drive, hold)
     return _rollout(np.asarray(velocity, dtype=float), np.asarray(in_flight, dtype=float),
-                    np.ascontiguousarray(commands, dtype=float), a, lag, n_lat, n_cmd,
-                    n_stop, ROLLOUT_DT)
+                    np.ascontiguousarray(commands, dtype=float), _phases(drive, hold))
 
 
 @functools.lru_cache(maxsize=64)
-def _phases(drive: Drive, hold: float | None) -> tuple[float, float, int, int, int]:
+def _phases(drive: Drive, hold: float | None) -> Phases:
     """The rollout's acceleration, lag and its steps of latency, command and stop (cached)."""
     a = drive.max_accel if np.isfinite(drive.max_accel) else 1e9
     lag = max(drive.lag, ROLLOUT_DT)
     n_lat = int(round(drive.latency / ROLLOUT_DT))
     if hold is not None:
-        return a, lag, n_lat, max(1, int(round(hold / ROLLOUT_DT))), 0
+        return Phases(float(a), float(lag), n_lat, max(1, int(round(hold / ROLLOUT_DT))), 0)
     n_cmd = max(1, int(round(drive.period / ROLLOUT_DT)))
     n_stop = int(np.ceil((drive.max_speed / a + 4.0 * lag) / ROLLOUT_DT))
-    return a, lag, n_lat, n_cmd, n_stop
+    return Phases(float(a), float(lag), n_lat, n_cmd, n_stop)
 
 
 @numba.njit(cache=True)
-def _rollout(velocity: np.ndarray, in_flight: np.ndarray, commands: np.ndarray, accel: float,
-             lag: float, n_lat: int, n_cmd: int, n_stop: int, dt: float) -> np.ndarray:
+def _rollout(velocity: np.ndarray, in_flight: np.ndarray, commands: np.ndarray,
+             phases: Phases) -> np.ndarray:
     """The drive integrated per axis: ``dv/dt = clip((u - v) / lag, -accel, accel)``."""
+    accel, lag, dt = phases.accel, phases.lag, ROLLOUT_DT
+    n_lat, n_cmd, n_stop = phases.latency_steps, phases.command_steps, phases.stop_steps
     k = commands.shape[0]
     steps = n_lat + n_cmd + n_stop
     out = np.empty((k, steps, 2))
@@ -154,9 +190,10 @@ def _reach(drive: Drive, velocity: np.ndarray, in_flight: np.ndarray,
 @functools.lru_cache(maxsize=64)
 def _span(drive: Drive) -> float:
     """Seconds the longest rollout of :func:`_reach` lasts (latency, command or hold, stop)."""
-    _, _, n_lat, n_cmd, n_stop = _phases(drive, None)
-    n_hold = _phases(drive, MOVER_HOLD)[3]
-    return (n_lat + max(n_cmd + n_stop, n_hold) + 2) * ROLLOUT_DT
+    braking = _phases(drive, None)
+    n_hold = _phases(drive, MOVER_HOLD).command_steps
+    return (braking.latency_steps + max(braking.command_steps + braking.stop_steps, n_hold)
+            + 2) * ROLLOUT_DT
 
 
 def _holding(wanted: np.ndarray) -> bool:
@@ -213,12 +250,12 @@ def shield(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: 
     # the margin of, only no nearer than now (it does not excuse nearing the others).
     need = np.minimum(SHIELD_MARGIN, clear_now - 1e-6)
     rollouts = (drive, position, velocity, in_flight)
-    obstacles = (centers, radii + need, velocities, still)
+    obstacles = Keepoff(centers, radii + need, velocities, still)
     first = np.zeros((1, 2)) if _holding(wanted) else wanted[None]  # candidates' first
-    if _gaps(*rollouts, first, *obstacles)[0] >= 0.0:
+    if _gaps(*rollouts, first, obstacles)[0] >= 0.0:
         return wanted  # the wanted command is safe (the others need not be made)
     cands = candidates(wanted, drive.max_speed)
-    gap = _gaps(*rollouts, cands, *obstacles)
+    gap = _gaps(*rollouts, cands, obstacles)
     safe = np.flatnonzero(gap >= 0.0)
     if len(safe):
         return cands[safe[np.argmin(row_norms(cands[safe] - wanted))]]
@@ -226,8 +263,7 @@ def shield(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: 
 
 
 def _gaps(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: np.ndarray,
-          cands: np.ndarray, centers: np.ndarray, keep_off: np.ndarray,
-          velocities: np.ndarray, still: np.ndarray) -> np.ndarray:
+          cands: np.ndarray, obstacles: Keepoff) -> np.ndarray:
     """(K,) each candidate's least ``distance - keep_off`` over its rollout and the obstacles.
 
     ``keep_off`` is the distance each obstacle's centre must keep from the robot's: its
@@ -238,27 +274,23 @@ def _gaps(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: n
     """
     return _gaps_kernel(np.asarray(position, dtype=float), np.asarray(velocity, dtype=float),
                         np.asarray(in_flight, dtype=float),
-                        np.ascontiguousarray(cands, dtype=float), centers, keep_off,
-                        velocities, still, _phases(drive, None), _phases(drive, MOVER_HOLD),
-                        ROLLOUT_DT)
+                        np.ascontiguousarray(cands, dtype=float), obstacles,
+                        _phases(drive, None), _phases(drive, MOVER_HOLD))
 
 
 @numba.njit(cache=True)
 def _gaps_kernel(position: np.ndarray, velocity: np.ndarray, in_flight: np.ndarray,
-                 cands: np.ndarray, centers: np.ndarray, keep_off: np.ndarray,
-                 velocities: np.ndarray, still: np.ndarray,
-                 braking: tuple[float, float, int, int, int],
-                 holding: tuple[float, float, int, int, int], dt: float) -> np.ndarray:
-    """:func:`_gaps` compiled: the two rollouts (``_phases``' tuples) and their gaps."""
+                 cands: np.ndarray, obstacles: Keepoff, braking: Phases,
+                 holding: Phases) -> np.ndarray:
+    """:func:`_gaps` compiled: the two rollouts and their gaps."""
+    centers, keep_off, velocities, still = obstacles
     gap = np.full(len(cands), np.inf)
     if still.any():  # the command, then the stop: the still obstacles must stay clear
-        a, lag, n_lat, n_cmd, n_stop = braking
-        path = position + _rollout(velocity, in_flight, cands, a, lag, n_lat, n_cmd, n_stop, dt)
-        gap = _least_gaps(path, centers[still], keep_off[still], velocities[still], dt)
+        path = position + _rollout(velocity, in_flight, cands, braking)
+        gap = _least_gaps(path, centers[still], keep_off[still], velocities[still], ROLLOUT_DT)
     moving = ~still
     if moving.any():  # the command kept for MOVER_HOLD: clear of the movers as predicted
-        a, lag, n_lat, n_cmd, n_stop = holding
-        path = position + _rollout(velocity, in_flight, cands, a, lag, n_lat, n_cmd, n_stop, dt)
+        path = position + _rollout(velocity, in_flight, cands, holding)
         gap = np.minimum(gap, _least_gaps(path, centers[moving], keep_off[moving],
-                                          velocities[moving], dt))
+                                          velocities[moving], ROLLOUT_DT))
     return gap
