@@ -214,3 +214,50 @@ def to_toml(world: dict[str, Any]) -> str:
         lines.append("\n[[obstacles]]")
         lines.extend(f"{k} = {_toml_value(v)}" for k, v in ob.items())
     return "\n".join(lines) + "\n"
+
+
+def stress_world(seed: int) -> dict[str, Any]:
+    """The stress suite's world of this seed: 4-10 obstacles, 50-100 % of them moving.
+
+    The family itself is drawn from the seed (its own stream, not the world's), so each
+    stress world differs in size and motion as well as in layout; obstacles move at
+    0.05-0.3 m/s and the episode is given 60 s.
+
+    Args:
+        seed: the world's seed (the stress suite's planner seed too).
+
+    Returns:
+        A scenario document named ``world-<seed>``.
+    """
+    rng = np.random.default_rng(seed)
+    spec = WorldSpec(obstacles=int(rng.integers(4, 11)), dynamic=float(rng.uniform(0.5, 1.0)),
+                     speed=(0.05, 0.3), time_limit=60.0)
+    return random_world(spec, seed)
+
+
+#: The ablation's random static worlds take their seeds from here on.
+ABLATION_OFFSET = 5000
+
+
+def suite_world(suite: str, k: int) -> dict[str, Any]:
+    """The k-th world of a random suite, as a scenario document.
+
+    Args:
+        suite: ``static``, ``dynamic``, ``cluttered`` (:func:`suite_spec`), ``stress``
+            (:func:`stress_world`, seed k) or ``ablation`` (8 static obstacles, seed
+            5000 + k).
+        k: the world's index in the suite.
+
+    Returns:
+        The document, named ``<suite>-<k>`` (``world-<k>`` in the stress suite).
+
+    Raises:
+        ValueError: an unknown suite.
+    """
+    if suite == "stress":
+        return stress_world(k)
+    if suite == "ablation":
+        return random_world(WorldSpec(obstacles=8), ABLATION_OFFSET + k, name=f"ablation-{k}")
+    if suite not in SUITE_OFFSETS:
+        raise ValueError(f"unknown suite {suite!r}")
+    return random_world(suite_spec(suite, k), SUITE_OFFSETS[suite] + k, name=f"{suite}-{k}")

@@ -1,13 +1,16 @@
 #!/usr/bin/env python3
-"""Every benchmark of ``make bench``, in order, in one process with one pool of workers.
+"""make bench: the timings, every sweep, then docs/results.md, in one process.
 
-The stages are the scripts' own ``main`` with the arguments listed in :data:`STAGES`
-(each also runs alone: ``python scripts/<script>.py <arguments>``). Run together, they
-share the imports and one set of worker processes, started before anything else: each
-worker loads the compiled kernels once for all the sweeps, not once a sweep. The
-timing benchmarks (``bench_planner``, ``bench_loop``) run in this process while the
-workers wait. Stops at the first stage that fails, with its exit code; prints each
-stage's wall time and the total.
+In order: ``scripts/bench_planner.py`` and ``scripts/bench_loop.py`` time the planners
+and the closed loop in this process while the workers wait; then every sweep of
+:data:`bench.suites.SWEEPS` runs as one sweep (``psomfb-bench --sweep all``, rows in
+``logs/bench/results.jsonl``; the ablation's choice measure beside it in the same
+pool of workers, started first, so the kernels load once a worker); then
+``python -m bench.report`` writes docs/results.md, its figures and the README's
+results block. An interrupted ``make bench`` resumes its sweep from the rows already
+written. Prints each stage's wall time and the total; stops at the first timing stage
+that fails (exit code its own, 130 if interrupted); a sweep that finds a crash or an
+unreported collision still gets its report, and the exit code is 1.
 """
 
 from __future__ import annotations
@@ -24,42 +27,13 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
-from scripts import (  # noqa: E402
-    bench_ablation,
-    bench_loop,
-    bench_planner,
-    bench_stress,
-    benchmark,
-)
+from bench import report  # noqa: E402
+from bench.ablation import choice_report  # noqa: E402
+from scripts import bench_loop, bench_planner, benchmark  # noqa: E402
+from sim.outputs import write_json_atomic  # noqa: E402
 
-#: (script, arguments) in the order they run.
-STAGES: list[tuple[str, list[str]]] = [
-    ("bench_planner", []),
-    ("bench_loop", []),
-    ("bench_stress", []),
-    ("bench_stress", ["--planner", "pso-mfb-global", "--out", "logs/bench_stress_global.json"]),
-    ("bench_stress", ["--planner", "pso-mfb", "--profile", "realistic",
-                      "--out", "logs/bench_stress_realistic.json"]),
-    ("bench_stress", ["--planner", "pso-mfb-global", "--profile", "realistic",
-                      "--out", "logs/bench_stress_global_realistic.json"]),
-    ("bench_ablation", []),
-    ("benchmark", []),
-    ("benchmark", ["--suites", "paper,cluttered,dynamic", "--worlds", "24",
-                   "--paper-seeds", "3", "--seeds", "1", "--perceptions", "static",
-                   "--rungs", "ideal,realistic", "--planners",
-                   "pso-mfb,mfb,pso-mfb-global,tangent-graph,oracle,ompl-bitstar",
-                   "--out", "logs/bench/global.csv"]),
-    ("benchmark", ["--suites", "paper-dynamic,dynamic", "--paper-seeds", "3", "--seeds", "1",
-                   "--perceptions", "static", "--rungs",
-                   "ideal,drive,sensors,latency,realistic", "--planners",
-                   "pso-mfb,mfb,pso-mfb-global,oda-only,tangent-graph,oracle",
-                   "--out", "logs/bench/ladder.csv"]),
-]
-#: The scripts whose ``main`` takes the shared pool (the others time one process).
-_POOLED = {"bench_stress", "bench_ablation", "benchmark"}
-_MODULES = {"bench_planner": bench_planner, "bench_loop": bench_loop,
-            "bench_stress": bench_stress, "bench_ablation": bench_ablation,
-            "benchmark": benchmark}
+LOGS = ROOT / "logs"
+RESULTS = LOGS / "bench" / "results.jsonl"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,32 +47,56 @@ def main(argv: list[str] | None = None) -> int:
     """
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                        help="worker processes of the sweeps")
+                        help="worker processes of the sweep")
+    parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
-    os.chdir(ROOT)  # the stages' --out paths are the repository's
+    os.chdir(ROOT)
+    (LOGS / "bench").mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
+    run = report.machine()
     pool = ProcessPoolExecutor(args.workers)
+    stages = 5
+
+    def stage(k: int, what: str) -> float:
+        print(f"== [{k}/{stages}] {what}", flush=True)
+        return time.perf_counter()
+
+    def done(k: int, t0: float) -> None:
+        print(f"== [{k}/{stages}] done in {time.perf_counter() - t0:.0f} s", flush=True)
+
     try:
-        # Forked now, before any stage has run (no recording or renderer open yet):
-        # all the workers start at the first submit.
+        # Forked now, before any stage has run (no recording or renderer open yet).
         pool.submit(os.getpid).result()
-        for k, (name, stage_argv) in enumerate(STAGES, 1):
-            command = " ".join(["scripts/" + name + ".py", *stage_argv])
-            print(f"== [{k}/{len(STAGES)}] {command}", flush=True)
-            t0 = time.perf_counter()
-            run = _MODULES[name].main
-            code = run(stage_argv, pool) if name in _POOLED else run(stage_argv)
-            print(f"== [{k}/{len(STAGES)}] done in {time.perf_counter() - t0:.0f} s", flush=True)
+        for k, (name, module) in enumerate((("bench_planner", bench_planner),
+                                            ("bench_loop", bench_loop)), 1):
+            t0 = stage(k, f"scripts/{name}.py")
+            code = module.main([])
+            done(k, t0)
             if code:
-                print(f"error: {command} exited with {code}", file=sys.stderr)
+                print(f"error: scripts/{name}.py exited with {code}", file=sys.stderr)
                 return code
+        t0 = stage(3, "bench/ablation.py (the choice measure, in a worker)")
+        choice = pool.submit(choice_report)
+        done(3, t0)
+        t0 = stage(4, f"psomfb-bench --sweep all --out {RESULTS.relative_to(ROOT)}")
+        sweep = ["--sweep", "all", "--out", str(RESULTS)]
+        code = benchmark.main(sweep + ["--no-progress"] * args.no_progress, pool)
+        write_json_atomic(LOGS / "bench" / "ablation_choice.json", choice.result())
+        done(4, t0)
     except KeyboardInterrupt:
         print("error: stopped", file=sys.stderr)
         return 130
     finally:
         pool.shutdown(wait=False, cancel_futures=True)  # nothing queued is run after a stop
-    print(f"== make bench: {len(STAGES)} stages in {time.perf_counter() - start:.0f} s")
-    return 0
+    t0 = stage(5, "python -m bench.report")
+    write_json_atomic(LOGS / "bench" / "run.json",
+                      {**run, "seconds": round(time.perf_counter() - start)})
+    report.main([])
+    done(5, t0)
+    print(f"== make bench: {stages} stages in {time.perf_counter() - start:.0f} s")
+    if code:
+        print("error: the sweep found a crash or an unreported collision", file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

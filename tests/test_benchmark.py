@@ -1,95 +1,179 @@
-"""The benchmark harness: one row per episode, resume, and the Ray backend."""
+"""The benchmark harness: one row per episode, resume, the backends, the sweeps' definitions."""
 
-import csv
 import json
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
 
+from bench import sweep as sweep_module
+from bench.suites import SWEEPS, SweepSpec, Task, sweep_tasks
+from bench.sweep import (
+    KEY,
+    TIMING,
+    Backend,
+    code_fingerprint,
+    overlaps,
+    read_rows,
+    run_sweep,
+    run_task,
+)
 from planners.tangent_graph import shortest_path
-from scripts import bench_stress
-from scripts.bench_stress import overlaps
-from scripts.benchmark import TIMING, code_fingerprint, read_rows, run_sweep, suite_tasks
+from scripts import benchmark
 from sim.episode import run_episode
 from tests.helpers import write_scenario
 from world.scenario import load_scenario
 
-TASKS = [(suite, name, world, planner, 0, "static", "ideal")
-         for suite, name, world in suite_tasks("paper", 0) + suite_tasks("static", 1)
-         for planner in ("pso-mfb", "oda-only")]
+SPEC = SweepSpec("tiny", ("paper", "static"), ("pso-mfb", "oda-only"), paper_seeds=1, worlds=1)
+TASKS = sweep_tasks(SPEC)
+
+
+def _cells(rows):
+    """The rows without their timings (what the same code gives on any run)."""
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
 
 
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
-    out = tmp_path_factory.mktemp("bench") / "results.csv"
-    rows = run_sweep(TASKS, out, "process", 2, progress=False)
+    out = tmp_path_factory.mktemp("bench") / "results.jsonl"
+    rows = run_sweep(TASKS, out, Backend("process", 2), progress=False)
     return out, rows
+
+
+def test_a_tiny_sweep_is_three_worlds_by_two_planners():
+    assert len(TASKS) == 6
+    assert {(t.suite, t.planner) for t in TASKS} == {
+        (s, p) for s in ("paper-static", "paper-dynamic", "static") for p in ("pso-mfb", "oda-only")}
 
 
 def test_one_row_per_episode_with_the_summary_values(swept, static_scenario):
     out, rows = swept
-    assert len(rows) == len(TASKS)
-    assert len({(r["scenario"], r["planner"], r["seed"]) for r in rows}) == len(TASKS)
+    assert len(rows) == len(TASKS) == len(read_rows(out))
+    assert [tuple(r[k] for k in KEY) for r in rows] == [tuple(t) for t in TASKS]
     row = next(r for r in rows if r["scenario"] == "paper-static" and r["planner"] == "pso-mfb")
     s = run_episode(static_scenario, seed=0, planner="pso-mfb").summary()
-    assert float(row["path_length"]) == s["path_length"]
-    assert float(row["length_to_goal"]) == s["length_to_goal"] > s["path_length"]
-    assert row["outcome"] == s["outcome"] and float(row["min_clearance"]) == s["min_clearance"]
+    assert row["path_length"] == s["path_length"]
+    assert row["length_to_goal"] == s["length_to_goal"] > s["path_length"]
+    assert row["outcome"] == s["outcome"] and row["min_clearance"] == s["min_clearance"]
     # the optimum keeps the planners' 5 cm clearance beyond r_MR
     sc = static_scenario
     exact = shortest_path(sc.start, sc.goal, sc.motion.center0,
                           sc.motion.radii + sc.robot_radius + 0.05).length
-    assert float(row["optimum"]) == pytest.approx(exact, abs=1e-9)
+    assert row["optimum"] == pytest.approx(exact, abs=1e-9)
     assert 14.5249 + 0.03 < exact < 14.5249 + 0.04
-    assert float(row["length_ratio"]) == pytest.approx(s["length_to_goal"] / float(row["optimum"]))
-    assert float(row["fitness"]) == pytest.approx(1 / (s["length_to_goal"] + 0.001))
+    assert row["length_ratio"] == pytest.approx(s["length_to_goal"] / row["optimum"])
+    assert row["fitness"] == pytest.approx(1 / (s["length_to_goal"] + 0.001))
+    # the paper scenes' seed-0 rows keep the executed path, from the start to the end
+    assert row["path"][0] == pytest.approx(list(sc.start), abs=1e-4)
+    assert row["path"][-1] == pytest.approx(s["trajectory"][-1][1:], abs=1e-4)
     dyn = next(r for r in rows if r["scenario"] == "paper-dynamic")
-    assert dyn["optimum"] == "" and dyn["length_ratio"] == ""
+    assert dyn["optimum"] is None and dyn["length_ratio"] is None
+    assert all(r["undetected"] is False and r["crash"] is None for r in rows)
+    assert next(r for r in rows if r["suite"] == "static")["path"] is None
 
 
-def _write(out, rows):
-    with out.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+def _stop_after(monkeypatch, k):
+    """Make the next sweep stop (as on Ctrl-C) once k rows are written."""
+    seen = []
+
+    def update(self, n=1):
+        seen.append(n)
+        if len(seen) == k:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_module.tqdm, "update", update)
 
 
-def test_resume_skips_finished_rows(swept):
-    out, rows = swept
-    kept = [r for r in rows if not (r["scenario"] == "paper-dynamic" and r["planner"] == "oda-only")]
-    _write(out, kept)
-    again = run_sweep(TASKS, out, "process", 2, progress=False)
-    assert len(again) == len(TASKS)
-    before = {(r["scenario"], r["planner"]): r["wall_time"] for r in kept}
-    for r in again:
-        if (r["scenario"], r["planner"]) in before:  # not re-run: timing unchanged
-            assert r["wall_time"] == before[(r["scenario"], r["planner"])]
+def test_an_interrupted_sweep_resumes_to_the_same_rows(swept, tmp_path, monkeypatch):
+    """Stopped after k rows, then killed mid-write: resumed, the same rows as straight through."""
+    out = tmp_path / "stopped.jsonl"
+    _stop_after(monkeypatch, 2)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(TASKS, out, Backend("process", 2), progress=False)
+    monkeypatch.undo()
+    first = read_rows(out)
+    assert len(first) == 2 and all(r["outcome"] for r in first)  # whole rows only
+    with out.open("a") as f:  # a kill in the middle of the third row's line
+        f.write('{"sweep": "tiny", "suite": "paper-st')
+    assert len(read_rows(out)) == 2
+    again = run_sweep(TASKS, out, Backend("process", 2), progress=False)
+    assert _cells(again) == _cells(swept[1])
+    assert _cells(read_rows(out)) == _cells(read_rows(swept[0]))  # the file, too, in order
+    for r in first:  # the finished rows were kept, not run again
+        assert next(a for a in again if a["scenario"] == r["scenario"]
+                    and a["planner"] == r["planner"])["wall_time"] == r["wall_time"]
 
 
-def test_rows_of_other_code_are_run_again(swept):
+def test_rows_of_other_code_are_run_again(swept, tmp_path):
     # a results file from before a code change must not pass for this code's results
-    out, rows = swept
-    _write(out, [dict(r, code="0" * 12) if r["planner"] == "oda-only" else r for r in rows])
-    again = run_sweep(TASKS, out, "process", 2, progress=False)
-    assert len(again) == len(TASKS)
-    assert {r["code"] for r in again} == {code_fingerprint()}
-    assert code_fingerprint() == rows[0]["code"] != "0" * 12
+    out = tmp_path / "old.jsonl"
+    rows = swept[1]
+    out.write_text("".join(json.dumps(dict(r, code="0" * 12) if r["planner"] == "oda-only" else r)
+                           + "\n" for r in rows))
+    again = run_sweep(TASKS, out, Backend("process", 2), progress=False)
+    assert {r["code"] for r in again} == {code_fingerprint()} == {rows[0]["code"]}
+    assert _cells(again) == _cells(rows)
+    kept = [a for a, r in zip(again, rows, strict=True) if r["planner"] == "pso-mfb"]
+    assert [a["wall_time"] for a in kept] == [r["wall_time"] for r in rows
+                                              if r["planner"] == "pso-mfb"]
 
 
 def test_ray_backend_gives_the_same_rows(swept, tmp_path):
     pytest.importorskip("ray")
     import ray
 
-    _, rows = swept
-    out = tmp_path / "ray.csv"
     try:
-        ray_rows = run_sweep(TASKS, out, "ray", 2, progress=False)
+        ray_rows = run_sweep(TASKS, tmp_path / "ray.jsonl", Backend("ray", 2), progress=False)
     finally:
         ray.shutdown()
-    strip = [{k: v for k, v in r.items() if k not in TIMING} for r in read_rows(out)]
-    base = [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
-    assert strip == base and len(ray_rows) == len(TASKS)
+    assert _cells(ray_rows) == _cells(swept[1])
+
+
+def test_the_cli_shares_a_pool_and_leaves_it_open(swept, tmp_path):
+    """make bench's sweep in a pool of workers it was given: the same rows as alone."""
+    out = tmp_path / "cli.jsonl"
+    with ProcessPoolExecutor(2) as pool:
+        code = benchmark.main(["--suites", "paper,static", "--planners", "pso-mfb,oda-only",
+                               "--perceptions", "static", "--paper-seeds", "1", "--worlds", "1",
+                               "--out", str(out), "--no-progress"], pool)
+        assert pool.submit(int, "7").result() == 7  # still open for the next stage
+    assert code == 0
+    rows = read_rows(out)
+    assert _cells([dict(r, sweep="tiny") for r in rows]) == _cells(swept[1])
+
+
+def test_a_crash_is_a_row_not_the_end_of_the_sweep(monkeypatch):
+    def boom(*args, **kwargs):
+        raise RuntimeError("the planner fell over")
+
+    monkeypatch.setattr(sweep_module, "run_episode", boom)
+    row = run_task(TASKS[0])
+    assert row["outcome"] == "crash" and "the planner fell over" in row["reason"]
+    assert "RuntimeError" in row["crash"] and row["planner"] == TASKS[0].planner
+
+
+def test_the_sweeps_of_make_bench_are_the_benchmarks_of_before():
+    # episodes per sweep: what the three runners of before ran
+    counts = {name: len(sweep_tasks(spec)) for name, spec in SWEEPS.items()}
+    assert counts == {"default": 600, "global": 648, "ladder": 270, "stress": 2000,
+                      "ablation": 182}
+    stress = sweep_tasks(SWEEPS["stress"])
+    assert all(t.seed == t.index for t in stress)  # each stress world is its own seed
+    default = sweep_tasks(SWEEPS["default"])
+    assert {t.perception for t in default if t.planner == "oracle"} == {"static"}
+    assert len({t for t in default}) == len(default)
+
+
+def test_old_flags_still_name_the_same_sweeps():
+    # bench_stress.py --planner P --profile R --episodes N is now psomfb-bench --sweep stress
+    args = benchmark.parser().parse_args(["--sweep", "stress", "--planner", "pso-mfb-global",
+                                          "--profile", "realistic", "--episodes", "3"])
+    (spec,) = benchmark.specs(args)
+    assert sweep_tasks(spec) == [Task("stress", "stress", k, "pso-mfb-global", "", k, "static",
+                                      "realistic") for k in range(3)]
+    with pytest.raises(SystemExit) as e:
+        benchmark.main(["--planners", "no-such-planner"])
+    assert e.value.code == 2
 
 
 def test_stress_overlap_check_refines_only_where_it_can_matter(tmp_path):
@@ -114,41 +198,3 @@ def test_stress_overlap_check_refines_only_where_it_can_matter(tmp_path):
         assert overlaps(scenario, traj) == full
         answers.append(full)
     assert any(answers) and not all(answers)
-
-
-def test_sweeps_share_one_pool_and_leave_it_open(swept, tmp_path):
-    """make bench's sweeps in one pool of workers: the same rows and reports as alone."""
-    def cells(found):  # in the order of the tasks, not of their completion
-        return sorted(({k: v for k, v in r.items() if k not in TIMING} for r in found),
-                      key=lambda r: (r["scenario"], r["planner"]))
-
-    alone = tmp_path / "alone.json"
-    assert bench_stress.main(["--episodes", "4", "--out", str(alone)]) == 0
-    with ProcessPoolExecutor(2) as pool:
-        shared = run_sweep(TASKS, tmp_path / "shared.csv", "process", 2, progress=False,
-                           pool=pool)
-        out = tmp_path / "stress.json"
-        assert bench_stress.main(["--episodes", "4", "--out", str(out)], pool) == 0
-        assert pool.submit(int, "7").result() == 7  # still open for the next sweep
-    assert cells(shared) == cells(swept[1])
-    a, b = json.loads(alone.read_text()), json.loads(out.read_text())
-    assert a.pop("wall_time") > 0 and b.pop("wall_time") > 0 and a == b
-
-
-def test_a_stopped_sweep_keeps_the_rows_it_finished(tmp_path, monkeypatch):
-    """Stopped after its second episode, a sweep's file holds those rows, whole."""
-    import tqdm
-
-    seen = []
-
-    def stop_after_two(self, n=1):
-        seen.append(n)
-        if len(seen) == 2:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(tqdm.tqdm, "update", stop_after_two)
-    out = tmp_path / "stopped.csv"
-    with pytest.raises(KeyboardInterrupt):
-        run_sweep(TASKS, out, "process", 2, progress=False)
-    rows = read_rows(out)
-    assert len(rows) == 2 and all(r["outcome"] for r in rows)
