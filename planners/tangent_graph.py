@@ -11,11 +11,10 @@ classes, :meth:`TangentGraph.routes`). This is the oracle of the benchmarks: for
 paper's static scene (circles inflated by r_MR = 0.5) it gives 14.5249 m.
 
 The graph is built, searched and drawn by numba kernels (:func:`_build`,
-:func:`_dijkstra`, :func:`_points`): the global planner builds up to ten graphs a plan.
-Their arithmetic is the closed form of each tangent, point by point;
-``tests/test_oracle.py`` holds them to a NumPy construction of the same graph
-(``tests/tangent_reference.py``): the same nodes, the same edges in the same order,
-the same paths.
+:func:`_dijkstra`, :func:`_points`; the graph is a :class:`Graph` record): the global
+planner builds up to ten graphs a plan. Their arithmetic is the closed form of each
+tangent, point by point; ``tests/test_oracle.py`` checks the paths on worlds solved by
+hand and the kernels run as plain Python (``NUMBA_DISABLE_JIT=1``) against compiled.
 """
 
 from __future__ import annotations
@@ -23,6 +22,7 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -50,6 +50,36 @@ class ShortestPath:
     points: np.ndarray
     waypoints: np.ndarray
     circles: tuple[int, ...] = ()
+
+
+class Graph(NamedTuple):
+    """The tangent graph's arrays (see :func:`_build`).
+
+    Attributes:
+        coords: (N, 2) each node's point (0 the start, 1 the goal).
+        circle_of: (N,) its circle (-1: start or goal).
+        angle_of: (N,) its angle on the circle.
+        valid: (N,) no other circle covers it.
+        blocked: (2,) start and goal lie inside a circle.
+        indptr: (N + 1,) node u's adjacency entries are ``indptr[u]:indptr[u + 1]``.
+        to: (E,) the node each entry reaches.
+        weight: (E,) its length (m).
+        arc_circle: (E,) for an arc its circle (-1: a segment).
+        arc_from: (E,) the arc's starting angle.
+        arc_span: (E,) its signed span (rad).
+    """
+
+    coords: np.ndarray
+    circle_of: np.ndarray
+    angle_of: np.ndarray
+    valid: np.ndarray
+    blocked: np.ndarray
+    indptr: np.ndarray
+    to: np.ndarray
+    weight: np.ndarray
+    arc_circle: np.ndarray
+    arc_from: np.ndarray
+    arc_span: np.ndarray
 
 
 @numba.njit(cache=True)
@@ -88,7 +118,7 @@ def _acos_ratio(num: float, den: float) -> float:
 
 
 @numba.njit(cache=True)
-def _build(ends: np.ndarray, c: np.ndarray, r: np.ndarray, tol: float):
+def _build(ends: np.ndarray, c: np.ndarray, r: np.ndarray, tol: float) -> Graph:
     """The graph's nodes and its adjacency (compressed rows).
 
     Nodes: 0 the start, 1 the goal, then the tangent points from the start and the goal
@@ -100,12 +130,7 @@ def _build(ends: np.ndarray, c: np.ndarray, r: np.ndarray, tol: float):
     covers. Each edge is two entries, one per direction, in the order the edges come.
 
     Returns:
-        ``(coords, circle_of, angle_of, valid, blocked_ends, indptr, to, weight,
-        arc_circle, arc_from, arc_span)``: per node its point, circle (-1: start or
-        goal), angle on the circle and whether no other circle covers it; whether start
-        and goal lie inside a circle; per node ``indptr[u]:indptr[u + 1]`` its entries,
-        each with the node reached, the length, and for an arc its circle (-1 for a
-        segment), starting angle and signed span.
+        The graph.
     """
     m = len(r)
     n_max = 2 + 4 * m + 4 * m * (m - 1)
@@ -241,19 +266,19 @@ def _build(ends: np.ndarray, c: np.ndarray, r: np.ndarray, tol: float):
             fill[a] += 1
             to[k], weight[k], arc_circle[k] = b, ew[e], e_circle[e]
             arc_from[k], arc_span[k] = a0, span
-    return (coords, circle_of, angle_of, valid, blocked, indptr, to, weight, arc_circle,
-            arc_from, arc_span)
+    return Graph(coords, circle_of, angle_of, valid, blocked, indptr, to, weight, arc_circle,
+                 arc_from, arc_span)
 
 
 @numba.njit(cache=True)
-def _dijkstra(indptr: np.ndarray, to: np.ndarray, weight: np.ndarray,
-              circle_of: np.ndarray, avoid: np.ndarray):
+def _dijkstra(graph: Graph, avoid: np.ndarray) -> tuple[float, np.ndarray]:
     """Dijkstra from node 0 to node 1, never entering a node of an avoided circle.
 
     Returns:
         ``(length, entries)``: the path's length (inf: none) and the adjacency entries
         it takes, from the start.
     """
+    indptr, to, weight, circle_of = graph.indptr, graph.to, graph.weight, graph.circle_of
     n = len(indptr) - 1
     dist = np.full(n, np.inf)
     prev = np.full(n, -1, dtype=np.int64)  # the node and the entry that reached each node
@@ -290,14 +315,15 @@ def _dijkstra(indptr: np.ndarray, to: np.ndarray, weight: np.ndarray,
 
 
 @numba.njit(cache=True)
-def _points(entries: np.ndarray, to: np.ndarray, arc_circle: np.ndarray,
-            arc_from: np.ndarray, arc_span: np.ndarray, coords: np.ndarray,
-            centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+def _points(entries: np.ndarray, graph: Graph, centers: np.ndarray,
+            radii: np.ndarray) -> np.ndarray:
     """(K, 2) polyline of a path: its nodes, and its arcs as chords.
 
     Each arc is drawn as chords of at most ``ARC_STEP``, at the angles ``np.linspace``
     gives between the arc's ends.
     """
+    to, arc_circle, arc_from, arc_span = graph.to, graph.arc_circle, graph.arc_from, graph.arc_span
+    coords = graph.coords
     steps = np.empty(len(entries), dtype=np.int64)
     total = 1
     for p in range(len(entries)):
@@ -342,10 +368,10 @@ class TangentGraph:
         self.centers = np.ascontiguousarray(centers, dtype=float).reshape(-1, 2)
         self.radii = np.ascontiguousarray(radii, dtype=float).reshape(-1)
         self.tol = tol
-        (self.coords, self.circle_of, self.angle_of, self.valid, self.blocked_ends,
-         self._indptr, self._to, self._weight, self._arc_circle, self._arc_from,
-         self._arc_span) = _build(np.stack([self.start, self.goal]), self.centers,
-                                  self.radii, float(tol))
+        self.graph = _build(np.stack([self.start, self.goal]), self.centers, self.radii,
+                            float(tol))
+        self.coords, self.circle_of = self.graph.coords, self.graph.circle_of
+        self.blocked_ends = self.graph.blocked
 
     def shortest(self, avoid: frozenset[int] = frozenset()) -> ShortestPath | None:
         """Dijkstra from start to goal.
@@ -361,17 +387,15 @@ class TangentGraph:
             return None
         mask = np.zeros(len(self.radii), dtype=bool)
         mask[list(avoid)] = True
-        length, entries = _dijkstra(self._indptr, self._to, self._weight, self.circle_of,
-                                    mask)
+        length, entries = _dijkstra(self.graph, mask)
         if not np.isfinite(length):
             return None
         return self._path(entries, float(length))
 
     def _path(self, entries: np.ndarray, length: float) -> ShortestPath:
         """The path that takes these adjacency entries from the start."""
-        order = np.concatenate([np.zeros(1, dtype=np.int64), self._to[entries]])
-        points = _points(entries, self._to, self._arc_circle, self._arc_from, self._arc_span,
-                         self.coords, self.centers, self.radii)
+        order = np.concatenate([np.zeros(1, dtype=np.int64), self.graph.to[entries]])
+        points = _points(entries, self.graph, self.centers, self.radii)
         touched: list[int] = []
         for ci in self.circle_of[order].tolist():
             if ci >= 0 and (not touched or touched[-1] != ci):
