@@ -27,6 +27,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from psomfb.geometry import segments_clear_kernel
+
 #: Arcs are drawn as chords of at most this angle (rad) in :attr:`ShortestPath.points`.
 ARC_STEP = math.radians(2.0)
 #: Samples along each arc tested against the other circles.
@@ -93,22 +95,6 @@ def _inside_other(x: float, y: float, own: int, centers: np.ndarray, radii: np.n
         if math.sqrt(dx * dx + dy * dy) - radii[m] < -tol:
             return True
     return False
-
-
-@numba.njit(cache=True)
-def _segment_clear(ax: float, ay: float, bx: float, by: float, centers: np.ndarray,
-                   radii: np.ndarray, tol: float) -> bool:
-    """Whether the segment a-b keeps at least ``radii - tol`` from every centre."""
-    ux, uy = bx - ax, by - ay
-    uu = ux * ux + uy * uy
-    for m in range(len(radii)):
-        px, py = centers[m, 0], centers[m, 1]
-        s = ((px - ax) * ux + (py - ay) * uy) / uu if uu > 0 else 0.0
-        s = min(max(s, 0.0), 1.0)
-        dx, dy = px - (ax + s * ux), py - (ay + s * uy)
-        if not math.sqrt(dx * dx + dy * dy) >= radii[m] - tol:
-            return False
-    return True
 
 
 @numba.njit(cache=True)
@@ -206,13 +192,23 @@ def _build(ends: np.ndarray, c: np.ndarray, r: np.ndarray, tol: float) -> Graph:
     ew, e_circle = np.empty(e_max), np.full(e_max, -1, dtype=np.int64)
     e_from, e_to_angle, e_span = np.zeros(e_max), np.zeros(e_max), np.zeros(e_max)
     n_edge = 0
+    # A tangent segment touches its circles: it is clear when it meets no circle
+    # shrunk by the tangency slack (psomfb.geometry's segment-circle test, eq. 22-24).
+    candidate = np.empty(n_seg, dtype=np.int64)
+    n_cand = 0
     for s in range(n_seg):
-        a, b = seg_u[s], seg_v[s]
-        if not (valid[a] and valid[b]):
+        if valid[seg_u[s]] and valid[seg_v[s]]:
+            candidate[n_cand] = s
+            n_cand += 1
+    seg_from, seg_to = np.empty((n_cand, 2)), np.empty((n_cand, 2))
+    for k in range(n_cand):
+        seg_from[k] = coords[seg_u[candidate[k]]]
+        seg_to[k] = coords[seg_v[candidate[k]]]
+    clear = segments_clear_kernel(seg_from, seg_to, c, np.maximum(r - tol, 0.0))
+    for k in range(n_cand):
+        if not clear[k]:
             continue
-        if not _segment_clear(coords[a, 0], coords[a, 1], coords[b, 0], coords[b, 1],
-                              c, r, tol):
-            continue
+        a, b = seg_u[candidate[k]], seg_v[candidate[k]]
         dx, dy = coords[a, 0] - coords[b, 0], coords[a, 1] - coords[b, 1]
         eu[n_edge], ev[n_edge], ew[n_edge] = a, b, math.sqrt(dx * dx + dy * dy)
         n_edge += 1
