@@ -105,13 +105,6 @@ def belief_tick(scan: Scan, now: float, known: Known, settings: BeliefSettings,
     return contradicted, still, settling, believed
 
 
-def _median(values: list[float]) -> float:
-    """The median of a short list (as ``np.median``: the mean of the middle two if even)."""
-    v = sorted(values)
-    m = len(v) // 2
-    return float(v[m]) if len(v) % 2 else float((v[m - 1] + v[m]) / 2.0)
-
-
 class BeliefMap:
     """World model from the rangefinders and the prior map (see the module docstring)."""
 
@@ -202,10 +195,9 @@ class BeliefMap:
         for index in np.flatnonzero(still):
             c = self.table.centres(int(index), self.settings.settle_fixes)
             spread = float(np.linalg.norm(c.std(axis=0)))
-            self.landmarks.append(Landmark(c.mean(axis=0),
-                                           _median(self.table.radii(
-                                               int(index), self.settings.settle_fixes)),
-                                           spread))
+            self.landmarks.append(Landmark(
+                c.mean(axis=0), self.table.median_radius(int(index), self.settings.settle_fixes),
+                spread))
         self.table.keep(0.0, np.inf, still)
         self._landmark_map = None
 

@@ -560,19 +560,18 @@ class TrackTable:
         cols = np.arange(a.fixes[s] - k, a.fixes[s]) % self.memory
         return np.stack([a.xs[s, cols], a.ys[s, cols]], axis=1)
 
-    def radii(self, index: int, k: int) -> list[float]:
-        """A track's last ``k`` fitted radii, oldest first.
+    def median_radius(self, index: int, k: int) -> float:
+        """The median of a track's last ``k`` fitted radii (the mean of the middle two if even).
 
         Args:
             index: the track's position in track order.
-            k: how many.
+            k: how many (at most ``memory`` and its fix count).
 
         Returns:
-            The radii.
+            The median (m).
         """
         a = self.arrays
-        s = a.order[index]
-        return a.rs[s, np.arange(a.fixes[s] - k, a.fixes[s]) % self.memory].tolist()
+        return float(_ring_median(a.rs, a.fixes, int(a.order[index]), int(k)))
 
     def keep(self, now: float, forget: float, drop: np.ndarray | None = None) -> None:
         """Drop the tracks in ``drop`` (in track order) and those unseen over ``forget`` s.

@@ -1,6 +1,11 @@
 """Honest perception: the planner knows only what the robot is told and senses."""
 
 import dataclasses
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -442,3 +447,55 @@ def test_twenty_circles_at_once_are_twenty_tracks():
     got = belief.sensed.centers
     nearest = np.linalg.norm(got[:, None] - centres[None], axis=2).min(axis=1)
     assert nearest.max() < 1e-6
+
+
+_BELIEF_RUN = """
+import json, sys
+import numpy as np
+from perception.belief import BeliefMap
+from psomfb.navigator import Observation
+
+belief = BeliefMap(9, 3.0)
+rows = []
+for k in range(40):
+    t = 0.05 * k
+    circles = [(np.array([3.0 - 0.05 * k, 1.2]), 0.2)]
+    if k < 30:
+        circles.append((np.array([1.5, 0.0]), 0.3))  # a landmark, then gone
+    ranges = np.full(len(belief.dirs), np.inf)
+    for centre, r in circles:
+        b = belief.dirs @ centre
+        disc = b ** 2 - (centre @ centre - r ** 2)
+        entry = b - np.sqrt(np.maximum(disc, 0.0))
+        ranges = np.where((disc > 0) & (entry > 0), np.minimum(ranges, entry), ranges)
+    ranges = np.where(ranges < 3.0, ranges, -1.0)
+    belief.update(Observation(t, np.zeros(2), np.array([9.0, 9.0]), np.zeros((0, 2)),
+                              np.zeros(0), np.zeros(0, bool), np.zeros(12, bool),
+                              np.full(12, np.inf), ray_ranges=ranges.reshape(12, 9)))
+    m = belief.sensed
+    rows.append([m.centers.tolist(), m.velocities.tolist(), m.margins.tolist(),
+                 m.moving.tolist(), len(belief.landmarks)])
+json.dump(rows, sys.stdout)
+"""
+
+
+def _belief_rows(disable_jit: bool) -> list:
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1" if disable_jit else "0",
+           "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, "-c", _BELIEF_RUN], env=env, cwd=root, check=True,
+                         capture_output=True, text=True, timeout=600)
+    return json.loads(out.stdout)
+
+
+def test_plain_python_gives_the_compiled_beliefs_maps():
+    # NUMBA_DISABLE_JIT=1 runs the belief's kernels as plain Python (for a debugger): a
+    # mover crossing and a still circle that settles and is then contradicted give the
+    # same maps (libm's last bits aside) as the compiled tick.
+    compiled, plain = _belief_rows(False), _belief_rows(True)
+    assert max(row[4] for row in compiled) == 1 and compiled[-1][4] == 0
+    for c, p in zip(compiled, plain, strict=True):
+        assert c[3] == p[3] and c[4] == p[4]
+        for a, b in zip(c[:3], p[:3], strict=True):
+            assert np.allclose(np.array(a, dtype=float), np.array(b, dtype=float),
+                               rtol=0.0, atol=1e-12)
