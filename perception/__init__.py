@@ -1,5 +1,6 @@
 """What the robot makes of its rangefinder readings: clusters, circle fits, tracks.
 
-Pure NumPy, below the planners and above the paper's method: nothing here reads the
+Below the planners and above the paper's method; its per-tick work is compiled with
+numba (and runs as plain Python under ``NUMBA_DISABLE_JIT=1``). Nothing here reads the
 simulator's state.
 """
