@@ -1,20 +1,61 @@
-"""Plane geometry on circles, vectorised over points, segments and circles."""
+"""Plane geometry on circles: the segment-circle quadratic of eq. 22-24, written once.
+
+The paper writes a segment as ``y = m x + q`` (eq. 22), which fails on vertical
+segments; here the point is ``p + s (q - p)``, s in [0, 1], and
+``|p + s u - c|^2 = r^2`` is solved for s (eq. 23-24): ``a s^2 + b s + c = 0`` with
+``a = |u|^2``, ``b = 2 u.w``, ``c = |w|^2 - r^2``, ``w = p - centre``
+(:func:`segment_circle_roots`). It is read two ways:
+
+- :func:`segment_meets`: the segment meets the closed disc (tangency included, a
+  segment starting inside meets it at once). ODA's body check and the planners'
+  motion checks use it.
+- :func:`segment_enters`: the segment, from a start outside the circle, enters it
+  (tangency included). Local Search and :func:`psomfb.local_search.clear_from` use it:
+  their start is the robot, outside every planning circle by construction, and a circle
+  shrunk onto the robot (radius 0 at its centre) must not block every move.
+
+Both agree whenever the start is outside the circle.
+"""
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
-TWO_PI = 2.0 * np.pi
+TWO_PI = 2.0 * math.pi
+
+
+class Circles(NamedTuple):
+    """Circles as the compiled functions take them.
+
+    Attributes:
+        centers: (M, 2) centres, C-contiguous float64.
+        radii: (M,) radii, float64.
+    """
+
+    centers: np.ndarray
+    radii: np.ndarray
+
+
+def circles(centers: np.ndarray, radii: np.ndarray) -> Circles:
+    """The :class:`Circles` record of any centres and radii (copied only if needed).
+
+    Args:
+        centers: (M, 2) centres (any array-like).
+        radii: (M,) radii.
+
+    Returns:
+        The record, contiguous float64.
+    """
+    return Circles(np.ascontiguousarray(centers, dtype=float).reshape(-1, 2),
+                   np.ascontiguousarray(radii, dtype=float).reshape(-1))
 
 
 def row_norms(v: np.ndarray) -> np.ndarray:
-    """Euclidean length along the last axis: ``np.linalg.norm(v, axis=-1)``, the same sums.
-
-    Without ``norm``'s argument handling, which costs more than the arithmetic on the
-    few points of a control tick.
+    """Euclidean length along the last axis: ``sqrt(x^2 + y^2)`` row by row.
 
     Args:
         v: (..., 2) vectors.
@@ -25,27 +66,122 @@ def row_norms(v: np.ndarray) -> np.ndarray:
     return np.sqrt(np.add.reduce(v * v, axis=-1))
 
 
-def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
-    """Wrap angles to [-pi, pi).
+@numba.njit(cache=True)
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle (or an array of them) to [-pi, pi).
 
     Args:
-        angle: angles in radians, any shape.
+        angle: radians.
 
     Returns:
-        The same angles wrapped to [-pi, pi).
+        The same angle wrapped to [-pi, pi).
     """
-    return (np.asarray(angle) + np.pi) % TWO_PI - np.pi
+    return (angle + math.pi) % TWO_PI - math.pi
+
+
+@numba.njit(cache=True)
+def segment_circle_roots(px: float, py: float, qx: float, qy: float, cx: float, cy: float,
+                         r: float) -> tuple[float, float, float, float]:
+    """Eq. 22-24 in the segment's parameter: ``a s^2 + b s + c = 0`` for p -> q and a circle.
+
+    Args:
+        px: segment start x.
+        py: segment start y.
+        qx: segment end x.
+        qy: segment end y.
+        cx: circle centre x.
+        cy: circle centre y.
+        r: circle radius.
+
+    Returns:
+        ``(a, b, c, disc)``, ``disc = b^2 - 4 a c`` (eq. 24's discriminant).
+    """
+    ux, uy = qx - px, qy - py
+    wx, wy = px - cx, py - cy
+    a = ux * ux + uy * uy
+    b = 2.0 * (ux * wx + uy * wy)
+    c = (wx * wx + wy * wy) - r * r
+    return a, b, c, b * b - 4.0 * a * c
+
+
+@numba.njit(cache=True)
+def segment_meets(px: float, py: float, qx: float, qy: float, cx: float, cy: float,
+                  r: float) -> float:
+    """Where the segment p -> q first meets the closed disc: s in [0, 1], or inf.
+
+    A tangent segment (discriminant 0) meets the circle, as the paper says; a segment
+    starting inside the disc meets it at s = 0; a zero-length segment is a point.
+
+    Args:
+        px: segment start x.
+        py: segment start y.
+        qx: segment end x.
+        qy: segment end y.
+        cx: circle centre x.
+        cy: circle centre y.
+        r: circle radius.
+
+    Returns:
+        The first contact's parameter, ``inf`` where they do not meet.
+    """
+    a, b, c, disc = segment_circle_roots(px, py, qx, qy, cx, cy, r)
+    if a <= 1e-18:  # a point: it meets a disc it lies in
+        return 0.0 if c <= 0.0 else math.inf
+    if disc < 0.0:
+        return math.inf
+    root = math.sqrt(disc)
+    s1 = (-b - root) / (2.0 * a)  # eq. 24, both roots
+    s2 = (-b + root) / (2.0 * a)
+    if s1 <= 1.0 and s2 >= 0.0:
+        return max(s1, 0.0)
+    return math.inf
+
+
+@numba.njit(cache=True)
+def segment_enters(px: float, py: float, qx: float, qy: float, cx: float, cy: float,
+                   r: float) -> float:
+    """Where the segment p -> q, from p outside the circle, enters it: s in [0, 1], or inf.
+
+    With p outside (``c > 0``) both roots of eq. 24 have the sign of ``-b``, so the
+    segment enters when it heads toward the centre (``b < 0``) and the first root is
+    within reach. A circle p lies on or in is met only by a segment heading inward.
+
+    Args:
+        px: segment start x.
+        py: segment start y.
+        qx: segment end x.
+        qy: segment end y.
+        cx: circle centre x.
+        cy: circle centre y.
+        r: circle radius.
+
+    Returns:
+        The entry's parameter s1, ``inf`` where the segment does not enter.
+    """
+    a, b, _, disc = segment_circle_roots(px, py, qx, qy, cx, cy, r)
+    if disc < 0.0 or b >= 0.0:
+        return math.inf
+    s1 = (-b - math.sqrt(disc)) / (2.0 * a)
+    return s1 if s1 <= 1.0 else math.inf
+
+
+@numba.njit(cache=True)
+def _entries(start: np.ndarray, end: np.ndarray, centers: np.ndarray,
+             radii: np.ndarray) -> np.ndarray:
+    out = np.empty((len(end), len(radii)))
+    shared = len(start) == 1
+    for n in range(len(end)):
+        k = 0 if shared else n
+        for m in range(len(radii)):
+            out[n, m] = segment_meets(start[k, 0], start[k, 1], end[n, 0], end[n, 1],
+                                      centers[m, 0], centers[m, 1], radii[m])
+    return out
 
 
 def segment_circle_entry(
     start: np.ndarray, end: np.ndarray, centers: np.ndarray, radii: np.ndarray
 ) -> np.ndarray:
-    """Where segments first meet circles, by the quadratic of eq. 22-24 in parametric form.
-
-    The paper writes the segment as ``y = m x + q`` (eq. 22), which fails on vertical
-    segments; here the point is ``start + s (end - start)``, s in [0, 1], and
-    ``|start + s u - c|^2 = r^2`` is solved for s (eq. 23-24). A tangent segment
-    (discriminant 0) meets the circle, as the paper says.
+    """Where segments first meet circles (:func:`segment_meets`, pair by pair).
 
     Args:
         start: (2,) or (N, 2) segment starts.
@@ -57,25 +193,10 @@ def segment_circle_entry(
         (N, M) parameter s in [0, 1] of the first contact, ``inf`` where the segment
         and circle do not meet. A segment starting inside a circle meets it at s = 0.
     """
-    start = np.asarray(start, dtype=float)
-    end = np.asarray(end, dtype=float)
-    u = end - start  # (N, 2)
-    if start.ndim == 1:
-        start = np.broadcast_to(start, u.shape)
-    w = start[:, None, :] - centers[None, :, :]  # (N, M, 2)
-    a = np.einsum("ni,ni->n", u, u)[:, None]  # (N, 1)
-    b = 2.0 * np.einsum("ni,nmi->nm", u, w)  # (N, M)
-    c = np.einsum("nmi,nmi->nm", w, w) - radii[None, :] ** 2  # (N, M)
-    disc = b * b - 4.0 * a * c
-    with np.errstate(divide="ignore", invalid="ignore"):
-        root = np.sqrt(np.maximum(disc, 0.0))
-        s1 = (-b - root) / (2.0 * a)
-        s2 = (-b + root) / (2.0 * a)
-    meets = (disc >= 0.0) & (s1 <= 1.0) & (s2 >= 0.0)
-    degenerate = a <= 1e-18  # zero-length segment: it meets a circle it lies in
-    meets = np.where(degenerate, c <= 0.0, meets)
-    entry = np.where(degenerate, 0.0, np.clip(s1, 0.0, 1.0))
-    return np.where(meets, entry, np.inf)
+    end = np.ascontiguousarray(np.atleast_2d(end), dtype=float)
+    start = np.ascontiguousarray(start, dtype=float).reshape(-1, 2)
+    c = circles(centers, radii)
+    return _entries(start, end, c.centers, c.radii)
 
 
 def segments_clear(
@@ -96,20 +217,17 @@ def segments_clear(
     if len(centers) == 0:
         return np.ones(len(end), dtype=bool)
     start = np.ascontiguousarray(start, dtype=float).reshape(-1, 2)  # one, or one per end
-    return segments_clear_kernel(start, end, np.ascontiguousarray(centers, dtype=float),
-                           np.ascontiguousarray(radii, dtype=float))
+    c = circles(centers, radii)
+    return segments_clear_kernel(start, end, c.centers, c.radii)
 
 
 @numba.njit(cache=True)
 def segments_clear_kernel(start: np.ndarray, end: np.ndarray, centers: np.ndarray,
                           radii: np.ndarray) -> np.ndarray:
-    """:func:`segments_clear` compiled (callable from other kernels).
-
-    :func:`segment_circle_entry`'s test, pair by pair. ``start`` holds one start per
-    end, or one shared by all; every array C-contiguous float64.
+    """:func:`segments_clear` for compiled callers (every array C-contiguous float64).
 
     Args:
-        start: (1, 2) or (N, 2) segment starts.
+        start: (1, 2) or (N, 2) segment starts: one shared by all ends, or one per end.
         end: (N, 2) segment ends.
         centers: (M, 2) circle centres.
         radii: (M,) circle radii.
@@ -121,27 +239,49 @@ def segments_clear_kernel(start: np.ndarray, end: np.ndarray, centers: np.ndarra
     shared = len(start) == 1
     for n in range(len(end)):
         k = 0 if shared else n
-        ux, uy = end[n, 0] - start[k, 0], end[n, 1] - start[k, 1]
-        a = ux * ux + uy * uy
         for m in range(len(radii)):
-            wx, wy = start[k, 0] - centers[m, 0], start[k, 1] - centers[m, 1]
-            c = (wx * wx + wy * wy) - radii[m] ** 2
-            if a <= 1e-18:  # zero-length segment: it meets a circle it lies in
-                meets = c <= 0.0
-            else:
-                b = 2.0 * (ux * wx + uy * wy)
-                disc = b * b - 4.0 * a * c
-                root = math.sqrt(max(disc, 0.0))
-                meets = (disc >= 0.0 and (-b - root) / (2.0 * a) <= 1.0
-                         and (-b + root) / (2.0 * a) >= 0.0)
-            if meets:
+            if segment_meets(start[k, 0], start[k, 1], end[n, 0], end[n, 1], centers[m, 0],
+                             centers[m, 1], radii[m]) < math.inf:
                 out[n] = False
                 break
     return out
 
 
+@numba.njit(cache=True)
+def point_segment_gap(x: float, y: float, ax: float, ay: float, bx: float,
+                      by: float) -> float:
+    """Distance from the point (x, y) to the segment a -> b.
+
+    Args:
+        x: point x.
+        y: point y.
+        ax: segment start x.
+        ay: segment start y.
+        bx: segment end x.
+        by: segment end y.
+
+    Returns:
+        The distance.
+    """
+    ux, uy = bx - ax, by - ay
+    uu = ux * ux + uy * uy
+    s = ((x - ax) * ux + (y - ay) * uy) / uu if uu > 0 else 0.0
+    s = min(max(s, 0.0), 1.0)
+    dx = x - (ax + s * ux)
+    dy = y - (ay + s * uy)
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@numba.njit(cache=True)
+def _point_segment_gaps(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.empty(len(p))
+    for i in range(len(p)):
+        out[i] = point_segment_gap(p[i, 0], p[i, 1], a[i, 0], a[i, 1], b[i, 0], b[i, 1])
+    return out
+
+
 def point_segment_distance(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """Distance from points to segments.
+    """Distance from points to segments (:func:`point_segment_gap`, broadcast).
 
     Args:
         point: (..., 2) points.
@@ -151,12 +291,11 @@ def point_segment_distance(point: np.ndarray, start: np.ndarray, end: np.ndarray
     Returns:
         (...) distances.
     """
-    u = end - start
-    uu = np.sum(u * u, axis=-1)
-    s = np.where(uu > 0, np.sum((point - start) * u, axis=-1) / np.where(uu > 0, uu, 1.0), 0.0)
-    s = np.clip(s, 0.0, 1.0)
-    closest = start + s[..., None] * u
-    return np.linalg.norm(point - closest, axis=-1)
+    p, a, b = np.broadcast_arrays(np.asarray(point, dtype=float),
+                                  np.asarray(start, dtype=float),
+                                  np.asarray(end, dtype=float))
+    flat = [np.ascontiguousarray(x.reshape(-1, 2)) for x in (p, a, b)]
+    return _point_segment_gaps(*flat).reshape(p.shape[:-1])
 
 
 def path_min_clearance(path: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> float:

@@ -1,27 +1,36 @@
-"""Hybrid PSO-MFB, Algorithm 1: PSO tunes the MFB's (alpha, gamma), eq. 11-12."""
+"""Hybrid PSO-MFB, Algorithm 1: PSO tunes the MFB's (alpha, gamma), eq. 11-12.
+
+The random draws are laid out in ``psomfb.bat``'s docstring.
+"""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
+import numba
 import numpy as np
 
-from psomfb import compiled
 from psomfb.bat import (
+    MfbSettings,
     PlanningProblem,
-    compiled_problem,
-    compiled_settings,
+    Problem,
+    kernel_problem,
+    mfb,
     mfb_draw_count,
-    repairer_for,
+    mfb_draws,
+    mfb_settings,
+    mfb_trace,
     run_mfb,
-    split_mfb_draws,
 )
-from psomfb.objective import fitness
 from psomfb.params import PlannerParams
 
 #: alpha is kept in (0, 1) and gamma > 0 (eq. 17-18) by clipping to these ranges.
 ALPHA_RANGE = (0.01, 0.99)
 GAMMA_RANGE = (0.01, 10.0)
+#: The particles' first gamma is drawn in [GAMMA_RANGE[0], GAMMA_START_MAX).
+GAMMA_START_MAX = 2.0
 
 
 @dataclass
@@ -45,148 +54,231 @@ class WaypointChoice:
     evaluations: int = 0
 
 
-def _choice(best_points: np.ndarray, best_fit: np.ndarray, cands: np.ndarray,
-            ag: np.ndarray, evaluations: int) -> WaypointChoice:
-    k = int(np.argmax(best_fit))
-    if best_fit[k] <= 0.0:
-        return WaypointChoice(None, 0.0, cands, float(ag[k, 0]), float(ag[k, 1]), evaluations)
-    return WaypointChoice(best_points[k].copy(), float(best_fit[k]), cands,
-                          float(ag[k, 0]), float(ag[k, 1]), evaluations)
+class PsoSettings(NamedTuple):
+    """The PSO of Algorithm 1 (Table 2) and its ranges.
+
+    Attributes:
+        particles: N, each an (alpha, gamma) pair.
+        iterations: PSO iterations I.
+        c1: eq. 11's cognitive constant.
+        c2: eq. 11's social constant.
+        alpha_min: the lowest alpha (eq. 12's clip).
+        alpha_max: the highest alpha.
+        gamma_min: the lowest gamma.
+        gamma_max: the highest gamma.
+        gamma_start_max: the highest first gamma (line 2).
+        frozen: skip eq. 11-12 (the ``freeze_pso`` ablation, not the paper).
+    """
+
+    particles: int
+    iterations: int
+    c1: float
+    c2: float
+    alpha_min: float
+    alpha_max: float
+    gamma_min: float
+    gamma_max: float
+    gamma_start_max: float
+    frozen: bool
 
 
-def pso_velocity(v: np.ndarray, x: np.ndarray, pbest: np.ndarray, gbest: np.ndarray,
-                 r1: np.ndarray, r2: np.ndarray, c1: float, c2: float) -> np.ndarray:
-    """Eq. 11: ``v <- v + c1 r1 (pbest - x) + c2 r2 (gbest - x)`` (no inertia weight).
+def pso_settings(params: PlannerParams) -> PsoSettings:
+    """The :class:`PsoSettings` of the planner parameters.
 
     Args:
-        v: (N, 2) particle velocities.
-        x: (N, 2) particle positions (alpha, gamma).
-        pbest: (N, 2) each particle's best position.
-        gbest: (2,) the swarm's best position.
-        r1: (N, 1) uniform draws.
-        r2: (N, 1) uniform draws.
-        c1: cognitive constant.
-        c2: social constant.
+        params: planner parameters.
 
     Returns:
-        The new velocities.
+        The settings.
     """
-    return v + c1 * r1 * (pbest - x) + c2 * r2 * (gbest - x)
+    return PsoSettings(int(params.particles), int(params.iterations), float(params.c1),
+                       float(params.c2), ALPHA_RANGE[0], ALPHA_RANGE[1], GAMMA_RANGE[0],
+                       GAMMA_RANGE[1], GAMMA_START_MAX, bool(params.freeze_pso))
 
 
-def pso_position(x: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Eq. 12: ``x <- x + v``, clipped so that alpha stays in (0, 1) and gamma > 0.
+class PsoTrace(NamedTuple):
+    """What each PSO iteration produced, filled when its arrays are not empty.
+
+    Attributes:
+        x_before: (I, N, 2) the particles (alpha, gamma) whose MFBs ran.
+        v_before: (I, N, 2) their velocities then.
+        fitness: (I, N) each particle's MFB's best fitness.
+        pbest: (I, N, 2) each particle's best position after it.
+        gbest: (I, 2) the swarm's best position after it.
+        r1: (I, N) eq. 11's cognitive draws.
+        r2: (I, N) eq. 11's social draws.
+        v: (I, N, 2) the velocities of eq. 11.
+        x: (I, N, 2) the positions of eq. 12.
+    """
+
+    x_before: np.ndarray
+    v_before: np.ndarray
+    fitness: np.ndarray
+    pbest: np.ndarray
+    gbest: np.ndarray
+    r1: np.ndarray
+    r2: np.ndarray
+    v: np.ndarray
+    x: np.ndarray
+
+
+def pso_trace(settings: PsoSettings, on: bool) -> PsoTrace:
+    """A :class:`PsoTrace` to fill (``on``) or an empty one.
 
     Args:
-        x: (N, 2) positions.
-        v: (N, 2) new velocities (eq. 11).
+        settings: particles N and iterations I.
+        on: whether to record.
 
     Returns:
-        The new positions.
+        The trace arrays (zero-length when off).
     """
-    return np.clip(x + v, [ALPHA_RANGE[0], GAMMA_RANGE[0]], [ALPHA_RANGE[1], GAMMA_RANGE[1]])
+    i, n = (settings.iterations, settings.particles) if on else (0, 0)
+    return PsoTrace(np.zeros((i, n, 2)), np.zeros((i, n, 2)), np.zeros((i, n)),
+                    np.zeros((i, n, 2)), np.zeros((i, 2)), np.zeros((i, n)),
+                    np.zeros((i, n)), np.zeros((i, n, 2)), np.zeros((i, n, 2)))
 
 
-def pso_mfb(problem: PlanningProblem, params: PlannerParams,
-            rng: np.random.Generator, trace: list[dict[str, np.ndarray]] | None = None,
-            reference: bool = False) -> WaypointChoice:
-    """Choose the next waypoint with the hybrid PSO-MFB of Algorithm 1.
+@numba.njit(cache=True)
+def pso_draw_count(settings: PsoSettings, mfb_settings: MfbSettings) -> int:
+    """How many uniform doubles one PSO-MFB choice uses.
+
+    Args:
+        settings: particles N and iterations I.
+        mfb_settings: bats and MFB iterations.
+
+    Returns:
+        ``2 N``, then per iteration one MFB's draws and ``2 N``.
+    """
+    n = settings.particles
+    return 2 * n + settings.iterations * (mfb_draw_count(n, mfb_settings) + 2 * n)
+
+
+@numba.njit(cache=True)
+def _clip(v: float, lo: float, hi: float) -> float:
+    if v < lo:
+        v = lo
+    if v > hi:
+        v = hi
+    return v
+
+
+@numba.njit(cache=True)
+def algorithm_1(problem: Problem, mfb_settings: MfbSettings, settings: PsoSettings,
+                u: np.ndarray, seen: np.ndarray, trace: PsoTrace
+                ) -> tuple[bool, np.ndarray, float, np.ndarray, int]:
+    """Algorithm 1: PSO (eq. 11-12) over the particles' MFB runs.
 
     A particle is ``x = [alpha, gamma]``. Every iteration each particle runs a whole
     MFB (lines 3-5, all particles at once); the particle whose best bat has the best
     fitness is gbest (lines 6-8); velocities and positions follow eq. 11-12 (no inertia
     weight, as in the paper), clipped so that alpha stays in (0, 1) and gamma > 0.
-    The best bat found over all iterations is returned.
+
+    Args:
+        problem: where to search.
+        mfb_settings: the MFB's parameters.
+        settings: the PSO's.
+        u: :func:`pso_draw_count` uniforms in [0, 1).
+        seen: (K, 2) buffer for the feasible candidates.
+        trace: filled if not empty (:func:`pso_trace`).
+
+    Returns:
+        ``(found, best point (2,), its fitness, the (alpha, gamma) that found it, rows
+        of seen used)``.
+    """
+    n = settings.particles
+    on = len(trace.r1) > 0
+    x = np.empty((n, 2))
+    for p in range(n):  # line 2
+        x[p, 0] = settings.alpha_min + (settings.alpha_max - settings.alpha_min) * u[2 * p]
+        x[p, 1] = (settings.gamma_min
+                   + (settings.gamma_start_max - settings.gamma_min) * u[2 * p + 1])
+    v = np.zeros((n, 2))
+    pbest = x.copy()
+    pbest_fit = np.full(n, -math.inf)
+    gbest = x[0].copy()
+    gbest_fit = -math.inf
+    found = False
+    best_point = np.full(2, math.nan)
+    best_ag = x[0].copy()
+    per_mfb = mfb_draw_count(n, mfb_settings)
+    start = 2 * n
+    n_seen = 0
+    empty = mfb_trace(0, mfb_settings, False)  # the MFBs of Algorithm 1 record nothing
+    for it in range(settings.iterations):
+        draws = mfb_draws(u[start:start + per_mfb], n, mfb_settings)
+        r1 = u[start + per_mfb:start + per_mfb + n]
+        r2 = u[start + per_mfb + n:start + per_mfb + 2 * n]
+        start += per_mfb + 2 * n
+        best_z, best_fit, n_seen = mfb(problem, mfb_settings, x[:, 0].copy(), x[:, 1].copy(),
+                                       draws, seen, n_seen, empty)  # lines 3-5
+        if on:
+            trace.x_before[it] = x
+            trace.v_before[it] = v
+            trace.fitness[it] = best_fit
+            trace.r1[it] = r1
+            trace.r2[it] = r2
+        for p in range(n):
+            if best_fit[p] > pbest_fit[p]:
+                pbest[p] = x[p]
+                pbest_fit[p] = best_fit[p]
+        k = 0
+        for p in range(1, n):  # lines 6-7
+            if best_fit[p] > best_fit[k]:
+                k = p
+        if best_fit[k] > gbest_fit:
+            gbest = x[k].copy()  # line 8
+            gbest_fit = best_fit[k]
+            if gbest_fit > 0.0:
+                found = True
+                best_point[:] = best_z[k]
+                best_ag = x[k].copy()
+        if not settings.frozen:
+            for p in range(n):
+                for d in range(2):
+                    v[p, d] = (v[p, d] + settings.c1 * r1[p] * (pbest[p, d] - x[p, d])
+                               + settings.c2 * r2[p] * (gbest[d] - x[p, d]))  # eq. 11
+                x[p, 0] = _clip(x[p, 0] + v[p, 0], settings.alpha_min,
+                                settings.alpha_max)  # eq. 12
+                x[p, 1] = _clip(x[p, 1] + v[p, 1], settings.gamma_min, settings.gamma_max)
+        if on:
+            trace.pbest[it] = pbest
+            trace.gbest[it] = gbest
+            trace.v[it] = v
+            trace.x[it] = x
+    return found, best_point, gbest_fit, best_ag, n_seen
+
+
+def pso_mfb(problem: PlanningProblem, params: PlannerParams,
+            rng: np.random.Generator, trace: list[dict[str, np.ndarray]] | None = None
+            ) -> WaypointChoice:
+    """Choose the next waypoint with the hybrid PSO-MFB of Algorithm 1 (:func:`algorithm_1`).
 
     Args:
         problem: the current point, goal, inflated obstacles and bounds.
         params: Table 2 parameters (iterations, particles, bats, c1, c2, ...).
-        rng: the only source of randomness.
-        trace: if given, one dict per PSO iteration is appended (positions, draws,
-            bests, velocities) so that tests can check eq. 11-12.
-        reference: run this NumPy code rather than its compiled form
-            (``psomfb.compiled``: the same arithmetic on the same draws, one call per
-            choice). A trace implies it.
+        rng: the only source of randomness (one ``random`` call).
+        trace: if given, one dict per PSO iteration is appended (the
+            :class:`PsoTrace` fields of that iteration) so that tests can check eq. 11-12.
 
     Returns:
         The chosen waypoint (or None) with its fitness and the swarm's candidates.
         ``params.freeze_pso`` (an ablation, not the paper) skips eq. 11-12: the
         particles keep their first (alpha, gamma).
     """
-    if trace is None and not reference:
-        return _compiled_pso_mfb(problem, params, rng)
-    lo = np.array([ALPHA_RANGE[0], GAMMA_RANGE[0]])
-    n = params.particles
-    x = rng.uniform(lo, [ALPHA_RANGE[1], 2.0], size=(n, 2))  # line 2
-    v = np.zeros_like(x)
-    pbest = x.copy()
-    pbest_fit = np.full(n, -np.inf)
-    gbest = x[0].copy()
-    gbest_fit = -np.inf
-    best_point: np.ndarray | None = None
-    best_ag = x[0].copy()
-    all_cands = []
-    evaluations = 0
-    repairer = repairer_for(problem, params)
-    for _ in range(params.iterations):
-        result = run_mfb(problem, x[:, 0], x[:, 1], params, rng, repairer,
-                         reference=True)  # lines 3-5
-        evaluations += result.evaluations
-        all_cands.append(result.candidates)
-        better = result.best_fitness > pbest_fit
-        pbest[better] = x[better]
-        pbest_fit[better] = result.best_fitness[better]
-        k = int(np.argmax(result.best_fitness))  # lines 6-7
-        if result.best_fitness[k] > gbest_fit:
-            gbest = x[k].copy()  # line 8
-            gbest_fit = float(result.best_fitness[k])
-            if gbest_fit > 0.0:
-                best_point = result.best_points[k].copy()
-                best_ag = x[k].copy()
-        r1 = rng.uniform(size=(n, 1))
-        r2 = rng.uniform(size=(n, 1))
-        x_before, v_before = x, v
-        if not params.freeze_pso:
-            v = pso_velocity(v, x, pbest, gbest, r1, r2, params.c1, params.c2)  # eq. 11
-            x = pso_position(x, v)  # eq. 12
-        if trace is not None:
-            trace.append({"x_before": x_before, "v_before": v_before, "pbest": pbest.copy(),
-                          "gbest": gbest.copy(), "r1": r1, "r2": r2, "v": v, "x": x,
-                          "fitness": result.best_fitness.copy()})
-    cands = np.concatenate(all_cands, axis=0)
-    if best_point is None:
-        return WaypointChoice(None, 0.0, cands, float(best_ag[0]), float(best_ag[1]),
-                              evaluations)
-    return WaypointChoice(best_point, gbest_fit, cands, float(best_ag[0]), float(best_ag[1]),
-                          evaluations)
-
-
-def _compiled_pso_mfb(problem: PlanningProblem, params: PlannerParams,
-                      rng: np.random.Generator) -> WaypointChoice:
-    """:func:`pso_mfb` by one call of the compiled kernel, on the same draws."""
-    n, n_it = params.particles, params.iterations
-    per_mfb = mfb_draw_count(n, params)
-    u = rng.random(2 * n + n_it * (per_mfb + 2 * n))
-    lo = np.array([ALPHA_RANGE[0], GAMMA_RANGE[0]])
-    x0 = lo + (np.array([ALPHA_RANGE[1], 2.0]) - lo) * u[:2 * n].reshape(n, 2)  # line 2
-    block = u[2 * n:].reshape(n_it, per_mfb + 2 * n)
-    z0, draws, freq, eps = split_mfb_draws(problem, block, n, params)
-    r1 = np.ascontiguousarray(block[:, per_mfb:per_mfb + n])
-    r2 = np.ascontiguousarray(block[:, per_mfb + n:])
-    pso = np.array([params.c1, params.c2, ALPHA_RANGE[0], GAMMA_RANGE[0], ALPHA_RANGE[1],
-                    GAMMA_RANGE[1]])
-    evaluations = n_it * n * params.bats * (1 + params.mfb_iterations)
+    settings, inner = pso_settings(params), mfb_settings(params)
+    u = rng.random(pso_draw_count(settings, inner))
+    evaluations = settings.iterations * settings.particles * inner.bats * (1 + inner.iterations)
     seen = np.empty((evaluations, 2))
-    found, point, ag, used = compiled.pso_mfb(
-        compiled_problem(problem), compiled_settings(params), params.max_repairs, pso,
-        params.freeze_pso, x0, z0, draws, freq, eps, r1, r2, seen)
+    record = pso_trace(settings, trace is not None)
+    found, point, fit, ag, used = algorithm_1(kernel_problem(problem), inner, settings, u,
+                                              seen, record)
+    if trace is not None:
+        trace.extend({name: getattr(record, name)[i] for name in PsoTrace._fields}
+                     for i in range(settings.iterations))
     cands = seen[:used].copy()
     if not found:
         return WaypointChoice(None, 0.0, cands, float(ag[0]), float(ag[1]), evaluations)
-    # eq. 6 by NumPy: the kernel's atan2 may differ from NumPy's in the last bit
-    fit = float(fitness(problem.current, point[None], problem.goal, params.w1, params.w2,
-                        params.eps)[0])
-    return WaypointChoice(point, fit, cands, float(ag[0]), float(ag[1]), evaluations)
+    return WaypointChoice(point, float(fit), cands, float(ag[0]), float(ag[1]), evaluations)
 
 
 def mfb_only(problem: PlanningProblem, params: PlannerParams,
@@ -204,7 +296,13 @@ def mfb_only(problem: PlanningProblem, params: PlannerParams,
     Returns:
         The chosen waypoint (or None) with its fitness and candidates.
     """
-    ag = np.repeat([[params.alpha, params.gamma]], params.restarts, axis=0)
-    result = run_mfb(problem, ag[:, 0], ag[:, 1], params, rng)
-    return _choice(result.best_points, result.best_fitness, result.candidates, ag,
-                   result.evaluations)
+    alpha = np.full(params.restarts, float(params.alpha))
+    gamma = np.full(params.restarts, float(params.gamma))
+    result = run_mfb(problem, alpha, gamma, params, rng)
+    k = int(np.argmax(result.best_fitness))
+    if result.best_fitness[k] <= 0.0:
+        return WaypointChoice(None, 0.0, result.candidates, float(alpha[k]), float(gamma[k]),
+                              result.evaluations)
+    return WaypointChoice(result.best_points[k].copy(), float(result.best_fitness[k]),
+                          result.candidates, float(alpha[k]), float(gamma[k]),
+                          result.evaluations)

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
-from psomfb.geometry import segment_circle_entry
+from psomfb.geometry import Circles, circles, segment_circle_entry, segment_enters
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,156 @@ class Obstacles:
         r = np.asarray(radii, dtype=float).reshape(-1) + by
         return Obstacles(c, r)
 
+    def circles(self) -> Circles:
+        """The obstacles as the compiled functions take them.
+
+        Returns:
+            Their :class:`~psomfb.geometry.Circles`.
+        """
+        return circles(self.centers, self.radii)
+
+
+class LocalSearch(NamedTuple):
+    """The settings of eq. 19-26.
+
+    Attributes:
+        safety: ds of eq. 20-21 (m): a point inside is pushed out to ``r_Obs + ds``.
+        delta: delta of eq. 25-26.
+        passes: passes before a candidate still infeasible is given up.
+    """
+
+    safety: float
+    delta: float
+    passes: int
+
+
+@numba.njit(cache=True)
+def _clip(v: float, lo: float, hi: float) -> float:
+    """``v`` clipped into [lo, hi]."""
+    if v < lo:
+        v = lo
+    if v > hi:
+        v = hi
+    return v
+
+
+@numba.njit(cache=True)
+def first_entered(px: float, py: float, x: float, y: float, obstacles: Circles
+                  ) -> tuple[int, float]:
+    """Eq. 22-24: the first obstacle the segment from (px, py) to (x, y) enters.
+
+    Args:
+        px: the segment's start x (outside every obstacle).
+        py: its start y.
+        x: its end x.
+        y: its end y.
+        obstacles: inflated obstacles.
+
+    Returns:
+        ``(index, entry parameter)``; ``(0, inf)`` when it enters none.
+    """
+    first, entry = 0, math.inf
+    for k in range(len(obstacles.radii)):
+        s = segment_enters(px, py, x, y, obstacles.centers[k, 0], obstacles.centers[k, 1],
+                           obstacles.radii[k])
+        if s < entry:
+            first, entry = k, s
+    return first, entry
+
+
+@numba.njit(cache=True)
+def feasible(px: float, py: float, x: float, y: float, obstacles: Circles) -> bool:
+    """A candidate is feasible: outside every obstacle (eq. 19), its segment entering none.
+
+    Args:
+        px: the current point's x.
+        py: its y.
+        x: the candidate's x.
+        y: its y.
+        obstacles: inflated obstacles.
+
+    Returns:
+        True if feasible.
+    """
+    for k in range(len(obstacles.radii)):
+        dx, dy = x - obstacles.centers[k, 0], y - obstacles.centers[k, 1]
+        r = obstacles.radii[k]
+        if dx * dx + dy * dy < r * r:  # eq. 19
+            return False
+    return first_entered(px, py, x, y, obstacles)[1] == math.inf
+
+
+@numba.njit(cache=True)
+def repair_points(current: np.ndarray, obstacles: Circles, ls: LocalSearch,
+                  bounds: np.ndarray, points: np.ndarray, ok: np.ndarray) -> None:
+    """Local Search of candidates, in place: eq. 19-21, then eq. 22-26, pass after pass.
+
+    Each pass first ousts points that lie inside an obstacle radially to ``r_Obs + ds``
+    (eq. 19-21; the obstacle a point is deepest in), then moves every point whose
+    segment from ``current`` enters an obstacle by ``delta * D`` at right angles to the
+    segment, away from the centre of the first obstacle it enters (eq. 22-26). Each
+    move is clipped into ``bounds``. It stops when no segment enters an obstacle.
+
+    Args:
+        current: (2,) current point wp(t), outside every obstacle.
+        obstacles: inflated obstacles.
+        ls: ds, delta and the number of passes.
+        bounds: (4,) ``[xmin, ymin, xmax, ymax]`` repaired points are clipped into.
+        points: (N, 2) candidates wp_c(t+1), repaired in place.
+        ok: (N,) out: True where the repaired candidate is feasible.
+    """
+    n, m = len(points), len(obstacles.radii)
+    if m == 0:
+        ok[:] = True
+        return
+    px, py = current[0], current[1]
+    cx, cy, r = obstacles.centers[:, 0], obstacles.centers[:, 1], obstacles.radii
+    x0, y0, x1, y1 = bounds[0], bounds[1], bounds[2], bounds[3]
+    gain = np.zeros(n)
+    gx = np.zeros(n)
+    gy = np.zeros(n)
+    first = np.zeros(n, dtype=np.int64)
+    blocked = np.zeros(n, dtype=np.bool_)
+    for _ in range(ls.passes):
+        any_inside = False
+        for i in range(n):
+            # eq. 19: d(wp_c, P_obs) < r_Obs, for the obstacle the point is deepest in
+            depth, j, dx, dy, d2 = -math.inf, 0, 0.0, 0.0, 0.0
+            for k in range(m):
+                ex, ey = points[i, 0] - cx[k], points[i, 1] - cy[k]
+                e2 = ex * ex + ey * ey
+                if r[k] * r[k] - e2 > depth:
+                    depth, j, dx, dy, d2 = r[k] * r[k] - e2, k, ex, ey, e2
+            # (cos theta_c, sin theta_c) = (wp_c - P_obs) / d; the push is (r_Obs + ds - d)
+            gx[i], gy[i], gain[i] = dx, dy, 0.0
+            if d2 < r[j] * r[j]:
+                any_inside = True
+                d = math.sqrt(d2)
+                gain[i] = (r[j] + ls.safety - d) / max(d, 1e-12)
+        if any_inside:
+            for i in range(n):
+                points[i, 0] = _clip(points[i, 0] + gain[i] * gx[i], x0, x1)  # eq. 20
+                points[i, 1] = _clip(points[i, 1] + gain[i] * gy[i], y0, y1)  # eq. 21
+        any_blocked = False
+        for i in range(n):  # eq. 22-24: the first obstacle each segment enters
+            first[i], entry = first_entered(px, py, points[i, 0], points[i, 1], obstacles)
+            blocked[i] = entry < math.inf
+            any_blocked = any_blocked or blocked[i]
+        if not any_blocked:
+            ok[:] = True
+            return
+        for i in range(n):
+            # eq. 25-26: a step delta * D at right angles to the segment (sx, sy), to the
+            # side away from the centre: (cos phi_c, sin phi_c) = -+(-sy, sx) / D
+            sx, sy = points[i, 0] - px, points[i, 1] - py
+            j = first[i]
+            centre_left = sx * (cy[j] - py) + sy * (px - cx[j]) > 0.0
+            step = (-ls.delta if centre_left else ls.delta) if blocked[i] else 0.0
+            points[i, 0] = _clip(points[i, 0] - step * sy, x0, x1)  # eq. 25
+            points[i, 1] = _clip(points[i, 1] + step * sx, y0, y1)  # eq. 26
+    for i in range(n):
+        ok[i] = feasible(px, py, points[i, 0], points[i, 1], obstacles)
+
 
 def infeasible(current: np.ndarray, points: np.ndarray, obstacles: Obstacles) -> np.ndarray:
     """Which candidates are infeasible: inside an obstacle (eq. 19) or behind one (eq. 22-24).
@@ -59,11 +210,7 @@ def infeasible(current: np.ndarray, points: np.ndarray, obstacles: Obstacles) ->
 
 
 class Repairer:
-    """Local Search for one current point and one set of obstacles (eq. 19-26).
-
-    The quantities that depend only on the current point and the obstacles are
-    computed once, so that each swarm evaluation pays only for its candidates.
-    """
+    """Local Search for one current point and one set of obstacles (eq. 19-26)."""
 
     def __init__(self, current: np.ndarray, obstacles: Obstacles, safety_distance: float,
                  delta: float, max_repairs: int, bounds: np.ndarray | None = None) -> None:
@@ -77,52 +224,14 @@ class Repairer:
             max_repairs: passes before giving up on a candidate.
             bounds: optional (4,) box repaired points are clipped into.
         """
-        self.empty = len(obstacles.radii) == 0
-        self.px, self.py = float(current[0]), float(current[1])
-        self.cx = obstacles.centers[:, 0].copy()
-        self.cy = obstacles.centers[:, 1].copy()
-        radii = obstacles.radii
-        self.radii = radii
-        self.r2 = radii * radii
-        self.r_out = radii + safety_distance
-        self.wx, self.wy = self.px - self.cx, self.py - self.cy
-        self.c4 = 4.0 * (self.wx * self.wx + self.wy * self.wy - self.r2)
-        # (cy - py, px - cx): its dot product with the segment tells the centre's side.
-        self.ox, self.oy = self.cy - self.py, self.px - self.cx
-        self.delta = delta
-        self.max_repairs = max_repairs
-        self.bounds = None if bounds is None else [float(b) for b in bounds]
-
-    def _clip(self, x: np.ndarray, y: np.ndarray) -> None:
-        if self.bounds is not None:
-            x0, y0, x1, y1 = self.bounds
-            np.minimum(np.maximum(x, x0, out=x), x1, out=x)
-            np.minimum(np.maximum(y, y0, out=y), y1, out=y)
-
-    @staticmethod
-    def _pack(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        out = np.empty((len(x), 2))
-        out[:, 0] = x
-        out[:, 1] = y
-        return out
-
-    def _contact(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """(N, M) first-contact parameter of each segment with each circle, else inf.
-
-        The quadratic of eq. 22-24 in the segment's parameter s (not y = m x + q):
-        ``a s^2 + b s + c = 0`` with ``a = |u|^2``, ``b = 2 u.w``, ``c = |w|^2 - r^2 > 0``
-        (the start is outside every circle), so both roots share the sign of -b.
-        """
-        ux = (x - self.px)[:, None]
-        uy = (y - self.py)[:, None]
-        a = ux * ux + uy * uy + 1e-300
-        b = 2.0 * (ux * self.wx + uy * self.wy)
-        disc = b * b - a * self.c4
-        s1 = (-b - np.sqrt(np.abs(disc))) / (2.0 * a)
-        return np.where((disc >= 0.0) & (b < 0.0) & (s1 <= 1.0), s1, np.inf)
+        self.current = np.ascontiguousarray(current, dtype=float).reshape(2)
+        self.obstacles = obstacles.circles()
+        self.settings = LocalSearch(float(safety_distance), float(delta), int(max_repairs))
+        self.bounds = (np.array([-np.inf, -np.inf, np.inf, np.inf]) if bounds is None
+                       else np.ascontiguousarray(bounds, dtype=float).reshape(4))
 
     def clear(self, points: np.ndarray) -> np.ndarray:
-        """Whether the segments from the current point to ``points`` meet no obstacle.
+        """Whether the segments from the current point to ``points`` enter no obstacle.
 
         Args:
             points: (N, 2) segment ends.
@@ -130,66 +239,27 @@ class Repairer:
         Returns:
             (N,) True where the segment is clear (tangency counts as meeting).
         """
-        return clear_from_kernel(self.px, self.py, self.cx, self.cy, self.radii,
-                                 np.ascontiguousarray(points, dtype=float))
-
+        return clear_from_centres(self.current[0], self.current[1], self.obstacles.centers,
+                                  self.obstacles.radii,
+                                  np.ascontiguousarray(points, dtype=float))
 
     def __call__(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Repair candidates; see :func:`repair`.
+        """Repair candidates (:func:`repair_points`).
 
         Args:
             points: (N, 2) candidate next points.
 
         Returns:
-            ``(points, feasible)``.
+            ``(points, feasible)``: the repaired (N, 2) points (a copy) and an (N,) mask.
         """
-        x = points[:, 0].astype(float)
-        y = points[:, 1].astype(float)
-        if self.empty:
-            return self._pack(x, y), np.ones(len(x), dtype=bool)
-        rows = np.arange(len(x))
-        cx, cy = self.cx, self.cy
-        blocked = np.ones(len(x), dtype=bool)
-        for _ in range(self.max_repairs):
-            # eq. 19: d(wp_c, P_obs) < r_Obs -- push the deepest one out (eq. 20-21):
-            # (cos theta_c, sin theta_c) = (wp_c - P_obs) / d.
-            dx = x[:, None] - cx
-            dy = y[:, None] - cy
-            d2 = dx * dx + dy * dy
-            j = np.argmax(self.r2 - d2, axis=1)
-            d2j = d2[rows, j]
-            inside = d2j < self.r2[j]
-            if inside.any():
-                d = np.sqrt(d2j)
-                gain = np.where(inside, (self.r_out[j] - d) / np.maximum(d, 1e-12), 0.0)
-                x += gain * dx[rows, j]  # eq. 20
-                y += gain * dy[rows, j]  # eq. 21
-                self._clip(x, y)
-            # eq. 22-24: segments that meet an obstacle, and the first one each meets.
-            entry = self._contact(x, y)
-            j = np.argmin(entry, axis=1)
-            blocked = entry[rows, j] < np.inf
-            if not blocked.any():
-                return self._pack(x, y), ~blocked
-            sx, sy = x - self.px, y - self.py
-            # eq. 25-26: move delta * D at right angles to the segment, to the side away
-            # from the obstacle's centre: (cos phi, sin phi) = -+(-sy, sx) / D.
-            side = np.where(sx * self.ox[j] + sy * self.oy[j] > 0.0, -self.delta, self.delta)
-            step = np.where(blocked, side, 0.0)
-            x -= step * sy  # eq. 25
-            y += step * sx  # eq. 26
-            self._clip(x, y)
-        dx = x[:, None] - cx
-        dy = y[:, None] - cy
-        inside = (dx * dx + dy * dy < self.r2).any(axis=1)
-        blocked = inside | (self._contact(x, y) < np.inf).any(axis=1)
-        return self._pack(x, y), ~blocked
+        out = np.array(points, dtype=float).reshape(-1, 2)
+        ok = np.empty(len(out), dtype=bool)
+        repair_points(self.current, self.obstacles, self.settings, self.bounds, out, ok)
+        return out, ok
 
 
 def clear_from(current: np.ndarray, obstacles: Obstacles, points: np.ndarray) -> np.ndarray:
-    """Whether the segments from ``current`` to ``points`` meet no obstacle (eq. 22-24).
-
-    The test of :meth:`Repairer.clear`, without preparing a repair.
+    """Whether the segments from ``current`` to ``points`` enter no obstacle (eq. 22-24).
 
     Args:
         current: (2,) the segments' start, outside every obstacle.
@@ -199,18 +269,37 @@ def clear_from(current: np.ndarray, obstacles: Obstacles, points: np.ndarray) ->
     Returns:
         (N,) True where the segment is clear (tangency counts as meeting).
     """
-    c = np.ascontiguousarray(obstacles.centers, dtype=float).reshape(-1, 2)
-    return clear_from_kernel(float(current[0]), float(current[1]), c[:, 0], c[:, 1],
-                             np.ascontiguousarray(obstacles.radii, dtype=float),
-                             np.ascontiguousarray(points, dtype=float))
+    c = obstacles.circles()
+    return clear_from_centres(float(current[0]), float(current[1]), c.centers, c.radii,
+                              np.ascontiguousarray(points, dtype=float).reshape(-1, 2))
+
+
+@numba.njit(cache=True)
+def clear_from_centres(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
+                       points: np.ndarray) -> np.ndarray:
+    """:func:`clear_from` for compiled callers (C-contiguous float64 arrays).
+
+    Args:
+        px: the segments' start x.
+        py: the segments' start y.
+        centers: (M, 2) inflated circles' centres.
+        radii: (M,) their radii.
+        points: (N, 2) segment ends.
+
+    Returns:
+        (N,) True where the segment is clear (tangency counts as meeting).
+    """
+    obstacles = Circles(centers, radii)
+    out = np.empty(len(points), dtype=np.bool_)
+    for n in range(len(points)):
+        out[n] = first_entered(px, py, points[n, 0], points[n, 1], obstacles)[1] == math.inf
+    return out
 
 
 @numba.njit(cache=True)
 def clear_from_kernel(px: float, py: float, cx: np.ndarray, cy: np.ndarray,
                       radii: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """:meth:`Repairer.clear` compiled, callable from other kernels.
-
-    ``_contact``'s arithmetic, pair by pair.
+    """:func:`clear_from_centres` with the centres' coordinates apart.
 
     Args:
         px: the segments' start x.
@@ -223,40 +312,10 @@ def clear_from_kernel(px: float, py: float, cx: np.ndarray, cy: np.ndarray,
     Returns:
         (N,) True where the segment is clear (tangency counts as meeting).
     """
-    out = np.ones(len(points), dtype=np.bool_)
-    for n in range(len(points)):
-        ux = points[n, 0] - px
-        uy = points[n, 1] - py
-        a = ux * ux + uy * uy + 1e-300
-        for m in range(len(radii)):
-            wx = px - cx[m]
-            wy = py - cy[m]
-            c4 = 4.0 * (wx * wx + wy * wy - radii[m] * radii[m])
-            b = 2.0 * (ux * wx + uy * wy)
-            disc = b * b - a * c4
-            s1 = (-b - math.sqrt(abs(disc))) / (2.0 * a)
-            if disc >= 0.0 and b < 0.0 and s1 <= 1.0:
-                out[n] = False
-                break
-    return out
-
-
-@numba.njit(cache=True)
-def clear_from_centres(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
-                       points: np.ndarray) -> np.ndarray:
-    """:func:`clear_from_kernel` with the centres as one (M, 2) array.
-
-    Args:
-        px: the segments' start x.
-        py: the segments' start y.
-        centers: (M, 2) inflated circles' centres.
-        radii: (M,) their radii.
-        points: (N, 2) segment ends (C-contiguous float64).
-
-    Returns:
-        (N,) True where the segment is clear (tangency counts as meeting).
-    """
-    return clear_from_kernel(px, py, centers[:, 0], centers[:, 1], radii, points)
+    centers = np.empty((len(cx), 2))
+    centers[:, 0] = cx
+    centers[:, 1] = cy
+    return clear_from_centres(px, py, centers, radii, points)
 
 
 def repair(
@@ -270,11 +329,8 @@ def repair(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Apply the LS rules until every candidate is feasible or the passes run out.
 
-    Each pass first ousts points that lie inside an obstacle radially to
-    ``r_Obs + ds`` (eq. 19-21), then moves points whose segment from ``current``
-    meets an obstacle by ``delta * D`` at right angles to the segment, away from the
-    centre of the first obstacle met (eq. 22-26). ``current`` must lie outside every
-    obstacle (the navigator guarantees it).
+    See :func:`repair_points`. ``current`` must lie outside every obstacle (the
+    navigator guarantees it).
 
     Args:
         current: (2,) current point wp(t).

@@ -23,15 +23,16 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
+import numba
 import numpy as np
 
-from psomfb import compiled
 from psomfb.bat import PlanningProblem
+from psomfb.geometry import Circles
 from psomfb.hybrid import WaypointChoice, mfb_only, pso_mfb
 from psomfb.local_search import Obstacles, clear_from, clear_from_centres
-from psomfb.oda import Avoidance, compiled_avoidance, gap_directions
+from psomfb.oda import Avoidance, algorithm_2, avoidance_of, gaps_of
 from psomfb.params import PlannerParams
 
 
@@ -269,7 +270,7 @@ class Navigator:
         """
         m = self.map
         virtual_points = np.array(self.virtual) if virtual and self.virtual else _NO_POINTS
-        centers, radii = compiled.planning_circles(
+        centers, radii = planning_circles(
             float(obs.position[0]), float(obs.position[1]), m.centers, m.radii, m.margins,
             self.config.robot_radius + self.params.margin, virtual_points,
             self.params.escape_radius)
@@ -317,7 +318,7 @@ class Navigator:
         Returns:
             The command (zero at the target).
         """
-        vx, vy = compiled.velocity_to(float(position[0]), float(position[1]),
+        vx, vy = velocity_to(float(position[0]), float(position[1]),
                                       float(target[0]), float(target[1]),
                                       self.config.max_speed, self.config.control_period)
         return Command(vx, vy)
@@ -333,7 +334,7 @@ class Navigator:
         Returns:
             True if Algorithm 2 sets this tick's target.
         """
-        return self.params.oda_static or compiled.mover_within(dist, q, self.map.moving)
+        return self.params.oda_static or mover_within(dist, q, self.map.moving)
 
     def _avoid(self, obs: Observation, dist: np.ndarray, q: np.ndarray) -> Avoidance:
         """Algorithm 2 on the map's obstacles within Q (the nearest alone if none is).
@@ -348,13 +349,13 @@ class Navigator:
             Q, the nearest of them giving ``d_sh`` and ``r_Obs``).
         """
         m, p, goal = self.map, obs.position, obs.goal
-        q_near, vg, step, free, positions, distances, k, fallback = compiled.oda_choice(
-            float(p[0]), float(p[1]), float(goal[0]), float(goal[1]),
-            np.asarray(obs.sector_occupied, dtype=bool), dist, q, m.centers, m.radii,
-            self.config.robot_radius, self.config.sensing_range, self.params.oda_margin,
-            gap_directions())
-        return compiled_avoidance(p, vg, step, q_near, free, positions, distances, k,
-                                  fallback)
+        p = np.asarray(p, dtype=float)
+        sensing = Sensing(float(self.config.robot_radius), float(self.config.sensing_range),
+                          float(self.params.oda_margin))
+        q_near, vg, result = avoid_on_map(
+            p, np.asarray(goal, dtype=float), np.asarray(obs.sector_occupied, dtype=bool),
+            dist, q, Circles(m.centers, m.radii), sensing)
+        return avoidance_of(p, vg, q_near, result)
 
     def act(self, obs: Observation) -> Command:
         """Decide the command for this control tick (Algorithm 3, lines 4-14).
@@ -379,7 +380,7 @@ class Navigator:
         m = self.map
         if len(m.radii) and np.count_nonzero(obs.sector_occupied):
             # Q of each obstacle (r_MR + r_Obs + SR) and its centre distance
-            dist, q = compiled.reach(px, py, m.centers, m.radii, self.config.robot_radius,
+            dist, q = reach(px, py, m.centers, m.radii, self.config.robot_radius,
                                      self.config.sensing_range)
             engaged = self._oda_engaged(obs, dist, q)
         else:
@@ -465,6 +466,192 @@ class Navigator:
 
 
 _NO_POINTS = np.zeros((0, 2))  # no stall points (empty: nothing to write)
+
+
+# ----------------------------------------------------------------- the tick's arithmetic
+#
+# Each control tick measures the believed map from the robot (centre distances, each
+# obstacle's Q), decides whether ODA engages, hands Algorithm 2 the obstacles within Q,
+# inflates the map into the planner's circles and turns a target into a command.
+
+
+class Sensing(NamedTuple):
+    """The robot's size and sensing as Algorithm 2 uses them.
+
+    Attributes:
+        robot_radius: r_MR (m).
+        sensing_range: SR (m).
+        margin: ODA's clearance margin around the body (m).
+    """
+
+    robot_radius: float
+    sensing_range: float
+    margin: float
+
+
+@numba.njit(cache=True)
+def reach(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
+          robot_radius: float, sensing_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each obstacle's centre distance from the robot and its Q (Algorithm 2, line 6).
+
+    Args:
+        px: robot centre x.
+        py: robot centre y.
+        centers: (M, 2) the map's centres.
+        radii: (M,) their physical radii.
+        robot_radius: r_MR.
+        sensing_range: SR.
+
+    Returns:
+        ``(dist, q)``, both (M,): ``|c - p|`` and ``Q = r_MR + r_Obs + SR``.
+    """
+    m = len(radii)
+    dist = np.empty(m)
+    q = np.empty(m)
+    for i in range(m):
+        dx = centers[i, 0] - px
+        dy = centers[i, 1] - py
+        dist[i] = math.sqrt(dx * dx + dy * dy)
+        q[i] = robot_radius + radii[i] + sensing_range
+    return dist, q
+
+
+@numba.njit(cache=True)
+def mover_within(dist: np.ndarray, q: np.ndarray, moving: np.ndarray) -> bool:
+    """Whether an obstacle believed to move lies within its Q.
+
+    Args:
+        dist: (M,) centre distances.
+        q: (M,) each one's Q.
+        moving: (M,) bool, believed to move.
+
+    Returns:
+        True if one does.
+    """
+    for i in range(len(dist)):
+        if moving[i] and dist[i] <= q[i]:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def avoid_on_map(position: np.ndarray, goal: np.ndarray, occupied: np.ndarray,
+                 dist: np.ndarray, q: np.ndarray, obstacles: Circles, sensing: Sensing
+                 ) -> tuple[float, np.ndarray, tuple]:
+    """Algorithm 2 on the map's obstacles within Q (the nearest alone if none is).
+
+    The sensed obstacles are those within their Q; the nearest of them gives ``d_sh``
+    and ``r_Obs`` (lines 1-6); Vg is the gap vector of Vs; the sensed ones, inflated by
+    ``r_MR + margin``, are the body check of :func:`psomfb.oda.algorithm_2`.
+
+    Args:
+        position: (2,) robot centre.
+        goal: (2,) goal.
+        occupied: (12,) bool Vs.
+        dist: (M,) centre distances (M >= 1).
+        q: (M,) each one's Q.
+        obstacles: the map's centres and physical radii.
+        sensing: r_MR, SR and the margin.
+
+    Returns:
+        ``(Q of the nearest, vg, algorithm_2's result)``.
+    """
+    m = len(dist)
+    sensed = np.empty(m, np.bool_)
+    k = 0
+    for i in range(m):
+        sensed[i] = dist[i] <= q[i]
+        if sensed[i]:
+            k += 1
+    if k == 0:  # none within Q: the nearest stands for them
+        low = dist[0]
+        for i in range(1, m):
+            low = min(low, dist[i])
+        for i in range(m):
+            sensed[i] = dist[i] == low
+            if sensed[i]:
+                k += 1
+    nearest, best = 0, math.inf
+    for i in range(m):
+        if sensed[i] and dist[i] < best:
+            nearest, best = i, dist[i]
+    q_near = sensing.robot_radius + obstacles.radii[nearest] + sensing.sensing_range
+    vg = gaps_of(occupied)
+    centers = np.empty((k, 2))
+    inflated = np.empty(k)
+    j = 0
+    for i in range(m):
+        if sensed[i]:
+            centers[j, 0], centers[j, 1] = obstacles.centers[i, 0], obstacles.centers[i, 1]
+            inflated[j] = obstacles.radii[i] + sensing.robot_radius + sensing.margin
+            j += 1
+    result = algorithm_2(position, goal, vg, dist[nearest], q_near, Circles(centers, inflated))
+    return q_near, vg, result
+
+
+@numba.njit(cache=True)
+def planning_circles(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
+                     margins: np.ndarray, by: float, virtual: np.ndarray,
+                     virtual_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The circles the planner avoids: the map inflated, the stall points, none around p.
+
+    Each obstacle's radius plus its margin is inflated by ``by`` (r_MR + the planner's
+    margin); the virtual circles follow; a circle the robot is in shrinks to just below
+    its distance (1 um), so that moving away stays possible.
+
+    Args:
+        px: robot centre x.
+        py: robot centre y.
+        centers: (M, 2) the map's centres.
+        radii: (M,) their physical radii.
+        margins: (M,) their uncertainty margins.
+        by: r_MR plus the planner's margin.
+        virtual: (V, 2) the stall points.
+        virtual_radius: their radius.
+
+    Returns:
+        ``(centres (M + V, 2), radii (M + V,))``.
+    """
+    m, v = len(radii), len(virtual)
+    c = np.empty((m + v, 2))
+    r = np.empty(m + v)
+    for i in range(m):
+        c[i, 0], c[i, 1] = centers[i, 0], centers[i, 1]
+        r[i] = radii[i] + margins[i] + by
+    for i in range(v):
+        c[m + i, 0], c[m + i, 1] = virtual[i, 0], virtual[i, 1]
+        r[m + i] = virtual_radius
+    for i in range(m + v):
+        dx = c[i, 0] - px
+        dy = c[i, 1] - py
+        d = math.sqrt(dx * dx + dy * dy)
+        if d <= r[i]:
+            r[i] = max(d - 1e-6, 0.0)
+    return c, r
+
+
+@numba.njit(cache=True)
+def velocity_to(px: float, py: float, tx: float, ty: float, max_speed: float,
+                control_period: float) -> tuple[float, float]:
+    """The command toward a target: capped at ``max_speed``, not overshooting in a period.
+
+    Args:
+        px: robot centre x.
+        py: robot centre y.
+        tx: target x.
+        ty: target y.
+        max_speed: the cap (m/s).
+        control_period: seconds until the next command.
+
+    Returns:
+        ``(vx, vy)`` (m/s); zero at the target.
+    """
+    dx, dy = tx - px, ty - py
+    dist = math.hypot(dx, dy)
+    if dist <= 1e-12:
+        return 0.0, 0.0
+    speed = min(max_speed, dist / control_period)
+    return dx / dist * speed, dy / dist * speed
 
 
 def _same_point(a: np.ndarray | None, b: np.ndarray) -> bool:

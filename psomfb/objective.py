@@ -2,42 +2,119 @@
 
 from __future__ import annotations
 
+import math
+from typing import NamedTuple
+
+import numba
 import numpy as np
 
-from psomfb.geometry import row_norms, wrap_angle
+from psomfb.geometry import wrap_angle
 
 
-def distance_to_goal(candidates: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """f1 of eq. 1: Euclidean distance from each candidate next point to the goal.
+class Weights(NamedTuple):
+    """The weights of eq. 4-6.
 
-    Args:
-        candidates: (N, 2) candidate next points.
-        goal: (2,) goal point GP.
-
-    Returns:
-        (N,) distances.
+    Attributes:
+        w1: weight of the distance objective f1 (eq. 4).
+        w2: weight of the smoothness objective f2 (eq. 4), w1 + w2 = 1 (eq. 5).
+        eps: the small epsilon of eq. 6.
     """
-    return row_norms(candidates - goal)
+
+    w1: float
+    w2: float
+    eps: float
 
 
-def heading_error(current: np.ndarray, candidates: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """f2 of eq. 3 for one step: angle between (p -> candidate) and (p -> goal).
-
-    Uses atan2 rather than the paper's tan^-1 of a ratio, and wraps to [0, pi].
+@numba.njit(cache=True)
+def goal_bearing(current: np.ndarray, goal: np.ndarray) -> float:
+    """theta_(wp(t), wp(N)) of eq. 3: the bearing of the goal from the current point.
 
     Args:
-        current: (2,) current point p = wp(t).
-        candidates: (N, 2) candidate next points wp(t+1).
+        current: (2,) current point wp(t).
         goal: (2,) goal point wp(N).
 
     Returns:
-        (N,) absolute angle differences in [0, pi].
+        The bearing (rad), by atan2.
     """
-    step = candidates - current
-    to_goal = goal - current
-    theta_step = np.arctan2(step[..., 1], step[..., 0])
-    theta_goal = np.arctan2(to_goal[1], to_goal[0])
-    return np.abs(wrap_angle(theta_step - theta_goal))
+    return math.atan2(goal[1] - current[1], goal[0] - current[0])
+
+
+@numba.njit(cache=True)
+def goal_distance(x: float, y: float, goal: np.ndarray) -> float:
+    """f1 of eq. 1: the distance from the candidate (x, y) to the goal.
+
+    Args:
+        x: candidate wp(t+1) x.
+        y: candidate wp(t+1) y.
+        goal: (2,) goal point wp(N).
+
+    Returns:
+        The distance.
+    """
+    dx, dy = x - goal[0], y - goal[1]
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@numba.njit(cache=True)
+def turn(current: np.ndarray, x: float, y: float, theta_goal: float) -> float:
+    """f2 of eq. 3 for one step: the angle between (p -> candidate) and (p -> goal).
+
+    atan2 rather than the paper's tan^-1 of a ratio, and the difference wrapped to
+    [0, pi].
+
+    Args:
+        current: (2,) current point p = wp(t).
+        x: candidate wp(t+1) x.
+        y: candidate wp(t+1) y.
+        theta_goal: :func:`goal_bearing` of ``current`` and the goal.
+
+    Returns:
+        The absolute angle difference in [0, pi].
+    """
+    return abs(wrap_angle(math.atan2(y - current[1], x - current[0]) - theta_goal))
+
+
+@numba.njit(cache=True)
+def candidate_fitness(current: np.ndarray, x: float, y: float, goal: np.ndarray,
+                      theta_goal: float, weights: Weights) -> float:
+    """Eq. 6 for one candidate next point (x, y): ``1 / (w1 f1 + w2 f2 + eps)``.
+
+    Args:
+        current: (2,) current point wp(t).
+        x: candidate wp(t+1) x.
+        y: candidate wp(t+1) y.
+        goal: (2,) goal point wp(N).
+        theta_goal: :func:`goal_bearing` of ``current`` and ``goal``.
+        weights: w1, w2 and eps.
+
+    Returns:
+        The fitness; larger is better.
+    """
+    f1 = goal_distance(x, y, goal)  # eq. 1
+    f2 = turn(current, x, y, theta_goal)  # eq. 3, one step
+    return 1.0 / (weights.w1 * f1 + weights.w2 * f2 + weights.eps)  # eq. 4, 6
+
+
+@numba.njit(cache=True)
+def _objectives(current: np.ndarray, points: np.ndarray, goal: np.ndarray,
+                weights: Weights) -> np.ndarray:
+    """(3, N): f1, f2 and the fitness of each point."""
+    theta_goal = goal_bearing(current, goal)
+    out = np.empty((3, len(points)))
+    for i in range(len(points)):
+        out[0, i] = goal_distance(points[i, 0], points[i, 1], goal)
+        out[1, i] = turn(current, points[i, 0], points[i, 1], theta_goal)
+        out[2, i] = candidate_fitness(current, points[i, 0], points[i, 1], goal, theta_goal,
+                                      weights)
+    return out
+
+
+def _vec(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float).reshape(2)
+
+
+def _points(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float).reshape(-1, 2)
 
 
 def fitness(
@@ -61,9 +138,38 @@ def fitness(
     Returns:
         (N,) fitness values; larger is better.
     """
-    f1 = distance_to_goal(candidates, goal)  # eq. 1
-    f2 = heading_error(current, candidates, goal)  # eq. 3, one step
-    return 1.0 / (w1 * f1 + w2 * f2 + eps)  # eq. 4, 6
+    weights = Weights(float(w1), float(w2), float(eps))
+    return _objectives(_vec(current), _points(candidates), _vec(goal), weights)[2]
+
+
+_NO_WEIGHTS = Weights(0.8, 0.2, 0.001)  # f1 and f2 do not depend on them
+
+
+def distance_to_goal(candidates: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """f1 of eq. 1: Euclidean distance from each candidate next point to the goal.
+
+    Args:
+        candidates: (N, 2) candidate next points.
+        goal: (2,) goal point GP.
+
+    Returns:
+        (N,) distances.
+    """
+    return _objectives(np.zeros(2), _points(candidates), _vec(goal), _NO_WEIGHTS)[0]
+
+
+def heading_error(current: np.ndarray, candidates: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """f2 of eq. 3 for one step: angle between (p -> candidate) and (p -> goal).
+
+    Args:
+        current: (2,) current point p = wp(t).
+        candidates: (N, 2) candidate next points wp(t+1).
+        goal: (2,) goal point wp(N).
+
+    Returns:
+        (N,) absolute angle differences in [0, pi].
+    """
+    return _objectives(_vec(current), _points(candidates), _vec(goal), _NO_WEIGHTS)[1]
 
 
 def path_length(points: np.ndarray) -> float:

@@ -7,12 +7,13 @@ never turns, Assumption 4).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from psomfb import compiled
-from psomfb.geometry import point_segment_distance, segments_clear
+from psomfb.geometry import Circles, circles, point_segment_gap, segments_clear_kernel
 from psomfb.sectors import N_SECTORS, SECTOR_WIDTH
 
 
@@ -69,13 +70,29 @@ def sector_vector_geometric(
     return vs, ranges
 
 
-_NEXT_SECTOR = (np.arange(N_SECTORS) + 1) % N_SECTORS  # sector mu + 1 of each mu, wrapping
+@numba.njit(cache=True)
+def gaps_of(vs: np.ndarray) -> np.ndarray:
+    """The gap vector Vg of one Vs: gap mu is occupied where sector mu or mu + 1 is.
+
+    Indices wrap, so gap 12 joins sector 12 and sector 1.
+
+    Args:
+        vs: (12,) bool sensory vector.
+
+    Returns:
+        (12,) bool Vg, True where the gap is occupied.
+    """
+    n = len(vs)
+    vg = np.empty(n, dtype=np.bool_)
+    for mu in range(n):
+        vg[mu] = vs[mu] or vs[(mu + 1) % n]
+    return vg
 
 
 def gap_vector(vs: np.ndarray) -> np.ndarray:
-    """The gap vector Vg from Vs: gap mu is free (0) where sectors mu and mu+1 are free.
+    """The gap vector Vg from Vs, row by row (:func:`gaps_of`).
 
-    Indices wrap, so gap 12 joins sector 12 and sector 1.
+    Gap mu is free (0) where sectors mu and mu+1 are free.
 
     Args:
         vs: (..., 12) bool sensory vector(s).
@@ -84,7 +101,8 @@ def gap_vector(vs: np.ndarray) -> np.ndarray:
         (..., 12) bool Vg, True where the gap is occupied.
     """
     vs = np.asarray(vs, dtype=bool)
-    return vs | vs[..., _NEXT_SECTOR]
+    rows = np.ascontiguousarray(vs.reshape(-1, N_SECTORS))
+    return np.array([gaps_of(row) for row in rows]).reshape(vs.shape)
 
 
 def gap_angles() -> np.ndarray:
@@ -134,33 +152,100 @@ class Avoidance:
     q: float
 
 
-def compiled_avoidance(position: np.ndarray, vg: np.ndarray, step: float, q: float,
-                       free: np.ndarray, positions: np.ndarray, distances: np.ndarray,
-                       chosen: int, fallback: bool) -> Avoidance:
-    """The :class:`Avoidance` of the compiled Algorithm 2's result.
+@numba.njit(cache=True)
+def algorithm_2(position: np.ndarray, goal: np.ndarray, vg: np.ndarray, d_sh: float,
+                q: float, body: Circles
+                ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, int, bool]:
+    """Algorithm 2's choice of a gap, with the body check and its fallback.
+
+    The step is ``1.5 d_sh`` when ``d_sh < Q/2``, else ``d_sh`` (lines 10-14; d_sh ==
+    Q/2, Table 1's case, takes line 13 whatever the order in which Q's three terms were
+    summed: equality is judged to within rounding). Each free gap mu suggests
+    ``g_mu = p + step (cos psi_mu, sin psi_mu)`` (lines 11, 13); the one nearest the goal
+    is chosen (lines 16-18). With ``body`` circles (the sensed obstacles inflated by
+    r_MR + margin), a gap counts only if the straight move to g_mu meets none of them;
+    if no free gap does (none being free included), the fallback takes, of the twelve
+    bearings, the move that keeps the most clearance from them (rounded to 1 nm), ties
+    to the one that ends farthest from them, then to the first: the robot backs away
+    rather than stands in the path of a moving obstacle.
+
+    Args:
+        position: (2,) robot centre MR_Pos.
+        goal: (2,) goal GP_Pos.
+        vg: (12,) bool gap vector.
+        d_sh: the distance to the nearest sensed obstacle (lines 1-5).
+        q: Q = r_MR + r_Obs + SR.
+        body: the inflated sensed circles (none: the paper's point robot).
+
+    Returns:
+        ``(step, free gaps (0-based), their positions g_mu, their distances to the goal,
+        the chosen gap (0-based, -1: none), fallback)``.
+    """
+    units = _GAP_UNITS
+    px, py = position[0], position[1]
+    step = 1.5 * d_sh if d_sh < q / 2.0 - 1e-9 else d_sh  # lines 10-14
+    n = 0
+    for mu in range(len(vg)):
+        if not vg[mu]:
+            n += 1
+    free = np.empty(n, np.int64)  # line 7
+    positions = np.empty((n, 2))
+    distances = np.empty(n)
+    k = 0
+    for mu in range(len(vg)):
+        if not vg[mu]:
+            free[k] = mu
+            positions[k, 0] = px + step * units[mu, 0]  # lines 11/13
+            positions[k, 1] = py + step * units[mu, 1]
+            dx, dy = positions[k, 0] - goal[0], positions[k, 1] - goal[1]
+            distances[k] = math.sqrt(dx * dx + dy * dy)  # line 16
+            k += 1
+    checked = len(body.radii) > 0
+    usable = np.ones(n, np.bool_)
+    if checked and n:
+        usable = segments_clear_kernel(position.reshape(1, 2), positions, body.centers,
+                                       body.radii)
+    chosen, best = -1, math.inf
+    for k in range(n):  # line 18: the nearest to the goal among the usable
+        if usable[k] and (chosen < 0 or distances[k] < best):
+            chosen, best = k, distances[k]
+    if chosen >= 0:
+        return step, free, positions, distances, free[chosen], False
+    if not checked:
+        return step, free, positions, distances, -1, False
+    # no free gap keeps the body clear: the clearest of the twelve bearings
+    best_mu, best_gap, best_end = -1, 0.0, 0.0
+    for mu in range(len(units)):
+        ex, ey = px + step * units[mu, 0], py + step * units[mu, 1]
+        gap, end = math.inf, math.inf
+        for j in range(len(body.radii)):
+            cx, cy, r = body.centers[j, 0], body.centers[j, 1], body.radii[j]
+            gap = min(gap, point_segment_gap(cx, cy, px, py, ex, ey) - r)
+            fx, fy = ex - cx, ey - cy
+            end = min(end, math.sqrt(fx * fx + fy * fy) - r)
+        gap = np.rint(gap * 1e9) / 1e9
+        if best_mu < 0 or gap > best_gap or (gap == best_gap and end > best_end):
+            best_mu, best_gap, best_end = mu, gap, end
+    return step, free, positions, distances, best_mu, True
+
+
+def avoidance_of(position: np.ndarray, vg: np.ndarray, q: float, result: tuple) -> Avoidance:
+    """The :class:`Avoidance` of :func:`algorithm_2`'s result.
 
     Args:
         position: (2,) robot centre.
         vg: (12,) bool gap vector.
-        step: the step length.
         q: Q of the nearest sensed obstacle.
-        free: the free gaps, 0-based.
-        positions: (len(free), 2) their positions.
-        distances: their distances to the goal.
-        chosen: the chosen entry of ``free`` (-1: none), or with ``fallback`` the
-            chosen bearing (``compiled.avoid_fallback``), both 0-based.
-        fallback: no free gap's move clears the body.
+        result: what :func:`algorithm_2` returned.
 
     Returns:
-        The decision, as :func:`avoid` reports it.
+        The decision (1-based gap indices; the target ``p + step u_mu`` of the chosen gap).
     """
-    if fallback:
-        target = np.asarray(position, dtype=float) + step * gap_directions()[chosen]
-        return Avoidance(vg, free + 1, positions, distances, chosen + 1, target, step, q)
-    if chosen < 0:
+    step, free, positions, distances, mu, _ = result
+    if mu < 0:
         return Avoidance(vg, free + 1, positions, distances, None, None, step, q)
-    return Avoidance(vg, free + 1, positions, distances, int(free[chosen] + 1),
-                     positions[chosen].copy(), step, q)
+    target = np.asarray(position, dtype=float) + step * _GAP_UNITS[mu]
+    return Avoidance(vg, free + 1, positions, distances, int(mu) + 1, target, step, q)
 
 
 def avoid(
@@ -174,7 +259,6 @@ def avoid(
     sensed_centers: np.ndarray | None = None,
     sensed_radii: np.ndarray | None = None,
     margin: float = 0.0,
-    reference: bool = False,
 ) -> Avoidance:
     """Algorithm 2 (Obstacle Avoidance): choose the free gap whose position is nearest GP.
 
@@ -182,8 +266,8 @@ def avoid(
     free gap can still lead the robot's body into an obstacle. When the sensed
     obstacles are given, a free gap counts only if the straight move to its position
     keeps clear of them inflated by ``r_MR + margin``; if no free gap does, the
-    direction (of the twelve gap bearings) with the most clearance is taken, so the
-    robot backs away rather than stands still in the path of a moving obstacle.
+    direction (of the twelve gap bearings) with the most clearance is taken
+    (:func:`algorithm_2`).
 
     Args:
         position: (2,) robot centre MR_Pos.
@@ -196,54 +280,17 @@ def avoid(
         sensed_centers: (K, 2) centres of the sensed obstacles, or None (paper only).
         sensed_radii: (K,) their physical radii.
         margin: extra clearance for the body check (m).
-        reference: run this NumPy code rather than its compiled form
-            (``psomfb.compiled.avoid`` and ``avoid_fallback``: the same arithmetic),
-            which the navigator uses.
 
     Returns:
         The gap vector, every free gap's position and distance, and the choice.
     """
     q = robot_radius + obstacle_radius + sensing_range  # line 6
     vg = gap_vector(vs)
-    if not reference:
-        given = sensed_centers is not None and len(sensed_centers) > 0
-        centers = (np.ascontiguousarray(sensed_centers, dtype=float).reshape(-1, 2) if given
-                   else np.zeros((0, 2)))
-        inflated = (np.ascontiguousarray(sensed_radii + robot_radius + margin, dtype=float)
-                    if given else np.zeros(0))
-        step, free, positions, distances, k, fallback = compiled.avoid(
-            float(position[0]), float(position[1]), float(goal[0]), float(goal[1]), vg,
-            float(d_sh), q, gap_directions(), centers, inflated)
-        if fallback:
-            k = compiled.avoid_fallback(float(position[0]), float(position[1]), step,
-                                        gap_directions(), centers, inflated)
-        return compiled_avoidance(position, vg, step, q, free, positions, distances, k,
-                                  fallback)
-    free = np.flatnonzero(~vg)  # line 7, 0-based
-    # lines 10-14; d_sh == Q/2 (Table 1's case) takes line 13 whatever the order in which
-    # Q's three terms were summed: equality is judged to within rounding.
-    step = 1.5 * d_sh if d_sh < q / 2.0 - 1e-9 else d_sh
-    all_positions = position + step * gap_directions()  # lines 11/13
-    positions = all_positions[free]
-    distances = np.linalg.norm(positions - goal, axis=1)  # line 16
-    usable = np.ones(len(free), dtype=bool)
     if sensed_centers is not None and len(sensed_centers):
-        inflated = sensed_radii + robot_radius + margin
-        usable = segments_clear(position, positions, sensed_centers, inflated)
-        if not usable.any():
-            # No free gap keeps the body clear: back away along the clearest bearing.
-            # When the robot is already inside the margin every bearing ties on the
-            # clearance along its move (it is least at the start): the one that ends
-            # farthest from the obstacles (straight away from the nearest) wins.
-            gap = point_segment_distance(sensed_centers[None, :, :], position,
-                                         all_positions[:, None, :]) - inflated
-            end = (np.linalg.norm(all_positions[:, None, :] - sensed_centers[None], axis=2)
-                   - inflated).min(axis=1)
-            k = int(np.lexsort((-end, -np.round(gap.min(axis=1), 9)))[0])
-            return Avoidance(vg, free + 1, positions, distances, k + 1,
-                             all_positions[k].copy(), step, q)
-    if len(free) == 0:
-        return Avoidance(vg, free + 1, positions, distances, None, None, step, q)
-    k = int(np.argmin(np.where(usable, distances, np.inf)))  # line 18
-    return Avoidance(vg, free + 1, positions, distances, int(free[k] + 1),
-                     positions[k].copy(), step, q)
+        body = circles(sensed_centers, np.asarray(sensed_radii) + robot_radius + margin)
+    else:
+        body = circles(np.zeros((0, 2)), np.zeros(0))
+    p = np.ascontiguousarray(position, dtype=float).reshape(2)
+    result = algorithm_2(p, np.ascontiguousarray(goal, dtype=float).reshape(2), vg,
+                         float(d_sh), float(q), body)
+    return avoidance_of(p, vg, q, result)

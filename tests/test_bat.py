@@ -1,157 +1,167 @@
 """MFB (eq. 13-18) and PSO-MFB (Algorithm 1, eq. 11-12), equation by equation.
 
-The searches record what each equation produced (``trace``); these tests recompute every
-equation from the recorded draws and inputs, so that any equation switched off, or
-changed, fails here. Each branch (a frequency move, a local walk, an acceptance) is
-checked to occur, so no check passes vacuously.
+The searches record what each equation produced when a trace is asked for; these tests
+take one bat's (or one particle's) inputs from the trace and redo its update by hand,
+with plain float arithmetic, so that any equation switched off or changed fails here.
+Each branch (a frequency move, a local walk, an acceptance) is checked to occur.
 """
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
-from psomfb.bat import PlanningProblem, bat_velocity, frequency, local_walk, run_mfb
+from psomfb.bat import PlanningProblem, frequency, mfb_settings, run_mfb
 from psomfb.hybrid import ALPHA_RANGE, GAMMA_RANGE, mfb_only, pso_mfb
 from psomfb.local_search import Obstacles
 from psomfb.params import PlannerParams
 
 PARAMS = PlannerParams()
 OBSTACLES = Obstacles(np.array([[3.0, 3.2], [4.2, 2.4]]), np.array([0.6, 0.5]))
+NONE = Obstacles(np.zeros((0, 2)), np.zeros(0))
 
 
-def problem(current=(2.0, 2.0)):
-    return PlanningProblem.around(np.array(current), np.array([10.0, 10.0]), OBSTACLES,
+def problem(current=(2.0, 2.0), obstacles=OBSTACLES):
+    return PlanningProblem.around(np.array(current), np.array([10.0, 10.0]), obstacles,
                                   np.array([0.0, 0.0, 11.0, 11.0]), PARAMS.search_radius)
 
 
-def mfb_trace(seed, alpha=(0.9, 0.5, 0.2), gamma=(0.9, 3.0, 0.3), params=PARAMS):
+def mfb_trace(seed, alpha=(0.9, 0.5, 0.2), gamma=(0.9, 3.0, 0.3), params=PARAMS,
+              obstacles=OBSTACLES):
     trace = []
-    result = run_mfb(problem(), np.array(alpha), np.array(gamma), params,
+    result = run_mfb(problem(obstacles=obstacles), np.array(alpha), np.array(gamma), params,
                      np.random.default_rng(seed), trace=trace)
-    assert trace[0]["t"] == 0
-    return trace[1:], result, np.array(alpha)[:, None], np.array(gamma)[:, None]
+    assert trace[0]["t"] == 0 and len(trace) == params.mfb_iterations + 1
+    return trace[1:], result
 
 
-SEEDS = range(12)
+def clip(v, lo, hi):
+    return min(max(v, lo), hi)
 
 
-def test_eq13_frequencies():
-    for seed in SEEDS:
-        trace, *_ = mfb_trace(seed)
+def hand_fitness(point, w1=0.8, w2=0.2, eps=0.001, current=(2.0, 2.0), goal=(10.0, 10.0)):
+    """Eq. 1-6 written out: 1 / (w1 |wp - GP| + w2 |theta_step - theta_goal| + eps)."""
+    f1 = math.dist(point, goal)
+    turn = (math.atan2(point[1] - current[1], point[0] - current[0])
+            - math.atan2(goal[1] - current[1], goal[0] - current[0]))
+    f2 = abs((turn + math.pi) % (2.0 * math.pi) - math.pi)
+    return 1.0 / (w1 * f1 + w2 * f2 + eps)
+
+
+def test_eq13_frequency_by_hand():
+    s = mfb_settings(PARAMS)  # f in [0, 10], rho = 0.01
+    assert frequency(3, 0.5, s) == pytest.approx(0.0 + 10.0 * 3 * math.exp(-0.01 * 0.5),
+                                                 rel=1e-15)
+    assert frequency(1, 0.0, s) == 10.0
+    # beta = t exp(-rho r) grows with t: low frequencies early, higher later
+    assert frequency(5, 0.3, s) > frequency(2, 0.3, s)
+
+
+def test_eq14_to_16_one_bat_update_by_hand():
+    # No obstacle, so Local Search leaves every candidate as it is; the window is
+    # [0, 4] x [0, 4] around (2, 2).
+    walks = flights = 0
+    for seed in range(6):
+        trace, _ = mfb_trace(seed, obstacles=NONE)
         for it in trace:
-            beta = it["t"] * np.exp(-PARAMS.rho * it["draws"][0])
-            assert np.array_equal(it["freq"], PARAMS.f_min + (PARAMS.f_max - PARAMS.f_min) * beta)
-    f = frequency(3, np.array([0.0, 0.5, 0.999]), PARAMS)
-    assert f[0] == pytest.approx(30.0) and np.all(np.diff(f) < 0) and f[-1] > 29.7
+            t = it["t"]
+            for p in range(3):
+                mean_a = sum(float(a) for a in it["loud_before"][p]) / PARAMS.bats
+                for b in range(PARAMS.bats):
+                    zx, zy = (float(c) for c in it["z_before"][p, b])
+                    bx, by = (float(c) for c in it["best_before"][p])
+                    vx, vy = (float(c) for c in it["v_before"][p, b])
+                    f = 0.0 + 10.0 * (t * math.exp(-0.01 * float(it["r"][p, b])))  # eq. 13
+                    assert it["freq"][p, b] == f
+                    vx, vy = vx + (zx - bx) * f, vy + (zy - by) * f  # eq. 14
+                    assert tuple(it["v"][p, b]) == (vx, vy)
+                    if it["walk_draw"][p, b] > it["pulse_before"][p, b]:  # eq. 16
+                        ex, ey = (float(c) for c in it["eps"][p, b])
+                        x, y = bx + 0.3 * mean_a * ex, by + 0.3 * mean_a * ey
+                        walks += 1
+                        assert it["walk"][p, b]
+                    else:  # eq. 15
+                        x, y = zx + vx, zy + vy
+                        flights += 1
+                        assert not it["walk"][p, b]
+                    assert tuple(it["moved"][p, b]) == (clip(x, 0.0, 4.0), clip(y, 0.0, 4.0))
+    assert walks > 20 and flights > 20
 
 
-def test_eq14_velocities():
-    moved = 0
-    for seed in SEEDS:
-        trace, *_ = mfb_trace(seed)
+def test_eq17_eq18_loudness_and_pulse_rate_on_acceptance_by_hand():
+    alpha, gamma = (0.9, 0.5, 0.2), (0.9, 3.0, 0.3)
+    accepted = kept = 0
+    for seed in range(6):
+        trace, _ = mfb_trace(seed, alpha, gamma)
         for it in trace:
-            expected = it["v_before"] + (it["z_before"] - it["best_before"][:, None, :]) \
-                * it["freq"][..., None]
-            assert np.allclose(it["v"], expected, rtol=0, atol=1e-12)
-            moved += int(np.any(np.abs(it["v"] - it["v_before"]) > 1e-9))
-    assert moved > 0
+            for p in range(3):
+                for b in range(PARAMS.bats):
+                    a0, r0 = float(it["loud_before"][p, b]), float(it["pulse_before"][p, b])
+                    if it["accept"][p, b]:
+                        # a better point is taken only where the draw is below A_i
+                        assert it["accept_draw"][p, b] < a0
+                        assert it["loud"][p, b] == alpha[p] * a0  # eq. 17
+                        assert it["pulse"][p, b] == 0.5 * (1.0 - math.exp(-gamma[p] * it["t"]))
+                        accepted += 1
+                    else:
+                        assert (it["loud"][p, b], it["pulse"][p, b]) == (a0, r0)
+                        kept += 1
+    assert accepted > 10 and kept > 10
 
 
-def test_eq15_moves_where_no_walk():
-    lo, hi = problem().bounds[:2], problem().bounds[2:]
-    count = 0
-    for seed in SEEDS:
-        trace, *_ = mfb_trace(seed)
-        for it in trace:
-            fly = ~it["walk"]
-            expected = np.clip(it["z_before"] + it["v"], lo, hi)
-            assert np.array_equal(it["moved"][fly], expected[fly])
-            count += int(fly.sum())
-    assert count > 50
-
-
-def test_eq16_local_walk_where_the_draw_exceeds_the_pulse_rate():
-    lo, hi = problem().bounds[:2], problem().bounds[2:]
-    count = 0
-    for seed in SEEDS:
-        trace, *_ = mfb_trace(seed)
-        for it in trace:
-            assert np.array_equal(it["walk"], it["draws"][1] > it["pulse_before"])
-            walked = np.clip(local_walk(it["best_before"], it["loud_before"], it["eps"],
-                                        PARAMS.sigma), lo, hi)
-            w = it["walk"]
-            assert np.array_equal(it["moved"][w], walked[w])
-            # eq. 16 as written: z* + sigma eps <A>, <A> the run's mean loudness now
-            mean_loudness = it["loud_before"].mean(axis=1)
-            by_hand = (it["best_before"][:, None, :]
-                       + PARAMS.sigma * mean_loudness[:, None, None] * it["eps"])
-            assert np.allclose(it["moved"][w], np.clip(by_hand, lo, hi)[w], rtol=0, atol=1e-12)
-            count += int(w.sum())
-    assert count > 50
-
-
-def test_eq17_eq18_loudness_and_pulse_rate_on_acceptance():
-    accepted = 0
-    for seed in SEEDS:
-        trace, _, alpha, gamma = mfb_trace(seed)
-        for it in trace:
-            acc = it["accept"]
-            assert np.array_equal(it["loud"], np.where(acc, alpha * it["loud_before"],
-                                                       it["loud_before"]))
-            pulse = PARAMS.pulse_rate0 * (1.0 - np.exp(-gamma * it["t"]))
-            assert np.array_equal(it["pulse"], np.where(acc, pulse, it["pulse_before"]))
-            accepted += int(acc.sum())
-    assert accepted > 10
-
-
-def test_acceptance_needs_the_loudness_draw_and_a_better_fitness():
-    trace, result, *_ = mfb_trace(4)
-    for it in trace:
-        assert not np.any(it["accept"] & (it["draws"][2] >= it["loud_before"]))
+def test_velocity_clamp_caps_eq14s_velocity():
+    params = dataclasses.replace(PARAMS, velocity_clamp=0.1)  # 0.1 search radii: 0.2 m
+    trace, _ = mfb_trace(0, params=params)
+    lengths = np.concatenate([np.linalg.norm(it["v"], axis=-1).ravel() for it in trace])
+    assert lengths.max() <= 0.2 + 1e-12 and np.isclose(lengths.max(), 0.2)
+    unclamped, _ = mfb_trace(0)
+    assert max(np.linalg.norm(it["v"], axis=-1).max() for it in unclamped) > 1.0
 
 
 def test_mfb_result_is_the_best_feasible_candidate():
-    for seed in SEEDS:
-        _, result, *_ = mfb_trace(seed)
+    for seed in range(6):
+        _, result = mfb_trace(seed)
         assert np.all(result.best_fitness > 0)
         assert result.evaluations == 3 * PARAMS.bats * (1 + PARAMS.mfb_iterations)
-
-
-def test_velocity_clamp_caps_the_length():
-    v = bat_velocity(np.zeros((2, 2)), np.array([[5.0, 0.0], [0.1, 0.0]]), np.zeros((2, 2)),
-                     np.array([10.0, 10.0]), clamp=0.5)
-    assert np.linalg.norm(v[0]) == pytest.approx(0.5) and v[1] == pytest.approx([0.5, 0.0])
-    assert np.array_equal(bat_velocity(np.zeros(2), np.ones(2), np.zeros(2), np.array(2.0)),
-                          [2.0, 2.0])
+        for point, fit in zip(result.best_points, result.best_fitness, strict=True):
+            assert any(np.array_equal(point, c) for c in result.candidates)
+            assert fit == pytest.approx(hand_fitness(point), rel=1e-12)
 
 
 def pso_trace(seed, params=PARAMS):
     trace = []
     choice = pso_mfb(problem(), params, np.random.default_rng(seed), trace=trace)
+    assert len(trace) == params.iterations
     return trace, choice
 
 
-def test_eq11_eq12_particle_updates():
-    changed = 0
-    for seed in SEEDS:
-        trace, choice = pso_trace(seed)
-        assert len(trace) == PARAMS.iterations
+def test_eq11_eq12_one_particle_step_by_hand():
+    moved = 0
+    for seed in range(6):
+        trace, _ = pso_trace(seed)
         for it in trace:
-            v = it["v_before"] + PARAMS.c1 * it["r1"] * (it["pbest"] - it["x_before"]) \
-                + PARAMS.c2 * it["r2"] * (it["gbest"] - it["x_before"])
-            assert np.allclose(it["v"], v, rtol=0, atol=1e-12)
-            x = np.clip(it["x_before"] + it["v"], [ALPHA_RANGE[0], GAMMA_RANGE[0]],
-                        [ALPHA_RANGE[1], GAMMA_RANGE[1]])
-            assert np.array_equal(it["x"], x)
-            changed += int(not np.array_equal(it["x"], it["x_before"]))
-        assert choice.evaluations == PARAMS.iterations * PARAMS.particles * PARAMS.bats * (
-            1 + PARAMS.mfb_iterations)
-    assert changed > len(SEEDS)
+            for p in range(PARAMS.particles):
+                r1, r2 = float(it["r1"][p]), float(it["r2"][p])
+                for d, (lo, hi) in enumerate((ALPHA_RANGE, GAMMA_RANGE)):
+                    x, v = float(it["x_before"][p, d]), float(it["v_before"][p, d])
+                    pbest, gbest = float(it["pbest"][p, d]), float(it["gbest"][d])
+                    v = v + 2.0 * r1 * (pbest - x) + 2.0 * r2 * (gbest - x)  # eq. 11
+                    assert it["v"][p, d] == v
+                    assert it["x"][p, d] == clip(x + v, lo, hi)  # eq. 12
+                    moved += it["x"][p, d] != x
+    assert moved > 50
+
+
+def test_each_iteration_starts_where_eq12_left_the_particles():
+    trace, _ = pso_trace(2)
+    for before, after in zip(trace[:-1], trace[1:], strict=True):
+        assert np.array_equal(after["x_before"], before["x"])
+        assert np.array_equal(after["v_before"], before["v"])
 
 
 def test_pbest_and_gbest_follow_the_fitness():
-    for seed in SEEDS:
+    for seed in range(6):
         trace, choice = pso_trace(seed)
         best_so_far = -np.inf
         for it in trace:
@@ -159,7 +169,8 @@ def test_pbest_and_gbest_follow_the_fitness():
             if it["fitness"][j] > best_so_far:
                 best_so_far = it["fitness"][j]
                 assert np.array_equal(it["gbest"], it["x_before"][j])
-        assert choice.fitness == pytest.approx(best_so_far)
+        assert choice.fitness == best_so_far
+        assert choice.evaluations == 5 * 5 * 5 * (1 + 5)
 
 
 def test_frozen_pso_keeps_its_particles():
@@ -178,12 +189,11 @@ def test_swarm_choice_is_at_least_mfb_alone_on_average():
 
 def test_bats_start_in_the_window_and_bat_zero_on_the_way_to_the_goal():
     p = problem()
-    lo, hi = p.bounds[:2], p.bounds[2:]
     trace = []
     run_mfb(p, np.array([0.9, 0.9]), np.array([0.9, 0.9]), PARAMS, np.random.default_rng(0),
             trace=trace)
     z0 = trace[0]["z0"]
-    assert np.all(z0 >= lo) and np.all(z0 <= hi)
+    assert np.all(z0 >= 0.0) and np.all(z0 <= 4.0)
     assert np.allclose(z0[:, 0], [4.0, 4.0])  # the window's corner on the diagonal
     spread = z0[:, 1:].reshape(-1, 2)
     assert np.ptp(spread[:, 0]) > 1.0 and np.ptp(spread[:, 1]) > 1.0
@@ -197,20 +207,20 @@ def test_bats_start_in_the_window_and_bat_zero_on_the_way_to_the_goal():
 ])
 def test_the_first_bat_starts_where_the_segment_to_the_goal_leaves_the_window(current,
                                                                              expected):
-    p = problem(current)
     trace = []
-    run_mfb(p, np.array([0.9]), np.array([0.9]), PARAMS, np.random.default_rng(0), trace=trace)
+    run_mfb(problem(current), np.array([0.9]), np.array([0.9]), PARAMS,
+            np.random.default_rng(0), trace=trace)
     assert trace[0]["z0"][0, 0] == pytest.approx(expected)
 
 
 def test_walk_draws_are_symmetric_within_one():
-    trace, *_ = mfb_trace(0)
+    trace, _ = mfb_trace(0)
     eps = np.concatenate([it["eps"].ravel() for it in trace])
     assert eps.min() < -0.8 and eps.max() > 0.8 and np.all(np.abs(eps) <= 1.0)
 
 
 def test_candidates_are_the_feasible_points_evaluated():
-    _, result, *_ = mfb_trace(2)
+    _, result = mfb_trace(2)
     assert result.candidates.ndim == 2 and result.candidates.shape[1] == 2
     assert len(result.candidates) > 20
     d = np.linalg.norm(result.candidates[:, None] - OBSTACLES.centers[None], axis=2)
@@ -240,42 +250,18 @@ def test_choice_reports_the_gbest_particle_and_its_candidates():
     assert choice.point is not None and choice.candidates.shape[1] == 2
     best = max(trace, key=lambda it: it["fitness"].max())
     k = int(np.argmax(best["fitness"]))
-    assert (choice.alpha, choice.gamma) == pytest.approx(tuple(best["x_before"][k]))
+    assert (choice.alpha, choice.gamma) == tuple(best["x_before"][k])
     first = trace[0]["x_before"]
     assert np.all(first[:, 0] >= ALPHA_RANGE[0]) and np.all(first[:, 0] <= ALPHA_RANGE[1])
     assert np.all(first[:, 1] >= GAMMA_RANGE[0]) and np.all(first[:, 1] <= 2.0)
     assert np.ptp(first[:, 0]) > 0.05 and np.ptp(first[:, 1]) > 0.05
 
 
-def test_each_particle_runs_an_mfb_with_its_own_alpha_and_gamma(monkeypatch):
-    import psomfb.hybrid as hybrid
-
-    calls = []
-    real = hybrid.run_mfb
-
-    def spy(problem, alpha, gamma, *args, **kw):
-        calls.append((alpha.copy(), gamma.copy()))
-        return real(problem, alpha, gamma, *args, **kw)
-
-    monkeypatch.setattr(hybrid, "run_mfb", spy)
-    trace, _ = pso_trace(5)
-    for (alpha, gamma), it in zip(calls, trace, strict=True):
-        assert np.array_equal(alpha, it["x_before"][:, 0])
-        assert np.array_equal(gamma, it["x_before"][:, 1])
-    mfb_only(problem(), dataclasses.replace(PARAMS, alpha=0.3, gamma=4.0),
-             np.random.default_rng(0))
-    assert calls[-1][0].tolist() == [0.3] and calls[-1][1].tolist() == [4.0]
-
-
 def test_chosen_fitness_is_eq6_with_the_given_weights():
-    from psomfb.objective import fitness
-
     params = dataclasses.replace(PARAMS, w1=0.6, w2=0.4, eps=0.01)
-    p = problem()
     for choose in (pso_mfb, mfb_only):
-        c = choose(p, params, np.random.default_rng(1))
-        expected = fitness(p.current, c.point[None], p.goal, 0.6, 0.4, 0.01)[0]
-        assert c.fitness == pytest.approx(expected, rel=1e-12)
+        c = choose(problem(), params, np.random.default_rng(1))
+        assert c.fitness == pytest.approx(hand_fitness(c.point, 0.6, 0.4, 0.01), rel=1e-12)
 
 
 def test_mfb_alone_reports_its_parameters_and_budget():

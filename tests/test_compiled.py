@@ -1,101 +1,80 @@
-"""The compiled Algorithm 1 (``psomfb.compiled``) makes the reference's choices, bit for bit.
+"""The compiled method is the plain Python one: same seed, same choice; no JIT, same choice.
 
-The planners run the numba kernels; ``test_bat.py`` checks the equations on the NumPy
-reference that records traces. Here both are fed the same seeded stream on random
-problems (obstacles around and in the window, the goal in and out of reach, the
-ablations' switches) and must return the same waypoint, the same candidates in the same
-order, the same (alpha, gamma) and the same fitness. Any equation changed or dropped in
-either one fails here.
+Every rule of the method is one function, compiled by numba and runnable as plain
+Python with ``NUMBA_DISABLE_JIT=1`` (to step it in a debugger). Here a small problem's
+choices (PSO-MFB, MFB alone, Local Search, Algorithm 2) are made in this process
+(compiled) and in a subprocess without JIT, and must be the same; the same seed must
+give the same choice, and a choice must use the documented number of draws.
 """
 
-import dataclasses
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
-import pytest
 
-from psomfb.bat import PlanningProblem, run_mfb
+from psomfb.bat import PlanningProblem
 from psomfb.hybrid import mfb_only, pso_mfb
-from psomfb.local_search import Obstacles
+from psomfb.local_search import Obstacles, repair
+from psomfb.oda import avoid
 from psomfb.params import PlannerParams
 
-ARENA = np.array([0.0, 0.0, 10.0, 10.0])
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = PlannerParams(iterations=2, particles=3, bats=4, mfb_iterations=3)
 
 
-def random_problem(rng: np.random.Generator) -> PlanningProblem:
-    m = int(rng.integers(0, 9))
-    centers = rng.uniform(0.0, 10.0, (m, 2))
-    radii = rng.uniform(0.2, 1.5, m)
-    current = rng.uniform(0.0, 10.0, 2)
-    outside = np.linalg.norm(centers - current, axis=1) > radii
-    goal = current + rng.normal(0.0, 3.0, 2)
-    return PlanningProblem.around(current, goal, Obstacles(centers[outside], radii[outside]),
-                                  ARENA, 2.0)
+def small_problem():
+    obstacles = Obstacles(np.array([[3.0, 3.2], [4.2, 2.4], [1.0, 3.5]]),
+                          np.array([0.6, 0.5, 0.4]))
+    return PlanningProblem.around(np.array([2.0, 2.0]), np.array([10.0, 10.0]), obstacles,
+                                  np.array([0.0, 0.0, 11.0, 11.0]), 2.0)
 
 
-def same_choice(a, b) -> bool:
-    if (a.point is None) != (b.point is None):
-        return False
-    return ((a.point is None or np.array_equal(a.point, b.point))
-            and np.array_equal(a.candidates, b.candidates)
-            and (a.alpha, a.gamma, a.fitness, a.evaluations)
-            == (b.alpha, b.gamma, b.fitness, b.evaluations))
+def choices() -> dict:
+    """A few choices of every kind, as plain lists (this function runs in both processes)."""
+    out = {}
+    for seed in range(3):
+        for name, choose in (("pso", pso_mfb), ("mfb", mfb_only)):
+            c = choose(small_problem(), SMALL, np.random.default_rng(seed))
+            out[f"{name}{seed}"] = [c.point.tolist(), c.fitness, c.alpha, c.gamma,
+                                    c.candidates.tolist()]
+    p = small_problem()
+    pts = np.random.default_rng(4).uniform(0.0, 4.0, (12, 2))
+    fixed, ok = repair(p.current, pts, p.obstacles, 0.05, 0.6, 3, p.bounds)
+    out["repair"] = [fixed.tolist(), ok.tolist()]
+    vs = np.zeros(12, bool)
+    vs[[0, 1, 6, 7]] = True
+    a = avoid(np.array([3.0, 3.0]), np.array([10.0, 10.0]), vs, 0.7, 0.3, 0.3, 0.8,
+              np.array([[3.71, 3.41], [2.34, 2.76]]), np.array([0.3, 0.3]), 0.05)
+    out["oda"] = [a.chosen, a.target.tolist(), a.step, a.distances.tolist()]
+    return out
 
 
-VARIANTS = {
-    "paper": PlannerParams(),
-    "clamped": PlannerParams(velocity_clamp=0.3),
-    "frozen": PlannerParams(freeze_pso=True),
-    "nine-bats": PlannerParams(bats=9, particles=3, iterations=2, mfb_iterations=3),
-    "one-pass": PlannerParams(max_repairs=1, delta=0.3, safety_distance=0.2),
-}
+def test_the_same_seed_gives_the_same_choice_and_seeds_differ():
+    a, b = choices(), choices()
+    assert a == b
+    assert a["pso0"][0] != a["pso1"][0] and a["mfb0"][0] != a["mfb1"][0]
 
 
-@pytest.mark.parametrize("variant", sorted(VARIANTS))
-def test_pso_mfb_compiled_equals_the_reference(variant):
-    params = VARIANTS[variant]
-    rng = np.random.default_rng(7)
-    found = 0
-    for seed in range(25):
-        p = random_problem(rng)
-        fast = pso_mfb(p, params, np.random.default_rng(seed))
-        slow = pso_mfb(p, params, np.random.default_rng(seed), reference=True)
-        assert same_choice(fast, slow), f"seed {seed}"
-        found += fast.point is not None
-    assert found >= 20  # the comparisons are of real choices, not of empty ones
+def test_a_choice_uses_the_documented_number_of_draws():
+    # PSO-MFB: 2 N, then per iteration 2 P B + T (4 + 2) P B + 2 N (P = N particles);
+    # MFB alone: 2 P B + T 6 P B (P = restarts).
+    n, b, t, i = 3, 4, 3, 2
+    for choose, count in ((pso_mfb, 2 * n + i * (2 * n * b + t * 6 * n * b + 2 * n)),
+                          (mfb_only, 2 * b + t * 6 * b)):
+        used, fresh = np.random.default_rng(5), np.random.default_rng(5)
+        choose(small_problem(), SMALL, used)
+        fresh.random(count)
+        assert used.random() == fresh.random()
 
 
-@pytest.mark.parametrize("variant", sorted(VARIANTS))
-def test_mfb_compiled_equals_the_reference(variant):
-    params = dataclasses.replace(VARIANTS[variant], restarts=3)
-    rng = np.random.default_rng(11)
-    for seed in range(25):
-        p = random_problem(rng)
-        fast = mfb_only(p, params, np.random.default_rng(seed))
-        alpha = np.full(3, params.alpha)
-        gamma = np.full(3, params.gamma)
-        slow = run_mfb(p, alpha, gamma, params, np.random.default_rng(seed), reference=True)
-        k = int(np.argmax(slow.best_fitness))
-        assert np.array_equal(fast.candidates, slow.candidates), f"seed {seed}"
-        if slow.best_fitness[k] > 0:
-            assert np.array_equal(fast.point, slow.best_points[k])
-            assert fast.fitness == slow.best_fitness[k]
-        else:
-            assert fast.point is None
-
-
-def test_the_compiled_choice_leaves_the_stream_where_the_reference_does():
-    # a navigator draws again after each choice: both must consume the same doubles
-    p = random_problem(np.random.default_rng(3))
-    a, b = np.random.default_rng(5), np.random.default_rng(5)
-    pso_mfb(p, PlannerParams(), a)
-    pso_mfb(p, PlannerParams(), b, reference=True)
-    assert a.random() == b.random()
-
-
-def test_an_enclosed_window_gives_no_waypoint_in_both():
-    inside = PlanningProblem(np.array([2.0, 2.0]), np.array([10.0, 10.0]),
-                             Obstacles(np.array([[5.5, 5.5]]), np.array([2.0])),
-                             np.array([5.0, 5.0, 6.0, 6.0]))
-    fast = pso_mfb(inside, PlannerParams(), np.random.default_rng(0))
-    slow = pso_mfb(inside, PlannerParams(), np.random.default_rng(0), reference=True)
-    assert fast.point is None and same_choice(fast, slow)
+def test_without_jit_the_choices_are_the_compiled_ones():
+    code = ("import json, sys; sys.path.insert(0, '.'); "
+            "from tests.test_compiled import choices; print(json.dumps(choices()))")
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True,
+                         text=True, timeout=600, check=True)
+    plain = json.loads(run.stdout.strip().splitlines()[-1])
+    assert plain == json.loads(json.dumps(choices()))

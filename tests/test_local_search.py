@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from psomfb.geometry import point_segment_distance, segment_circle_entry, segments_clear
-from psomfb.local_search import Obstacles, infeasible, repair
+from psomfb.local_search import Obstacles, clear_from, infeasible, repair
 
 
 def brute_force_infeasible(p, q, centers, radii, samples=4001):
@@ -54,10 +54,9 @@ coord = st.floats(-5.0, 5.0, allow_nan=False)
 @given(st.lists(st.tuples(coord, coord, coord, coord), min_size=1, max_size=6),
        st.lists(st.tuples(coord, coord, st.floats(0.1, 2.0)), min_size=1, max_size=5),
        st.booleans())
-def test_segments_clear_is_the_geometry_and_agrees_with_the_entry(segments, circles, shared):
-    # the compiled test against the distance from each centre to each segment, and
-    # against segment_circle_entry, which Local Search uses (one start or many; a
-    # zero-length segment is a point)
+def test_segments_clear_is_the_geometry(segments, circles, shared):
+    # the segment-circle test against the distance from each centre to each segment
+    # (one start or many; a zero-length segment is a point)
     seg = np.array(segments, dtype=float)
     start = seg[0, :2] if shared else seg[:, :2]
     end = seg[:, 2:]
@@ -66,7 +65,6 @@ def test_segments_clear_is_the_geometry_and_agrees_with_the_entry(segments, circ
     c = np.array([x[:2] for x in circles])
     r = np.array([x[2] for x in circles])
     clear = segments_clear(start, end, c, r)
-    assert np.array_equal(clear, ~np.isfinite(segment_circle_entry(start, end, c, r)).any(axis=1))
     a = np.broadcast_to(start, end.shape)
     gap = (point_segment_distance(c[None], a[:, None], end[:, None]) - r[None]).min(axis=1)
     decided = np.abs(gap) > 1e-9
@@ -126,3 +124,47 @@ def test_perpendicular_move_is_the_same_wherever_the_robot_stands(offset):
     fixed, _ = repair(np.array([0.0, 5.0]) + o, np.array([[10.0, 5.0]]) + o, below, 0.05, 0.6,
                       max_repairs=1)
     assert fixed[0] == pytest.approx(np.array([10.0, 11.0]) + o)
+
+
+def test_eq25_26_on_a_vertical_segment_by_hand():
+    # p = (5, 0) to the candidate (5, 10): D = 10, the segment is (0, 10). The centre
+    # (5.2, 5) lies to its right, so the step delta * D = 6 goes at right angles to the
+    # left: (5, 10) + 6 (-1, 0) = (-1, 10). y = m x + q would have no slope here.
+    obstacles = Obstacles(np.array([[5.2, 5.0]]), np.array([1.0]))
+    fixed, ok = repair(np.array([5.0, 0.0]), np.array([[5.0, 10.0]]), obstacles, 0.05, 0.6,
+                       max_repairs=1)
+    assert fixed[0].tolist() == [-1.0, 10.0] and ok[0]
+    left = Obstacles(np.array([[4.8, 5.0]]), np.array([1.0]))  # centre on the left: right
+    fixed, _ = repair(np.array([5.0, 0.0]), np.array([[5.0, 10.0]]), left, 0.05, 0.6,
+                      max_repairs=1)
+    assert fixed[0].tolist() == [11.0, 10.0]
+
+
+def test_eq20_21_push_out_distance_by_hand():
+    # a point 0.3 from the centre of a circle of radius 1 moves out along the same ray
+    # by r + ds - d = 1 + 0.05 - 0.3 = 0.75 (eq. 20-21), to 1.05 from the centre
+    obstacles = Obstacles(np.array([[0.0, 0.0]]), np.array([1.0]))
+    fixed, ok = repair(np.array([3.0, 0.0]), np.array([[0.3, 0.0]]), obstacles, 0.05, 0.6,
+                       max_repairs=1)
+    assert fixed[0] == pytest.approx([1.05, 0.0], abs=1e-15) and ok[0]
+
+
+def test_repaired_points_stay_in_the_bounds():
+    obstacles = Obstacles(np.array([[5.0, 5.2]]), np.array([1.0]))
+    fixed, _ = repair(np.array([0.0, 5.0]), np.array([[10.0, 5.0]]), obstacles, 0.05, 0.6,
+                      max_repairs=1, bounds=np.array([0.0, 0.0, 10.0, 10.0]))
+    assert fixed[0].tolist() == [10.0, 0.0]  # (10, -1) clipped
+
+
+def test_a_circle_shrunk_onto_the_start_blocks_only_the_strict_test():
+    # Local Search and clear_from start outside every circle by construction: a circle
+    # shrunk onto the robot (radius 0 at its centre) must not block every move, while the
+    # strict test (a segment starting in a disc meets it) says it does
+    start, end = np.array([2.0, 2.0]), np.array([[3.0, 2.0]])
+    dot = Obstacles(np.array([[2.0, 2.0]]), np.array([0.0]))
+    assert clear_from(start, dot, end)[0]
+    assert not segments_clear(start, end, dot.centers, dot.radii)[0]
+    # a segment from a point outside a circle: both say the same
+    ring = Obstacles(np.array([[2.5, 2.0]]), np.array([0.2]))
+    assert not clear_from(start, ring, end)[0]
+    assert not segments_clear(start, end, ring.centers, ring.radii)[0]

@@ -1,9 +1,30 @@
 """The objective, eq. 1-6, and the paper's path fitness."""
 
+import math
+
 import numpy as np
 import pytest
 
-from psomfb.objective import fitness, heading_error, path_fitness, path_length
+from psomfb.objective import (
+    distance_to_goal,
+    fitness,
+    heading_error,
+    path_fitness,
+    path_length,
+)
+
+
+def test_eq1_to_6_on_a_3_4_5_triangle():
+    # p = (0, 0), goal (3, 4), candidate (3, 0): f1 = 4 (eq. 1); the step heads along x,
+    # the goal lies at atan(4/3) from it, so f2 = acos(3/5) (eq. 3);
+    # f = 0.8 * 4 + 0.2 acos(3/5) (eq. 4, w1 + w2 = 1 as eq. 5 wants); fitness 1/(f + eps)
+    p, goal, cand = np.zeros(2), np.array([3.0, 4.0]), np.array([[3.0, 0.0]])
+    assert distance_to_goal(cand, goal)[0] == 4.0
+    assert heading_error(p, cand, goal)[0] == pytest.approx(math.acos(0.6), abs=1e-15)
+    f = 0.8 * 4.0 + 0.2 * math.acos(0.6)
+    assert fitness(p, cand, goal, 0.8, 0.2)[0] == pytest.approx(1.0 / (f + 0.001), rel=1e-14)
+    # the goal itself: f1 = f2 = 0, the fitness is 1 / eps, the most there is
+    assert fitness(p, goal[None], goal, 0.8, 0.2)[0] == pytest.approx(1000.0)
 
 
 def test_heading_error_uses_atan2_across_quadrants():
@@ -11,6 +32,14 @@ def test_heading_error_uses_atan2_across_quadrants():
     goal = np.array([-1.0, -1.0])  # bearing -135 deg; tan^-1(y/x) would say +45
     cands = np.array([[-1.0, -1.0], [1.0, 1.0], [-1.0, 0.0]])
     assert heading_error(p, cands, goal) == pytest.approx([0.0, np.pi, np.pi / 4])
+
+
+def test_heading_error_wraps_across_the_back():
+    # goal at 170 deg, candidate at -170 deg: 20 deg apart, not 340
+    p = np.zeros(2)
+    goal = np.array([math.cos(math.radians(170)), math.sin(math.radians(170))])
+    cand = np.array([[math.cos(math.radians(-170)), math.sin(math.radians(-170))]])
+    assert heading_error(p, cand, goal)[0] == pytest.approx(math.radians(20.0))
 
 
 def test_fitness_prefers_closer_and_straighter():

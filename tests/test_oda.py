@@ -1,13 +1,11 @@
 """Obstacle detection and avoidance: eq. 27-29, the gap vector, Algorithm 2 (Table 1)."""
 
-import functools
-
 import numpy as np
 import pytest
 
 from psomfb.geometry import segments_clear
 from psomfb.oda import avoid, gap_vector, sector_vector_geometric
-from tests.helpers import assert_same_avoidance, avoidance_branch
+from tests.helpers import avoidance_branch
 
 ROBOT = np.array([3.0, 3.0])
 GOAL = np.array([10.0, 10.0])
@@ -15,10 +13,10 @@ OBS = np.array([[3.71, 3.41], [2.31, 2.75], [2.34, 2.76]])  # obs1, obs3, obs4
 PAPER_VS = np.array([1, 1, 0, 0, 0, 0, 1, 1, 1, 0, 0, 0], dtype=bool)
 
 
-@pytest.fixture(params=[False, True], ids=["compiled", "reference"])
-def alg2(request):
-    """Algorithm 2 as the navigator runs it (compiled) and as the NumPy reference."""
-    return functools.partial(avoid, reference=request.param)
+@pytest.fixture
+def alg2():
+    """Algorithm 2 as the navigator runs it."""
+    return avoid
 
 
 def test_gap_vector_matches_paper_example_including_wrap():
@@ -176,22 +174,47 @@ def test_no_obstacle_gives_an_empty_boolean_vs():
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_compiled_algorithm_2_makes_the_reference_choice_field_for_field(seed):
+def test_every_choice_is_a_free_gap_nearest_the_goal_whose_move_is_clear(seed):
     # Random robots among random sensed obstacles, the paper's point robot and the body
-    # check, every Vs from empty to full: the navigator's compiled Algorithm 2 returns
-    # the NumPy reference's Avoidance exactly (its fallback included, which both run).
+    # check, every Vs from empty to full: a chosen free gap is the nearest to the goal of
+    # those whose move keeps the body clear; the fallback comes only when none does, and
+    # then takes the bearing with the most clearance.
     rng = np.random.default_rng(seed)
     branches = set()
     for _ in range(300):
-        k = int(rng.integers(0, 6))
+        k = int(rng.integers(1, 6))
         centers = rng.uniform(-1.5, 1.5, (k, 2))
         radii = rng.uniform(0.1, 0.5, k)
         vs = rng.random(12) < rng.uniform(0.0, 1.0)
+        goal = rng.uniform(-10, 10, 2)
         d_sh = float(rng.uniform(0.2, 1.5))
-        args = (np.zeros(2), rng.uniform(-10, 10, 2), vs, d_sh, 0.3, 0.3, 0.8)
-        extra = {} if rng.random() < 0.2 else {"sensed_centers": centers,
-                                                "sensed_radii": radii, "margin": 0.05}
-        fast, ref = avoid(*args, **extra), avoid(*args, **extra, reference=True)
-        assert_same_avoidance(fast, ref)
-        branches.add(avoidance_branch(ref))
+        body = rng.random() < 0.8
+        extra = {"sensed_centers": centers, "sensed_radii": radii, "margin": 0.05} if body else {}
+        a = avoid(np.zeros(2), goal, vs, d_sh, 0.3, 0.3, 0.8, **extra)
+        _check_gaps(a, vs, goal, np.zeros(2), a.step)
+        inflated = radii + 0.3 + 0.05
+        usable = (segments_clear(np.zeros(2), a.positions, centers, inflated) if body
+                  else np.ones(len(a.free_gaps), bool))
+        if usable.any():
+            branches.add("gap")
+            assert avoidance_branch(a) == "gap"
+            k = int(np.argmin(np.where(usable, a.distances, np.inf)))
+            assert a.chosen == a.free_gaps[k]
+        elif body:
+            branches.add("fallback")
+            psi = np.radians(30.0 * np.arange(1, 13))
+            ends = a.step * np.stack([np.cos(psi), np.sin(psi)], axis=1)
+            gaps = [min(_segment_gap(c, ends[mu]) - r for c, r in zip(centers, inflated, strict=True))
+                    for mu in range(12)]
+            assert gaps[a.chosen - 1] >= max(gaps) - 1e-8
+            assert a.target == pytest.approx(ends[a.chosen - 1], abs=1e-12)
+        else:
+            branches.add("none")
+            assert a.chosen is None and a.target is None
     assert branches == {"gap", "none", "fallback"}
+
+
+def _segment_gap(c, end):
+    """Distance from c to the segment 0 -> end, by projection."""
+    s = min(max(float(c @ end) / float(end @ end), 0.0), 1.0)
+    return float(np.linalg.norm(c - s * end))
