@@ -152,6 +152,21 @@ def _suites(rows: list[Row]) -> list[str]:
     return _order((r["suite"] for r in rows), (*PAPER, "static", "cluttered", "dynamic"))
 
 
+def _scope(rows: list[Row]) -> str:
+    """What a sweep's rows cover: episodes, worlds and seeds per suite, perceptions, rungs."""
+    parts = []
+    for suite in _order((r["suite"] for r in rows), (*PAPER, "static", "cluttered", "dynamic",
+                                                      "stress", "ablation")):
+        mine = _select(rows, suite=suite)
+        worlds = len({r["index"] for r in mine})
+        seeds = len({(r["index"], r["seed"]) for r in mine}) // worlds
+        parts.append(f"{suite} ({seeds} seed" + "s" * (seeds > 1) + ")" if suite in PAPER
+                     else f"{worlds} {suite} worlds x {seeds} seed" + "s" * (seeds > 1))
+    return (f"{len(rows)} episodes: " + ", ".join(parts) + "; perception "
+            + ", ".join(_order((r["perception"] for r in rows), ("static", "all", "none")))
+            + "; rungs " + ", ".join(_rungs(rows)) + ".")
+
+
 def _moving(suite: str) -> bool:
     return suite in ("paper-dynamic", "dynamic", "stress")
 
@@ -595,7 +610,7 @@ def headline(rows: list[Row], run: dict[str, Any]) -> list[str]:
         worlds = [r for r in mine if r["suite"] in ("static", "cluttered")]
         st = [_goals(_select(stress, planner=p, rung=g)) for g in ("ideal", "realistic")
               if _select(stress, planner=p, rung=g)]
-        body.append([f"`{_label(p)}`", _f(_mean(paper), 3),
+        body.append([f"`{p}`" + (" (oracle)" if is_oracle(p) else ""), _f(_mean(paper), 3),
                      _goals(_select(mine, suite="paper-dynamic")), _ratio_cell(worlds),
                      _moving_cell(_select(mine, suite="dynamic")), " / ".join(st) or ""])
     head = ["planner", "paper static: length to goal (m)", "paper dynamic: goals",
@@ -603,7 +618,8 @@ def headline(rows: list[Row], run: dict[str, Any]) -> list[str]:
             "collisions", f"stress ({n_stress} worlds), ideal / realistic: goals"]
     return [*_table(head, body), "",
             f"*`make bench` on {run['cpu']} ({run['cores']} cores), {run['date']}, commit "
-            f"{run['commit']}; default perception, ideal robot; every table and figure is in "
+            f"{run['commit']}" + (" (a `--quick` run: small sweeps)" if run.get("quick") else "")
+            + "; default perception, ideal robot; every table and figure is in "
             "[docs/results.md](docs/results.md).*"]
 
 
@@ -628,6 +644,9 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
           f"{run['date']}, commit `{run['commit']}` (Python {run['python']}, MuJoCo "
           f"{run['mujoco']}, NumPy {run['numpy']})"
           + (f"; `make bench` took {run['seconds'] / 60:.1f} min" if run.get("seconds") else "")
+          + (". **A `--quick` run** (2 worlds a suite, 1 seed on the paper scenes, short "
+             "timings): it shows the format, not the benchmark's figures" if run.get("quick")
+             else "")
           + ". This page is generated (`python -m bench.report`, the last step of `make "
           "bench`) from the results files under `logs/`; how the sweeps are defined and "
           "what each row holds is in [benchmarks.md](benchmarks.md).", "",
@@ -653,25 +672,24 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
     paper_static = _select(default, suite="paper-static")
     section("The paper's static scene (Table 4's view)",
             "`scripts/bench_planner.py`: the kinematic backend (the paper's own ideal "
-            "simulation), 10 seeds, kernels loaded before timing.",
+            f"simulation), {(timing or {}).get('seeds', '?')} seeds, kernels loaded before "
+            "timing.",
             table_planner(timing) if timing else None)
     section("The paper's static scene in MuJoCo (Table 7's view)",
-            "The `default` sweep's episodes on the static scene, default perception, 3 seeds.",
+            "The `default` sweep's episodes on the static scene, default perception.",
             table_paper_static(paper_static) if paper_static else None)
     paths = figure_paths(default, docs)
     figure(paths[0] if paths else None, "the paper's static scene: MuJoCo paths")
     section("Perception: every planner under each prior (the `default` sweep)",
-            "The paper's scenes (3 seeds) and 6 random worlds of each suite, ideal robot. "
-            "Cells: goals / episodes, then the mean length over the optimum (static "
-            "worlds) or the collisions (moving ones).",
+            _scope(of["default"]) + " Cells: goals / episodes, then the mean length over "
+            "the optimum (static worlds) or the collisions (moving ones).",
             table_default(of["default"]) if of["default"] else None)
     figure(figure_ratios(default, docs / "length_ratio.png", "suite"), "length over optimum")
     if len(paths) > 1:
         md.extend(["The same figure for the dynamic scene (obstacles at t = 0): "
                    "[paths_paper-dynamic.png](paths_paper-dynamic.png).", ""])
     section("`pso-mfb-global` against the others (the `global` sweep)",
-            "The paper's scenes (3 seeds), 24 cluttered static worlds and 24 random "
-            "dynamic worlds, default perception, ideal and realistic robot.",
+            _scope(of["global"]),
             table_global(of["global"]) if of["global"] else None)
     figure(figure_ratios(of["global"], docs / "global_length_ratio.png", "rung"),
            "length over optimum, ideal and realistic")
@@ -679,8 +697,8 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
     section("The paper's dynamic scene, episode by episode",
             "From the `global` sweep.", table_paper_dynamic(pdyn) if pdyn else None)
     section("The realism ladder (the `ladder` sweep)",
-            "The paper's dynamic scene (3 seeds) and 6 random dynamic worlds under more and "
-            "more of the real robot: `ideal`; `drive` (1 m/s^2, 0.1 s lag); `sensors` (1 cm "
+            _scope(of["ladder"]) + " The same worlds under more and more of the real "
+            "robot: `ideal`; `drive` (1 m/s^2, 0.1 s lag); `sensors` (1 cm "
             "noise, 1 % dropout); `latency` (50 ms sensing, 50 ms planning); `realistic`, "
             "all of them. Cells: goals / episodes and collisions.",
             table_ladder(of["ladder"]) if of["ladder"] else None)
@@ -688,16 +706,17 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
            "goal rate against the realism rung")
     section("Stress (the `stress` sweep)",
             "Random dynamic worlds (4-10 obstacles, 50-100 % of them moving at up to "
-            "0.3 m/s, 60 s), each world its own planner seed; every episode (of every "
+            "0.3 m/s, 60 s), each world its own planner seed. " + _scope(of["stress"])
+            + " Every episode (of every "
             "sweep) is checked against the collision rule recomputed from its trajectory "
             "on a grid four times finer than the physics step.",
             table_stress(of["stress"]) if of["stress"] else None)
     section("What each part of the paper's method contributes (the `ablation` sweep)",
             "Every variant chooses the next waypoint from the same planning states (the "
-            "current points of a PSO-MFB run of the static scene, 30 seeds each; "
-            "`bench/ablation.py`), then drives the paper's static scene (10 seeds) and 8 "
-            "random static worlds (2 seeds each) in MuJoCo. Evaluations count every "
-            "candidate scored by eq. 6.",
+            f"current points of a PSO-MFB run of the static scene, "
+            f"{(choice or {}).get('seeds', '?')} seeds each; `bench/ablation.py`), then "
+            "drives worlds in MuJoCo: " + _scope(of["ablation"]) + " Evaluations count "
+            "every candidate scored by eq. 6.",
             table_ablation(of["ablation"], (choice or {}).get("variants"))
             if of["ablation"] else None)
     section("Speed of the closed loop",

@@ -49,7 +49,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="worker processes of the sweep")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--quick", action="store_true",
+                        help="a small version of every stage (2 worlds a suite, 1 paper seed, "
+                             "short timings), to see the format in a minute or two")
     args = parser.parse_args(argv)
+    small = {"bench_planner": ["--seeds", "3"], "bench_loop": ["--seeds", "1", "--reps", "1",
+                                                              "--pairs", "1"],
+             "sweep": ["--worlds", "2", "--paper-seeds", "1"]} if args.quick else {}
     os.chdir(ROOT)
     (LOGS / "bench").mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -70,16 +76,16 @@ def main(argv: list[str] | None = None) -> int:
         for k, (name, module) in enumerate((("bench_planner", bench_planner),
                                             ("bench_loop", bench_loop)), 1):
             t0 = stage(k, f"scripts/{name}.py")
-            code = module.main([])
+            code = module.main(small.get(name, []))
             done(k, t0)
             if code:
                 print(f"error: scripts/{name}.py exited with {code}", file=sys.stderr)
                 return code
         t0 = stage(3, "bench/ablation.py (the choice measure, in a worker)")
-        choice = pool.submit(choice_report)
+        choice = pool.submit(choice_report, 3 if args.quick else 30)
         done(3, t0)
         t0 = stage(4, f"psomfb-bench --sweep all --out {RESULTS.relative_to(ROOT)}")
-        sweep = ["--sweep", "all", "--out", str(RESULTS)]
+        sweep = ["--sweep", "all", "--out", str(RESULTS), *small.get("sweep", [])]
         code = benchmark.main(sweep + ["--no-progress"] * args.no_progress, pool)
         write_json_atomic(LOGS / "bench" / "ablation_choice.json", choice.result())
         done(4, t0)
@@ -90,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         pool.shutdown(wait=False, cancel_futures=True)  # nothing queued is run after a stop
     t0 = stage(5, "python -m bench.report")
     write_json_atomic(LOGS / "bench" / "run.json",
-                      {**run, "seconds": round(time.perf_counter() - start)})
+                      {**run, "seconds": round(time.perf_counter() - start),
+                       "quick": args.quick})
     report.main([])
     done(5, t0)
     print(f"== make bench: {stages} stages in {time.perf_counter() - start:.0f} s")

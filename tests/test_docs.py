@@ -1,14 +1,20 @@
-"""The repository explains itself: every key, every field, no pointer outside it."""
+"""The repository explains itself: every key, field, flag and planner, no pointer outside it."""
 
 import dataclasses
 import re
 
+from bench.ladder import RUNGS
+from bench.suites import SUITES, SWEEPS, VARIANTS
+from bench.sweep import FIELDS
+from planners.registry import PLANNERS, is_oracle
 from psomfb.params import PlannerParams
+from scripts import benchmark
 from sim.episode import run_episode
 from tests.conftest import ROOT
 from world import scenario as scenario_module
 
 DOCS = ROOT / "docs"
+README = ROOT / "README.md"
 
 
 def _section(text, heading):
@@ -68,3 +74,57 @@ def test_no_markdown_file_points_outside_the_repository():
                 continue
             assert (path.parent / link).resolve().is_relative_to(ROOT), (path, link)
             assert (path.parent / link).exists(), (path, link)
+
+
+def _options(parser):
+    return {o for a in parser._actions for o in a.option_strings if o.startswith("--")} - {"--help"}
+
+
+def test_every_planner_is_documented_and_oracles_are_declared():
+    text = (DOCS / "planners.md").read_text()
+    documented = set(re.findall(r"^\| `([a-z0-9-]+)` \|", _section(text, "## The registry"),
+                                re.M))
+    assert documented == set(PLANNERS), set(PLANNERS) ^ documented
+    readme = _section(README.read_text(), "## Planners")
+    for name in PLANNERS:
+        assert f"`{name}`" in readme, name
+        line = next(row for row in text.splitlines() if row.startswith(f"| `{name}` |"))
+        assert ("oracle" in line.split("|")[2]) == is_oracle(name), name
+
+
+def test_every_run_flag_is_documented():
+    source = (ROOT / "scripts" / "run_dynamic.py").read_text()
+    flags = set(re.findall(r'add_argument\(\s*"(--[a-z-]+)"', source))
+    assert {"--scenario", "--seed", "--planner", "--summary"} <= flags
+    documented = set(re.findall(r"^\| `(--[a-z-]+)", (DOCS / "outputs.md").read_text(), re.M))
+    assert flags <= documented, flags - documented
+    codes = _section((DOCS / "outputs.md").read_text(), "## Exit codes")
+    assert set(re.findall(r"^\| ([0-9]) \|", codes, re.M)) == {"0", "1", "2"}
+
+
+def test_the_benchmarks_page_documents_every_flag_row_field_and_sweep():
+    text = (DOCS / "benchmarks.md").read_text()
+    flags = set(re.findall(r"`(--[a-z-]+)", _section(text, "## `psomfb-bench`")))
+    assert _options(benchmark.parser()) <= flags, _options(benchmark.parser()) - flags
+    rows = _keys_in(_section(text, "## The results file"))
+    assert rows == set(FIELDS), rows ^ set(FIELDS)
+    sweeps = _section(text, "## The sweeps")
+    for name in [*SWEEPS, *SUITES, *RUNGS, *VARIANTS]:
+        assert f"`{name}`" in sweeps, name
+
+
+def test_the_readme_is_a_product_page():
+    text = README.read_text()
+    assert len(text.splitlines()) <= 250
+    assert "Hybrid PSO-MFB Optimization Algorithm" in text and "10.1016/j.asoc.2020.106076" in text
+    for command in ("make run", "make test", "psomfb-inspect", "psomfb-plot", "make bench",
+                    "gymnasium.make", "make_environment", "class Beeline(Navigator)"):
+        assert command in text, command
+    assert text.count("<!-- results:begin") == 1 and text.count("<!-- results:end -->") == 1
+    # every page of docs/ is linked from the README
+    for page in DOCS.glob("*.md"):
+        assert f"(docs/{page.name})" in text, page.name
+    # the architecture diagram names every package of the layout
+    diagram = _section(text, "## Architecture")
+    for package in ("psomfb/", "perception/", "planners/", "world/", "sim/", "bench/", "scripts/"):
+        assert package in diagram, package
