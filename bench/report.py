@@ -20,6 +20,7 @@ import platform
 import subprocess
 import sys
 from collections.abc import Iterable
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -64,10 +65,10 @@ def machine() -> dict[str, Any]:
     except OSError:
         pass
     versions = {}
-    for name in ("mujoco", "numpy"):
+    for name in ("mujoco", "numpy"):  # from the installed metadata: nothing is imported
         try:
-            versions[name] = __import__(name).__version__
-        except ImportError:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
             versions[name] = "?"
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
             **versions, "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
