@@ -2,18 +2,25 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+KERNELS := $(VENV)/.kernels
 export RERUN_ANALYTICS := 0
 export MUJOCO_GL := disable
 
 .PHONY: setup run test bench lint mutation clean
 
-setup: $(STAMP)
+setup: $(KERNELS)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
+
+# numba's kernels compiled once into their cache, so that the first run is as fast as
+# the second (numba recompiles a kernel by itself when its source changes).
+$(KERNELS): $(STAMP)
+	$(PY) scripts/build_kernel_cache.py
+	touch $(KERNELS)
 
 run: setup
 	$(PY) scripts/run_dynamic.py $(ARGS)
