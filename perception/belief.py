@@ -41,9 +41,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from perception.records import BeliefSettings, Known, Scan, TrackMap, Tracks
+from perception.records import BeliefSettings, Known, Scan
 from perception.scan import scan_fits
-from perception.tracking import TrackTable, TrackView, believed_map, table_tick
+from perception.tracking import TrackTable, TrackView, believed_map, table_tick, tracks_of
 from psomfb.navigator import Observation, ObstacleMap
 from psomfb.sectors import ray_bearings
 
@@ -75,34 +75,44 @@ def _without(known: Known, contradicted: np.ndarray) -> Known:
 
 
 @numba.njit(cache=True)
-def belief_tick(scan: Scan, now: float, known: Known, settings: BeliefSettings,
-                tracks: Tracks) -> tuple[np.ndarray, np.ndarray, bool, TrackMap]:
+def belief_tick(scan: tuple, now: float, known: tuple, settings: tuple,
+                table: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple:
     """One tick of the belief: the scan's fits, then the track update.
 
     Landmarks that the scan's rays run through are left out of the known circles the
     map puts first (the scan's hits were explained with them still in: they were
     there to be explained away only if real, and a contradicted one is not).
 
+    The records come and go as plain tuples of their fields: numba's dispatcher types
+    a plain tuple of arrays and numbers in C, a NamedTuple field by field in Python
+    (2-3 us a record, a third of the tick). They are named again on the first line.
+
     Args:
-        scan: the rays, cast from where and when they were taken.
+        scan: the fields of a :class:`perception.records.Scan`: the rays, cast from
+            where and when they were taken.
         now: the time of the map (s).
-        known: the prior map's circles, then the landmarks.
-        settings: the belief's settings.
-        tracks: the track table's arrays, with room for the scan's fits (changed in
-            place).
+        known: the fields of a :class:`perception.records.Known`: the prior map's
+            circles, then the landmarks.
+        settings: the fields of a :class:`perception.records.BeliefSettings`.
+        table: the track table's blocks (:attr:`TrackTable.blocks`), with room for
+            the scan's fits (changed in place).
 
     Returns:
-        ``(contradicted, still, settling, map)``: the landmarks the rays ran through;
+        ``(any_contradicted, contradicted, still, settling, *map)``: whether the rays
+        ran through a landmark, and which;
         the tracks still long enough to settle (in track order) and whether any is;
-        the believed map (empty while a track settles: the caller makes the landmark,
-        drops the track and asks :func:`perception.tracking.believed_map`).
+        the fields of the believed :class:`perception.records.TrackMap` (empty while a
+        track settles: the caller makes the landmark, drops the track and asks
+        :func:`perception.tracking.believed_map`).
     """
+    scan, known, settings = Scan(*scan), Known(*known), BeliefSettings(*settings)
+    tracks = tracks_of(table[0], table[1], table[2])
     contradicted, fits = scan_fits(scan, known, settings)
     if contradicted.any():
         known = _without(known, contradicted)
-    still, settling, believed = table_tick(scan.t, now, scan.position, fits, known,
-                                           settings, tracks)
-    return contradicted, still, settling, believed
+    still, settling, m = table_tick(scan.t, now, scan.position, fits, known, settings, tracks)
+    return (contradicted.any(), contradicted, still, settling, m.centres, m.radii, m.moving,
+            m.velocities, m.margins, m.fixes)
 
 
 class BeliefMap:
@@ -125,6 +135,7 @@ class BeliefMap:
         self.dirs = np.stack([np.cos(bearings), np.sin(bearings)], axis=1)
         self.max_range = float(max_range)
         self.settings = (BeliefSettings() if settings is None else settings).typed()
+        self._settings_fields = tuple(self.settings)  # as belief_tick takes them
         self.latency = latency
         self.reset()
 
@@ -165,10 +176,10 @@ class BeliefMap:
                  np.ascontiguousarray(obs.prior_radii, dtype=float).reshape(-1),
                  np.ascontiguousarray(obs.prior_moving, dtype=bool).reshape(-1))
         self.table.room(len(ranges))  # a scan has fewer fits than rays
-        contradicted, still, settling, believed = belief_tick(
-            Scan(p, self.dirs, ranges, self.max_range, float(t)), now, self._known(*prior),
-            self.settings, self.table.arrays)
-        if contradicted.any():  # rays pass through them: not there
+        scan = (p, self.dirs, ranges, self.max_range, float(t))  # a Scan's fields
+        any_contradicted, contradicted, still, settling, *believed = belief_tick(
+            scan, now, tuple(self._known(*prior)), self._settings_fields, self.table.blocks)
+        if any_contradicted:  # rays pass through them: not there
             self.landmarks = [lm for lm, bad
                               in zip(self.landmarks, contradicted, strict=True) if not bad]
             self._landmark_map = None

@@ -156,9 +156,9 @@ def fit_centre(points: np.ndarray, radius: float, vx: float, vy: float,
 
 
 @numba.njit(cache=True)
-def _ring_slope(tracks: Tracks, s: int, lo: int, hi: int) -> tuple[float, float]:
+def _ring_slope(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, s: int, lo: int, hi: int
+                ) -> tuple[float, float]:
     """Least-squares slope of x(t) and y(t) over fixes ``lo:hi`` of slot ``s``."""
-    ts, xs, ys = tracks.ts, tracks.xs, tracks.ys
     memory = ts.shape[1]
     n = hi - lo
     tm = 0.0
@@ -185,21 +185,29 @@ def _ring_slope(tracks: Tracks, s: int, lo: int, hi: int) -> tuple[float, float]
 
 
 @numba.njit(cache=True)
-def ring_velocity(tracks: Tracks, s: int, window: int) -> tuple[float, float]:
+def ring_velocity(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, fixes: np.ndarray, s: int,
+                  window: int) -> tuple[float, float]:
     """A track's least-squares velocity over its last ``window`` fixes (0 with fewer than 2).
 
+    Called per track and per tick from the kernels below, it takes the four arrays it
+    reads rather than the :class:`Tracks` record (whose ten arrays' reference counts
+    would be taken and released at every call).
+
     Args:
-        tracks: the table's arrays.
+        ts: (S, memory) fix times of the table.
+        xs: (S, memory) fix centres x.
+        ys: (S, memory) fix centres y.
+        fixes: (S,) fix counts.
         s: the track's slot.
         window: how many of the last fixes (at most ``memory``).
 
     Returns:
         ``(vx, vy)`` (m/s).
     """
-    n = tracks.fixes[s]
+    n = fixes[s]
     if n < 2:
         return 0.0, 0.0
-    return _ring_slope(tracks, s, max(n - window, 0), n)
+    return _ring_slope(ts, xs, ys, s, max(n - window, 0), n)
 
 
 @numba.njit(cache=True)
@@ -248,7 +256,7 @@ def associate(t: float, viewpoint: np.ndarray, fits: Fits, settings: BeliefSetti
     allowance = np.empty(m)
     for i in range(m):  # each track's predicted centre now and how far it may have gone
         s = order[i]
-        vx, vy = ring_velocity(tracks, s, window)
+        vx, vy = ring_velocity(ts, xs, ys, fixes, s, window)
         last = (fixes[s] - 1) % memory
         age = t - ts[s, last]
         ax[i] = xs[s, last] + vx * age
@@ -301,7 +309,7 @@ def _still(t: float, settings: BeliefSettings, tracks: Tracks) -> np.ndarray:
     for i in range(tracks.size[0]):
         s = order[i]
         if fixes[s] >= settle_fixes and ts[s, (fixes[s] - 1) % memory] == t:
-            vx, vy = ring_velocity(tracks, s, settle_fixes)
+            vx, vy = ring_velocity(tracks.ts, tracks.xs, tracks.ys, fixes, s, settle_fixes)
             out[i] = math.hypot(vx, vy) <= settings.still_speed
     return out
 
@@ -359,7 +367,7 @@ def _believed(now: float, settings: BeliefSettings, tracks: Tracks) -> TrackMap:
     for i in range(m):
         s = order[i]
         n = fixes[s]
-        vx, vy = ring_velocity(tracks, s, window)
+        vx, vy = ring_velocity(ts, xs, ys, fixes, s, window)
         last = (n - 1) % memory
         age = now - ts[s, last]
         k = min(n, window)
@@ -466,6 +474,22 @@ def table_tick(t: float, now: float, viewpoint: np.ndarray, fits: Fits, known: K
     return still, False, believed_map(now, settings, known, tracks)
 
 
+@numba.njit(cache=True)
+def tracks_of(floats: np.ndarray, ints: np.ndarray, size: np.ndarray) -> Tracks:
+    """The track table's record over its two blocks (see :class:`TrackTable`).
+
+    Args:
+        floats: (5, S, memory) fix times, centres x, y, radii, residuals.
+        ints: (4, S) fix counts, moved flags, alive flags, order.
+        size: (1,) the number of live tracks.
+
+    Returns:
+        The record (views of the blocks).
+    """
+    return Tracks(floats[0], floats[1], floats[2], floats[3], floats[4], ints[0], ints[1],
+                  ints[2], ints[3], size)
+
+
 @dataclass(frozen=True)
 class TrackView:
     """A copy of one track's remembered fixes, oldest first (for inspection and tests).
@@ -505,7 +529,12 @@ class TrackTable:
         # alive flags, order), so that growing copies two arrays.
         self._f = np.zeros((5, slots, self.memory))
         self._n = np.zeros((4, slots), np.int64)
-        self.arrays = Tracks(*self._f, *self._n, np.zeros(1, np.int64))
+        size = np.zeros(1, np.int64)
+        self.arrays = Tracks(*self._f, *self._n, size)
+        #: The same arrays as the two blocks and the count, for the per-tick kernel
+        #: (:func:`tracks_of` makes the record there): a call's plain arrays are typed
+        #: by numba's dispatcher in C, a record's fields one by one in Python.
+        self.blocks = (self._f, self._n, size)
 
     def clear(self) -> None:
         """Forget every track."""
@@ -522,9 +551,9 @@ class TrackTable:
             extra: tracks to make room for.
         """
         slots = self._n.shape[1]
-        size = len(self)
-        if size + extra <= slots:
+        if self.arrays.size[0] + extra <= slots:
             return
+        size = len(self)
         f, n = self._f, self._n
         self._allocate(max(2 * slots, size + extra))
         self._f[:, :slots] = f
@@ -595,7 +624,8 @@ class TrackTable:
         Returns:
             ``(vx, vy)`` (m/s); 0 with fewer than two fixes.
         """
-        return ring_velocity(self.arrays, int(self.arrays.order[index]), int(window))
+        a = self.arrays
+        return ring_velocity(a.ts, a.xs, a.ys, a.fixes, int(a.order[index]), int(window))
 
     def views(self) -> list[TrackView]:
         """Copies of the live tracks' remembered fixes, in track order.
