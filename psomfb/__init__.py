@@ -1,6 +1,6 @@
 """PSO-MFB: the hybrid Particle Swarm Optimisation / Modified Frequency Bat path planner.
 
-Pure NumPy. Nothing here imports MuJoCo or the simulator: the planner sees the world
+NumPy and numba. Nothing here imports MuJoCo or the simulator: the planner sees the world
 through an :class:`~psomfb.navigator.Observation` and answers with a
 :class:`~psomfb.navigator.Command`.
 """

@@ -3,9 +3,9 @@
 A bat's position z is a candidate next point (x, y). One call runs ``P`` independent
 MFB searches, one per PSO particle, each with its own (alpha, gamma).
 
-Random draws. Every draw of Algorithms 1 and MFB is a uniform double of the one
+Random draws. Every draw of MFB and of Algorithm 1 is a uniform double of the one
 generator passed in, drawn for a whole waypoint choice by one ``rng.random`` call and
-cut, in this order, into named parts (:func:`mfb_draws`, ``hybrid.pso_draws``):
+cut, in this order, into named parts (:func:`mfb_draws`; ``hybrid.algorithm_1``):
 
 - MFB: ``P B 2`` for the bats' starting points (``lo + (hi - lo) u``), then for each
   iteration ``4 P B`` draws (eq. 13's r, the pulse-rate test of eq. 16, the loudness

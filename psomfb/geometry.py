@@ -144,7 +144,8 @@ def segment_enters(px: float, py: float, qx: float, qy: float, cx: float, cy: fl
 
     With p outside (``c > 0``) both roots of eq. 24 have the sign of ``-b``, so the
     segment enters when it heads toward the centre (``b < 0``) and the first root is
-    within reach. A circle p lies on or in is met only by a segment heading inward.
+    within reach. A circle p lies on or in is met only by a segment heading inward; a
+    zero-length segment (under 1 nm) enters none.
 
     Args:
         px: segment start x.
@@ -159,7 +160,7 @@ def segment_enters(px: float, py: float, qx: float, qy: float, cx: float, cy: fl
         The entry's parameter s1, ``inf`` where the segment does not enter.
     """
     a, b, _, disc = segment_circle_roots(px, py, qx, qy, cx, cy, r)
-    if disc < 0.0 or b >= 0.0:
+    if a <= 1e-18 or disc < 0.0 or b >= 0.0:  # a point enters nothing
         return math.inf
     s1 = (-b - math.sqrt(disc)) / (2.0 * a)
     return s1 if s1 <= 1.0 else math.inf

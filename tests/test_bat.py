@@ -22,16 +22,16 @@ OBSTACLES = Obstacles(np.array([[3.0, 3.2], [4.2, 2.4]]), np.array([0.6, 0.5]))
 NONE = Obstacles(np.zeros((0, 2)), np.zeros(0))
 
 
-def problem(current=(2.0, 2.0), obstacles=OBSTACLES):
-    return PlanningProblem.around(np.array(current), np.array([10.0, 10.0]), obstacles,
+def problem(current=(2.0, 2.0), obstacles=OBSTACLES, goal=(10.0, 10.0)):
+    return PlanningProblem.around(np.array(current), np.array(goal), obstacles,
                                   np.array([0.0, 0.0, 11.0, 11.0]), PARAMS.search_radius)
 
 
 def mfb_trace(seed, alpha=(0.9, 0.5, 0.2), gamma=(0.9, 3.0, 0.3), params=PARAMS,
-              obstacles=OBSTACLES):
+              obstacles=OBSTACLES, goal=(10.0, 10.0)):
     trace = []
-    result = run_mfb(problem(obstacles=obstacles), np.array(alpha), np.array(gamma), params,
-                     np.random.default_rng(seed), trace=trace)
+    result = run_mfb(problem(obstacles=obstacles, goal=goal), np.array(alpha),
+                     np.array(gamma), params, np.random.default_rng(seed), trace=trace)
     assert trace[0]["t"] == 0 and len(trace) == params.mfb_iterations + 1
     return trace[1:], result
 
@@ -60,10 +60,10 @@ def test_eq13_frequency_by_hand():
 
 def test_eq14_to_16_one_bat_update_by_hand():
     # No obstacle, so Local Search leaves every candidate as it is; the window is
-    # [0, 4] x [0, 4] around (2, 2).
-    walks = flights = 0
+    # [0, 4] x [0, 4] around (2, 2); the goal (10, 6) puts the best points off the diagonal.
+    walks = flights = off_diagonal = 0
     for seed in range(6):
-        trace, _ = mfb_trace(seed, obstacles=NONE)
+        trace, _ = mfb_trace(seed, obstacles=NONE, goal=(10.0, 6.0))
         for it in trace:
             t = it["t"]
             for p in range(3):
@@ -86,7 +86,8 @@ def test_eq14_to_16_one_bat_update_by_hand():
                         flights += 1
                         assert not it["walk"][p, b]
                     assert tuple(it["moved"][p, b]) == (clip(x, 0.0, 4.0), clip(y, 0.0, 4.0))
-    assert walks > 20 and flights > 20
+                    off_diagonal += bx != by
+    assert walks > 20 and flights > 20 and off_diagonal > 20
 
 
 def test_eq17_eq18_loudness_and_pulse_rate_on_acceptance_by_hand():
@@ -108,6 +109,24 @@ def test_eq17_eq18_loudness_and_pulse_rate_on_acceptance_by_hand():
                         assert (it["loud"][p, b], it["pulse"][p, b]) == (a0, r0)
                         kept += 1
     assert accepted > 10 and kept > 10
+
+
+def test_z_star_is_the_best_point_each_run_has_evaluated():
+    # No obstacle: every candidate is feasible as moved, so z* at each iteration's start
+    # (and the run's result) is the fittest of the starting points and the moves so far
+    for seed in range(4):
+        trace = []
+        result = run_mfb(problem(obstacles=NONE, goal=(10.0, 6.0)), np.array([0.9, 0.5]),
+                         np.array([0.9, 3.0]), PARAMS, np.random.default_rng(seed),
+                         trace=trace)
+        for p in range(2):
+            seen = [tuple(z) for z in trace[0]["z0"][p]]
+            for it in trace[1:]:
+                best = max(seen, key=lambda z: hand_fitness(z, goal=(10.0, 6.0)))
+                assert tuple(it["best_before"][p]) == best
+                seen += [tuple(z) for z in it["moved"][p]]
+            best = max(seen, key=lambda z: hand_fitness(z, goal=(10.0, 6.0)))
+            assert tuple(result.best_points[p]) == best
 
 
 def test_velocity_clamp_caps_eq14s_velocity():
@@ -163,6 +182,10 @@ def test_each_iteration_starts_where_eq12_left_the_particles():
 def test_pbest_and_gbest_follow_the_fitness():
     for seed in range(6):
         trace, choice = pso_trace(seed)
+        for k, it in enumerate(trace):  # pbest: each particle's fittest position so far
+            for p in range(PARAMS.particles):
+                j = max(range(k + 1), key=lambda i: trace[i]["fitness"][p])
+                assert np.array_equal(it["pbest"][p], trace[j]["x_before"][p])
         best_so_far = -np.inf
         for it in trace:
             j = int(np.argmax(it["fitness"]))
