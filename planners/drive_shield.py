@@ -272,18 +272,25 @@ def _gaps(drive: Drive, position: np.ndarray, velocity: np.ndarray, in_flight: n
     The still obstacles are judged along the command and the stop after it, the movers
     along the command kept for ``MOVER_HOLD`` as they move on (inf: no obstacle).
     """
+    # The records as plain tuples: numba's dispatcher types those in C, a NamedTuple
+    # field by field in Python (2-3 us a record, on every tick); named again inside.
     return _gaps_kernel(np.asarray(position, dtype=float), np.asarray(velocity, dtype=float),
                         np.asarray(in_flight, dtype=float),
-                        np.ascontiguousarray(cands, dtype=float), obstacles,
-                        _phases(drive, None), _phases(drive, MOVER_HOLD))
+                        np.ascontiguousarray(cands, dtype=float), tuple(obstacles),
+                        tuple(_phases(drive, None)), tuple(_phases(drive, MOVER_HOLD)))
 
 
 @numba.njit(cache=True)
 def _gaps_kernel(position: np.ndarray, velocity: np.ndarray, in_flight: np.ndarray,
-                 cands: np.ndarray, obstacles: Keepoff, braking: Phases,
-                 holding: Phases) -> np.ndarray:
-    """:func:`_gaps` compiled: the two rollouts and their gaps."""
-    centers, keep_off, velocities, still = obstacles
+                 cands: np.ndarray, obstacles: tuple, braking: tuple, holding: tuple
+                 ) -> np.ndarray:
+    """:func:`_gaps` compiled: the two rollouts and their gaps.
+
+    ``obstacles`` holds a :class:`Keepoff`'s fields, ``braking`` and ``holding`` a
+    :class:`Phases`' each.
+    """
+    centers, keep_off, velocities, still = Keepoff(*obstacles)
+    braking, holding = Phases(*braking), Phases(*holding)
     gap = np.full(len(cands), np.inf)
     if still.any():  # the command, then the stop: the still obstacles must stay clear
         path = position + _rollout(velocity, in_flight, cands, braking)
