@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from bench import sweep as sweep_module
+from bench.ablation import choice_fitness, planning_states
 from bench.suites import SWEEPS, SweepSpec, Task, sweep_tasks
 from bench.sweep import (
     KEY,
@@ -198,3 +199,18 @@ def test_stress_overlap_check_refines_only_where_it_can_matter(tmp_path):
         assert overlaps(scenario, traj) == full
         answers.append(full)
     assert any(answers) and not all(answers)
+
+
+def test_the_ablation_choice_measure_counts_the_budgets(static_scenario):
+    states = planning_states(static_scenario)
+    assert len(states) > 10  # the waypoints of a PSO-MFB run of the static scene
+    table = choice_fitness(static_scenario, 1)
+    # Table 2: 5 PSO iterations x 5 particles x an MFB of 5 bats over 1 + 5 iterations
+    # = 750 evaluations; MFB alone 5 x 6 = 30; the equal-budget variants 750 as well
+    evaluations = {name: t["evaluations"] for name, t in table.items()}
+    assert evaluations == {"pso-mfb": 750, "mfb": 30, "mfb x25": 750, "pso frozen": 750,
+                           "random + LS": 750, "pso-mfb clamp": 750, "mfb x25 clamp": 750}
+    best = np.max([t["per_state"] for t in table.values()], axis=0)
+    for t in table.values():
+        assert 0 < t["fitness_vs_best"] <= 1 and 0 <= t["states_within_0.1pct"] <= 1
+        assert len(t["per_state"]) == len(states) and np.all(np.array(t["per_state"]) <= best)
