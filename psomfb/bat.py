@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from psomfb.geometry import Circles, row_norms
+from psomfb.geometry import Circles, clip, row_norms
 from psomfb.local_search import LocalSearch, Obstacles, Repairer, repair_points
 from psomfb.objective import Weights, candidate_fitness, goal_bearing
 from psomfb.params import PlannerParams
@@ -367,15 +367,6 @@ def frequency(t: int, r: float, settings: MfbSettings) -> float:
 
 
 @numba.njit(cache=True)
-def _clip(v: float, lo: float, hi: float) -> float:
-    if v < lo:
-        v = lo
-    if v > hi:
-        v = hi
-    return v
-
-
-@numba.njit(cache=True)
 def mfb(problem: Problem, settings: MfbSettings, alpha: np.ndarray, gamma: np.ndarray,
         draws: MfbDraws, seen: np.ndarray, n_seen: int, trace: MfbTrace
         ) -> tuple[np.ndarray, np.ndarray, int]:
@@ -467,8 +458,8 @@ def mfb(problem: Problem, settings: MfbSettings, alpha: np.ndarray, gamma: np.nd
                 else:  # eq. 15
                     z_new[p, b, 0] = z[p, b, 0] + v[p, b, 0]
                     z_new[p, b, 1] = z[p, b, 1] + v[p, b, 1]
-                z_new[p, b, 0] = _clip(z_new[p, b, 0], x0, x1)
-                z_new[p, b, 1] = _clip(z_new[p, b, 1], y0, y1)
+                z_new[p, b, 0] = clip(z_new[p, b, 0], x0, x1)
+                z_new[p, b, 1] = clip(z_new[p, b, 1], y0, y1)
                 if on:
                     trace.freq[i, p, b] = f
                     trace.walk[i, p, b] = walk

@@ -67,6 +67,25 @@ def row_norms(v: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
+def clip(v: float, lo: float, hi: float) -> float:
+    """``v`` clipped into [lo, hi] (NaN stays NaN).
+
+    Args:
+        v: the value.
+        lo: the lowest allowed.
+        hi: the highest allowed.
+
+    Returns:
+        The clipped value.
+    """
+    if v < lo:
+        v = lo
+    if v > hi:
+        v = hi
+    return v
+
+
+@numba.njit(cache=True)
 def wrap_angle(angle: float) -> float:
     """Wrap an angle (or an array of them) to [-pi, pi).
 

@@ -24,6 +24,7 @@ from psomfb.bat import (
     mfb_trace,
     run_mfb,
 )
+from psomfb.geometry import clip
 from psomfb.params import PlannerParams
 
 #: alpha is kept in (0, 1) and gamma > 0 (eq. 17-18) by clipping to these ranges.
@@ -154,15 +155,6 @@ def pso_draw_count(settings: PsoSettings, mfb_settings: MfbSettings) -> int:
 
 
 @numba.njit(cache=True)
-def _clip(v: float, lo: float, hi: float) -> float:
-    if v < lo:
-        v = lo
-    if v > hi:
-        v = hi
-    return v
-
-
-@numba.njit(cache=True)
 def algorithm_1(problem: Problem, mfb_settings: MfbSettings, settings: PsoSettings,
                 u: np.ndarray, seen: np.ndarray, trace: PsoTrace
                 ) -> tuple[bool, np.ndarray, float, np.ndarray, int]:
@@ -237,9 +229,9 @@ def algorithm_1(problem: Problem, mfb_settings: MfbSettings, settings: PsoSettin
                 for d in range(2):
                     v[p, d] = (v[p, d] + settings.c1 * r1[p] * (pbest[p, d] - x[p, d])
                                + settings.c2 * r2[p] * (gbest[d] - x[p, d]))  # eq. 11
-                x[p, 0] = _clip(x[p, 0] + v[p, 0], settings.alpha_min,
+                x[p, 0] = clip(x[p, 0] + v[p, 0], settings.alpha_min,
                                 settings.alpha_max)  # eq. 12
-                x[p, 1] = _clip(x[p, 1] + v[p, 1], settings.gamma_min, settings.gamma_max)
+                x[p, 1] = clip(x[p, 1] + v[p, 1], settings.gamma_min, settings.gamma_max)
         if on:
             trace.pbest[it] = pbest
             trace.gbest[it] = gbest

@@ -9,7 +9,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from psomfb.geometry import Circles, circles, segment_circle_entry, segment_enters
+from psomfb.geometry import Circles, circles, clip, segment_enters
 
 
 @dataclass(frozen=True)
@@ -61,16 +61,6 @@ class LocalSearch(NamedTuple):
     safety: float
     delta: float
     passes: int
-
-
-@numba.njit(cache=True)
-def _clip(v: float, lo: float, hi: float) -> float:
-    """``v`` clipped into [lo, hi]."""
-    if v < lo:
-        v = lo
-    if v > hi:
-        v = hi
-    return v
 
 
 @numba.njit(cache=True)
@@ -168,8 +158,8 @@ def repair_points(current: np.ndarray, obstacles: Circles, ls: LocalSearch,
                 gain[i] = (r[j] + ls.safety - d) / max(d, 1e-12)
         if any_inside:
             for i in range(n):
-                points[i, 0] = _clip(points[i, 0] + gain[i] * gx[i], x0, x1)  # eq. 20
-                points[i, 1] = _clip(points[i, 1] + gain[i] * gy[i], y0, y1)  # eq. 21
+                points[i, 0] = clip(points[i, 0] + gain[i] * gx[i], x0, x1)  # eq. 20
+                points[i, 1] = clip(points[i, 1] + gain[i] * gy[i], y0, y1)  # eq. 21
         any_blocked = False
         for i in range(n):  # eq. 22-24: the first obstacle each segment enters
             first[i], entry = first_entered(px, py, points[i, 0], points[i, 1], obstacles)
@@ -185,28 +175,35 @@ def repair_points(current: np.ndarray, obstacles: Circles, ls: LocalSearch,
             j = first[i]
             centre_left = sx * (cy[j] - py) + sy * (px - cx[j]) > 0.0
             step = (-ls.delta if centre_left else ls.delta) if blocked[i] else 0.0
-            points[i, 0] = _clip(points[i, 0] - step * sy, x0, x1)  # eq. 25
-            points[i, 1] = _clip(points[i, 1] + step * sx, y0, y1)  # eq. 26
+            points[i, 0] = clip(points[i, 0] - step * sy, x0, x1)  # eq. 25
+            points[i, 1] = clip(points[i, 1] + step * sx, y0, y1)  # eq. 26
     for i in range(n):
         ok[i] = feasible(px, py, points[i, 0], points[i, 1], obstacles)
 
 
 def infeasible(current: np.ndarray, points: np.ndarray, obstacles: Obstacles) -> np.ndarray:
-    """Which candidates are infeasible: inside an obstacle (eq. 19) or behind one (eq. 22-24).
+    """Which candidates are infeasible (:func:`feasible`): inside an obstacle or behind one.
 
     Args:
-        current: (2,) current point wp(t).
+        current: (2,) current point wp(t), outside every obstacle.
         points: (N, 2) candidates wp_c(t+1).
         obstacles: inflated obstacles.
 
     Returns:
         (N,) True where the point lies inside an obstacle or its segment from
-        ``current`` meets one (tangency included).
+        ``current`` enters one (tangency included).
     """
-    if len(obstacles.radii) == 0:
-        return np.zeros(len(points), dtype=bool)
-    entry = segment_circle_entry(current, points, obstacles.centers, obstacles.radii)
-    return np.isfinite(entry).any(axis=1)
+    return ~_feasible_each(np.ascontiguousarray(current, dtype=float).reshape(2),
+                           obstacles.circles(),
+                           np.ascontiguousarray(points, dtype=float).reshape(-1, 2))
+
+
+@numba.njit(cache=True)
+def _feasible_each(current: np.ndarray, obstacles: Circles, points: np.ndarray) -> np.ndarray:
+    out = np.empty(len(points), dtype=np.bool_)
+    for i in range(len(points)):
+        out[i] = feasible(current[0], current[1], points[i, 0], points[i, 1], obstacles)
+    return out
 
 
 class Repairer:
@@ -229,19 +226,6 @@ class Repairer:
         self.settings = LocalSearch(float(safety_distance), float(delta), int(max_repairs))
         self.bounds = (np.array([-np.inf, -np.inf, np.inf, np.inf]) if bounds is None
                        else np.ascontiguousarray(bounds, dtype=float).reshape(4))
-
-    def clear(self, points: np.ndarray) -> np.ndarray:
-        """Whether the segments from the current point to ``points`` enter no obstacle.
-
-        Args:
-            points: (N, 2) segment ends.
-
-        Returns:
-            (N,) True where the segment is clear (tangency counts as meeting).
-        """
-        return clear_from_centres(self.current[0], self.current[1], self.obstacles.centers,
-                                  self.obstacles.radii,
-                                  np.ascontiguousarray(points, dtype=float))
 
     def __call__(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Repair candidates (:func:`repair_points`).

@@ -96,25 +96,14 @@ def candidate_fitness(current: np.ndarray, x: float, y: float, goal: np.ndarray,
 
 
 @numba.njit(cache=True)
-def _objectives(current: np.ndarray, points: np.ndarray, goal: np.ndarray,
-                weights: Weights) -> np.ndarray:
-    """(3, N): f1, f2 and the fitness of each point."""
+def _fitnesses(current: np.ndarray, points: np.ndarray, goal: np.ndarray,
+               weights: Weights) -> np.ndarray:
     theta_goal = goal_bearing(current, goal)
-    out = np.empty((3, len(points)))
+    out = np.empty(len(points))
     for i in range(len(points)):
-        out[0, i] = goal_distance(points[i, 0], points[i, 1], goal)
-        out[1, i] = turn(current, points[i, 0], points[i, 1], theta_goal)
-        out[2, i] = candidate_fitness(current, points[i, 0], points[i, 1], goal, theta_goal,
-                                      weights)
+        out[i] = candidate_fitness(current, points[i, 0], points[i, 1], goal, theta_goal,
+                                   weights)
     return out
-
-
-def _vec(a: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=float).reshape(2)
-
-
-def _points(a: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=float).reshape(-1, 2)
 
 
 def fitness(
@@ -125,7 +114,7 @@ def fitness(
     w2: float,
     eps: float = 0.001,
 ) -> np.ndarray:
-    """Fitness of eq. 6: ``1 / (w1 f1 + w2 f2 + eps)``, with f from eq. 4.
+    """Fitness of eq. 6 (:func:`candidate_fitness`) of each candidate.
 
     Args:
         current: (2,) current point.
@@ -138,38 +127,10 @@ def fitness(
     Returns:
         (N,) fitness values; larger is better.
     """
-    weights = Weights(float(w1), float(w2), float(eps))
-    return _objectives(_vec(current), _points(candidates), _vec(goal), weights)[2]
-
-
-_NO_WEIGHTS = Weights(0.8, 0.2, 0.001)  # f1 and f2 do not depend on them
-
-
-def distance_to_goal(candidates: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """f1 of eq. 1: Euclidean distance from each candidate next point to the goal.
-
-    Args:
-        candidates: (N, 2) candidate next points.
-        goal: (2,) goal point GP.
-
-    Returns:
-        (N,) distances.
-    """
-    return _objectives(np.zeros(2), _points(candidates), _vec(goal), _NO_WEIGHTS)[0]
-
-
-def heading_error(current: np.ndarray, candidates: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """f2 of eq. 3 for one step: angle between (p -> candidate) and (p -> goal).
-
-    Args:
-        current: (2,) current point p = wp(t).
-        candidates: (N, 2) candidate next points wp(t+1).
-        goal: (2,) goal point wp(N).
-
-    Returns:
-        (N,) absolute angle differences in [0, pi].
-    """
-    return _objectives(_vec(current), _points(candidates), _vec(goal), _NO_WEIGHTS)[1]
+    return _fitnesses(np.ascontiguousarray(current, dtype=float).reshape(2),
+                      np.ascontiguousarray(candidates, dtype=float).reshape(-1, 2),
+                      np.ascontiguousarray(goal, dtype=float).reshape(2),
+                      Weights(float(w1), float(w2), float(eps)))
 
 
 def path_length(points: np.ndarray) -> float:
