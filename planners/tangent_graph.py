@@ -104,7 +104,7 @@ def _acos_ratio(num: float, den: float) -> float:
 
 
 @numba.njit(cache=True)
-def _build(ends: np.ndarray, c: np.ndarray, r: np.ndarray, tol: float) -> Graph:
+def _build(ends: np.ndarray, c: np.ndarray, r: np.ndarray, tol: float) -> tuple:
     """The graph's nodes and its adjacency (compressed rows).
 
     Nodes: 0 the start, 1 the goal, then the tangent points from the start and the goal
@@ -116,7 +116,8 @@ def _build(ends: np.ndarray, c: np.ndarray, r: np.ndarray, tol: float) -> Graph:
     covers. Each edge is two entries, one per direction, in the order the edges come.
 
     Returns:
-        The graph.
+        The fields of a :class:`Graph` (a plain tuple: numba boxes a NamedTuple it
+        returns through a Python call).
     """
     m = len(r)
     n_max = 2 + 4 * m + 4 * m * (m - 1)
@@ -262,19 +263,22 @@ def _build(ends: np.ndarray, c: np.ndarray, r: np.ndarray, tol: float) -> Graph:
             fill[a] += 1
             to[k], weight[k], arc_circle[k] = b, ew[e], e_circle[e]
             arc_from[k], arc_span[k] = a0, span
-    return Graph(coords, circle_of, angle_of, valid, blocked, indptr, to, weight, arc_circle,
-                 arc_from, arc_span)
+    return (coords, circle_of, angle_of, valid, blocked, indptr, to, weight, arc_circle,
+            arc_from, arc_span)
 
 
 @numba.njit(cache=True)
-def _dijkstra(graph: Graph, avoid: np.ndarray) -> tuple[float, np.ndarray]:
+def _dijkstra(indptr: np.ndarray, to: np.ndarray, weight: np.ndarray,
+              circle_of: np.ndarray, avoid: np.ndarray) -> tuple[float, np.ndarray]:
     """Dijkstra from node 0 to node 1, never entering a node of an avoided circle.
+
+    Takes the :class:`Graph`'s arrays it reads, not the record: numba's dispatcher
+    types plain arrays in C, a NamedTuple field by field in Python.
 
     Returns:
         ``(length, entries)``: the path's length (inf: none) and the adjacency entries
         it takes, from the start.
     """
-    indptr, to, weight, circle_of = graph.indptr, graph.to, graph.weight, graph.circle_of
     n = len(indptr) - 1
     dist = np.full(n, np.inf)
     prev = np.full(n, -1, dtype=np.int64)  # the node and the entry that reached each node
@@ -311,15 +315,14 @@ def _dijkstra(graph: Graph, avoid: np.ndarray) -> tuple[float, np.ndarray]:
 
 
 @numba.njit(cache=True)
-def _points(entries: np.ndarray, graph: Graph, centers: np.ndarray,
-            radii: np.ndarray) -> np.ndarray:
-    """(K, 2) polyline of a path: its nodes, and its arcs as chords.
+def _points(entries: np.ndarray, to: np.ndarray, arc_circle: np.ndarray,
+            arc_from: np.ndarray, arc_span: np.ndarray, coords: np.ndarray,
+            centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(K, 2) polyline of a path: its nodes, and its arcs as chords (the :class:`Graph`'s).
 
     Each arc is drawn as chords of at most ``ARC_STEP``, at the angles ``np.linspace``
     gives between the arc's ends.
     """
-    to, arc_circle, arc_from, arc_span = graph.to, graph.arc_circle, graph.arc_from, graph.arc_span
-    coords = graph.coords
     steps = np.empty(len(entries), dtype=np.int64)
     total = 1
     for p in range(len(entries)):
@@ -364,8 +367,8 @@ class TangentGraph:
         self.centers = np.ascontiguousarray(centers, dtype=float).reshape(-1, 2)
         self.radii = np.ascontiguousarray(radii, dtype=float).reshape(-1)
         self.tol = tol
-        self.graph = _build(np.stack([self.start, self.goal]), self.centers, self.radii,
-                            float(tol))
+        self.graph = Graph(*_build(np.stack([self.start, self.goal]), self.centers,
+                                   self.radii, float(tol)))
         self.coords, self.circle_of = self.graph.coords, self.graph.circle_of
         self.blocked_ends = self.graph.blocked
 
@@ -383,7 +386,8 @@ class TangentGraph:
             return None
         mask = np.zeros(len(self.radii), dtype=bool)
         mask[list(avoid)] = True
-        length, entries = _dijkstra(self.graph, mask)
+        g = self.graph
+        length, entries = _dijkstra(g.indptr, g.to, g.weight, g.circle_of, mask)
         if not np.isfinite(length):
             return None
         return self._path(entries, float(length))
@@ -391,7 +395,9 @@ class TangentGraph:
     def _path(self, entries: np.ndarray, length: float) -> ShortestPath:
         """The path that takes these adjacency entries from the start."""
         order = np.concatenate([np.zeros(1, dtype=np.int64), self.graph.to[entries]])
-        points = _points(entries, self.graph, self.centers, self.radii)
+        g = self.graph
+        points = _points(entries, g.to, g.arc_circle, g.arc_from, g.arc_span, g.coords,
+                         self.centers, self.radii)
         touched: list[int] = []
         for ci in self.circle_of[order].tolist():
             if ci >= 0 and (not touched or touched[-1] != ci):
