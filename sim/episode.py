@@ -1,4 +1,9 @@
-"""One closed-loop episode: control.Environment + the navigator -> the run summary."""
+"""One closed-loop episode: a backend + the navigator -> the run summary.
+
+:func:`run_loop` is the one episode loop. Its backends: MuJoCo (:class:`NavigationEnvironment`,
+dm_control's ``Environment`` of :class:`~sim.task.NavigationTask`) and the kinematic one
+(:class:`sim.kinematic.KinematicEnvironment`); both satisfy :class:`Backend`.
+"""
 
 from __future__ import annotations
 
@@ -23,6 +28,28 @@ SCHEMA = 1
 STALL_SECONDS = 3.0
 
 
+class Backend(Protocol):
+    """What the episode loop steps: a world the robot observes and commands."""
+
+    def reset_robot(self) -> Observation:
+        """Start the episode; return the robot's first observation."""
+
+    def step_robot(self, action: np.ndarray) -> tuple[Observation, bool]:
+        """One control period under ``action``; the observation and whether it ended."""
+
+    def true_obstacles(self) -> np.ndarray:
+        """(M, 2) the obstacles' true centres now (for the truth channel only)."""
+
+    def steps_taken(self) -> int:
+        """Samples (physics steps) taken so far."""
+
+    def observation_dict(self) -> dict[str, Any]:
+        """The last observation as the backend's dict (dm_env's keys)."""
+
+    def ending(self) -> tuple[str | None, str]:
+        """The outcome the backend decided (None: none yet), and its reason."""
+
+
 class TickListener(Protocol):
     """Receives every control tick (the Rerun recorder is one)."""
 
@@ -39,6 +66,30 @@ class NavigationEnvironment(control.Environment):
     :class:`~psomfb.navigator.Observation` instead, built from the same readings
     without the dict: the loop of :func:`run_loop`.
     """
+
+    def reset_robot(self) -> Observation:
+        """dm_control's :meth:`reset`, returning what the robot observes.
+
+        Returns:
+            The first observation, made from the reset's dict.
+        """
+        return robot_observation(self.reset().observation)
+
+    def true_obstacles(self) -> np.ndarray:
+        """(M, 2) the obstacles' centres as the mocap bodies stand now."""
+        return self._physics.obstacle_positions()
+
+    def steps_taken(self) -> int:
+        """Physics steps the task has monitored so far."""
+        return self._task.log.physics_steps
+
+    def observation_dict(self) -> dict[str, Any]:
+        """The observation dict of the last readings (no new reading, no draw)."""
+        return self._task.observation_dict()
+
+    def ending(self) -> tuple[str | None, str]:
+        """The task's outcome (None while running) and its reason."""
+        return self._task.outcome, self._task.reason
 
     def step_robot(self, action: np.ndarray) -> tuple[Observation, bool]:
         """One control period, as :meth:`step`, returning what the robot observes.
@@ -89,8 +140,8 @@ class Episode:
     scenario: Scenario
     planner: str
     seed: int
-    env: NavigationEnvironment
-    task: NavigationTask
+    env: Backend
+    task: NavigationTask | None
     navigator: Navigator
     wall_time: float = 0.0
     planning_time: float = 0.0
@@ -98,6 +149,8 @@ class Episode:
     outcome: str = "timeout"
     reason: str = ""
     tracking: TrackingLog | None = None
+    #: Ticks with no feasible waypoint before "stuck" (None: ``STALL_SECONDS``).
+    stall_ticks: int | None = None
 
     @property
     def physics(self) -> NavigationPhysics:
@@ -228,18 +281,23 @@ def run_episode(scenario: Scenario, seed: int | None = None, planner: str | None
 def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
     """Step an episode to its end, updating its outcome, timings and counters.
 
+    Each tick: the truth to an oracle planner, the navigator's command, the tracking
+    note, the stall rule (no feasible waypoint for ``STALL_SECONDS``), one control
+    period of the backend, the listener. The backend decides the other outcomes.
+
     Args:
-        episode: a freshly started episode.
+        episode: a freshly started episode (either backend).
         listener: called on every control tick.
     """
     env, nav, scenario = episode.env, episode.navigator, episode.scenario
-    stall_ticks = int(round(STALL_SECONDS / scenario.control_period))
+    stall_ticks = episode.stall_ticks
+    if stall_ticks is None:
+        stall_ticks = int(round(STALL_SECONDS / scenario.control_period))
     t0 = time.perf_counter()
     try:
-        ts = env.reset()
-        obs = robot_observation(ts.observation)
+        obs = env.reset_robot()
         while True:
-            truth = episode.physics.obstacle_positions()
+            truth = env.true_obstacles()
             hand_truth(nav, scenario, truth)
             command = nav.act(obs).as_array()
             if episode.tracking is not None:
@@ -250,17 +308,17 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
             if nav.failed_plans >= stall_ticks:
                 episode.outcome = "stuck"
                 episode.reason = (f"the planner found no feasible waypoint for "
-                                  f"{STALL_SECONDS:g} s")
+                                  f"{stall_ticks * scenario.control_period:g} s")
                 break
-            step_start = episode.task.log.physics_steps
+            step_start = env.steps_taken()
             obs, last = env.step_robot(command)
             episode.ticks += 1
             if listener is not None:  # it is given dm_env's dict of the same readings
-                listener.tick(episode, episode.task.observation_dict(), nav, command,
-                              step_start)
+                listener.tick(episode, env.observation_dict(), nav, command, step_start)
             if last:
-                episode.outcome = episode.task.outcome or "timeout"
-                episode.reason = episode.task.reason or (
+                outcome, reason = env.ending()
+                episode.outcome = outcome or "timeout"
+                episode.reason = reason or (
                     f"time limit of {scenario.time_limit:g} s reached"
                     if episode.outcome == "timeout" else "")
                 break

@@ -1,60 +1,31 @@
-"""A dm_control Physics for the testbed, with named accessors and per-step hooks."""
+"""A dm_control Physics for the testbed: named accessors, and MuJoCo's steps through its API.
+
+Everything here goes through MuJoCo's Python bindings (``mujoco.mj_step1``/``mj_step2``,
+``mujoco.rollout``, ``mj_getState``/``mj_setState``, ``model.opt.disableflags``) and
+dm_control's public ``Physics``; no struct is read by address.
+"""
 
 from __future__ import annotations
 
-import ctypes
-import logging
-import math
 import time
 from collections.abc import Callable
 
 import mujoco
 import numba
 import numpy as np
-from dm_control.mujoco import Physics, index, wrapper
-from dm_control.mujoco.engine import NamedIndexStructs
-from dm_control.rl.control import PhysicsError
+from dm_control.mujoco import Physics
+from mujoco import rollout
 
 from psomfb.sectors import N_SECTORS
+from sim.monitor import surface_gaps
 
 _NO_CONTACT = np.zeros(0, dtype=int)
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-#: Bytes at the start of ``mjModel`` searched for ``opt.disableflags`` (the sizes, then
-#: ``mjOption``, come first; the struct is several times longer).
-_OPTION_SEARCH_BYTES = 2048
-
-
-def option_flags_view(model: mujoco.MjModel) -> np.ndarray | None:
-    """A one-element int32 array that is ``model.opt.disableflags`` in the model's memory.
-
-    The bindings give the field only as a property; compiled code that switches a
-    flag for one call needs its address. It is found by toggling the field through the
-    property and seeing which word of the struct follows, twice with different bits.
-
-    Args:
-        model: the compiled model (the view lives as long as it does).
-
-    Returns:
-        The view, or None if the field was not found exactly once.
-    """
-    words = np.ctypeslib.as_array(
-        (ctypes.c_int32 * (_OPTION_SEARCH_BYTES // 4)).from_address(model._address))
-    flags = model.opt.disableflags
-    found = None
-    try:
-        for bit in (int(mujoco.mjtDisableBit.mjDSBL_WARMSTART),
-                    int(mujoco.mjtDisableBit.mjDSBL_MIDPHASE)):
-            before = words.copy()
-            model.opt.disableflags = flags ^ bit
-            changed = np.flatnonzero(words != before)
-            model.opt.disableflags = flags
-            if (len(changed) != 1 or (found is not None and changed[0] != found)
-                    or before[changed[0]] != flags or words[changed[0]] != flags):
-                return None
-            found = int(changed[0])
-    finally:
-        model.opt.disableflags = flags
-    return words[found:found + 1]
+_NO_CONTACTS = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+#: The state a rollout returns per step, and what it sets per step (the velocity
+#: command and the mocap obstacles' positions).
+FULL_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+ROLLOUT_CONTROL = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_MOCAP_POS)
 
 
 def nearest_per_sector(rays: np.ndarray, limit: float) -> np.ndarray:
@@ -100,48 +71,32 @@ def _read_rays(sensordata: np.ndarray, rays_per_sector: int, max_range: float,
     return rays, _nearest_per_sector(rays, limit)
 
 
-@numba.njit(cache=True)
-def _surface_gaps(centres: np.ndarray, robot: np.ndarray, offset: np.ndarray,
-                  out: np.ndarray) -> float:
-    """Fill ``out`` with centre distances minus ``offset``; return the smallest (inf if none).
-
-    Compiled: it runs after every physics step, where NumPy's per-call cost would exceed
-    the arithmetic many times over.
-    """
-    lowest = math.inf
-    for i in range(centres.shape[0]):
-        dx = centres[i, 0] - robot[0]
-        dy = centres[i, 1] - robot[1]
-        out[i] = math.sqrt(dx * dx + dy * dy) - offset[i]
-        if out[i] < lowest:
-            lowest = out[i]
-    return lowest
-
-
 class NavigationPhysics(Physics):
     """Physics of one scene: a disc robot among mocap cylinders, read as named quantities.
 
-    ``step(n)`` advances n physics steps; after every single step it calls
-    ``substep_after(self)`` (the task sets it) with the state consistent: positions and
-    contacts belong to ``data.time``, and the obstacles stand where the ``substep_before``
-    callback put them for that time. The rangefinders are cast once, after the last step.
+    ``step(n)`` advances n physics steps: by ``stepper(self, n)`` where the task set one
+    (it moves the obstacles and monitors every step), else by MuJoCo's ``mj_step``. The
+    primitives a stepper uses are here: :meth:`roll_out` (steps with the obstacles
+    placed per step, their states returned), :meth:`set_state`, :meth:`integrate` and
+    :meth:`settle` (a step in two halves), :meth:`cast_rays`.
     """
 
-    substep_before: Callable[[NavigationPhysics, float], None] | None = None
-    substep_after: Callable[[NavigationPhysics], None] | None = None
-    #: Takes up to n steps at once where nothing happens (``sim.stepping``); returns the
-    #: steps taken and whether the last is left to ``substep_after`` (0 steps: take one
-    #: step the plain way).
-    substep_batch: Callable[[NavigationPhysics, int], tuple[int, bool]] | None = None
-    #: Set by ``substep_after`` to stop the current ``step`` early (goal or collision).
-    halt: bool = False
+    #: Takes ``n`` physics steps for the task (set by it); None: plain ``mj_step``.
+    stepper: Callable[[NavigationPhysics, int], None] | None = None
+
+    def after_reset(self) -> None:
+        """dm_control's hook after a (re)load or reset: also looks the scene's names up."""
+        super().after_reset()
+        self._cache_ids()
 
     def _cache_ids(self) -> None:
         model = self.model
+        self._mj_model = model.ptr
+        self._mj_data = data = self.data.ptr
         self._robot_body = model.name2id("robot", "body")
         self._robot_geom = model.name2id("body", "geom")
-        self._joint_x = model.jnt_qposadr[model.name2id("slide_x", "joint")]
-        self._joint_y = model.jnt_qposadr[model.name2id("slide_y", "joint")]
+        joint_x = int(model.jnt_qposadr[model.name2id("slide_x", "joint")])
+        joint_y = int(model.jnt_qposadr[model.name2id("slide_y", "joint")])
         self._dof_x = model.jnt_dofadr[model.name2id("slide_x", "joint")]
         self._dof_y = model.jnt_dofadr[model.name2id("slide_y", "joint")]
         n_obs = sum(1 for i in range(model.nbody) if model.id2name(i, "body").startswith(
@@ -157,78 +112,34 @@ class NavigationPhysics(Physics):
         self.obstacle_radii = model.geom_size[self._obstacle_geoms, 0].copy()
         self.robot_radius = float(model.geom_size[self._robot_geom, 0])
         self._clear_offset = self.obstacle_radii + self.robot_radius
-        # Views onto MjData's buffers (they live as long as the data): cheap access on
-        # every physics step, bypassing the wrapper's attribute lookups.
-        raw = self.data.ptr
-        self._raw = raw
-        self._addresses = (np.uint64(model.ptr._address), np.uint64(raw._address))
-        self._model_ptr = model.ptr
-        self._opt = model.ptr.opt  # MjOption, a view into the model
-        flags = option_flags_view(model.ptr)
-        origin = model.body_pos[self._robot_body]
-        self._stepping_robot = (raw.qpos, int(self._joint_x), int(self._joint_y),
-                                float(origin[0]), float(origin[1]),
-                                np.zeros(0, np.int32) if flags is None else flags)
-        self._warned = self._warnings.tobytes()
-        self._mocap_pos = raw.mocap_pos
-        self._robot_xpos = raw.xpos[self._robot_body]
-        self._qvel = raw.qvel
-        # x and y are one slice of qvel when their dofs are neighbours (the robot's own)
+        self._robot_xpos = data.xpos[self._robot_body]
+        state_qpos = 1  # mjSTATE_FULLPHYSICS: time, then qpos
+        self._state_columns = np.array([0, state_qpos + joint_x, state_qpos + joint_y])
+        self._origin_xy = model.body_pos[self._robot_body, :2].copy()
+        self._qvel = data.qvel
         self._velocity_dofs = (slice(self._dof_x, self._dof_x + 2)
                                if self._dof_y == self._dof_x + 1
                                else np.array([self._dof_x, self._dof_y]))
-        self._command = raw.ctrl[:2]
+        self._command = data.ctrl[:2]
         m = len(self._obstacle_mocap)
         if np.array_equal(self._obstacle_mocap, np.arange(m)):
-            self._obstacle_xy = raw.mocap_pos[:m, :2]  # a view: no copy per step
+            self._obstacle_xy = data.mocap_pos[:m, :2]  # a view: no copy per step
         else:
             self._obstacle_xy = None
         self.rays_per_sector = model.nsensordata // N_SECTORS
         # MuJoCo clamps a rangefinder's reading to its cutoff: that reading means no hit.
         self.max_range = float(model.sensor_cutoff[0]) if model.nsensor else 0.0
-
-    def _reload_from_data(self, data: object) -> None:
-        # dm_control builds (and rebuilds) the model and data here: the name lookups and
-        # buffer views are taken once for them, not on every access. This is dm_control's
-        # own reload (the warning buffers, the rendering contexts freed, the kinematics
-        # updated) but for the named indexers: building them takes longer than
-        # compiling the scene, and an episode never uses them, so ``named`` builds
-        # them on first use.
-        if not isinstance(data, wrapper.MjData):
-            raise TypeError(f"expected wrapper.MjData, got {type(data)}")
-        self._data = data
-        self._warnings = data.warning.number
-        self._warnings_before = np.empty_like(self._warnings)
-        self._new_warnings = np.empty(len(self._warnings), dtype=bool)
-        with self._contexts_lock:
-            if self._contexts:
-                self._free_rendering_contexts()
-        try:
-            self.after_reset()
-        except PhysicsError as e:
-            logging.warning(e)
-        self._named = None
-        self._cache_ids()
-
-    @property
-    def named(self) -> NamedIndexStructs:
-        """dm_control's named views of the model and data (``physics.named.data.qpos``).
-
-        Returns:
-            ``(model, data)`` indexers, built on the first call after a (re)load.
-        """
-        if self._named is None:
-            axes = index.make_axis_indexers(self.model)
-            self._named = NamedIndexStructs(
-                model=index.struct_indexer(self.model, "mjmodel", axes),
-                data=index.struct_indexer(self.data, "mjdata", axes))
-        return self._named
+        self._state_size = mujoco.mj_stateSize(self._mj_model, FULL_STATE)
+        self._control_size = mujoco.mj_stateSize(self._mj_model, ROLLOUT_CONTROL)
+        self._rollout: rollout.Rollout | None = None
+        self._start = np.empty((1, self._state_size))
+        self._options = self._mj_model.opt
 
     # ------------------------------------------------------------------ accessors
 
     def now(self) -> float:
         """Simulated time (s), read straight from MjData."""
-        return float(self._raw.time)
+        return float(self._mj_data.time)
 
     def obstacle_xy_view(self) -> np.ndarray | None:
         """(M, 2) view of the mocap obstacles' x, y in MjData (None if not one block)."""
@@ -246,6 +157,18 @@ class NavigationPhysics(Physics):
         """The robot centre's (x, y) in the world (m)."""
         return self._robot_xpos[:2].copy()
 
+    def state_columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where a ``mjSTATE_FULLPHYSICS`` state holds the time and the robot's x, y.
+
+        The robot body hangs from the world on its two slide joints: its centre is the
+        body's position plus the joints' coordinates, as MuJoCo's kinematics add them.
+
+        Returns:
+            ``(columns (3,), origin (2,))``: the time's and the joints' entries of the
+            state, and the body's position.
+        """
+        return self._state_columns, self._origin_xy
+
     def robot_velocity(self) -> np.ndarray:
         """The robot's planar velocity (m/s)."""
         return self._qvel[self._velocity_dofs].copy()
@@ -254,21 +177,21 @@ class NavigationPhysics(Physics):
         """(M, 2) obstacle centres as the mocap bodies stand now (a copy)."""
         if self._obstacle_xy is not None:
             return self._obstacle_xy.copy()
-        return self._mocap_pos[self._obstacle_mocap, :2]
+        return self._mj_data.mocap_pos[self._obstacle_mocap, :2]
 
     def set_obstacle_positions(self, positions: np.ndarray) -> None:
         """Move the mocap obstacles to (M, 2) centres (kinematically, no dynamics)."""
         if self._obstacle_xy is not None:
             self._obstacle_xy[:] = positions
         elif len(self._obstacle_mocap):
-            self._mocap_pos[self._obstacle_mocap, :2] = positions
+            self._mj_data.mocap_pos[self._obstacle_mocap, :2] = positions
 
     def ray_ranges(self) -> np.ndarray:
         """(12, N) rangefinder readings: centre-to-surface distance, -1 for no hit.
 
         A ray reports no hit beyond the model's cutoff (``[sensing] max_range``).
         """
-        return _cut_rays(self._raw.sensordata, self.rays_per_sector, self.max_range)
+        return _cut_rays(self._mj_data.sensordata, self.rays_per_sector, self.max_range)
 
     def rays_and_nearest(self, limit: float) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`ray_ranges` and, of them, the nearest hit per sector (one compiled call).
@@ -280,7 +203,7 @@ class NavigationPhysics(Physics):
             ``(readings (12, N), nearest (12,))`` as :meth:`ray_ranges` and
             :meth:`sector_ranges` give them.
         """
-        return _read_rays(self._raw.sensordata, self.rays_per_sector, self.max_range,
+        return _read_rays(self._mj_data.sensordata, self.rays_per_sector, self.max_range,
                           float(limit))
 
     def sector_ranges(self, limit: float) -> np.ndarray:
@@ -291,13 +214,18 @@ class NavigationPhysics(Physics):
         """
         return self.rays_and_nearest(limit)[1]
 
+    def constrained(self) -> bool:
+        """Whether MuJoCo's last position stage found any constraint (``data.nefc``)."""
+        return self._mj_data.nefc > 0
+
     def robot_obstacle_contacts(self) -> np.ndarray:
         """Indices of the obstacles MuJoCo reports in contact with the robot now."""
-        ncon = self._raw.ncon
+        data = self._mj_data
+        ncon = data.ncon
         if ncon == 0:
             return _NO_CONTACT
-        g1 = self._raw.contact.geom1[:ncon]
-        g2 = self._raw.contact.geom2[:ncon]
+        g1 = data.contact.geom1[:ncon]
+        g2 = data.contact.geom2[:ncon]
         robot = self._robot_geom
         other = np.where(g1 == robot, g2, np.where(g2 == robot, g1, -1))
         other = other[other >= 0]
@@ -306,13 +234,14 @@ class NavigationPhysics(Physics):
 
     def robot_contact_depth(self) -> float:
         """Deepest penetration of the robot's contacts now (m; 0 without contact)."""
-        ncon = self._raw.ncon
+        data = self._mj_data
+        ncon = data.ncon
         if ncon == 0:
             return 0.0
-        g1 = self._raw.contact.geom1[:ncon]
-        g2 = self._raw.contact.geom2[:ncon]
+        g1 = data.contact.geom1[:ncon]
+        g2 = data.contact.geom2[:ncon]
         mine = (g1 == self._robot_geom) | (g2 == self._robot_geom)
-        return float(max(0.0, -self._raw.contact.dist[:ncon][mine].min(initial=0.0)))
+        return float(max(0.0, -data.contact.dist[:ncon][mine].min(initial=0.0)))
 
     def robot_contact_force(self) -> float:
         """Largest normal force (N) MuJoCo's solver gave the robot's contacts.
@@ -324,17 +253,18 @@ class NavigationPhysics(Physics):
         Returns:
             The force, 0 without contact.
         """
-        ncon = self._raw.ncon
+        data = self._mj_data
+        ncon = data.ncon
         if ncon == 0:
             return 0.0
         robot = self._robot_geom
         force = 0.0
         wrench = np.zeros(6)
         for i in range(ncon):
-            c = self._raw.contact[i]
+            c = data.contact[i]
             if robot not in (c.geom1, c.geom2):
                 continue
-            mujoco.mj_contactForce(self.model.ptr, self._raw, i, wrench)
+            mujoco.mj_contactForce(self._mj_model, data, i, wrench)
             force = max(force, abs(float(wrench[0])))
         return force
 
@@ -348,11 +278,9 @@ class NavigationPhysics(Physics):
         Returns:
             ``(clearances (M,), smallest)``; the smallest is ``inf`` without obstacles.
         """
-        xy = self._obstacle_xy
-        if xy is None:
-            xy = self._mocap_pos[self._obstacle_mocap, :2]
         out = np.empty(len(self._clear_offset))
-        return out, _surface_gaps(xy, self._robot_xpos, self._clear_offset, out)
+        return out, surface_gaps(self.obstacle_positions(), self._robot_xpos,
+                                 self._clear_offset, out)
 
     def set_command(self, velocity: np.ndarray) -> None:
         """Set the velocity actuators' targets (vx, vy) in m/s."""
@@ -360,94 +288,127 @@ class NavigationPhysics(Physics):
 
     # ------------------------------------------------------------------ stepping
 
+    def sensors(self, on: bool) -> None:
+        """Switch MuJoCo's sensors (the rangefinders) on or off (``mjDSBL_SENSOR``).
+
+        Args:
+            on: cast the rays in every position stage from now on.
+        """
+        flags = self._options.disableflags
+        wanted = (flags & ~_NO_SENSORS) if on else (flags | _NO_SENSORS)
+        if wanted != flags:
+            self._options.disableflags = wanted
+
     def settle(self) -> None:
-        """Recompute positions, contacts and sensors for the current state and time."""
-        if self.substep_before is not None:
-            self.substep_before(self, float(self.data.time))
-        mujoco.mj_step1(self.model.ptr, self.data.ptr)
+        """Recompute positions, contacts (and sensors, if on) for the state (``mj_step1``)."""
+        mujoco.mj_step1(self._mj_model, self._mj_data)
+
+    def integrate(self) -> None:
+        """The second half of a physics step (``mj_step2``): forces, solver, integration.
+
+        With :meth:`settle` after it (the obstacles moved in between), one step as
+        ``mj_step`` takes it; the contacts' forces can be read in between.
+        """
+        mujoco.mj_step2(self._mj_model, self._mj_data)
+
+    def cast_rays(self) -> None:
+        """Cast the rangefinders for the current positions (``mj_sensorPos``)."""
+        mujoco.mj_sensorPos(self._mj_model, self._mj_data)
+
+    def rollout_controls(self, obstacles: np.ndarray) -> np.ndarray:
+        """Rows of what :meth:`roll_out` sets before each step, the obstacles placed.
+
+        Args:
+            obstacles: (T, M, 2) the obstacles' centres at the start of each step.
+
+        Returns:
+            (T, control size) rows: the command (set by :meth:`roll_out`), then every
+            mocap body's position, the obstacles' x, y from ``obstacles``.
+        """
+        model, data = self._mj_model, self._mj_data
+        rows = np.empty((len(obstacles), self._control_size))
+        rows[:, :model.nu] = data.ctrl
+        mocap = rows[:, model.nu:].reshape(len(obstacles), model.nmocap, 3)
+        mocap[:] = data.mocap_pos
+        mocap[:, self._obstacle_mocap, :2] = obstacles
+        return rows
+
+    def roll_out(self, controls: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """Take ``n`` steps with ``mujoco.rollout``, the obstacles placed before each.
+
+        Step j starts as ``controls[j]`` places the obstacles
+        (:meth:`rollout_controls`), with the velocity command as set: MuJoCo's own
+        ``mj_step``, the same step as :meth:`integrate` then :meth:`settle` take.
+        MuJoCo's contact detection is off for these steps (``mjDSBL_CONTACT``): the
+        caller keeps only the steps that start where MuJoCo finds no contact (the
+        robot clear of every obstacle by more than the contact margin), for which the
+        detection changes nothing. The data is left at the last state, its position
+        stage not yet run for it.
+
+        Args:
+            controls: (n, control size) C-contiguous rows of :meth:`rollout_controls`
+                (their command columns are overwritten).
+            states: (n, state size) C-contiguous, where the state after each step is written
+                (``mjSTATE_FULLPHYSICS``: time, qpos, qvel, ...).
+
+        Returns:
+            The state before the first step (a (1, state size) array, reused).
+        """
+        model, data = self._mj_model, self._mj_data
+        if self._rollout is None:
+            self._rollout = rollout.Rollout(nthread=0)
+            self._one_model, self._one_data = [model], [data]
+        mujoco.mj_getState(model, data, self._start[0], FULL_STATE)
+        controls[:, :model.nu] = data.ctrl
+        options = self._options
+        flags = options.disableflags
+        options.disableflags = flags | _NO_CONTACTS
+        try:
+            self._rollout.rollout(self._one_model, self._one_data, self._start, controls[None],
+                                  control_spec=ROLLOUT_CONTROL, skip_checks=True,
+                                  nstep=len(controls), state=states[None], sensordata=None)
+        finally:
+            options.disableflags = flags
+        return self._start
+
+    def get_state(self, out: np.ndarray) -> np.ndarray:
+        """The time, positions and velocities now (``mj_getState``, FULLPHYSICS).
+
+        Args:
+            out: (state size,) written.
+
+        Returns:
+            ``out``.
+        """
+        mujoco.mj_getState(self._mj_model, self._mj_data, out, FULL_STATE)
+        return out
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Set the time, positions and velocities (``mj_setState``, FULLPHYSICS).
+
+        Args:
+            state: (state size,) as :meth:`roll_out` returns them.
+        """
+        mujoco.mj_setState(self._mj_model, self._mj_data, state, FULL_STATE)
+
+    def state_size(self) -> int:
+        """Numbers in a ``mjSTATE_FULLPHYSICS`` state of this model."""
+        return self._state_size
 
     def step(self, nstep: int = 1) -> None:
-        """Advance ``nstep`` physics steps, keeping the state consistent after each.
+        """Advance ``nstep`` physics steps (the task's stepper, or plain ``mj_step``).
 
-        Each step integrates (``mj_step2``), moves the obstacles to where they are at the
-        new time, then recomputes positions and contacts (``mj_step1``) and calls
-        ``substep_after``. Where ``substep_batch`` is set, runs of steps on which nothing
-        happens are taken by it in one compiled call instead, with the same effect. The
-        rangefinders are cast once, for the state after the last step, since they are
-        read once per call; a step halted early leaves them stale.
+        dm_control's check of the state: a MuJoCo warning raised on the way becomes its
+        ``PhysicsError`` (or a log line under ``suppress_physics_errors``).
 
         Args:
             nstep: number of physics steps.
         """
-        model, data = self._model_ptr, self._raw
-        before, after, batch = self.substep_before, self.substep_after, self.substep_batch
-        opt = self._opt
-        flags = opt.disableflags
-        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-        # dm_control's check_invalid_state, without its context manager: within a step
-        # MuJoCo's warning counters only grow, so their bytes stay the same unless a
-        # warning was raised (check_warnings then names it).
-        self._warned = self._warnings.tobytes()
-        i = 0
-        try:
-            # Rangefinders are read once per control period: the steps cast no rays,
-            # and the rays are cast once for the state the last step left.
-            opt.disableflags = flags | _NO_SENSORS
-            while i < nstep:
-                taken, pending = (0, False) if batch is None else batch(self, nstep - i)
-                if taken:
-                    i += taken
-                    if pending and after is not None:
-                        after(self)
-                else:
-                    step2(model, data)
-                    if before is not None:
-                        before(self, data.time)
-                    step1(model, data)
-                    if after is not None:
-                        after(self)
-                    i += 1
-                if self.halt:
-                    break
-        finally:
-            opt.disableflags = flags
-        if i == nstep:
-            mujoco.mj_sensorPos(model, data)
-        self.check_warnings()
-
-    def check_warnings(self) -> None:
-        """Raise (or log) dm_control's ``PhysicsError`` naming the warnings of this ``step``.
-
-        Nothing when MuJoCo raised no warning since the current (or last) ``step`` began.
-        """
-        counts = self._warnings
-        if counts.tobytes() == self._warned:
-            return
-        new = counts > np.frombuffer(self._warned, dtype=counts.dtype)
-        if not np.count_nonzero(new):  # changed, none grew: a reset cleared them
-            return
-        names = ", ".join(np.compress(new, list(mujoco.mjtWarning.__members__)))
-        message = f"Physics state is invalid. Warning(s) raised: {names}"
-        if getattr(self, "_warnings_cause_exception", True):
-            raise PhysicsError(message)
-        logging.warning(message)
-
-    def stepping_robot(self) -> tuple[np.ndarray, int, int, float, float, np.ndarray]:
-        """What compiled steps need to place the robot before MuJoCo does, and the flags.
-
-        Returns:
-            ``(qpos view, the x and y slide joints' qpos entries, the robot body's x and
-            y, opt.disableflags as a one-element view or empty)``.
-        """
-        return self._stepping_robot
-
-    def stepping_addresses(self) -> tuple[int, int]:
-        """The ``mjModel`` and ``mjData`` addresses, for compiled code calling MuJoCo.
-
-        Returns:
-            ``(model, data)`` as unsigned 64-bit integers.
-        """
-        return self._addresses
+        with self.check_invalid_state():
+            if self.stepper is not None:
+                self.stepper(self, nstep)
+            else:
+                mujoco.mj_step(self._mj_model, self._mj_data, nstep=nstep)
 
 
 def bare_step_rate(physics: NavigationPhysics, steps: int = 20000) -> float:

@@ -1,12 +1,14 @@
 """The navigation Task: obstacles move by the motion laws, the episode ends on an outcome.
 
-Besides MuJoCo's contacts, every physics step is checked by the contract's continuous
-collision rule: the robot moves on the segment between its samples, each obstacle by
-its motion law, and the exact minimum distance over the step (closed form for the
-linear relative motion; for a circular obstacle its chord, with the sagitta
-``r_c (1 - cos(w dt / 2))`` taken off as the error bound) is compared with the radii
-sum. The sensors' noise, dropout and latency and the planner's latency are applied
-here too, from seeded generators, so every run repeats bit for bit.
+Every physics step is checked by :mod:`sim.monitor` (CONTRACT.md's continuous
+collision rule beside MuJoCo's contacts, near misses, the goal, the stuck rule). A
+control tick's steps are rolled out at once (``mujoco.rollout``, the obstacles placed by
+their laws per step) and the returned states scanned by the monitor; where the robot
+comes near enough an obstacle for MuJoCo to find a contact, the tick goes back to the
+state before that step and takes the rest one step at a time, MuJoCo's contacts read
+after each (MuJoCo is deterministic: the replayed steps are the ones rolled out). The
+sensors' noise, dropout and latency and the planner's latency are applied here too,
+from seeded generators, so every run repeats bit for bit.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from dm_env import specs
 
 from psomfb.navigator import Observation
 from psomfb.oda import sector_vector_geometric
-from sim import stepping
+from sim import monitor
 from sim.physics import NavigationPhysics, nearest_per_sector
 from world.scenario import Scenario
 
@@ -35,15 +37,9 @@ PROGRESS_EPS = 0.05
 #: Control periods of obstacle placement computed at once (the laws are evaluated
 #: element by element: the centres do not depend on how the times are batched).
 PLACE_AHEAD_TICKS = 50
-#: The compiled steps (``sim.stepping``) hand a step to the Python monitor when the robot
-#: comes this close to contact distance (MuJoCo's margin); near misses farther out they
-#: note themselves (m).
+#: A rolled-out step is replayed one step at a time from the first state at which the
+#: robot is this close to contact distance (MuJoCo's margin) or closer (m).
 CONTACT_GUARD = 0.01
-_NONE = np.zeros(0, dtype=int)
-_NO_CONTACT = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-#: ``NavigationTask._prev`` when the last record's robot and obstacles are the compiled
-#: steps' (in their state arrays), not yet read back.
-_IN_STATE = object()
 
 
 @numba.njit(cache=True)
@@ -68,64 +64,73 @@ def _noisy_rays(rays: np.ndarray, noise: np.ndarray, lost: np.ndarray,
     return out
 
 
-class Samples:
-    """A growing float array of samples, one row a physics step.
+class Track:
+    """The episode's samples, one row a physics step: time, robot x, y, smallest clearance.
 
-    Appended to one row at a time (the Python monitor), or written a block of rows in
-    place (the compiled steps: :meth:`tail`, then :meth:`commit`), and read as NumPy:
-    ``len``, an index or a slice (a view of the rows so far), ``np.asarray``. A row
-    counts once it is written whole, so a signal inside an append leaves the samples as
-    they were. Rows already written never change.
+    Written a block of rows in place by the monitor (:meth:`storage`, then
+    :meth:`commit`); read through :class:`Column` views. A row counts once it is
+    committed, so a signal inside a write leaves the samples as they were. Rows already
+    written never change.
     """
 
-    def __init__(self, width: int | None = None, capacity: int = 512) -> None:
+    WIDTH = 4
+
+    def __init__(self, capacity: int = 512) -> None:
         """Empty samples.
 
         Args:
-            width: values a row (None: one value, a 1D array).
             capacity: rows before the first growth (it doubles as needed).
         """
-        self._shape = () if width is None else (width,)
-        self._data = np.empty((capacity, *self._shape))
+        self._data = np.empty((capacity, self.WIDTH))
         self._n = 0
 
-    def _reserve(self, extra: int) -> None:
-        need = self._n + extra
-        if need > len(self._data):
-            grown = np.empty((max(need, 2 * len(self._data)), *self._shape))
-            grown[:self._n] = self._data[:self._n]
-            self._data = grown
-
-    def append(self, row: float | np.ndarray) -> None:
-        """Add one row."""
-        self._reserve(1)
-        self._data[self._n] = row
-        self._n += 1
-
-    def tail(self, k: int) -> np.ndarray:
-        """Room for the next k rows, to be written in place and then :meth:`commit`-ted.
+    def storage(self, extra: int) -> np.ndarray:
+        """The whole buffer, with room for ``extra`` rows from ``len(self)`` on.
 
         Args:
-            k: rows wanted.
+            extra: rows wanted.
 
         Returns:
-            A writable (k, ...) view just past the last row.
+            The buffer (the same array until it has to grow).
         """
-        self._reserve(k)
-        return self._data[self._n:self._n + k]
+        need = self._n + extra
+        if need > len(self._data):
+            grown = np.empty((max(need, 2 * len(self._data)), self.WIDTH))
+            grown[:self._n] = self._data[:self._n]
+            self._data = grown
+        return self._data
 
     def commit(self, k: int) -> None:
-        """Count the first k rows of the last :meth:`tail` as samples."""
+        """Count the next k rows written in :meth:`storage` as samples."""
         self._n += k
+
+    def rows(self) -> np.ndarray:
+        """(n, 4) a view of the rows so far."""
+        return self._data[:self._n]
 
     def __len__(self) -> int:
         return self._n
 
+
+class Column:
+    """One quantity of a :class:`Track`, read as NumPy.
+
+    ``len``, an index or a slice (a view of the rows so far), ``np.asarray``.
+    """
+
+    def __init__(self, track: Track, index: int | slice) -> None:
+        """A view of ``track``'s column(s) ``index``."""
+        self._track = track
+        self._index = index
+
+    def __len__(self) -> int:
+        return len(self._track)
+
     def __getitem__(self, index: int | slice) -> np.ndarray:
-        return self._data[:self._n][index]
+        return self._track.rows()[:, self._index][index]
 
     def __array__(self, dtype: np.dtype | None = None, copy: bool | None = None) -> np.ndarray:
-        rows = self._data[:self._n]
+        rows = self._track.rows()[:, self._index]
         if dtype is not None and dtype != rows.dtype:
             return rows.astype(dtype)
         return rows.copy() if copy else rows
@@ -136,6 +141,7 @@ class EpisodeLog:
     """What the task saw at every physics step.
 
     Attributes:
+        track: the samples, one row a physics step (read through the three below).
         times: simulated time of each sample (s).
         positions: robot centre at each sample.
         clearances: smallest robot-obstacle surface distance at each sample (m).
@@ -155,15 +161,13 @@ class EpisodeLog:
             between two steps, where MuJoCo's contacts saw none (tunnelling).
         contact_time: seconds with a MuJoCo robot-obstacle contact.
         max_penetration: deepest MuJoCo contact penetration (m).
-        compiled_steps: steps recorded by the compiled stepping (``sim.stepping``); the
-            others by the Python monitor. The same records either way.
+        rolled_steps: steps of ticks rolled out at once and scanned (the others were
+            taken one at a time). The same records either way.
         peak_contact_force: largest normal force MuJoCo's solver applied at a contact
             (N; read after the integration that applied it).
     """
 
-    times: Samples = field(default_factory=Samples)
-    positions: Samples = field(default_factory=lambda: Samples(2))
-    clearances: Samples = field(default_factory=Samples)
+    track: Track = field(default_factory=Track)
     min_clearance: float = float("inf")
     contact_onsets: list[tuple[float, int]] = field(default_factory=list)
     near_misses: list[tuple[float, int, float]] = field(default_factory=list)
@@ -175,7 +179,87 @@ class EpisodeLog:
     contact_time: float = 0.0
     max_penetration: float = 0.0
     peak_contact_force: float = 0.0
-    compiled_steps: int = 0
+    rolled_steps: int = 0
+
+    def __post_init__(self) -> None:
+        self.times = Column(self.track, 0)
+        self.positions = Column(self.track, slice(1, 3))
+        self.clearances = Column(self.track, 3)
+
+
+def monitor_rule(scenario: Scenario, physics: NavigationPhysics, near_miss: float,
+                 stuck_window: float) -> monitor.MonitorRule:
+    """The monitor's settings for a scenario's MuJoCo episode.
+
+    Args:
+        scenario: the world.
+        physics: its physics (the radii as compiled, where states hold the robot).
+        near_miss: clearance (m) under which an approach is a near miss.
+        stuck_window: seconds without progress toward the goal before ``stuck``.
+
+    Returns:
+        The rule: the continuous check on, ending on contact as the realism asks.
+    """
+    motion = scenario.motion
+    # The continuous rule's reach: the radii sum plus the error bound of a circular
+    # obstacle's chord over one step, its sagitta.
+    half_turn = np.abs(motion.omega) * scenario.timestep / 2.0
+    sagitta = np.where(motion.circular, motion.orbit_radius * (1.0 - np.cos(half_turn)), 0.0)
+    # The farthest any obstacle moves in one step (its speed, a chord at most).
+    speeds = np.array([o.speed for o in scenario.obstacles], dtype=float)
+    columns, origin = physics.state_columns()
+    return monitor.MonitorRule(
+        offset=np.asarray(physics.clearance_offsets(), dtype=float),
+        reach=(motion.radii + scenario.robot_radius) + sagitta,
+        obstacle_step=float(speeds.max(initial=0.0)) * scenario.timestep,
+        goal=np.asarray(scenario.goal, dtype=float).copy(),
+        goal_tolerance=float(scenario.goal_tolerance), progress_eps=PROGRESS_EPS,
+        stuck_window=float(stuck_window), near_miss=float(near_miss),
+        tolerance=CONTACT_TOLERANCE, end_on_contact=scenario.realism.on_contact == "end",
+        swept=True, columns=columns, origin=origin)
+
+
+def drain_events(events: np.ndarray, log: EpisodeLog) -> None:
+    """Append the monitor's event rows to the log's lists, in order.
+
+    Args:
+        events: (k, 4) rows ``kind, time, obstacle, value`` (:mod:`sim.monitor`).
+        log: the episode's log.
+    """
+    for kind, t, i, value in events.tolist():
+        if kind == monitor.NEAR_MISS:
+            log.near_misses.append((t, int(i), value))
+        elif kind == monitor.CONTACT:
+            log.contact_onsets.append((t, int(i)))
+        elif kind == monitor.SWEPT:
+            log.swept_onsets.append((t, int(i)))
+            log.contact_onsets.append((t, int(i)))
+            log.mismatches.append((t, False, True))
+        else:
+            log.mismatches.append((t, True, False))
+
+
+def outcome_and_reason(state: monitor.MonitorState, stuck_window: float) -> tuple[str, str]:
+    """The outcome the monitor decided, and its reason as the run summary gives it.
+
+    Args:
+        state: the monitor's state, with an outcome.
+        stuck_window: the stuck rule's window (s).
+
+    Returns:
+        ``(outcome, reason)``.
+    """
+    scalars = state.scalars[0]
+    outcome = int(scalars["outcome"])
+    if outcome == monitor.GOAL:
+        return "goal", ""
+    if outcome == monitor.STUCK:
+        return "stuck", (f"no progress toward the goal for {stuck_window:g} s "
+                         f"(closest {float(scalars['best_dist']):.2f} m)")
+    how = ("touched" if scalars["how"] == monitor.TOUCHED
+           else "passed through (between two steps)")
+    return "collision", (f"robot {how} obstacles[{int(scalars['hit'])}] at "
+                         f"t = {float(scalars['first_collision']):.3f} s")
 
 
 class NavigationTask(control.Task):
@@ -193,7 +277,8 @@ class NavigationTask(control.Task):
     """
 
     def __init__(self, scenario: Scenario, sensing: str | None = None,
-                 near_miss: float = 0.05, stuck_window: float = 20.0) -> None:
+                 near_miss: float = 0.05, stuck_window: float = 20.0,
+                 roll_out: bool = True) -> None:
         """Create the task.
 
         Args:
@@ -201,7 +286,11 @@ class NavigationTask(control.Task):
             sensing: ``"rangefinder"`` or ``"geometric"`` (default: the scenario's).
             near_miss: clearance (m) under which an approach is logged as a near miss.
             stuck_window: seconds without progress toward the goal before ``stuck``.
+            roll_out: roll a tick's steps out at once where nothing can happen (False:
+                every step one at a time, MuJoCo's contacts read after each; the same
+                run, slower). The attribute of that name can be changed at any time.
         """
+        self.roll_out = roll_out
         self.scenario = scenario
         self.sensing = sensing or scenario.sensing_mode
         self.near_miss = near_miss
@@ -213,232 +302,117 @@ class NavigationTask(control.Task):
         self.log = EpisodeLog()
         self._readings_now: tuple | None = None  # the last tick's readings (_observed)
 
-    # ------------------------------------------------------------------ hooks
+    # ------------------------------------------------------------------ stepping
 
-    def _after_integration(self, physics: NavigationPhysics, t: float) -> None:
-        # The solver has just given the last step's contacts their forces (mj_step2):
-        # the only moment they can be read. An episode ending on contact ends before.
-        if self._touching.size:
-            self.log.peak_contact_force = max(self.log.peak_contact_force,
-                                              physics.robot_contact_force())
-        self._place_obstacles(physics, t)
+    def _placement_rows(self, physics: NavigationPhysics, k: int, n: int) -> int:
+        """The row of ``self._placed`` for step k, with rows for steps k .. k + n - 1.
 
-    def _place_obstacles(self, physics: NavigationPhysics, t: float) -> None:
-        # The motion laws at the step's nominal time k * timestep (MuJoCo's clock adds
-        # the step up and drifts in the last bits), computed PLACE_AHEAD_TICKS control
-        # periods of steps at a time with the arithmetic of one at a time
-        # (``MotionLaws.track``): memory follows the window, not the time limit. A still
-        # world is placed once.
-        if not self._any_moving and len(self._placed):
-            return
-        row = self._placement_rows(round(t / self.scenario.timestep), 1)
-        physics.set_obstacle_positions(self._placed[row])
-
-    def _placement_rows(self, k: int, n: int) -> int:
-        """The row of ``self._placed`` for step k, with rows for steps k .. k + n - 1."""
+        The motion laws at the steps' nominal times k * timestep (MuJoCo's clock adds
+        the step up and drifts in the last bits), computed PLACE_AHEAD_TICKS control
+        periods of steps at a time with the arithmetic of one at a time
+        (``MotionLaws.track``): memory follows the window, not the time limit. The
+        rollout's controls (the mocap positions) are made for the same window.
+        """
         row = k - self._placed_from
         if row < 0 or row + n > len(self._placed):
             steps = k + np.arange(max(self._place_ahead, n))
             self._placed = self.scenario.motion.track(steps * self.scenario.timestep)
+            self._controls = physics.rollout_controls(self._placed)
             self._placed_from, row = k, 0
         return row
 
-    def _swept(self, p0: np.ndarray, p1: np.ndarray, c0: np.ndarray, c1: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray]:
-        """Continuous clearance over one step.
+    def _advance(self, physics: NavigationPhysics, n: int) -> None:
+        """Take n physics steps, every one checked by the monitor (the physics' stepper).
 
-        Returns:
-            (M,) the minimum surface distance over the step, and (M,) the fraction of
-            the step at which the distance first falls to the radii sum (where it does;
-            elsewhere the fraction of the minimum).
+        The steps are rolled out at once where the tick starts clear of every obstacle
+        (no constraint in MuJoCo, no contact open, no outcome); the monitor scans their
+        states and stops at the first where MuJoCo could report a contact. From the
+        state before it, the rest is taken one step at a time with MuJoCo's contacts.
+        The rangefinders are cast once, for the state after the last step (an episode
+        that ended within the tick leaves them as they were).
         """
-        rel = c0 - p0
-        drift = (c1 - c0) - (p1 - p0)
-        dd = np.einsum("ij,ij->i", drift, drift)
-        rd = np.einsum("ij,ij->i", rel, drift)
-        safe = np.where(dd > 0.0, dd, 1.0)
-        s = np.where(dd > 0.0, np.clip(-rd / safe, 0.0, 1.0), 0.0)
-        closest = rel + s[:, None] * drift
-        dist = np.sqrt(np.einsum("ij,ij->i", closest, closest))
-        reach = self._swept_reach
-        # |rel + s drift| = reach: the smaller root, the moment of entry
-        disc = rd ** 2 - dd * (np.einsum("ij,ij->i", rel, rel) - reach ** 2)
-        entry = np.where(dd > 0.0, (-rd - np.sqrt(np.maximum(disc, 0.0))) / safe, 0.0)
-        frac = np.where(dist < reach, np.clip(entry, 0.0, s), s)
-        return dist - reach, frac
+        k0 = round(physics.now() / self._timestep)
+        row = self._placement_rows(physics, k0, n + 1)
+        placed = self._placed[row:row + n + 1]  # the obstacles at steps k0 .. k0 + n
+        scalars = self._state.scalars[0]
+        physics.sensors(False)
+        try:
+            done = 0
+            if (self.roll_out and self.outcome is None and not scalars["in_contact"]
+                    and not physics.constrained()):
+                states = self._states[:n]
+                start = physics.roll_out(self._controls[row:row + n], states)
+                done = self._check(monitor.Snapshots(
+                    states=states, centres=placed[1:], touching=self._untouched[:n],
+                    depth=self._no_depth[:n]), self._quiet_above)
+                self.log.rolled_steps += done
+                # Back to the last state checked (the data holds the last rolled out):
+                # its positions and contacts as MuJoCo computes them.
+                if done < n or self.outcome is not None:
+                    physics.set_state(states[done - 1] if done else start[0])
+                physics.set_obstacle_positions(placed[done])
+                physics.settle()
+            for j in range(done, n):
+                if self.outcome is not None:
+                    break
+                physics.integrate()
+                if scalars["in_contact"]:
+                    # the solver has just given the contacts their forces: read them now
+                    self.log.peak_contact_force = max(self.log.peak_contact_force,
+                                                      physics.robot_contact_force())
+                physics.set_obstacle_positions(placed[j + 1])
+                physics.settle()
+                self._check(self._snapshot(physics), -math.inf)
+        finally:
+            physics.sensors(True)
+            self._sync_log()
+        if self.outcome is None:
+            physics.cast_rays()
 
-    def _monitor(self, physics: NavigationPhysics) -> None:
-        log = self.log
-        self._synced = False
-        if self._prev is _IN_STATE:  # the last record is the compiled steps'
-            state = self._fast_state
-            self._prev = (self._prev_p.copy(), self._prev_c.copy(),
-                          float(state[stepping.T_PREV]), float(state[stepping.LOW_PREV]))
-        t = physics.now()
-        p = physics.robot_position()
-        log.times.append(t)
-        log.positions.append(p)
-        log.physics_steps += 1
-        clear, lowest = physics.clearances_and_lowest()
-        if len(clear) == 0:
-            log.clearances.append(float("inf"))
-            self._check_goal(physics, p, t)
-            return
-        centres = physics.obstacle_positions()
-        swept, frac = clear, self._no_frac
-        if self._prev is not None:
-            # Over a step the distance can dip below both ends' by at most half the
-            # relative displacement L: (d0 + d1 - L) / 2 bounds it from below. Only a
-            # step whose bound could be a collision, or a new minimum, needs the
-            # closed form.
-            p0, c0, _, low0 = self._prev
-            reach = math.hypot(p[0] - p0[0], p[1] - p0[1]) + self._obstacle_step
-            if 0.5 * (low0 + lowest - reach) < min(log.swept_min_clearance, CONTACT_TOLERANCE):
-                swept, frac = self._swept(p0, p, c0, centres)
-                swept = np.minimum(swept, clear)
-        t_prev = self._prev[2] if self._prev is not None else t
-        self._prev = (p, centres, t, lowest)
-        log.clearances.append(lowest)
-        if lowest < log.min_clearance:
-            log.min_clearance = lowest
-        lowest_swept = lowest if swept is clear else float(swept.min())
-        if lowest_swept < log.swept_min_clearance:
-            log.swept_min_clearance = lowest_swept
+    def _snapshot(self, physics: NavigationPhysics) -> monitor.Snapshots:
+        """The sample of the state now: the robot, the obstacles, MuJoCo's contacts."""
+        snap = self._one
+        physics.get_state(snap.states[0])
+        snap.centres[0] = physics.obstacle_positions()
         touching = physics.robot_obstacle_contacts()
-        mujoco_contact = touching.size > 0
-        if mujoco_contact:
-            log.contact_time += t - t_prev
-            log.max_penetration = max(log.max_penetration, physics.robot_contact_depth())
-        # Tunnelling: the continuous rule dips below the radii sum between two steps at
-        # neither of which MuJoCo reports the contact.
-        tunnel = _NONE
-        if lowest_swept < -CONTACT_TOLERANCE:
-            dipped = np.flatnonzero(swept < -CONTACT_TOLERANCE)
-            tunnel = np.setdiff1d(dipped, np.union1d(touching, self._touching))
-            for i in tunnel:
-                when = t_prev + float(frac[i]) * (t - t_prev)
-                log.swept_onsets.append((when, int(i)))
-                log.contact_onsets.append((when, int(i)))
-                log.mismatches.append((when, False, True))
-        if mujoco_contact and lowest > CONTACT_TOLERANCE:
-            log.mismatches.append((t, True, False))
-        if lowest < self.near_miss or self._any_close:
-            close = clear < self.near_miss
-            for i in np.flatnonzero(close & ~self._was_close):
-                if clear[i] >= 0.0:
-                    log.near_misses.append((t, int(i), float(clear[i])))
-            self._was_close = close
-            self._any_close = bool(np.count_nonzero(close))
-        if mujoco_contact or self._touching.size:
-            for i in np.setdiff1d(touching, self._touching):
-                log.contact_onsets.append((t, int(i)))
-            self._touching = touching
-        hit = int(touching[0]) if mujoco_contact else (int(tunnel[0]) if len(tunnel) else -1)
-        if hit >= 0 and self.outcome is None and self._end_on_contact:
-            self.outcome = "collision"
-            when = t if mujoco_contact else log.swept_onsets[-len(tunnel)][0]
-            self.first_collision_time = when
-            how = "touched" if mujoco_contact else "passed through (between two steps)"
-            self.reason = f"robot {how} obstacles[{hit}] at t = {when:.3f} s"
-            physics.halt = True
-            return
-        if hit >= 0 and self.first_collision_time is None:
-            self.first_collision_time = log.contact_onsets[0][0]
-        self._check_goal(physics, p, t)
+        snap.touching[0] = False
+        snap.depth[0] = 0.0
+        if touching.size:
+            snap.touching[0, touching] = True
+            snap.depth[0] = physics.robot_contact_depth()
+        return snap
 
-    def _check_goal(self, physics: NavigationPhysics, p: np.ndarray, t: float) -> None:
-        dist = math.hypot(self._goal[0] - p[0], self._goal[1] - p[1])
-        if dist <= self.scenario.goal_tolerance and self.outcome is None:
-            self.outcome = "goal"
-            physics.halt = True
-            return
-        if dist < self._best_dist - PROGRESS_EPS:
-            self._best_dist = dist
-            self._best_time = t
-        elif t - self._best_time > self.stuck_window and self.outcome is None:
-            self.outcome = "stuck"
-            self.reason = (f"no progress toward the goal for {self.stuck_window:g} s "
-                           f"(closest {self._best_dist:.2f} m)")
-            physics.halt = True
-
-    def _batch(self, physics: NavigationPhysics, n: int) -> tuple[int, bool]:
-        """Take up to n steps in one compiled call (``sim.stepping.advance``).
-
-        Only while nothing is near: no obstacle within the contact threshold, no contact
-        open, no outcome. The placement of the obstacles is the one
-        :meth:`_place_obstacles` computes (same rows), the records (near misses
-        included) those of :meth:`_monitor`.
+    def _check(self, samples: monitor.Snapshots, quiet_above: float) -> int:
+        """Run the monitor over samples, recording them in the log (its lists: events).
 
         Returns:
-            ``(steps taken, the last one left to the monitor)``; ``(0, False)`` to let
-            the physics take the next step the plain way.
+            The samples checked (see :func:`sim.monitor.check_samples`).
         """
-        if self._fast is None or self.outcome is not None or self._touching.size:
-            return 0, False
-        log = self.log
-        timestep = self.scenario.timestep
-        t = physics.now()
-        placed, row = self._no_rows, 0
-        if self._any_moving:
-            row = self._placement_rows(round(t / timestep) + 1, n)
-            placed = self._placed
-        state = self._fast_state
-        if not self._synced:  # the monitor (or a reset) moved on since the last batch
-            if self._prev is not None:
-                p0, c0, t0, low0 = self._prev
-                self._prev_p[:] = p0
-                self._prev_c[:] = c0
-                state[stepping.T_PREV], state[stepping.LOW_PREV] = t0, low0
-                state[stepping.HAS_PREV] = 1.0
-            else:
-                state[stepping.HAS_PREV] = 0.0
-            state[stepping.MIN_CLEAR] = log.min_clearance
-            state[stepping.SWEPT_MIN] = log.swept_min_clearance
-            state[stepping.BEST_DIST] = self._best_dist
-            state[stepping.BEST_TIME] = self._best_time
-            state[stepping.ANY_CLOSE] = 1.0 if self._any_close else 0.0
-            self._synced = True
-        room = n * len(self._clear_offset)
-        if len(self._near_index) < room:
-            self._near_times, self._near_clear = np.empty(room), np.empty(room)
-            self._near_index = np.empty(room, dtype=np.int64)
-        # the compiled steps write their records straight into the log's arrays
-        times, positions, clears = log.times.tail(n), log.positions.tail(n), \
-            log.clearances.tail(n)
-        model, data = physics.stepping_addresses()
-        step1, step2 = self._fast
-        taken, pending, now, near = stepping.advance(
-            step1, step2, model, data, n, t, timestep, placed, row, self._fast_xy,
-            physics.robot_xpos_view(), self._clear_offset, self._swept_reach,
-            self._obstacle_step, self._fast_threshold, CONTACT_TOLERANCE,
-            self._goal[0], self._goal[1],
-            self.scenario.goal_tolerance, PROGRESS_EPS, self.stuck_window, self._prev_p,
-            self._prev_c, state, times, positions, clears, self.near_miss, self._was_close,
-            self._near_times, self._near_index, self._near_clear,
-            *physics.stepping_robot(), _NO_CONTACT)
-        if now != physics.now():
-            physics.check_warnings()  # MuJoCo reset the state it warned of
-            raise RuntimeError(f"compiled steps' clock {now!r} is not MuJoCo's "
-                               f"{physics.now()!r}")
-        recorded = taken - int(pending)
-        if recorded:
-            log.times.commit(recorded)
-            log.positions.commit(recorded)
-            log.clearances.commit(recorded)
-            log.physics_steps += recorded
-            log.compiled_steps += recorded
-            log.min_clearance = float(state[stepping.MIN_CLEAR])
-            log.swept_min_clearance = float(state[stepping.SWEPT_MIN])
-            self._best_dist = float(state[stepping.BEST_DIST])
-            self._best_time = float(state[stepping.BEST_TIME])
-            self._any_close = state[stepping.ANY_CLOSE] > 0.0
-            if near:
-                log.near_misses.extend(zip(self._near_times[:near].tolist(),
-                                           self._near_index[:near].tolist(),
-                                           self._near_clear[:near].tolist(), strict=True))
-            if state[stepping.HAS_PREV] > 0.0:
-                self._prev = _IN_STATE  # the monitor reads it back if it needs it
-        return taken, pending
+        log, state, track = self.log, self._state, self.log.track
+        done = monitor.check_samples(self._rule, state, samples,
+                                     track.storage(len(samples.states)), len(track),
+                                     quiet_above)
+        track.commit(done)
+        log.physics_steps += done
+        scalars = state.scalars[0]
+        k = int(scalars["n_events"])
+        if k:
+            drain_events(state.events[:k], log)
+            scalars["n_events"] = 0
+        if scalars["outcome"] != monitor.RUNNING and self.outcome is None:
+            self.outcome, self.reason = outcome_and_reason(state, self.stuck_window)
+        return done
+
+    def _sync_log(self) -> None:
+        """The log's figures from the monitor's state (after each tick)."""
+        log, state = self.log, self._state
+        scalars = state.scalars[0]
+        log.min_clearance = float(scalars["min_clearance"])
+        log.swept_min_clearance = float(scalars["swept_min"])
+        log.contact_time = float(scalars["contact_time"])
+        log.max_penetration = float(scalars["max_penetration"])
+        if not math.isnan(scalars["first_collision"]):
+            self.first_collision_time = float(scalars["first_collision"])
 
     # ------------------------------------------------------------------ Task API
 
@@ -448,38 +422,18 @@ class NavigationTask(control.Task):
         physics.data.qvel[:] = 0.0
         physics.data.ctrl[:] = 0.0
         physics.data.time = 0.0
-        physics.halt = False
         self.outcome = None
         self.reason = ""
         self.first_collision_time = None
         self.log = EpisodeLog()
-        self._touching = np.zeros(0, dtype=int)
-        self._was_close = np.zeros(len(self.scenario.obstacles), dtype=bool)
-        self._any_close = False
-        self._best_dist = float("inf")
-        self._goal = (float(self.scenario.goal[0]), float(self.scenario.goal[1]))
-        given = self.scenario.prior_obstacles()
-        motion = self.scenario.motion
+        scenario = self.scenario
+        given = scenario.prior_obstacles()
+        motion = scenario.motion
         self._prior_centers = motion.center0[given].copy()
         self._prior_radii = motion.radii[given].copy()
         self._prior_moving = motion.moving[given].copy()
-        self._best_time = 0.0
-        motion_law = self.scenario.motion
-        # The continuous rule's reach: the radii sum plus the error bound of a circular
-        # obstacle's chord over one step, its sagitta.
-        half_turn = np.abs(motion_law.omega) * self.scenario.timestep / 2.0
-        sagitta = np.where(motion_law.circular,
-                           motion_law.orbit_radius * (1.0 - np.cos(half_turn)), 0.0)
-        self._swept_reach = (motion_law.radii + self.scenario.robot_radius) + sagitta
-        self._prev = None
-        self._synced = False  # the compiled steps' state is to be written afresh
-        self._no_frac = np.zeros(len(self.scenario.obstacles))
-        # The farthest any obstacle moves in one step (its speed, a chord at most).
-        speeds = np.array([o.speed for o in self.scenario.obstacles], dtype=float)
-        self._obstacle_step = float(speeds.max(initial=0.0)) * self.scenario.timestep
-        realism = self.scenario.realism
-        self._end_on_contact = realism.on_contact == "end"
-        period = self.scenario.control_period
+        realism = scenario.realism
+        period = scenario.control_period
         self._sensor_delay = round(realism.sensing_latency / period)
         self._command_delay = round(realism.planner_latency / period)
         self._readings: deque = deque(maxlen=self._sensor_delay + 1)
@@ -487,30 +441,35 @@ class NavigationTask(control.Task):
                                       maxlen=self._command_delay + 1)
         # The sensors' own random stream, independent of the planner's (same seed).
         self._sensor_rng = np.random.default_rng(
-            np.random.SeedSequence(self.scenario.seed).spawn(1)[0])
-        self._steps_per_tick = max(1, round(period / self.scenario.timestep))
+            np.random.SeedSequence(scenario.seed).spawn(1)[0])
+        steps_per_tick = max(1, round(period / scenario.timestep))
         # Obstacle centres are computed this many steps ahead at a time.
-        self._place_ahead = PLACE_AHEAD_TICKS * self._steps_per_tick
-        self._placed = np.zeros((0, len(self.scenario.obstacles), 2))
+        self._place_ahead = PLACE_AHEAD_TICKS * steps_per_tick
+        m = len(scenario.obstacles)
+        self._placed = np.zeros((0, m, 2))
         self._placed_from = 0
-        self._any_moving = bool(motion.moving.any())
-        physics.substep_before = self._after_integration
-        physics.substep_after = self._monitor
-        # The compiled steps need MuJoCo's entry points and the obstacles as one block.
-        self._fast_xy = physics.obstacle_xy_view()
-        self._fast = stepping.ENTRY_POINTS if self._fast_xy is not None else None
-        physics.substep_batch = self._batch
+        self._rule = monitor_rule(scenario, physics, self.near_miss,
+                                  self.stuck_window)
+        # The buffers of the monitor: its state, a tick's rolled-out states, one sample.
+        n = steps_per_tick + 1
+        self._state = monitor.new_state(m, monitor.event_room(n, m))
+        self._states = np.empty((n, physics.state_size()))
+        self._untouched = np.zeros((n, m), dtype=bool)
+        self._no_depth = np.zeros(n)
+        self._one = monitor.Snapshots(states=np.zeros((1, physics.state_size())),
+                                      centres=np.zeros((1, m, 2)),
+                                      touching=np.zeros((1, m), dtype=bool),
+                                      depth=np.zeros(1))
+        # MuJoCo can find a contact only within its margin of the surface.
         margin = float(physics.model.geom_margin.max(initial=0.0))
-        self._fast_threshold = margin + CONTACT_GUARD
-        self._near_times = self._near_clear = np.zeros(0)
-        self._near_index = np.zeros(0, dtype=np.int64)
-        self._fast_state = np.zeros(stepping.STATE_SIZE)
-        self._prev_p = np.zeros(2)
-        self._prev_c = np.zeros((len(self.scenario.obstacles), 2))
-        self._clear_offset = physics.clearance_offsets()
-        self._no_rows = np.zeros((0, len(self.scenario.obstacles), 2))
+        self._quiet_above = margin + CONTACT_GUARD
+        self._timestep = scenario.timestep
+        physics.stepper = self._advance
+        row = self._placement_rows(physics, 0, 1)
+        physics.set_obstacle_positions(self._placed[row])
         physics.settle()
-        self._monitor(physics)
+        self._check(self._snapshot(physics), -math.inf)
+        self._sync_log()
 
     def before_step(self, action: np.ndarray, physics: NavigationPhysics) -> None:
         """Apply the velocity command: non-finite values become 0, the speed is capped.
@@ -519,7 +478,6 @@ class NavigationTask(control.Task):
         one given k steps ago (zero before then): a decision acts ``latency`` after the
         observation it was made from.
         """
-        physics.halt = False
         v = np.array(action, dtype=float).reshape(2)  # a copy: the caller keeps its array
         if not (math.isfinite(v[0]) and math.isfinite(v[1])):
             v = np.where(np.isfinite(v), v, 0.0)

@@ -140,41 +140,41 @@ def test_the_compiled_scene_holds_the_scenario_values_exactly(tmp_path):
     assert model.nsensor == 12 * scenario.rays_per_sector
 
 
-def started(scenario, compiled):
-    """A reset environment and its physics; ``compiled`` False: every step the plain way."""
-    env, _ = make_environment(scenario)
+def started(scenario, rolled):
+    """A reset environment and its physics; ``rolled`` False: every step one at a time."""
+    env, task = make_environment(scenario)
     env.reset()
-    if not compiled:
-        env.physics.substep_batch = None
+    task.roll_out = rolled
     return env, env.physics
 
 
-@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("rolled", [True, False])
 def test_a_step_that_makes_mujoco_warn_raises_dm_controls_physics_error(dynamic_scenario,
-                                                                       compiled):
+                                                                       rolled):
     # A step in which MuJoCo raises a warning (here a NaN position, which it resets) is
     # an invalid physics state: dm_control's PhysicsError, naming the warning, through the
-    # compiled steps and the plain ones alike; a clean step raises nothing.
+    # rolled-out ticks and the steps taken one at a time alike; a clean step raises
+    # nothing.
     from dm_control.rl.control import PhysicsError
 
-    _, physics = started(dynamic_scenario, compiled)
+    _, physics = started(dynamic_scenario, rolled)
     physics.step(10)
     physics.data.qpos[0] = np.nan
     with pytest.raises(PhysicsError, match="mjWARN_BADQPOS"):
         physics.step(10)
     physics.step(10)  # the counters stand where they were: nothing new, nothing raised
-    if not compiled:
+    if not rolled:
         with physics.suppress_physics_errors():  # dm_control's switch: logged, not raised
             physics.data.qpos[0] = np.nan
             physics.step(10)
 
 
-@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("rolled", [True, False])
 def test_rays_after_a_control_period_are_mujocos_own_for_the_state_it_left(dynamic_scenario,
-                                                                           compiled):
+                                                                           rolled):
     # The steps between two readings cast no rays; the rays read after them are the
     # ones MuJoCo's full forward pass gives for the state the last step left.
-    env, physics = started(dynamic_scenario, compiled)
+    env, physics = started(dynamic_scenario, rolled)
     model, data = physics.model.ptr, physics.data.ptr
     probe = mujoco.MjData(model)
     for _ in range(6):

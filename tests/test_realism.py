@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from psomfb.sectors import ray_bearings
-from sim import stepping
 from sim.episode import make_environment, run_episode
 from sim.kinematic import cast_rays
 from tests.helpers import write_scenario
@@ -254,13 +253,13 @@ def test_explicit_keys_override_the_profile(tmp_path):
 def test_a_contact_mujoco_reports_where_the_geometry_is_clear_is_a_mismatch(tmp_path,
                                                                            monkeypatch):
     # The contact counters and the geometric rule are checked against each other on
-    # every step the monitor takes (all of them here; the compiled steps run only while
+    # every step taken one at a time (all of them here; rolled-out ticks run only while
     # the geometry keeps everything far): a contact MuJoCo reported with the robot 3 m
     # from the cylinder is counted (as would be an overlap MuJoCo missed), and it still
     # ends the episode.
-    monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
     _, env, task = _env(tmp_path, "", [{"center": (8.0, 5.0), "radius": 0.5}],
                         time_limit=2.0)
+    task.roll_out = False
     env.reset()
     env.step(np.zeros(2))
     assert task.log.mismatches == []

@@ -1,20 +1,134 @@
-"""The compiled stepping (sim.stepping) records exactly what the Python monitor would."""
+"""The episode monitor (sim.monitor) on hand-worked cases, and the stepping paths.
+
+A control tick's steps are rolled out at once (``mujoco.rollout``) where nothing can
+happen and scanned by the monitor; near the obstacles they are taken one at a time with
+MuJoCo's contacts. Both paths must give the same run: the monitor is one function, and
+MuJoCo is deterministic.
+"""
 
 import dataclasses
+import math
 
 import mujoco
 import numpy as np
 import pytest
 
-from sim import stepping
-from sim.episode import STALL_SECONDS, make_environment, run_episode, start_episode
+from sim import monitor
+from sim.episode import (
+    STALL_SECONDS,
+    make_environment,
+    run_episode,
+    run_loop,
+    start_episode,
+)
 from sim.navigation import hand_truth, robot_observation
-from sim.physics import option_flags_view
 from tests.helpers import write_scenario
 from world.scenario import load_scenario
 
-pytestmark = pytest.mark.skipif(stepping.ENTRY_POINTS is None,
-                                reason="libmujoco not found beside the bindings")
+# ---------------------------------------------------------------- the monitor by hand
+
+
+def _rule(radii_sum, goal=(100.0, 100.0), swept=True, end_on_contact=True,
+          obstacle_step=0.0, reach=None):
+    offset = np.asarray(radii_sum, dtype=float)
+    return monitor.MonitorRule(
+        offset=offset, reach=offset if reach is None else np.asarray(reach, dtype=float),
+        obstacle_step=obstacle_step, goal=np.asarray(goal, dtype=float),
+        goal_tolerance=0.05, progress_eps=0.05, stuck_window=20.0, near_miss=0.05,
+        tolerance=1e-6, end_on_contact=end_on_contact, swept=swept,
+        columns=np.array([0, 1, 2]), origin=np.zeros(2))
+
+
+def _check(rule, state, rows, centres, touching=None):
+    """Check samples given as ``[t, x, y]`` rows and (n, M, 2) centres."""
+    rows = np.asarray(rows, dtype=float)
+    centres = np.asarray(centres, dtype=float)
+    n, m = centres.shape[:2]
+    samples = monitor.Snapshots(
+        states=rows, centres=centres,
+        touching=np.zeros((n, m), dtype=bool) if touching is None else np.asarray(touching),
+        depth=np.zeros(n))
+    out = np.zeros((n, 4))
+    return monitor.check_samples(rule, state, samples, out, 0, -math.inf), out
+
+
+def test_an_obstacle_jumping_over_the_robot_within_one_step_is_a_collision():
+    # The robot stands at the origin; a 0.1 m obstacle (radii sum 0.4) is 1 m to its
+    # left at t = 0 and 1 m to its right at t = 0.1: 2 m/s * 0.1 s... at 20 m/s. At both
+    # samples it is 1 - 0.4 = 0.6 m clear, but its centre crosses the robot's at half
+    # the step: the distance falls to 0, and to the radii sum 0.4 at s = (1 - 0.4) / 2
+    # = 0.3 of the step, t = 0.03.
+    rule = _rule([0.4], obstacle_step=2.0)
+    state = monitor.new_state(1, 16)
+    done, out = _check(rule, state, [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]],
+                       [[[-1.0, 0.0]], [[1.0, 0.0]]])
+    scalars = state.scalars[0]
+    assert done == 2 and list(out[:, 3]) == [0.6, 0.6]
+    assert scalars["outcome"] == monitor.COLLISION
+    assert scalars["how"] == monitor.PASSED_THROUGH and scalars["hit"] == 0
+    assert scalars["first_collision"] == pytest.approx(0.03)
+    assert scalars["swept_min"] == pytest.approx(-0.4)  # the centres met: 0 - 0.4
+    kinds = [int(k) for k in state.events[:scalars["n_events"], 0]]
+    assert kinds == [monitor.SWEPT]
+    # without the continuous rule the same two samples are clear
+    state = monitor.new_state(1, 16)
+    _check(_rule([0.4], swept=False), state, [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]],
+           [[[-1.0, 0.0]], [[1.0, 0.0]]])
+    assert state.scalars[0]["outcome"] == monitor.RUNNING
+
+
+def test_a_straight_pass_at_a_known_clearance_gives_that_swept_minimum():
+    # The robot drives along y = 0 from x = -1 to x = 1 in one step; a still obstacle
+    # stands at (0, 0.7), radii sum 0.5: 0.7 - 0.5 = 0.2 m at the closest, mid-step,
+    # while the samples are sqrt(1 + 0.49) - 0.5 = 0.7207 m clear.
+    rule = _rule([0.5], obstacle_step=0.0)
+    state = monitor.new_state(1, 16)
+    done, out = _check(rule, state, [[0.0, -1.0, 0.0], [0.1, 1.0, 0.0]],
+                       [[[0.0, 0.7]], [[0.0, 0.7]]])
+    scalars = state.scalars[0]
+    end = math.sqrt(1.0 + 0.49) - 0.5
+    assert done == 2 and out[1, 3] == pytest.approx(end)
+    assert scalars["min_clearance"] == pytest.approx(end)
+    assert scalars["swept_min"] == pytest.approx(0.2)
+    assert scalars["outcome"] == monitor.RUNNING
+    # a pass 3 cm off opens one near miss (clearance 0.03 < 0.05) and closes it
+    state = monitor.new_state(1, 16)
+    rows = [[0.1 * k, -1.0 + 0.2 * k, 0.0] for k in range(11)]
+    _check(rule, state, rows, [[[0.0, 0.53]]] * 11)
+    scalars = state.scalars[0]
+    events = state.events[:scalars["n_events"]]
+    assert [int(e[0]) for e in events] == [monitor.NEAR_MISS]
+    assert events[0][1] == 0.5 and events[0][3] == pytest.approx(0.03)  # at x = 0
+
+
+def test_the_goal_the_stuck_rule_and_a_touch_end_the_samples_where_they_happen():
+    # goal: the centre within 0.05 m of it, at the third sample (checked, then stop)
+    rule = _rule([0.5], goal=(1.0, 0.0))
+    state = monitor.new_state(1, 16)
+    rows = [[0.0, 0.0, 0.0], [0.1, 0.5, 0.0], [0.2, 0.96, 0.0], [0.3, 1.0, 0.0]]
+    done, _ = _check(rule, state, rows, [[[0.0, 5.0]]] * 4)
+    assert done == 3 and state.scalars[0]["outcome"] == monitor.GOAL
+    # stuck: closest 1.0 m at t = 0, never 5 cm closer: stuck once 20 s have passed
+    state = monitor.new_state(1, 16)
+    rows = [[t, 0.0, 0.0] for t in (0.0, 10.0, 20.0, 20.5)]
+    done, _ = _check(rule, state, rows, [[[0.0, 5.0]]] * 4)
+    assert done == 4 and state.scalars[0]["outcome"] == monitor.STUCK
+    # a contact the detector reports ends the episode at that sample (and is an onset);
+    # with on_contact = "continue" it is counted and the samples go on
+    for end, want in ((True, 2), (False, 3)):
+        state = monitor.new_state(1, 16)
+        rows = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.2, 0.0, 0.0]]
+        touching = [[False], [True], [True]]
+        done, _ = _check(_rule([0.5], end_on_contact=end), state, rows,
+                         [[[0.0, 0.55]], [[0.0, 0.4999]], [[0.0, 0.4999]]], touching)
+        scalars = state.scalars[0]
+        assert done == want and scalars["first_collision"] == 0.1
+        assert scalars["contact_time"] == pytest.approx(0.1 * (want - 1))
+        contacts = [e for e in state.events[:scalars["n_events"]] if e[0] == monitor.CONTACT]
+        assert len(contacts) == 1 and contacts[0][1] == 0.1
+
+
+# ---------------------------------------------------------------- the stepping paths
 
 
 def _log_fields(log):
@@ -27,8 +141,9 @@ def _log_fields(log):
             "force": log.peak_contact_force}
 
 
-def _drive(scenario, command, with_physics=False):
+def _drive(scenario, command, roll_out=True, with_physics=False):
     env, task = make_environment(scenario)
+    task.roll_out = roll_out
     ts = env.reset()
     while not ts.last():
         ts = env.step(np.asarray(command, dtype=float))
@@ -43,21 +158,22 @@ def _same(a, b):
             assert a[key] == b[key], key
 
 
-def test_a_planned_dynamic_episode_is_the_same_step_for_step(dynamic_scenario, monkeypatch):
+def test_a_planned_dynamic_episode_is_the_same_rolled_out_or_step_by_step(dynamic_scenario):
     scenario = dynamic_scenario.with_planner(profile="realistic")
-    fast = run_episode(scenario, seed=1)
-    monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
-    plain = run_episode(scenario, seed=1)
+    fast = start_episode(scenario, seed=1)
+    plain = start_episode(scenario, seed=1)
+    plain.task.roll_out = False
+    run_loop(fast)
+    run_loop(plain)
     assert fast.outcome == plain.outcome == "goal"
     _same(_log_fields(fast.task.log), _log_fields(plain.task.log))
-    # the equality means something: most steps went through the compiled loop
-    assert fast.task.log.compiled_steps > 0.8 * fast.task.log.physics_steps
-    assert plain.task.log.compiled_steps == 0
+    # the equality means something: most steps were rolled out
+    assert fast.task.log.rolled_steps > 0.8 * fast.task.log.physics_steps
+    assert plain.task.log.rolled_steps == 0
 
 
 @pytest.mark.parametrize("rule", ["end", "continue"])
-def test_contacts_near_misses_and_tunnelling_are_left_to_the_monitor(tmp_path, monkeypatch,
-                                                                    rule):
+def test_contacts_near_misses_and_tunnelling_are_the_same_on_both_paths(tmp_path, rule):
     # a side swipe (contact and near misses), a bullet through the robot between two
     # steps (the continuous rule), a static cylinder driven into
     obstacles = [{"center": (2.5, 5.45), "radius": 0.3, "motion": "linear", "speed": 0.3,
@@ -70,22 +186,23 @@ def test_contacts_near_misses_and_tunnelling_are_left_to_the_monitor(tmp_path, m
                           time_limit=24.0)
     scenario = load_scenario(path)
     for command in ([0.0, 0.0], [0.0, -0.2], [0.25, 0.0]):
-        monkeypatch.undo()
         fast = _drive(scenario, command)
-        monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
-        plain = _drive(scenario, command)
+        plain = _drive(scenario, command, roll_out=False)
         assert fast.outcome == plain.outcome and fast.reason == plain.reason
         assert fast.log.contact_onsets, command
         if command[1] < 0.0:  # the bullet passes through between two steps
             assert fast.log.swept_onsets
         _same(_log_fields(fast.log), _log_fields(plain.log))
-        assert fast.log.compiled_steps > 0
+        assert fast.log.rolled_steps > 0
+        # a contact ends the episode, or is counted and the episode goes on
+        assert (fast.outcome == "collision") == (rule == "end")
 
 
-def test_a_run_far_from_everything_records_its_least_clearances_too(tmp_path, monkeypatch):
+def test_a_run_far_from_everything_rolls_out_every_tick(tmp_path):
     # Nothing ever comes near (a cylinder 3 m off, a bullet passing 2 m away): every
-    # step goes through the compiled loop, which must then keep the episode's least
-    # clearance and least swept clearance itself, as the monitor would.
+    # tick is rolled out, MuJoCo's contact detection off for its steps (its broad phase
+    # runs once a tick, for the state the tick leaves), and the least clearances are
+    # kept as the step-by-step path keeps them.
     obstacles = [{"center": (8.0, 5.0), "radius": 0.5},
                  {"center": (-1995.5, 3.9), "radius": 0.05, "motion": "linear",
                   "speed": 200.0, "heading_deg": 0.0}]
@@ -93,26 +210,22 @@ def test_a_run_far_from_everything_records_its_least_clearances_too(tmp_path, mo
                           obstacles=obstacles, time_limit=12.0)
     scenario = load_scenario(path)
     fast, fast_physics = _drive(scenario, [0.0, 0.1], with_physics=True)
-    monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
-    plain, plain_physics = _drive(scenario, [0.0, 0.1], with_physics=True)
+    plain, plain_physics = _drive(scenario, [0.0, 0.1], roll_out=False, with_physics=True)
     assert fast.outcome is None and plain.outcome is None  # ran to the time limit
-    assert fast.log.compiled_steps > 0.9 * fast.log.physics_steps
-    # Far from everything MuJoCo's contact detection was skipped (its broad phase ran
-    # on the reset's steps only), and the flags are MuJoCo's own again after the steps.
+    assert fast.log.rolled_steps == fast.log.physics_steps - 1  # all but t = 0
     broad = mujoco.mjtTimer.mjTIMER_COL_BROAD
-    assert fast_physics.data.timer[broad].number < 5
+    ticks = round(12.0 / scenario.control_period)
+    assert fast_physics.data.timer[broad].number <= ticks + 5
     assert plain_physics.data.timer[broad].number >= plain.log.physics_steps
-    assert fast_physics.model.opt.disableflags == plain_physics.model.opt.disableflags
+    assert fast_physics.model.opt.disableflags == plain_physics.model.opt.disableflags == 0
     assert np.isfinite(fast.log.min_clearance) and np.isfinite(fast.log.swept_min_clearance)
     _same(_log_fields(fast.log), _log_fields(plain.log))
 
 
-def test_near_misses_are_noted_by_the_compiled_loop_as_the_monitor_notes_them(tmp_path,
-                                                                              monkeypatch):
+def test_near_misses_are_noted_in_the_rolled_out_ticks_as_step_by_step(tmp_path):
     # The robot drives past a still cylinder 3 cm off, then meets a mover coming the
-    # other way in the next lane, 2 cm off: two approaches open and close, no contact.
-    # The compiled loop must note them itself (no step left to the monitor) and as the
-    # monitor would, step for step.
+    # other way in the next lane, 2 cm off: two approaches open and close, no contact,
+    # never within the 1 cm of contact distance: every tick is rolled out.
     obstacles = [{"center": (6.5, 5.0 + 0.3 + 0.3 + 0.03), "radius": 0.3},
                  {"center": (9.9, 5.0 - 0.3 - 0.2 - 0.02), "radius": 0.2,
                   "motion": "linear", "speed": 0.25, "heading_deg": 180.0}]
@@ -120,26 +233,12 @@ def test_near_misses_are_noted_by_the_compiled_loop_as_the_monitor_notes_them(tm
                           obstacles=obstacles, time_limit=14.0)
     scenario = load_scenario(path)
     fast = _drive(scenario, [0.25, 0.0])
-    monkeypatch.setattr(stepping, "ENTRY_POINTS", None)
-    plain = _drive(scenario, [0.25, 0.0])
+    plain = _drive(scenario, [0.25, 0.0], roll_out=False)
     assert [i for _, i, _ in fast.log.near_misses] == [0, 1]
     assert all(0.0 <= c < fast.near_miss for _, _, c in fast.log.near_misses)
     assert not fast.log.contact_onsets and fast.log.min_clearance < 0.04
-    # none left to the monitor but the reset's record at t = 0
-    assert fast.log.compiled_steps == fast.log.physics_steps - 1 and fast.log.times[0] == 0.0
+    assert fast.log.rolled_steps == fast.log.physics_steps - 1 and fast.log.times[0] == 0.0
     _same(_log_fields(fast.log), _log_fields(plain.log))
-
-
-def test_the_option_flags_view_is_the_models_disableflags():
-    model = mujoco.MjModel.from_xml_string(
-        "<mujoco><worldbody><body><joint type='slide'/><geom size='0.1'/></body>"
-        "</worldbody></mujoco>")
-    view = option_flags_view(model)
-    assert view is not None and view[0] == model.opt.disableflags
-    view[0] = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    assert model.opt.disableflags == int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    model.opt.disableflags = int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
-    assert view[0] == int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
 
 
 class _Watching:
