@@ -274,10 +274,10 @@ def run_sweep(tasks: list[Task], out: Path, backend: Backend | None = None,
                desc="episodes", unit="ep", dynamic_ncols=True)
     with out.open("a") as f:
         def finished(task: Task, row: dict[str, Any]) -> None:
-            row = {**row, "code": code}
-            f.write(_line(row))  # one whole line, flushed: a stop loses no finished row
+            line = _line({**row, "code": code})
+            f.write(line)  # one whole line, flushed: a stop loses no finished row
             f.flush()
-            rows[key(task)] = row
+            rows[key(task)] = json.loads(line)  # the row as the file holds it
             bar.update(1)
 
         try:
