@@ -79,9 +79,8 @@ def belief_tick(scan: tuple, now: float, known: tuple, settings: tuple,
                 table: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple:
     """One tick of the belief: the scan's fits, then the track update.
 
-    Landmarks that the scan's rays run through are left out of the known circles the
-    map puts first (the scan's hits were explained with them still in: they were
-    there to be explained away only if real, and a contradicted one is not).
+    Landmarks that the scan's rays run through are dropped from the known circles the
+    map puts first, after the scan's hits were explained against them.
 
     The records come and go as plain tuples of their fields: numba's dispatcher types
     a plain tuple of arrays and numbers in C, a NamedTuple field by field in Python
@@ -99,8 +98,8 @@ def belief_tick(scan: tuple, now: float, known: tuple, settings: tuple,
 
     Returns:
         ``(any_contradicted, contradicted, still, settling, *map)``: whether the rays
-        ran through a landmark, and which;
-        the tracks still long enough to settle (in track order) and whether any is;
+        ran through a landmark, and which; the tracks still long enough to settle (in
+        track order) and whether any is;
         the fields of the believed :class:`perception.records.TrackMap` (empty while a
         track settles: the caller makes the landmark, drops the track and asks
         :func:`perception.tracking.believed_map`).
