@@ -37,7 +37,7 @@ lint: setup
 mutation: setup
 	$(PY) -m pip install --quiet "mutmut>=3.3"
 	rm -rf mutants
-	$(VENV)/bin/mutmut run; $(VENV)/bin/mutmut results | grep -c survived
+	NUMBA_DISABLE_JIT=1 $(VENV)/bin/mutmut run; $(VENV)/bin/mutmut results | grep -c survived
 
 clean:
 	rm -rf $(VENV) logs/*.rrd logs/*.json

@@ -51,14 +51,6 @@ def feed_rays(belief, t, position, centres, radius=0.3, noise=None):
                               ray_ranges=ranges.reshape(12, -1)))
 
 
-def assert_same_avoidance(got, ref):
-    """Two of Algorithm 2's decisions (``psomfb.oda.Avoidance``) are the same, field for field."""
-    for name in ("vg", "free_gaps", "positions", "distances", "target"):
-        a, b = getattr(got, name), getattr(ref, name)
-        assert (a is None and b is None) or np.array_equal(a, b), name
-    assert (got.chosen, got.step, got.q) == (ref.chosen, ref.step, ref.q)
-
-
 def avoidance_branch(avoidance) -> str:
     """Which way Algorithm 2 decided: ``"none"`` free, a free ``"gap"``, or the ``"fallback"``."""
     if avoidance.chosen is None:
