@@ -137,6 +137,7 @@ class KinematicEnvironment:
         self.rows: list[tuple[float, float, float]] = [(0.0, self._p[0], self._p[1])]
         m = len(self._gaps)
         self.state = monitor.new_state(m, monitor.event_room(1, m))
+        self._rule_fields, self._state_fields = tuple(self._rule), tuple(self.state)
         return self._sample(0.0)
 
     def _sample(self, t: float) -> Observation:
@@ -150,7 +151,8 @@ class KinematicEnvironment:
         one.centres[0] = centers
         monitor.surface_gaps(centers, p, self._rule.offset, self._gaps)
         one.touching[0] = self._gaps < 0.0
-        monitor.check_samples(self._rule, self.state, one, self._record, 0, -math.inf)
+        monitor.check_fields(self._rule_fields, self._state_fields, tuple(one), self._record,
+                             0, -math.inf)
         self.state.scalars[0]["n_events"] = 0  # this backend keeps no events
         vs, ranges = sector_vector_geometric(p, centers, motion.radii, scenario.robot_radius,
                                              scenario.sensing_range)

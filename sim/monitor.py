@@ -378,3 +378,24 @@ def check_samples(rule: MonitorRule, state: MonitorState, samples: Snapshots,
             sc["outcome"] = STUCK
             return j + 1
     return n
+
+
+@numba.njit(cache=True)
+def check_fields(rule: tuple, state: tuple, samples: tuple, out: np.ndarray, start: int,
+                 quiet_above: float) -> int:
+    """:func:`check_samples` with its records given as plain tuples of their fields.
+
+    The entry the stepping calls once a tick (or a step): numba types a plain tuple in
+    C, a NamedTuple in Python (several microseconds a call); the records are rebuilt
+    here, by name, at no cost.
+
+    Args:
+        rule, state, samples: ``tuple(MonitorRule)``, ``tuple(MonitorState)``,
+            ``tuple(Snapshots)``.
+        out, start, quiet_above: as :func:`check_samples`'s.
+
+    Returns:
+        As :func:`check_samples`.
+    """
+    return check_samples(MonitorRule(*rule), MonitorState(*state), Snapshots(*samples), out,
+                         start, quiet_above)

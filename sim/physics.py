@@ -134,6 +134,8 @@ class NavigationPhysics(Physics):
         self._rollout: rollout.Rollout | None = None
         self._start = np.empty((1, self._state_size))
         self._options = self._mj_model.opt
+        self._warning_counts = self.data.warning.number
+        self._flags = self._options.disableflags
 
     # ------------------------------------------------------------------ accessors
 
@@ -288,16 +290,18 @@ class NavigationPhysics(Physics):
 
     # ------------------------------------------------------------------ stepping
 
-    def sensors(self, on: bool) -> None:
-        """Switch MuJoCo's sensors (the rangefinders) on or off (``mjDSBL_SENSOR``).
+    def steps_begin(self) -> None:
+        """Before a control period's steps: MuJoCo's sensors off (``mjDSBL_SENSOR``).
 
-        Args:
-            on: cast the rays in every position stage from now on.
+        The rays are read once a period: :meth:`cast_rays` after the steps, once
+        :meth:`steps_end` has put the model's flags back.
         """
-        flags = self._options.disableflags
-        wanted = (flags & ~_NO_SENSORS) if on else (flags | _NO_SENSORS)
-        if wanted != flags:
-            self._options.disableflags = wanted
+        self._flags = flags = self._options.disableflags
+        self._options.disableflags = flags | _NO_SENSORS
+
+    def steps_end(self) -> None:
+        """After a control period's steps: the model's flags as they were."""
+        self._options.disableflags = self._flags
 
     def settle(self) -> None:
         """Recompute positions, contacts (and sensors, if on) for the state (``mj_step1``)."""
@@ -363,7 +367,7 @@ class NavigationPhysics(Physics):
         options = self._options
         flags = options.disableflags
         options.disableflags = flags | _NO_CONTACTS
-        try:
+        try:  # (the Python wrapper's checks skipped: the arrays are made to fit)
             self._rollout.rollout(self._one_model, self._one_data, self._start, controls[None],
                                   control_spec=ROLLOUT_CONTROL, skip_checks=True,
                                   nstep=len(controls), state=states[None], sensordata=None)
@@ -404,11 +408,19 @@ class NavigationPhysics(Physics):
         Args:
             nstep: number of physics steps.
         """
-        with self.check_invalid_state():
-            if self.stepper is not None:
-                self.stepper(self, nstep)
-            else:
-                mujoco.mj_step(self._mj_model, self._mj_data, nstep=nstep)
+        counts = self._warning_counts
+        before = counts.tobytes()
+        if self.stepper is not None:
+            self.stepper(self, nstep)
+        else:
+            mujoco.mj_step(self._mj_model, self._mj_data, nstep=nstep)
+        if counts.tobytes() != before:
+            # A warning was raised: dm_control's own check names it, raising or logging
+            # as its suppress_physics_errors says (it sees the counters grow in it).
+            after = counts.copy()
+            counts[:] = np.frombuffer(before, dtype=counts.dtype)
+            with self.check_invalid_state():
+                counts[:] = after
 
 
 def bare_step_rate(physics: NavigationPhysics, steps: int = 20000) -> float:

@@ -168,16 +168,13 @@ class EpisodeLog:
     """
 
     track: Track = field(default_factory=Track)
-    min_clearance: float = float("inf")
+    #: The monitor's record of scalars (``sim.monitor.SCALARS``) the figures are read from.
+    figures: np.ndarray = field(default_factory=lambda: monitor.new_state(0, 0).scalars)
     contact_onsets: list[tuple[float, int]] = field(default_factory=list)
     near_misses: list[tuple[float, int, float]] = field(default_factory=list)
     mismatches: list[tuple[float, bool, bool]] = field(default_factory=list)
-    physics_steps: int = 0
     warnings: dict[str, int] = field(default_factory=dict)
-    swept_min_clearance: float = float("inf")
     swept_onsets: list[tuple[float, int]] = field(default_factory=list)
-    contact_time: float = 0.0
-    max_penetration: float = 0.0
     peak_contact_force: float = 0.0
     rolled_steps: int = 0
 
@@ -185,6 +182,31 @@ class EpisodeLog:
         self.times = Column(self.track, 0)
         self.positions = Column(self.track, slice(1, 3))
         self.clearances = Column(self.track, 3)
+
+    @property
+    def physics_steps(self) -> int:
+        """Physics steps taken (samples checked, the one at t = 0 included)."""
+        return len(self.track)
+
+    @property
+    def min_clearance(self) -> float:
+        """Smallest robot-obstacle surface distance so far (m)."""
+        return float(self.figures[0]["min_clearance"])
+
+    @property
+    def swept_min_clearance(self) -> float:
+        """The continuous minimum of the collision rule so far (m)."""
+        return float(self.figures[0]["swept_min"])
+
+    @property
+    def contact_time(self) -> float:
+        """Seconds with a MuJoCo robot-obstacle contact."""
+        return float(self.figures[0]["contact_time"])
+
+    @property
+    def max_penetration(self) -> float:
+        """Deepest MuJoCo contact penetration (m)."""
+        return float(self.figures[0]["max_penetration"])
 
 
 def monitor_rule(scenario: Scenario, physics: NavigationPhysics, near_miss: float,
@@ -298,9 +320,14 @@ class NavigationTask(control.Task):
         self.detect_limit = scenario.robot_radius + scenario.sensing_range
         self.outcome: str | None = None
         self.reason = ""
-        self.first_collision_time: float | None = None
         self.log = EpisodeLog()
         self._readings_now: tuple | None = None  # the last tick's readings (_observed)
+
+    @property
+    def first_collision_time(self) -> float | None:
+        """When the robot first collided (s; None: it has not)."""
+        when = float(self.log.figures[0]["first_collision"])
+        return None if math.isnan(when) else when
 
     # ------------------------------------------------------------------ stepping
 
@@ -334,17 +361,16 @@ class NavigationTask(control.Task):
         k0 = round(physics.now() / self._timestep)
         row = self._placement_rows(physics, k0, n + 1)
         placed = self._placed[row:row + n + 1]  # the obstacles at steps k0 .. k0 + n
-        scalars = self._state.scalars[0]
-        physics.sensors(False)
+        scalars = self._scalars
+        physics.steps_begin()
         try:
             done = 0
             if (self.roll_out and self.outcome is None and not scalars["in_contact"]
                     and not physics.constrained()):
                 states = self._states[:n]
                 start = physics.roll_out(self._controls[row:row + n], states)
-                done = self._check(monitor.Snapshots(
-                    states=states, centres=placed[1:], touching=self._untouched[:n],
-                    depth=self._no_depth[:n]), self._quiet_above)
+                done = self._check((states, placed[1:], self._untouched[:n],
+                                    self._no_depth[:n]), n, self._quiet_above)
                 self.log.rolled_steps += done
                 # Back to the last state checked (the data holds the last rolled out):
                 # its positions and contacts as MuJoCo computes them.
@@ -362,15 +388,18 @@ class NavigationTask(control.Task):
                                                       physics.robot_contact_force())
                 physics.set_obstacle_positions(placed[j + 1])
                 physics.settle()
-                self._check(self._snapshot(physics), -math.inf)
+                self._check(self._snapshot(physics), 1, -math.inf)
         finally:
-            physics.sensors(True)
-            self._sync_log()
+            physics.steps_end()
         if self.outcome is None:
             physics.cast_rays()
 
-    def _snapshot(self, physics: NavigationPhysics) -> monitor.Snapshots:
-        """The sample of the state now: the robot, the obstacles, MuJoCo's contacts."""
+    def _snapshot(self, physics: NavigationPhysics) -> tuple:
+        """The sample of the state now (the robot, the obstacles, MuJoCo's contacts).
+
+        Returns:
+            The fields of a one-row :class:`~sim.monitor.Snapshots`.
+        """
         snap = self._one
         physics.get_state(snap.states[0])
         snap.centres[0] = physics.obstacle_positions()
@@ -380,39 +409,30 @@ class NavigationTask(control.Task):
         if touching.size:
             snap.touching[0, touching] = True
             snap.depth[0] = physics.robot_contact_depth()
-        return snap
+        return self._one_fields
 
-    def _check(self, samples: monitor.Snapshots, quiet_above: float) -> int:
-        """Run the monitor over samples, recording them in the log (its lists: events).
+    def _check(self, samples: tuple, n: int, quiet_above: float) -> int:
+        """Run the monitor over n samples, recording them in the log (its lists: events).
+
+        Args:
+            samples: the fields of a :class:`~sim.monitor.Snapshots` of n rows.
+            n: how many.
+            quiet_above: as :func:`sim.monitor.check_samples`'s.
 
         Returns:
             The samples checked (see :func:`sim.monitor.check_samples`).
         """
-        log, state, track = self.log, self._state, self.log.track
-        done = monitor.check_samples(self._rule, state, samples,
-                                     track.storage(len(samples.states)), len(track),
-                                     quiet_above)
+        track = self.log.track
+        done = monitor.check_fields(self._rule_fields, self._state_fields, samples,
+                                    track.storage(n), len(track), quiet_above)
         track.commit(done)
-        log.physics_steps += done
-        scalars = state.scalars[0]
-        k = int(scalars["n_events"])
-        if k:
-            drain_events(state.events[:k], log)
+        scalars = self._scalars
+        if scalars["n_events"]:
+            drain_events(self._state.events[:scalars["n_events"]], self.log)
             scalars["n_events"] = 0
         if scalars["outcome"] != monitor.RUNNING and self.outcome is None:
-            self.outcome, self.reason = outcome_and_reason(state, self.stuck_window)
+            self.outcome, self.reason = outcome_and_reason(self._state, self.stuck_window)
         return done
-
-    def _sync_log(self) -> None:
-        """The log's figures from the monitor's state (after each tick)."""
-        log, state = self.log, self._state
-        scalars = state.scalars[0]
-        log.min_clearance = float(scalars["min_clearance"])
-        log.swept_min_clearance = float(scalars["swept_min"])
-        log.contact_time = float(scalars["contact_time"])
-        log.max_penetration = float(scalars["max_penetration"])
-        if not math.isnan(scalars["first_collision"]):
-            self.first_collision_time = float(scalars["first_collision"])
 
     # ------------------------------------------------------------------ Task API
 
@@ -424,7 +444,6 @@ class NavigationTask(control.Task):
         physics.data.time = 0.0
         self.outcome = None
         self.reason = ""
-        self.first_collision_time = None
         self.log = EpisodeLog()
         scenario = self.scenario
         given = scenario.prior_obstacles()
@@ -453,6 +472,9 @@ class NavigationTask(control.Task):
         # The buffers of the monitor: its state, a tick's rolled-out states, one sample.
         n = steps_per_tick + 1
         self._state = monitor.new_state(m, monitor.event_room(n, m))
+        self.log.figures = self._state.scalars
+        self._scalars = self._state.scalars[0]  # a view of the record
+        self._rule_fields, self._state_fields = tuple(self._rule), tuple(self._state)
         self._states = np.empty((n, physics.state_size()))
         self._untouched = np.zeros((n, m), dtype=bool)
         self._no_depth = np.zeros(n)
@@ -460,6 +482,7 @@ class NavigationTask(control.Task):
                                       centres=np.zeros((1, m, 2)),
                                       touching=np.zeros((1, m), dtype=bool),
                                       depth=np.zeros(1))
+        self._one_fields = tuple(self._one)
         # MuJoCo can find a contact only within its margin of the surface.
         margin = float(physics.model.geom_margin.max(initial=0.0))
         self._quiet_above = margin + CONTACT_GUARD
@@ -468,8 +491,7 @@ class NavigationTask(control.Task):
         row = self._placement_rows(physics, 0, 1)
         physics.set_obstacle_positions(self._placed[row])
         physics.settle()
-        self._check(self._snapshot(physics), -math.inf)
-        self._sync_log()
+        self._check(self._snapshot(physics), 1, -math.inf)
 
     def before_step(self, action: np.ndarray, physics: NavigationPhysics) -> None:
         """Apply the velocity command: non-finite values become 0, the speed is capped.
