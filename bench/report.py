@@ -119,7 +119,7 @@ def _label(planner: str) -> str:
     return f"{planner} (oracle)" if planner in PLANNERS and is_oracle(planner) else planner
 
 
-def _table(head: list[str], body: list[list[Any]]) -> list[str]:
+def _md(head: list[str], body: list[list[Any]]) -> list[str]:
     return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
             *("| " + " | ".join(str(c) for c in line) + " |" for line in body)]
 
@@ -175,15 +175,8 @@ def _moving(suite: str) -> bool:
 # ---------------------------------------------------------------- the sweeps' tables
 
 
-def table_default(rows: list[Row]) -> list[str]:
-    """Planner x perception: goals and length / optimum (static) or collisions (moving).
-
-    Args:
-        rows: the ``default`` sweep's rows.
-
-    Returns:
-        Markdown lines.
-    """
+def _table_default(rows: list[Row]) -> list[str]:
+    """Planner x perception: goals and length / optimum (static) or collisions (moving)."""
     suites = _suites(rows)
     head = ["planner", "perception", *(
         f"{s}: goal, {'collisions' if _moving(s) else 'length / optimum'}" for s in suites)]
@@ -195,18 +188,11 @@ def table_default(rows: list[Row]) -> list[str]:
             body.append([_label(planner), "truth" if is_oracle(planner) else perception, *(
                 (_moving_cell if _moving(s) else _ratio_cell)(_select(mine, suite=s))
                 for s in suites)])
-    return _table(head, body)
+    return _md(head, body)
 
 
-def table_paper_static(rows: list[Row]) -> list[str]:
-    """The paper's Table 7 view of the static scene in MuJoCo, one line per planner.
-
-    Args:
-        rows: rows on ``paper-static`` (default perception; an oracle's own).
-
-    Returns:
-        Markdown lines.
-    """
+def _table_paper_static(rows: list[Row]) -> list[str]:
+    """The paper's Table 7 view of the static scene in MuJoCo, one line per planner."""
     body = []
     for planner in _planners(rows):
         ok = [r for r in _select(rows, planner=planner) if r["outcome"] == "goal"]
@@ -219,19 +205,12 @@ def table_paper_static(rows: list[Row]) -> list[str]:
                      _f(_mean(fit), 5), _f(min(ln)), _f(_mean(ln))])
     body.append(["paper's PSO-MFB (Table 4)", 10, "0.06766", "0.06752", "0.06759", "14.7785",
                  "14.7929"])
-    return _table(["planner", "runs (goal)", "max fitness", "min fitness", "mean fitness",
+    return _md(["planner", "runs (goal)", "max fitness", "min fitness", "mean fitness",
                    "best length to goal (m)", "mean length to goal (m)"], body)
 
 
-def table_global(rows: list[Row]) -> list[str]:
-    """Planner x rung on the paper's scenes, cluttered and dynamic worlds.
-
-    Args:
-        rows: the ``global`` sweep's rows.
-
-    Returns:
-        Markdown lines.
-    """
+def _table_global(rows: list[Row]) -> list[str]:
+    """Planner x rung on the paper's scenes, cluttered and dynamic worlds."""
     body = []
     for planner in _planners(rows):
         for rung in _rungs(rows):
@@ -248,39 +227,25 @@ def table_global(rows: list[Row]) -> list[str]:
                          f"{plan[0]:.1f} / {plan[1]:.1f}"])
     n_c = len({r["index"] for r in _select(rows, suite="cluttered")})
     n_d = len({r["index"] for r in _select(rows, suite="dynamic")})
-    return _table(["planner", "rung", "paper static: goal, length / optimum",
+    return _md(["planner", "rung", "paper static: goal, length / optimum",
                    "paper dynamic: goal, collisions",
                    f"cluttered ({n_c}): goal, collisions, length / optimum, max",
                    f"dynamic ({n_d}): goal, collisions",
                    "planning per episode, cluttered / dynamic (ms)"], body)
 
 
-def table_paper_dynamic(rows: list[Row]) -> list[str]:
-    """Every episode on the paper's dynamic scene: outcome, clearances, length, time.
-
-    Args:
-        rows: rows on ``paper-dynamic``.
-
-    Returns:
-        Markdown lines.
-    """
+def _table_paper_dynamic(rows: list[Row]) -> list[str]:
+    """Every episode on the paper's dynamic scene: outcome, clearances, length, time."""
     body = [[_label(r["planner"]), r["rung"], r["seed"], r["outcome"], _f(r["min_clearance"], 3),
              _f(r["swept_min_clearance"], 3), _f(r["length_to_goal"], 3), _f(r["sim_time"], 1)]
             for planner in _planners(rows) for rung in _rungs(rows)
             for r in sorted(_select(rows, planner=planner, rung=rung), key=lambda r: r["seed"])]
-    return _table(["planner", "rung", "seed", "outcome", "min clearance (m)",
+    return _md(["planner", "rung", "seed", "outcome", "min clearance (m)",
                    "swept min clearance (m)", "length to goal (m)", "time (s)"], body)
 
 
-def table_ladder(rows: list[Row]) -> list[str]:
-    """Goals and collisions per rung; then clearance and time to goal of the goals.
-
-    Args:
-        rows: the ``ladder`` sweep's rows.
-
-    Returns:
-        Markdown lines.
-    """
+def _table_ladder(rows: list[Row]) -> list[str]:
+    """Goals and collisions per rung; then clearance and time to goal of the goals."""
     rungs = _rungs(rows)
     goals = [[_label(p), *(f"{_goals(m)} ({_coll(m)} coll.)"
                            for m in (_select(rows, planner=p, rung=g) for g in rungs))]
@@ -291,20 +256,13 @@ def table_ladder(rows: list[Row]) -> list[str]:
             ok = [r for r in _select(rows, planner=p, rung=g) if r["outcome"] == "goal"]
             detail.append([_label(p), g, _f(_mean(r["min_clearance"] for r in ok), 3),
                            _f(_mean(r["sim_time"] for r in ok), 1)])
-    return [*_table(["planner", *rungs], goals), "",
-            *_table(["planner", "rung", "mean min clearance (m), goals",
+    return [*_md(["planner", *rungs], goals), "",
+            *_md(["planner", "rung", "mean min clearance (m), goals",
                      "mean time to goal (s)"], detail)]
 
 
-def table_stress(rows: list[Row]) -> list[str]:
-    """Outcomes and the checks of the stress suite, per planner and rung.
-
-    Args:
-        rows: the ``stress`` sweep's rows.
-
-    Returns:
-        Markdown lines.
-    """
+def _table_stress(rows: list[Row]) -> list[str]:
+    """Outcomes and the checks of the stress suite, per planner and rung."""
     body = []
     for p in _planners(rows):
         for g in _rungs(rows):
@@ -317,22 +275,14 @@ def table_stress(rows: list[Row]) -> list[str]:
                 sum(r["contact_mismatches"] for r in ok),
                 sum(not r["within_limit"] for r in ok),
                 sum(bool(r["mujoco_warnings"]) for r in ok)])
-    return _table(["planner", "rung", "episodes", "goal", "collision", "stuck", "timeout",
+    return _md(["planner", "rung", "episodes", "goal", "collision", "stuck", "timeout",
                    "crash", "undetected collisions", "caught only between steps",
                    "contact/rule mismatch steps", "over time limit",
                    "episodes with MuJoCo warnings"], body)
 
 
-def table_ablation(rows: list[Row], choice: dict[str, Any] | None) -> list[str]:
-    """Each variant: its evaluations and chosen fitness, its closed-loop lengths.
-
-    Args:
-        rows: the ``ablation`` sweep's rows.
-        choice: ``logs/bench/ablation_choice.json``'s ``variants`` (or None).
-
-    Returns:
-        Markdown lines.
-    """
+def _table_ablation(rows: list[Row], choice: dict[str, Any] | None) -> list[str]:
+    """Each variant: its evaluations and chosen fitness, its closed-loop lengths."""
     body = []
     for name in _order((r["variant"] for r in rows), VARIANTS):
         mine = _select(rows, variant=name)
@@ -347,20 +297,13 @@ def table_ablation(rows: list[Row], choice: dict[str, Any] | None) -> list[str]:
                      _f(_mean(lengths)), _f(min(lengths) if lengths else None),
                      f"{len(ok) / max(len(rand), 1):.0%}",
                      _f(_mean(r["length_to_goal"] for r in ok))])
-    return _table(["variant", "evaluations / choice", "chosen fitness / best variant's",
+    return _md(["variant", "evaluations / choice", "chosen fitness / best variant's",
                    "states within 0.1 % of the best", "paper static: mean length to goal (m)",
                    "best", "random static: success", "mean length to goal (m)"], body)
 
 
-def table_planner(timing: dict[str, Any]) -> list[str]:
-    """The paper's Table 4 view: the kinematic backend's runs beside the paper's.
-
-    Args:
-        timing: ``logs/bench_planner.json``.
-
-    Returns:
-        Markdown lines.
-    """
+def _table_planner(timing: dict[str, Any]) -> list[str]:
+    """The paper's Table 4 view: the kinematic backend's runs beside the paper's."""
     body = []
     for name, p in timing["planners"].items():
         ln = p["lengths"]
@@ -371,19 +314,12 @@ def table_planner(timing: dict[str, Any]) -> list[str]:
         body.append([f"{name}, paper (MATLAB)", mean, best, worst, f"{fit:.5f}", time, ""])
     body.append(["exact shortest path among the circles inflated by r_MR", R_MR_OPTIMUM,
                  "", "", f"{1 / (R_MR_OPTIMUM + 0.001):.5f}", "", ""])
-    return _table(["planner", "mean length to goal (m)", "best", "worst", "mean fitness",
+    return _md(["planner", "mean length to goal (m)", "best", "worst", "mean fitness",
                    "planning per scene", "per plan (median / p99)"], body)
 
 
-def table_loop(loop: dict[str, Any]) -> list[str]:
-    """The closed loop's cost per physics step beside a bare ``mj_step``.
-
-    Args:
-        loop: ``logs/bench_loop.json`` (scripts/bench_loop.py's output).
-
-    Returns:
-        Markdown lines.
-    """
+def _table_loop(loop: dict[str, Any]) -> list[str]:
+    """The closed loop's cost per physics step beside a bare ``mj_step``."""
     bare = loop["bare_steps_per_second"]
     alone = loop.get("physics_only_steps_per_second")
     body = [["bare `mj_step` (MuJoCo alone)", f"{1e6 / bare:.1f}", "1.0", "", "", "", ""]]
@@ -398,7 +334,7 @@ def table_loop(loop: dict[str, Any]) -> list[str]:
                      f"{r['real_time_factor']:.0f}", f"{r['plan_ms_median']:.2f}",
                      f"{r['plan_ms_p99']:.2f}",
                      f"{extra:.0%} on top" if extra is not None else f"{r['planner_share']:.0%}"])
-    lines = _table(["loop", "us per physics step", "/ bare `mj_step`", "real-time factor",
+    lines = _md(["loop", "us per physics step", "/ bare `mj_step`", "real-time factor",
                     "plan median (ms)", "plan p99 (ms)", "planner's share"], body)
     static = loop.get("paper_static_planning_s")
     if static:
@@ -407,20 +343,13 @@ def table_loop(loop: dict[str, Any]) -> list[str]:
     return lines
 
 
-def table_failures(rows: list[Row]) -> list[str]:
-    """Every episode that did not reach its goal, with its reason.
-
-    Args:
-        rows: any rows.
-
-    Returns:
-        Markdown lines.
-    """
+def _table_failures(rows: list[Row]) -> list[str]:
+    """Every episode that did not reach its goal, with its reason."""
     body = [[r["sweep"], r["scenario"], _label(r["planner"]) + (f" ({r['variant']})"
                                                                  if r["variant"] else ""),
              r["perception"], r["rung"], r["seed"], r["outcome"], r["reason"]]
             for r in rows if r["outcome"] != "goal"]
-    return _table(["sweep", "world", "planner", "perception", "rung", "seed", "outcome",
+    return _md(["sweep", "world", "planner", "perception", "rung", "seed", "outcome",
                    "reason"], body)
 
 
@@ -436,12 +365,12 @@ def sweep_tables(rows: list[Row]) -> str:
     out = []
     for name in _order((r["sweep"] for r in rows), SWEEPS):
         mine = _select(rows, sweep=name)
-        table = {"global": table_global, "ladder": table_ladder, "stress": table_stress,
-                 "ablation": lambda rs: table_ablation(rs, None)}.get(name, table_default)
+        table = {"global": _table_global, "ladder": _table_ladder, "stress": _table_stress,
+                 "ablation": lambda rs: _table_ablation(rs, None)}.get(name, _table_default)
         out += [f"sweep {name}: {len(mine)} episodes", "", *table(mine), ""]
     failed = [r for r in rows if r["outcome"] != "goal"]
     if failed:
-        out += [*table_failures(failed), ""]
+        out += [*_table_failures(failed), ""]
     return "\n".join(out)
 
 
@@ -455,17 +384,8 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
-def figure_ratios(rows: list[Row], path: Path, split: str) -> Path | None:
-    """Box plots of length / optimum per planner (goals on static worlds).
-
-    Args:
-        rows: rows with ``length_ratio``.
-        path: the PNG to write.
-        split: the row field that makes the boxes of one planner (``suite`` or ``rung``).
-
-    Returns:
-        The path, or None without data.
-    """
+def _figure_ratios(rows: list[Row], path: Path, split: str) -> Path | None:
+    """Box plots of length / optimum per planner (goals on static worlds)."""
     rows = [r for r in rows if r["length_ratio"] is not None]
     if not rows:
         return None
@@ -491,16 +411,8 @@ def figure_ratios(rows: list[Row], path: Path, split: str) -> Path | None:
     return _save(fig, path)
 
 
-def figure_ladder(rows: list[Row], path: Path) -> Path | None:
-    """Goal rate against the realism rung, one line per planner.
-
-    Args:
-        rows: the ``ladder`` sweep's rows.
-        path: the PNG to write.
-
-    Returns:
-        The path, or None without data.
-    """
+def _figure_ladder(rows: list[Row], path: Path) -> Path | None:
+    """Goal rate against the realism rung, one line per planner."""
     if not rows:
         return None
     rungs = _rungs(rows)
@@ -517,16 +429,8 @@ def figure_ladder(rows: list[Row], path: Path) -> Path | None:
     return _save(fig, path)
 
 
-def figure_paths(rows: list[Row], folder: Path) -> list[Path]:
-    """The paper scenes' executed paths (seed 0), one line per planner, as in Fig. 11-12.
-
-    Args:
-        rows: rows on the paper scenes that carry ``path``.
-        folder: where the PNGs go (``paths_<scene>.png``).
-
-    Returns:
-        The paths written.
-    """
+def _figure_paths(rows: list[Row], folder: Path) -> list[Path]:
+    """The paper scenes' executed paths (seed 0), one line per planner, as in Fig. 11-12."""
     out = []
     for scene in PAPER:
         mine = [r for r in _select(rows, suite=scene) if r.get("path")]
@@ -554,16 +458,8 @@ def figure_paths(rows: list[Row], folder: Path) -> list[Path]:
     return out
 
 
-def figure_loop(loop: dict[str, Any], path: Path) -> Path:
-    """Microseconds per physics step of each loop, beside bare ``mj_step``.
-
-    Args:
-        loop: ``logs/bench_loop.json``.
-        path: the PNG to write.
-
-    Returns:
-        The path.
-    """
+def _figure_loop(loop: dict[str, Any], path: Path) -> Path:
+    """Microseconds per physics step of each loop, beside bare ``mj_step``."""
     labels = ["bare mj_step"]
     values = [1e6 / loop["bare_steps_per_second"]]
     if loop.get("physics_only_steps_per_second"):
@@ -617,7 +513,7 @@ def headline(rows: list[Row], run: dict[str, Any]) -> list[str]:
     head = ["planner", "paper static: length to goal (m)", "paper dynamic: goals",
             "random static worlds: goals, length / optimum", "random dynamic worlds: goals, "
             "collisions", f"stress ({n_stress} worlds), ideal / realistic: goals"]
-    return [*_table(head, body), "",
+    return [*_md(head, body), "",
             f"*`make bench` on {run['cpu']} ({run['cores']} cores), {run['date']}, commit "
             f"{run['commit']}" + (" (a `--quick` run: small sweeps)" if run.get("quick") else "")
             + "; default perception, ideal robot; every table and figure is in "
@@ -675,35 +571,35 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
             "`scripts/bench_planner.py`: the kinematic backend (the paper's own ideal "
             f"simulation), {(timing or {}).get('seeds', '?')} seeds, kernels loaded before "
             "timing.",
-            table_planner(timing) if timing else None)
+            _table_planner(timing) if timing else None)
     section("The paper's static scene in MuJoCo (Table 7's view)",
             "The `default` sweep's episodes on the static scene, default perception.",
-            table_paper_static(paper_static) if paper_static else None)
-    paths = figure_paths(default, docs)
+            _table_paper_static(paper_static) if paper_static else None)
+    paths = _figure_paths(default, docs)
     figure(paths[0] if paths else None, "the paper's static scene: MuJoCo paths")
     section("Perception: every planner under each prior (the `default` sweep)",
             _scope(of["default"]) + " Cells: goals / episodes, then the mean length over "
             "the optimum (static worlds) or the collisions (moving ones).",
-            table_default(of["default"]) if of["default"] else None)
-    figure(figure_ratios(default, docs / "length_ratio.png", "suite"), "length over optimum")
+            _table_default(of["default"]) if of["default"] else None)
+    figure(_figure_ratios(default, docs / "length_ratio.png", "suite"), "length over optimum")
     if len(paths) > 1:
         md.extend(["The same figure for the dynamic scene (obstacles at t = 0): "
                    "[paths_paper-dynamic.png](paths_paper-dynamic.png).", ""])
     section("`pso-mfb-global` against the others (the `global` sweep)",
             _scope(of["global"]),
-            table_global(of["global"]) if of["global"] else None)
-    figure(figure_ratios(of["global"], docs / "global_length_ratio.png", "rung"),
+            _table_global(of["global"]) if of["global"] else None)
+    figure(_figure_ratios(of["global"], docs / "global_length_ratio.png", "rung"),
            "length over optimum, ideal and realistic")
     pdyn = _select(of["global"], suite="paper-dynamic")
     section("The paper's dynamic scene, episode by episode",
-            "From the `global` sweep.", table_paper_dynamic(pdyn) if pdyn else None)
+            "From the `global` sweep.", _table_paper_dynamic(pdyn) if pdyn else None)
     section("The realism ladder (the `ladder` sweep)",
             _scope(of["ladder"]) + " The same worlds under more and more of the real "
             "robot: `ideal`; `drive` (1 m/s^2, 0.1 s lag); `sensors` (1 cm "
             "noise, 1 % dropout); `latency` (50 ms sensing, 50 ms planning); `realistic`, "
             "all of them. Cells: goals / episodes and collisions.",
-            table_ladder(of["ladder"]) if of["ladder"] else None)
-    figure(figure_ladder(of["ladder"], docs / "realism_ladder.png"),
+            _table_ladder(of["ladder"]) if of["ladder"] else None)
+    figure(_figure_ladder(of["ladder"], docs / "realism_ladder.png"),
            "goal rate against the realism rung")
     section("Stress (the `stress` sweep)",
             "Random dynamic worlds (4-10 obstacles, 50-100 % of them moving at up to "
@@ -711,26 +607,26 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
             + " Every episode (of every "
             "sweep) is checked against the collision rule recomputed from its trajectory "
             "on a grid four times finer than the physics step.",
-            table_stress(of["stress"]) if of["stress"] else None)
+            _table_stress(of["stress"]) if of["stress"] else None)
     section("What each part of the paper's method contributes (the `ablation` sweep)",
             "Every variant chooses the next waypoint from the same planning states (the "
             f"current points of a PSO-MFB run of the static scene, "
             f"{(choice or {}).get('seeds', '?')} seeds each; `bench/ablation.py`), then "
             "drives worlds in MuJoCo: " + _scope(of["ablation"]) + " Evaluations count "
             "every candidate scored by eq. 6.",
-            table_ablation(of["ablation"], (choice or {}).get("variants"))
+            _table_ablation(of["ablation"], (choice or {}).get("variants"))
             if of["ablation"] else None)
     section("Speed of the closed loop",
             "`scripts/bench_loop.py`: the paper's dynamic scene in one process, the "
             "kernels loaded, each episode's fastest of several rounds, beside a bare "
             "`mj_step` of the same model in the same run.",
-            table_loop(loop) if loop else None)
+            _table_loop(loop) if loop else None)
     if loop:
-        figure(figure_loop(loop, docs / "loop_speed.png"), "microseconds per physics step")
+        figure(_figure_loop(loop, docs / "loop_speed.png"), "microseconds per physics step")
     failed = [r for r in rows if r["outcome"] != "goal"]
     md.extend(["## Every episode that missed its goal", "",
                "<details><summary>" + f"{len(failed)} of {len(rows)} episodes"
-               + "</summary>", "", *table_failures(failed), "", "</details>", ""])
+               + "</summary>", "", *_table_failures(failed), "", "</details>", ""])
     return "\n".join(md), headline(rows, run) if rows else []
 
 
