@@ -40,4 +40,4 @@ mutation: setup
 	NUMBA_DISABLE_JIT=1 $(VENV)/bin/mutmut run; $(VENV)/bin/mutmut results | grep -c survived
 
 clean:
-	rm -rf $(VENV) logs/*.rrd logs/*.json
+	rm -rf $(VENV) logs/*.rrd logs/*.json logs/bench
