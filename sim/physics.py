@@ -300,11 +300,11 @@ class NavigationPhysics(Physics):
         self._options.disableflags = flags | _NO_SENSORS
 
     def steps_end(self) -> None:
-        """After a control period's steps: the model's flags as they were."""
+        """After a control period's steps: the model's flags as they were (idempotent)."""
         self._options.disableflags = self._flags
 
     def settle(self) -> None:
-        """Recompute positions, contacts (and sensors, if on) for the state (``mj_step1``)."""
+        """Recompute positions, contacts and sensors (if on) for the state (``mj_step1``)."""
         mujoco.mj_step1(self._mj_model, self._mj_data)
 
     def integrate(self) -> None:

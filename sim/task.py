@@ -372,11 +372,15 @@ class NavigationTask(control.Task):
                 done = self._check((states, placed[1:], self._untouched[:n],
                                     self._no_depth[:n]), n, self._quiet_above)
                 self.log.rolled_steps += done
-                # Back to the last state checked (the data holds the last rolled out):
-                # its positions and contacts as MuJoCo computes them.
+                # Back to the last state checked (the data holds the last rolled out),
+                # to be settled: its positions and contacts as MuJoCo computes them.
                 if done < n or self.outcome is not None:
                     physics.set_state(states[done - 1] if done else start[0])
                 physics.set_obstacle_positions(placed[done])
+                if done == n and self.outcome is None:  # the tick is done: rays too
+                    physics.steps_end()
+                    physics.settle()
+                    return
                 physics.settle()
             for j in range(done, n):
                 if self.outcome is not None:

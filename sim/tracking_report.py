@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -22,23 +22,48 @@ from world.motion import ObstacleMotion
 MATCH_DISTANCE = 0.3
 
 
-@numba.njit(cache=True)
-def _judge(times: np.ndarray, robots: np.ndarray, offsets: np.ndarray, sensed: np.ndarray,
-           velocities: np.ndarray, fixes: np.ndarray, centres: np.ndarray,
-           true_velocities: np.ndarray, radii: np.ndarray, max_range: float, window: int
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Every noted tick, judged: see :meth:`TrackingLog.report`.
+class NotedTicks(NamedTuple):
+    """The ticks noted, what the robot had sensed.
 
-    Args:
+    Attributes:
         times: (T,) tick times.
         robots: (T, 2) robot centres.
         offsets: (T + 1,) tick k's sensed obstacles are rows ``offsets[k]:offsets[k + 1]``.
         sensed: (S, 2) sensed centres, all ticks.
         velocities: (S, 2) their estimated velocities.
         fixes: (S,) fixes behind each.
-        centres: (T, U, 2) the true centres of the obstacles not given, U >= 1.
-        true_velocities: (T, U, 2) their true velocities.
+    """
+
+    times: np.ndarray
+    robots: np.ndarray
+    offsets: np.ndarray
+    sensed: np.ndarray
+    velocities: np.ndarray
+    fixes: np.ndarray
+
+
+class Truth(NamedTuple):
+    """The obstacles not given, as they were at the noted ticks.
+
+    Attributes:
+        centres: (T, U, 2) their true centres, U >= 1.
+        velocities: (T, U, 2) their true velocities.
         radii: (U,) their radii.
+    """
+
+    centres: np.ndarray
+    velocities: np.ndarray
+    radii: np.ndarray
+
+
+@numba.njit(cache=True)
+def _judge(noted: NotedTicks, truth: Truth, max_range: float, window: int
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every noted tick, judged: see :meth:`TrackingLog.report`.
+
+    Args:
+        noted: the ticks and what was sensed.
+        truth: the true obstacles not given.
         max_range: the rangefinders' cutoff (m).
         window: fixes a track needs before its velocity is judged.
 
@@ -49,6 +74,9 @@ def _judge(times: np.ndarray, robots: np.ndarray, offsets: np.ndarray, sensed: n
         centre distance of every match, and the velocity error of every match of a
         track with ``window`` fixes, tick by tick.
     """
+    times, robots, offsets = noted.times, noted.robots, noted.offsets
+    sensed, velocities, fixes = noted.sensed, noted.velocities, noted.fixes
+    centres, true_velocities, radii = truth.centres, truth.velocities, truth.radii
     u = len(radii)
     in_range_at = np.full(u, np.nan)
     detected_at = np.full(u, np.nan)
@@ -162,14 +190,17 @@ class TrackingLog:
             fixes = np.concatenate([np.full(n, self.window, np.int64) if tick[5] is None
                                     else tick[5] for n, tick in zip(counts, ticks, strict=True)])
             truth = self.motion.velocities_at(times)[:, self._idx]
-            in_range, detected, gaps, errors = _judge(
-                times, np.array([tick[1] for tick in ticks]), offsets,
-                np.concatenate([tick[2] for tick in ticks]).reshape(-1, 2).astype(float),
-                np.concatenate([tick[3] for tick in ticks]).reshape(-1, 2).astype(float),
-                fixes,
-                np.array([tick[4] for tick in ticks])[:, self._idx].reshape(len(ticks), u, 2),
-                np.ascontiguousarray(truth), np.ascontiguousarray(self.motion.radii[self._idx]),
-                self.max_range, self.window)
+            noted = NotedTicks(
+                times=times, robots=np.array([tick[1] for tick in ticks]), offsets=offsets,
+                sensed=np.concatenate([tick[2] for tick in ticks]).reshape(-1, 2).astype(float),
+                velocities=np.concatenate([tick[3] for tick in ticks]).reshape(-1, 2)
+                .astype(float), fixes=fixes)
+            true = Truth(
+                centres=np.array([tick[4] for tick in ticks])[:, self._idx]
+                .reshape(len(ticks), u, 2), velocities=np.ascontiguousarray(truth),
+                radii=np.ascontiguousarray(self.motion.radii[self._idx]))
+            in_range, detected, gaps, errors = _judge(noted, true, self.max_range,
+                                                      self.window)
         seen = ~np.isnan(in_range)
         # in the order the obstacles came within range (ties by index)
         first = np.lexsort((np.arange(len(in_range)), in_range))

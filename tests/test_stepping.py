@@ -313,3 +313,43 @@ def test_the_loops_own_step_is_dm_envs_step(dynamic_scenario, planner, profile, 
     assert fast.env._step_count == slow.env._step_count
     if fast.outcome != "stuck":  # the environment saw the end, and resets next
         assert fast.env.step(np.zeros(2)).first() and slow.env.step(np.zeros(2)).first()
+
+
+# ---------------------------------------------------------------- the kinematic backend
+
+
+def test_the_kinematic_backend_ends_on_the_tick_samples_by_the_same_monitor(tmp_path):
+    # Driven at 0.5 m/s straight at a still cylinder 1.01 m ahead (radii sum 0.6), the
+    # robot's centre is 5 + 0.5 k dt after k ticks: the first tick with it under 0.6 m
+    # of the cylinder's centre (0.5 k dt > 0.41 m) ends the episode; a bullet crossing
+    # the robot's lane between two ticks does not (the samples alone are checked).
+    from sim.kinematic import KinematicEnvironment
+
+    obstacles = [{"center": (6.01, 5.0), "radius": 0.3},
+                 # crosses y = 5 at x = 5.2, t = 0.4125 s: through the robot, between
+                 # the ticks at 0.40 and 0.45 s (dt = 0.05 s), 2.5 and 7.5 m away at them
+                 {"center": (5.2, 5.0 - 200.0 * 0.4125), "radius": 0.05, "motion": "linear",
+                  "speed": 200.0, "heading_deg": 90.0}]
+    path = write_scenario(tmp_path, start=(5.0, 5.0), goal=(9.5, 9.5), obstacles=obstacles)
+    scenario = load_scenario(path)
+    dt = scenario.control_period
+    assert dt == 0.05
+    env = KinematicEnvironment(scenario)
+    env.reset_robot()
+    last, ticks = False, 0
+    while not last:
+        _, last = env.step_robot(np.array([0.5, 0.0]))
+        ticks += 1
+    want = math.floor(0.41 / (0.5 * dt)) + 1  # the first k with 0.5 k dt > 0.41
+    assert env.ending() == ("collision", "") and ticks == want == env.steps_taken()
+    assert len(env.rows) == want + 1 and env.rows[-1][1] == pytest.approx(5.0 + 0.5 * want * dt)
+    assert env.state.scalars[0]["hit"] == 0
+    # the goal: reached at the first tick within 5 cm of it
+    path = write_scenario(tmp_path, "g.toml", start=(5.0, 5.0), goal=(5.5, 5.0))
+    env = KinematicEnvironment(load_scenario(path))
+    env.reset_robot()
+    ticks, last = 0, False
+    while not last:
+        _, last = env.step_robot(np.array([0.5, 0.0]))
+        ticks += 1
+    assert env.ending()[0] == "goal" and env.rows[-1][1] >= 5.45 and ticks == round(0.9 / dt)
