@@ -17,7 +17,6 @@ from dm_control.mujoco import Physics
 from mujoco import rollout
 
 from psomfb.sectors import N_SECTORS
-from sim.monitor import surface_gaps
 
 _NO_CONTACT = np.zeros(0, dtype=int)
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
@@ -151,10 +150,6 @@ class NavigationPhysics(Physics):
         """(M,) robot radius + each obstacle's radius, as compiled into the model (m)."""
         return self._clear_offset
 
-    def robot_xpos_view(self) -> np.ndarray:
-        """(3,) view of the robot body's world position in MjData."""
-        return self._robot_xpos
-
     def robot_position(self) -> np.ndarray:
         """The robot centre's (x, y) in the world (m)."""
         return self._robot_xpos[:2].copy()
@@ -269,20 +264,6 @@ class NavigationPhysics(Physics):
             mujoco.mj_contactForce(self._mj_model, data, i, wrench)
             force = max(force, abs(float(wrench[0])))
         return force
-
-    def clearances(self) -> np.ndarray:
-        """(M,) surface-to-surface distances from the robot to each obstacle (m)."""
-        return self.clearances_and_lowest()[0]
-
-    def clearances_and_lowest(self) -> tuple[np.ndarray, float]:
-        """The clearances of :meth:`clearances` and the smallest of them.
-
-        Returns:
-            ``(clearances (M,), smallest)``; the smallest is ``inf`` without obstacles.
-        """
-        out = np.empty(len(self._clear_offset))
-        return out, surface_gaps(self.obstacle_positions(), self._robot_xpos,
-                                 self._clear_offset, out)
 
     def set_command(self, velocity: np.ndarray) -> None:
         """Set the velocity actuators' targets (vx, vy) in m/s."""
