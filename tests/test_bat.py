@@ -305,3 +305,28 @@ def test_the_window_keeps_only_obstacles_that_reach_into_it():
     kept = {tuple(c) for c in p.obstacles.centers.tolist()}
     assert kept == {(2.5, 2.5), (4.3, 2.0)}
     assert p.bounds.tolist() == [0.0, 0.0, 4.0, 4.0]
+
+
+def test_mfb_acceptance_takes_a_better_move_where_the_draw_is_below_the_loudness():
+    # No obstacle, so every point is feasible as it is and its fitness is eq. 1-6 by hand;
+    # a bat moves to its new point exactly where the draw is below its loudness and the
+    # new point is fitter than where it stands, and stays put otherwise.
+    goal = (10.0, 6.0)
+    accepted = loud_but_worse = quiet = 0
+    for seed in range(4):
+        trace, _ = mfb_trace(seed, obstacles=NONE, goal=goal)
+        for it, after in zip(trace[:-1], trace[1:], strict=True):
+            for p in range(3):
+                for b in range(PARAMS.bats):
+                    z0, moved = tuple(it["z_before"][p, b]), tuple(it["moved"][p, b])
+                    f0, f1 = hand_fitness(z0, goal=goal), hand_fitness(moved, goal=goal)
+                    if abs(f1 - f0) <= 1e-12 * f0:
+                        continue  # a tie up to rounding: the hand sum may order it either way
+                    loud = it["accept_draw"][p, b] < it["loud_before"][p, b]
+                    expected = bool(loud and f1 > f0)
+                    assert bool(it["accept"][p, b]) == expected
+                    assert tuple(after["z_before"][p, b]) == (moved if expected else z0)
+                    accepted += expected
+                    loud_but_worse += loud and not expected
+                    quiet += not loud
+    assert accepted > 10 and loud_but_worse > 10 and quiet > 10

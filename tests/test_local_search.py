@@ -168,3 +168,25 @@ def test_a_circle_shrunk_onto_the_start_blocks_only_the_strict_test():
     ring = Obstacles(np.array([[2.5, 2.0]]), np.array([0.2]))
     assert not clear_from(start, ring, end)[0]
     assert not segments_clear(start, end, ring.centers, ring.radii)[0]
+
+
+def test_a_segment_tangent_to_a_circle_meets_it_and_one_just_outside_is_clear():
+    # y = 4 from (0, 4) to (10, 4) touches the circle (5, 5) r 1 at (5, 4): eq. 24's
+    # discriminant b^2 - 4ac = 100^2 - 4 * 100 * 25 = 0, a double root at s = 0.5
+    circle = Obstacles(np.array([[5.0, 5.0]]), np.array([1.0]))
+    assert not clear_from(np.array([0.0, 4.0]), circle, np.array([[10.0, 4.0]]))[0]
+    # 1e-6 further away: b^2 - 4ac = 10^4 - 400 (25 + 2e-6 + 1e-12) < 0, no root
+    assert clear_from(np.array([0.0, 4.0 - 1e-6]), circle, np.array([[10.0, 4.0 - 1e-6]]))[0]
+
+
+@pytest.mark.parametrize("order", [(0, 1), (1, 0)])
+def test_eq25_26_step_away_from_the_first_obstacle_entered(order):
+    # The segment (0, 0) -> (10, 0) enters A = (3, 0.5) r 1 at s = (3 - sqrt(0.75)) / 10
+    # = 0.21 and B = (7, -0.5) r 1 at s = 0.61. A's centre is on the left (above), so one
+    # pass steps the end delta * D = 0.05 * 10 = 0.5 m to the right, (10, 0) -> (10, -0.5);
+    # stepping away from B (the last entered) would give (10, 0.5).
+    centres = np.array([[3.0, 0.5], [7.0, -0.5]])[list(order)]
+    obstacles = Obstacles(centres, np.array([1.0, 1.0]))
+    fixed, _ = repair(np.array([0.0, 0.0]), np.array([[10.0, 0.0]]), obstacles, 0.05, 0.05,
+                      max_repairs=1)
+    assert fixed[0].tolist() == [10.0, -0.5]
