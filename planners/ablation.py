@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from psomfb.bat import PlanningProblem, repairer_for
+from psomfb.bat import PlanningProblem, evaluate, kernel_problem, mfb_settings
 from psomfb.hybrid import WaypointChoice
-from psomfb.objective import fitness
 from psomfb.params import PlannerParams
 
 
@@ -30,10 +29,12 @@ def random_ls(problem: PlanningProblem, params: PlannerParams,
     """
     lo, hi = problem.bounds[:2], problem.bounds[2:]
     z = rng.uniform(lo, hi, size=(params.samples, 2))
-    fixed, ok = repairer_for(problem, params)(z)
-    fit = np.where(ok, fitness(problem.current, fixed, problem.goal, params.w1, params.w2,
-                               params.eps), 0.0)
+    ok = np.empty(len(z), dtype=bool)
+    fit = np.empty(len(z))
+    seen = np.empty((len(z), 2))
+    n_seen = evaluate(kernel_problem(problem), mfb_settings(params), z, ok, fit, seen, 0)
     k = int(np.argmax(fit))
     if fit[k] <= 0.0:
-        return WaypointChoice(None, 0.0, fixed[ok], 0.0, 0.0, params.samples)
-    return WaypointChoice(fixed[k].copy(), float(fit[k]), fixed[ok], 0.0, 0.0, params.samples)
+        return WaypointChoice(None, 0.0, seen[:n_seen], 0.0, 0.0, params.samples)
+    return WaypointChoice(z[k].copy(), float(fit[k]), seen[:n_seen], 0.0, 0.0,
+                          params.samples)

@@ -17,7 +17,7 @@ from planners.global_path import (
     PathPlanner,
     mover_clearance_kernel,
 )
-from psomfb.local_search import Obstacles, clear_from, clear_from_kernel
+from psomfb.local_search import Obstacles, clear_from, clear_from_centres
 from psomfb.navigator import (
     Command,
     Decision,
@@ -212,9 +212,7 @@ def _route_checks(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
     if len(ahead) < 2:
         return wide, False, False
     still = ~moving
-    cs = centers[still]
-    blocked = not clear_from_kernel(px, py, cs[:, 0].copy(), cs[:, 1].copy(), radii[still],
-                                    ahead[1:2])[0]
+    blocked = not clear_from_centres(px, py, centers[still], radii[still], ahead[1:2])[0]
     threatened = False
     if moving.any():
         waits = np.full(1, wait_left)

@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from psomfb.geometry import Circles, clip, row_norms
-from psomfb.local_search import LocalSearch, Obstacles, Repairer, repair_points
+from psomfb.local_search import LocalSearch, Obstacles, repair_points
 from psomfb.objective import Weights, candidate_fitness, goal_bearing
 from psomfb.params import PlannerParams
 
@@ -282,20 +282,6 @@ class MfbResult:
     best_fitness: np.ndarray
     candidates: np.ndarray
     evaluations: int = 0
-
-
-def repairer_for(problem: PlanningProblem, params: PlannerParams) -> Repairer:
-    """The Local Search of a planning problem (built once per waypoint choice).
-
-    Args:
-        problem: where the next waypoint is sought.
-        params: ds, delta and the number of passes.
-
-    Returns:
-        The repairer, clipping into the problem's bounds.
-    """
-    return Repairer(problem.current, problem.obstacles, params.safety_distance,
-                    params.delta, params.max_repairs, problem.bounds)
 
 
 @numba.njit(cache=True)

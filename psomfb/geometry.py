@@ -185,40 +185,6 @@ def segment_enters(px: float, py: float, qx: float, qy: float, cx: float, cy: fl
     return s1 if s1 <= 1.0 else math.inf
 
 
-@numba.njit(cache=True)
-def _entries(start: np.ndarray, end: np.ndarray, centers: np.ndarray,
-             radii: np.ndarray) -> np.ndarray:
-    out = np.empty((len(end), len(radii)))
-    shared = len(start) == 1
-    for n in range(len(end)):
-        k = 0 if shared else n
-        for m in range(len(radii)):
-            out[n, m] = segment_meets(start[k, 0], start[k, 1], end[n, 0], end[n, 1],
-                                      centers[m, 0], centers[m, 1], radii[m])
-    return out
-
-
-def segment_circle_entry(
-    start: np.ndarray, end: np.ndarray, centers: np.ndarray, radii: np.ndarray
-) -> np.ndarray:
-    """Where segments first meet circles (:func:`segment_meets`, pair by pair).
-
-    Args:
-        start: (2,) or (N, 2) segment starts.
-        end: (N, 2) segment ends.
-        centers: (M, 2) circle centres.
-        radii: (M,) circle radii.
-
-    Returns:
-        (N, M) parameter s in [0, 1] of the first contact, ``inf`` where the segment
-        and circle do not meet. A segment starting inside a circle meets it at s = 0.
-    """
-    end = np.ascontiguousarray(np.atleast_2d(end), dtype=float)
-    start = np.ascontiguousarray(start, dtype=float).reshape(-1, 2)
-    c = circles(centers, radii)
-    return _entries(start, end, c.centers, c.radii)
-
-
 def segments_clear(
     start: np.ndarray, end: np.ndarray, centers: np.ndarray, radii: np.ndarray
 ) -> np.ndarray:
@@ -290,52 +256,3 @@ def point_segment_gap(x: float, y: float, ax: float, ay: float, bx: float,
     dx = x - (ax + s * ux)
     dy = y - (ay + s * uy)
     return math.sqrt(dx * dx + dy * dy)
-
-
-@numba.njit(cache=True)
-def _point_segment_gaps(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = np.empty(len(p))
-    for i in range(len(p)):
-        out[i] = point_segment_gap(p[i, 0], p[i, 1], a[i, 0], a[i, 1], b[i, 0], b[i, 1])
-    return out
-
-
-def point_segment_distance(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """Distance from points to segments (:func:`point_segment_gap`, broadcast).
-
-    Args:
-        point: (..., 2) points.
-        start: (..., 2) segment starts (broadcast against ``point``).
-        end: (..., 2) segment ends.
-
-    Returns:
-        (...) distances.
-    """
-    p, a, b = np.broadcast_arrays(np.asarray(point, dtype=float),
-                                  np.asarray(start, dtype=float),
-                                  np.asarray(end, dtype=float))
-    flat = [np.ascontiguousarray(x.reshape(-1, 2)) for x in (p, a, b)]
-    return _point_segment_gaps(*flat).reshape(p.shape[:-1])
-
-
-def path_min_clearance(path: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> float:
-    """Smallest distance from a polyline to the boundary of any circle (negative inside).
-
-    Args:
-        path: (K, 2) polyline vertices, K >= 1.
-        centers: (M, 2) circle centres.
-        radii: (M,) circle radii.
-
-    Returns:
-        min over segments and circles of ``distance(centre, segment) - radius``;
-        ``inf`` with no circles.
-    """
-    path = np.asarray(path, dtype=float)
-    if len(centers) == 0:
-        return float("inf")
-    if len(path) == 1:
-        return float(np.min(np.linalg.norm(path[0] - centers, axis=1) - radii))
-    a = path[:-1, None, :]
-    b = path[1:, None, :]
-    d = point_segment_distance(centers[None, :, :], a, b)  # (K-1, M)
-    return float(np.min(d - radii[None, :]))

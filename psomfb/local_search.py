@@ -181,67 +181,6 @@ def repair_points(current: np.ndarray, obstacles: Circles, ls: LocalSearch,
         ok[i] = feasible(px, py, points[i, 0], points[i, 1], obstacles)
 
 
-def infeasible(current: np.ndarray, points: np.ndarray, obstacles: Obstacles) -> np.ndarray:
-    """Which candidates are infeasible (:func:`feasible`): inside an obstacle or behind one.
-
-    Args:
-        current: (2,) current point wp(t), outside every obstacle.
-        points: (N, 2) candidates wp_c(t+1).
-        obstacles: inflated obstacles.
-
-    Returns:
-        (N,) True where the point lies inside an obstacle or its segment from
-        ``current`` enters one (tangency included).
-    """
-    return ~_feasible_each(np.ascontiguousarray(current, dtype=float).reshape(2),
-                           obstacles.circles(),
-                           np.ascontiguousarray(points, dtype=float).reshape(-1, 2))
-
-
-@numba.njit(cache=True)
-def _feasible_each(current: np.ndarray, obstacles: Circles, points: np.ndarray) -> np.ndarray:
-    out = np.empty(len(points), dtype=np.bool_)
-    for i in range(len(points)):
-        out[i] = feasible(current[0], current[1], points[i, 0], points[i, 1], obstacles)
-    return out
-
-
-class Repairer:
-    """Local Search for one current point and one set of obstacles (eq. 19-26)."""
-
-    def __init__(self, current: np.ndarray, obstacles: Obstacles, safety_distance: float,
-                 delta: float, max_repairs: int, bounds: np.ndarray | None = None) -> None:
-        """Prepare the repair of candidates seen from ``current``.
-
-        Args:
-            current: (2,) current point wp(t), outside every obstacle.
-            obstacles: inflated obstacles.
-            safety_distance: ds of eq. 20-21 (m).
-            delta: delta of eq. 25-26.
-            max_repairs: passes before giving up on a candidate.
-            bounds: optional (4,) box repaired points are clipped into.
-        """
-        self.current = np.ascontiguousarray(current, dtype=float).reshape(2)
-        self.obstacles = obstacles.circles()
-        self.settings = LocalSearch(float(safety_distance), float(delta), int(max_repairs))
-        self.bounds = (np.array([-np.inf, -np.inf, np.inf, np.inf]) if bounds is None
-                       else np.ascontiguousarray(bounds, dtype=float).reshape(4))
-
-    def __call__(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Repair candidates (:func:`repair_points`).
-
-        Args:
-            points: (N, 2) candidate next points.
-
-        Returns:
-            ``(points, feasible)``: the repaired (N, 2) points (a copy) and an (N,) mask.
-        """
-        out = np.array(points, dtype=float).reshape(-1, 2)
-        ok = np.empty(len(out), dtype=bool)
-        repair_points(self.current, self.obstacles, self.settings, self.bounds, out, ok)
-        return out, ok
-
-
 def clear_from(current: np.ndarray, obstacles: Obstacles, points: np.ndarray) -> np.ndarray:
     """Whether the segments from ``current`` to ``points`` enter no obstacle (eq. 22-24).
 
@@ -280,28 +219,6 @@ def clear_from_centres(px: float, py: float, centers: np.ndarray, radii: np.ndar
     return out
 
 
-@numba.njit(cache=True)
-def clear_from_kernel(px: float, py: float, cx: np.ndarray, cy: np.ndarray,
-                      radii: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """:func:`clear_from_centres` with the centres' coordinates apart.
-
-    Args:
-        px: the segments' start x.
-        py: the segments' start y.
-        cx: (M,) inflated circles' centre x.
-        cy: (M,) their centre y.
-        radii: (M,) their radii.
-        points: (N, 2) segment ends (C-contiguous float64).
-
-    Returns:
-        (N,) True where the segment is clear (tangency counts as meeting).
-    """
-    centers = np.empty((len(cx), 2))
-    centers[:, 0] = cx
-    centers[:, 1] = cy
-    return clear_from_centres(px, py, centers, radii, points)
-
-
 def repair(
     current: np.ndarray,
     points: np.ndarray,
@@ -327,7 +244,14 @@ def repair(
             into it.
 
     Returns:
-        ``(points, feasible)``: the repaired (N, 2) points and an (N,) mask. Points
+        ``(points, feasible)``: the repaired (N, 2) points (a copy) and an (N,) mask. Points
         with ``feasible == False`` are still infeasible and must be discarded.
     """
-    return Repairer(current, obstacles, safety_distance, delta, max_repairs, bounds)(points)
+    out = np.array(points, dtype=float).reshape(-1, 2)
+    ok = np.empty(len(out), dtype=bool)
+    box = (np.array([-np.inf, -np.inf, np.inf, np.inf]) if bounds is None
+           else np.ascontiguousarray(bounds, dtype=float).reshape(4))
+    repair_points(np.ascontiguousarray(current, dtype=float).reshape(2), obstacles.circles(),
+                  LocalSearch(float(safety_distance), float(delta), int(max_repairs)), box,
+                  out, ok)
+    return out, ok

@@ -23,7 +23,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import NamedTuple, Protocol
+from typing import Protocol
 
 import numba
 import numpy as np
@@ -32,7 +32,7 @@ from psomfb.bat import PlanningProblem
 from psomfb.geometry import Circles
 from psomfb.hybrid import WaypointChoice, mfb_only, pso_mfb
 from psomfb.local_search import Obstacles, clear_from, clear_from_centres
-from psomfb.oda import Avoidance, algorithm_2, avoidance_of, gaps_of
+from psomfb.oda import Avoidance, Sensing, avoid_on_map, avoidance_of, reach
 from psomfb.params import PlannerParams
 
 
@@ -475,47 +475,6 @@ _NO_POINTS = np.zeros((0, 2))  # no stall points (empty: nothing to write)
 # inflates the map into the planner's circles and turns a target into a command.
 
 
-class Sensing(NamedTuple):
-    """The robot's size and sensing as Algorithm 2 uses them.
-
-    Attributes:
-        robot_radius: r_MR (m).
-        sensing_range: SR (m).
-        margin: ODA's clearance margin around the body (m).
-    """
-
-    robot_radius: float
-    sensing_range: float
-    margin: float
-
-
-@numba.njit(cache=True)
-def reach(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
-          robot_radius: float, sensing_range: float) -> tuple[np.ndarray, np.ndarray]:
-    """Each obstacle's centre distance from the robot and its Q (Algorithm 2, line 6).
-
-    Args:
-        px: robot centre x.
-        py: robot centre y.
-        centers: (M, 2) the map's centres.
-        radii: (M,) their physical radii.
-        robot_radius: r_MR.
-        sensing_range: SR.
-
-    Returns:
-        ``(dist, q)``, both (M,): ``|c - p|`` and ``Q = r_MR + r_Obs + SR``.
-    """
-    m = len(radii)
-    dist = np.empty(m)
-    q = np.empty(m)
-    for i in range(m):
-        dx = centers[i, 0] - px
-        dy = centers[i, 1] - py
-        dist[i] = math.sqrt(dx * dx + dy * dy)
-        q[i] = robot_radius + radii[i] + sensing_range
-    return dist, q
-
-
 @numba.njit(cache=True)
 def mover_within(dist: np.ndarray, q: np.ndarray, moving: np.ndarray) -> bool:
     """Whether an obstacle believed to move lies within its Q.
@@ -532,61 +491,6 @@ def mover_within(dist: np.ndarray, q: np.ndarray, moving: np.ndarray) -> bool:
         if moving[i] and dist[i] <= q[i]:
             return True
     return False
-
-
-@numba.njit(cache=True)
-def avoid_on_map(position: np.ndarray, goal: np.ndarray, occupied: np.ndarray,
-                 dist: np.ndarray, q: np.ndarray, obstacles: Circles, sensing: Sensing
-                 ) -> tuple[float, np.ndarray, tuple]:
-    """Algorithm 2 on the map's obstacles within Q (the nearest alone if none is).
-
-    The sensed obstacles are those within their Q; the nearest of them gives ``d_sh``
-    and ``r_Obs`` (lines 1-6); Vg is the gap vector of Vs; the sensed ones, inflated by
-    ``r_MR + margin``, are the body check of :func:`psomfb.oda.algorithm_2`.
-
-    Args:
-        position: (2,) robot centre.
-        goal: (2,) goal.
-        occupied: (12,) bool Vs.
-        dist: (M,) centre distances (M >= 1).
-        q: (M,) each one's Q.
-        obstacles: the map's centres and physical radii.
-        sensing: r_MR, SR and the margin.
-
-    Returns:
-        ``(Q of the nearest, vg, algorithm_2's result)``.
-    """
-    m = len(dist)
-    sensed = np.empty(m, np.bool_)
-    k = 0
-    for i in range(m):
-        sensed[i] = dist[i] <= q[i]
-        if sensed[i]:
-            k += 1
-    if k == 0:  # none within Q: the nearest stands for them
-        low = dist[0]
-        for i in range(1, m):
-            low = min(low, dist[i])
-        for i in range(m):
-            sensed[i] = dist[i] == low
-            if sensed[i]:
-                k += 1
-    nearest, best = 0, math.inf
-    for i in range(m):
-        if sensed[i] and dist[i] < best:
-            nearest, best = i, dist[i]
-    q_near = sensing.robot_radius + obstacles.radii[nearest] + sensing.sensing_range
-    vg = gaps_of(occupied)
-    centers = np.empty((k, 2))
-    inflated = np.empty(k)
-    j = 0
-    for i in range(m):
-        if sensed[i]:
-            centers[j, 0], centers[j, 1] = obstacles.centers[i, 0], obstacles.centers[i, 1]
-            inflated[j] = obstacles.radii[i] + sensing.robot_radius + sensing.margin
-            j += 1
-    result = algorithm_2(position, goal, vg, dist[nearest], q_near, Circles(centers, inflated))
-    return q_near, vg, result
 
 
 @numba.njit(cache=True)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -136,10 +137,14 @@ class Avoidance:
         free_gaps: 1-based indices mu of the free gaps, ascending.
         positions: (len(free_gaps), 2) suggested positions g_mu.
         distances: (len(free_gaps),) their distances to the goal.
-        chosen: 1-based index of the chosen gap, or None when no gap is free.
+        chosen: 1-based index of the chosen gap mu (``fallback`` False), or of the
+            bearing psi_mu the fallback took (``fallback`` True); None when nothing is
+            chosen.
         target: (2,) the chosen position, or None.
         step: the step length used (``d_sh`` or ``1.5 d_sh``).
         q: Q = r_MR + r_Obs + SR.
+        fallback: True when no free gap kept the body clear and ``chosen`` is the
+            clearest of the twelve bearings (:func:`algorithm_2`).
     """
 
     vg: np.ndarray
@@ -150,6 +155,7 @@ class Avoidance:
     target: np.ndarray | None
     step: float
     q: float
+    fallback: bool = False
 
 
 @numba.njit(cache=True)
@@ -241,15 +247,155 @@ def avoidance_of(position: np.ndarray, vg: np.ndarray, q: float, result: tuple) 
     Returns:
         The decision (1-based gap indices; the target ``p + step u_mu`` of the chosen gap).
     """
-    step, free, positions, distances, mu, _ = result
+    step, free, positions, distances, mu, fallback = result
     if mu < 0:
         return Avoidance(vg, free + 1, positions, distances, None, None, step, q)
     target = np.asarray(position, dtype=float) + step * _GAP_UNITS[mu]
-    return Avoidance(vg, free + 1, positions, distances, int(mu) + 1, target, step, q)
+    return Avoidance(vg, free + 1, positions, distances, int(mu) + 1, target, step, q,
+                     bool(fallback))
 
 
-def avoid(
-    position: np.ndarray,
+class Sensing(NamedTuple):
+    """The robot's size and sensing as Algorithm 2 uses them.
+
+    Attributes:
+        robot_radius: r_MR (m).
+        sensing_range: SR (m).
+        margin: ODA's clearance margin around the body (m).
+    """
+
+    robot_radius: float
+    sensing_range: float
+    margin: float
+
+
+@numba.njit(cache=True)
+def q_of(robot_radius: float, obstacle_radius: float, sensing_range: float) -> float:
+    """Algorithm 2, line 6: ``Q = r_MR + r_Obs + SR``, the sensing reach of an obstacle.
+
+    Args:
+        robot_radius: r_MR.
+        obstacle_radius: r_Obs.
+        sensing_range: SR.
+
+    Returns:
+        Q (m).
+    """
+    return robot_radius + obstacle_radius + sensing_range
+
+
+@numba.njit(cache=True)
+def reach(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
+          robot_radius: float, sensing_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each obstacle's centre distance from the robot and its Q (Algorithm 2, line 6).
+
+    Args:
+        px: robot centre x.
+        py: robot centre y.
+        centers: (M, 2) the map's centres.
+        radii: (M,) their physical radii.
+        robot_radius: r_MR.
+        sensing_range: SR.
+
+    Returns:
+        ``(dist, q)``, both (M,): ``|c - p|`` and ``Q = r_MR + r_Obs + SR``.
+    """
+    m = len(radii)
+    dist = np.empty(m)
+    q = np.empty(m)
+    for i in range(m):
+        dx = centers[i, 0] - px
+        dy = centers[i, 1] - py
+        dist[i] = math.sqrt(dx * dx + dy * dy)
+        q[i] = q_of(robot_radius, radii[i], sensing_range)
+    return dist, q
+
+
+@numba.njit(cache=True)
+def avoid_sensed(position: np.ndarray, goal: np.ndarray, occupied: np.ndarray, d_sh: float,
+                 obstacle_radius: float, sensed: Circles, sensing: Sensing
+                 ) -> tuple[float, np.ndarray, tuple]:
+    """Algorithm 2 from line 6 on, once d_sh and r_Obs are known (lines 1-5).
+
+    Q (line 6); Vg, the gap vector of Vs (line 7); the sensed obstacles inflated by
+    ``r_MR + margin`` are :func:`algorithm_2`'s body check (none: the paper's point
+    robot, no check).
+
+    Args:
+        position: (2,) robot centre MR_Pos.
+        goal: (2,) goal GP_Pos.
+        occupied: (12,) bool Vs.
+        d_sh: the shortest centre distance to a sensed obstacle (lines 1-5).
+        obstacle_radius: r_Obs of that obstacle.
+        sensed: the sensed obstacles' centres and physical radii (or none).
+        sensing: r_MR, SR and the margin.
+
+    Returns:
+        ``(Q, vg, algorithm_2's result)``.
+    """
+    q = q_of(sensing.robot_radius, obstacle_radius, sensing.sensing_range)  # line 6
+    vg = gaps_of(occupied)  # line 7
+    inflated = np.empty(len(sensed.radii))
+    for j in range(len(sensed.radii)):
+        inflated[j] = sensed.radii[j] + sensing.robot_radius + sensing.margin
+    result = algorithm_2(position, goal, vg, d_sh, q, Circles(sensed.centers, inflated))
+    return q, vg, result
+
+
+@numba.njit(cache=True)
+def avoid_on_map(position: np.ndarray, goal: np.ndarray, occupied: np.ndarray,
+                 dist: np.ndarray, q: np.ndarray, obstacles: Circles, sensing: Sensing
+                 ) -> tuple[float, np.ndarray, tuple]:
+    """Algorithm 2 on the map's obstacles within Q (the nearest alone if none is).
+
+    The sensed obstacles are those within their Q; the nearest of them gives ``d_sh``
+    and ``r_Obs`` (lines 1-5); then :func:`avoid_sensed` (line 6 on), the sensed ones
+    being the body check.
+
+    Args:
+        position: (2,) robot centre.
+        goal: (2,) goal.
+        occupied: (12,) bool Vs.
+        dist: (M,) centre distances (M >= 1).
+        q: (M,) each one's Q (:func:`reach`).
+        obstacles: the map's centres and physical radii.
+        sensing: r_MR, SR and the margin.
+
+    Returns:
+        ``(Q of the nearest, vg, algorithm_2's result)``.
+    """
+    m = len(dist)
+    sensed = np.empty(m, np.bool_)
+    k = 0
+    for i in range(m):  # lines 1-2: the obstacles sensed, within their Q
+        sensed[i] = dist[i] <= q[i]
+        if sensed[i]:
+            k += 1
+    if k == 0:  # none within Q: the nearest stands for them
+        low = dist[0]
+        for i in range(1, m):
+            low = min(low, dist[i])
+        for i in range(m):
+            sensed[i] = dist[i] == low
+            if sensed[i]:
+                k += 1
+    nearest, best = 0, math.inf
+    for i in range(m):  # lines 3-5: d_sh, the shortest distance, and its r_Obs
+        if sensed[i] and dist[i] < best:
+            nearest, best = i, dist[i]
+    centers = np.empty((k, 2))
+    radii = np.empty(k)
+    j = 0
+    for i in range(m):
+        if sensed[i]:
+            centers[j, 0], centers[j, 1] = obstacles.centers[i, 0], obstacles.centers[i, 1]
+            radii[j] = obstacles.radii[i]
+            j += 1
+    return avoid_sensed(position, goal, occupied, dist[nearest], obstacles.radii[nearest],
+                        Circles(centers, radii), sensing)
+
+
+def avoid(    position: np.ndarray,
     goal: np.ndarray,
     vs: np.ndarray,
     d_sh: float,
@@ -284,13 +430,14 @@ def avoid(
     Returns:
         The gap vector, every free gap's position and distance, and the choice.
     """
-    q = robot_radius + obstacle_radius + sensing_range  # line 6
-    vg = gap_vector(vs)
     if sensed_centers is not None and len(sensed_centers):
-        body = circles(sensed_centers, np.asarray(sensed_radii) + robot_radius + margin)
+        sensed = circles(sensed_centers, sensed_radii)
     else:
-        body = circles(np.zeros((0, 2)), np.zeros(0))
+        sensed = circles(np.zeros((0, 2)), np.zeros(0))
     p = np.ascontiguousarray(position, dtype=float).reshape(2)
-    result = algorithm_2(p, np.ascontiguousarray(goal, dtype=float).reshape(2), vg,
-                         float(d_sh), float(q), body)
+    q, vg, result = avoid_sensed(
+        p, np.ascontiguousarray(goal, dtype=float).reshape(2),
+        np.ascontiguousarray(vs, dtype=bool).reshape(N_SECTORS), float(d_sh),
+        float(obstacle_radius),
+        sensed, Sensing(float(robot_radius), float(sensing_range), float(margin)))
     return avoidance_of(p, vg, q, result)

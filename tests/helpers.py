@@ -51,12 +51,22 @@ def feed_rays(belief, t, position, centres, radius=0.3, noise=None):
                               ray_ranges=ranges.reshape(12, -1)))
 
 
-def avoidance_branch(avoidance) -> str:
-    """Which way Algorithm 2 decided: ``"none"`` free, a free ``"gap"``, or the ``"fallback"``."""
-    if avoidance.chosen is None:
-        return "none"
-    gaps = list(avoidance.free_gaps)
-    if avoidance.chosen in gaps and np.array_equal(
-            avoidance.target, avoidance.positions[gaps.index(avoidance.chosen)]):
-        return "gap"
-    return "fallback"
+def point_segment_distance(point, start, end):
+    """Distance from points to segments, broadcast over the leading axes (plain NumPy)."""
+    p, a, b = (np.asarray(x, float) for x in (point, start, end))
+    u = b - a
+    uu = np.sum(u * u, axis=-1)
+    s = np.clip(np.sum((p - a) * u, axis=-1) / np.where(uu > 0, uu, 1.0), 0.0, 1.0)
+    return np.linalg.norm(p - (a + s[..., None] * u), axis=-1)
+
+
+def path_min_clearance(path, centers, radii):
+    """Smallest distance from a polyline to any circle's boundary (negative inside); inf
+    with no circles."""
+    path = np.asarray(path, float)
+    if len(centers) == 0:
+        return float("inf")
+    if len(path) == 1:
+        return float(np.min(np.linalg.norm(path[0] - centers, axis=1) - radii))
+    d = point_segment_distance(np.asarray(centers)[None], path[:-1, None], path[1:, None])
+    return float(np.min(d - np.asarray(radii)[None]))

@@ -19,13 +19,12 @@ from planners.path_follower import (
     _widen,
 )
 from planners.tangent_graph import TangentGraph, shortest_path
-from psomfb.geometry import path_min_clearance
 from psomfb.local_search import Obstacles, clear_from
 from psomfb.navigator import NavigatorConfig, Observation, ObstacleMap
 from psomfb.objective import path_length
 from psomfb.params import PlannerParams
 from sim.episode import run_episode
-from tests.helpers import write_scenario
+from tests.helpers import path_min_clearance, write_scenario
 from world.scenario import load_scenario
 
 EXACT = 14.5249

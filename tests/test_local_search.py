@@ -5,8 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from psomfb.geometry import point_segment_distance, segment_circle_entry, segments_clear
-from psomfb.local_search import Obstacles, clear_from, infeasible, repair
+from psomfb.geometry import segment_meets, segments_clear
+from psomfb.local_search import Obstacles, clear_from, feasible, repair
+from tests.helpers import point_segment_distance
 
 
 def brute_force_infeasible(p, q, centers, radii, samples=4001):
@@ -34,9 +35,7 @@ def test_point_inside_is_ousted_radially_to_r_plus_ds():
     ((10.0, 5.0), (0.0, 5.0)),   # reversed
 ])
 def test_axis_aligned_segments_through_a_circle_are_caught(start, end):
-    centers, radii = np.array([[5.0, 5.0]]), np.array([1.0])
-    entry = segment_circle_entry(np.array(start), np.array([end]), centers, radii)
-    assert entry[0, 0] == pytest.approx(0.4)
+    assert segment_meets(*start, *end, 5.0, 5.0, 1.0) == pytest.approx(0.4)
 
 
 def test_tangent_segment_counts_as_meeting():
@@ -72,9 +71,7 @@ def test_segments_clear_is_the_geometry(segments, circles, shared):
 
 
 def test_segment_stopping_short_of_a_circle_is_feasible():
-    centers, radii = np.array([[5.0, 5.0]]), np.array([1.0])
-    entry = segment_circle_entry(np.array([0.0, 5.0]), np.array([[3.9, 5.0]]), centers, radii)
-    assert np.isinf(entry[0, 0])
+    assert np.isinf(segment_meets(0.0, 5.0, 3.9, 5.0, 5.0, 5.0, 1.0))
 
 
 def test_blocked_segment_moves_perpendicular_away_from_centre():
@@ -109,7 +106,8 @@ def test_repair_never_returns_an_infeasible_point_as_feasible(circles, current, 
         if good:
             assert not brute_force_infeasible(p, q, c, r)
             assert (np.linalg.norm(c - q, axis=1) >= r).all()
-    assert (infeasible(p, fixed, Obstacles(c, r)) == ~ok).all()
+    circles = Obstacles(c, r).circles()
+    assert [feasible(p[0], p[1], x, y, circles) for x, y in fixed] == ok.tolist()
 
 
 @pytest.mark.parametrize("offset", [(3.0, 0.0), (-2.0, 7.0)])

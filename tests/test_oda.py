@@ -5,7 +5,6 @@ import pytest
 
 from psomfb.geometry import segments_clear
 from psomfb.oda import avoid, gap_vector, sector_vector_geometric
-from tests.helpers import avoidance_branch
 
 ROBOT = np.array([3.0, 3.0])
 GOAL = np.array([10.0, 10.0])
@@ -147,6 +146,7 @@ def test_every_branch_reports_its_gaps_step_and_q(alg2):
     # all sectors occupied: no gap, nothing chosen
     full = alg2(p, goal, np.ones(12, bool), 0.5, 0.3, 0.3, 0.8)
     assert full.chosen is None and full.target is None and len(full.free_gaps) == 0
+    assert not full.fallback
     assert full.step == pytest.approx(0.75) and full.q == pytest.approx(1.4)
     # the body-check fallback: free gaps exist, none keeps the body clear
     vs = np.ones(12, bool)
@@ -154,7 +154,7 @@ def test_every_branch_reports_its_gaps_step_and_q(alg2):
     centre = np.array([[0.5, 0.3]])
     back = alg2(p, goal, vs, 0.58, 0.3, 0.3, 0.8, centre, np.array([0.3]), 0.05)
     _check_gaps(back, vs, goal, p, back.step)
-    assert back.step == pytest.approx(0.87) and back.q == pytest.approx(1.4)
+    assert back.step == pytest.approx(0.87) and back.q == pytest.approx(1.4) and back.fallback
     k = back.chosen - 1
     assert np.allclose(back.target, 0.87 * np.array([np.cos((k + 1) * np.pi / 6),
                                                      np.sin((k + 1) * np.pi / 6)]))
@@ -163,7 +163,7 @@ def test_every_branch_reports_its_gaps_step_and_q(alg2):
     vs[[1, 2]] = True
     plain = alg2(p, goal, vs, 1.0, 0.3, 0.3, 0.8)
     _check_gaps(plain, vs, goal, p, 1.0)
-    assert plain.chosen == 12 and np.allclose(plain.target, [1.0, 0.0])
+    assert plain.chosen == 12 and np.allclose(plain.target, [1.0, 0.0]) and not plain.fallback
 
 
 def test_no_obstacle_gives_an_empty_boolean_vs():
@@ -197,11 +197,12 @@ def test_every_choice_is_a_free_gap_nearest_the_goal_whose_move_is_clear(seed):
                   else np.ones(len(a.free_gaps), bool))
         if usable.any():
             branches.add("gap")
-            assert avoidance_branch(a) == "gap"
+            assert not a.fallback
             k = int(np.argmin(np.where(usable, a.distances, np.inf)))
             assert a.chosen == a.free_gaps[k]
         elif body:
             branches.add("fallback")
+            assert a.fallback
             psi = np.radians(30.0 * np.arange(1, 13))
             ends = a.step * np.stack([np.cos(psi), np.sin(psi)], axis=1)
             gaps = [min(_segment_gap(c, ends[mu]) - r for c, r in zip(centers, inflated, strict=True))
@@ -210,7 +211,7 @@ def test_every_choice_is_a_free_gap_nearest_the_goal_whose_move_is_clear(seed):
             assert a.target == pytest.approx(ends[a.chosen - 1], abs=1e-12)
         else:
             branches.add("none")
-            assert a.chosen is None and a.target is None
+            assert a.chosen is None and a.target is None and not a.fallback
     assert branches == {"gap", "none", "fallback"}
 
 

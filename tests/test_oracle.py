@@ -13,8 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planners.tangent_graph import TangentGraph, shortest_path
-from psomfb.geometry import path_min_clearance
 from psomfb.objective import path_length
+from tests.helpers import path_min_clearance
 
 #: A 2-degree chord is shorter than its arc by this factor.
 CHORD = np.sin(np.radians(1.0)) / np.radians(1.0)

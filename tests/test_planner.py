@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 from psomfb.bat import PlanningProblem
-from psomfb.geometry import path_min_clearance, segments_clear
+from psomfb.geometry import segments_clear
 from psomfb.hybrid import mfb_only, pso_mfb
 from psomfb.local_search import Obstacles
 from psomfb.params import PlannerParams
 from sim.kinematic import run_kinematic
+from tests.helpers import path_min_clearance
 
 PAPER_BEST = 14.7785
 EXACT_OPTIMUM = 14.5249
