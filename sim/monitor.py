@@ -33,14 +33,14 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-#: Outcome codes of :attr:`MonitorState.outcome`.
+#: Outcome codes (the ``outcome`` of :data:`SCALARS`).
 RUNNING, GOAL, COLLISION, STUCK = 0, 1, 2, 3
 #: Event kinds of :attr:`MonitorState.events` (rows ``kind, time, obstacle, value``):
 #: a near miss (value: its clearance), a contact onset the detector saw, a collision
 #: found between two samples by the continuous rule (tunnelling; also a contact onset
 #: and a mismatch), a detector contact while the rule sees the robot clear (mismatch).
 NEAR_MISS, CONTACT, SWEPT, FALSE_CONTACT = 0, 1, 2, 3
-#: How a collision happened (:attr:`MonitorState.how`).
+#: How a collision happened (the ``how`` of :data:`SCALARS`).
 TOUCHED, PASSED_THROUGH = 0, 1
 
 

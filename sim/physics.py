@@ -131,7 +131,6 @@ class NavigationPhysics(Physics):
         self._state_size = mujoco.mj_stateSize(self._mj_model, FULL_STATE)
         self._control_size = mujoco.mj_stateSize(self._mj_model, ROLLOUT_CONTROL)
         self._rollout: rollout.Rollout | None = None
-        self._start = np.empty((1, self._state_size))
         self._options = self._mj_model.opt
         self._warning_counts = self.data.warning.number
         self._flags = self._options.disableflags
@@ -318,12 +317,12 @@ class NavigationPhysics(Physics):
         mocap[:, self._obstacle_mocap, :2] = obstacles
         return rows
 
-    def roll_out(self, controls: np.ndarray, states: np.ndarray) -> np.ndarray:
-        """Take ``n`` steps with ``mujoco.rollout``, the obstacles placed before each.
+    def roll_out(self, controls: np.ndarray, states: np.ndarray) -> None:
+        """The state now to ``states[0]``, then ``len(controls)`` steps by ``mujoco.rollout``.
 
         Step j starts as ``controls[j]`` places the obstacles
         (:meth:`rollout_controls`), with the velocity command as set: MuJoCo's own
-        ``mj_step``, the same step as :meth:`integrate` then :meth:`settle` take.
+        ``mj_step``, the same step as :meth:`settle` then :meth:`integrate` take.
         MuJoCo's contact detection is off for these steps (``mjDSBL_CONTACT``): the
         caller keeps only the steps that start where MuJoCo finds no contact (the
         robot clear of every obstacle by more than the contact margin), for which the
@@ -333,28 +332,26 @@ class NavigationPhysics(Physics):
         Args:
             controls: (n, control size) C-contiguous rows of :meth:`rollout_controls`
                 (their command columns are overwritten).
-            states: (n, state size) C-contiguous, where the state after each step is written
-                (``mjSTATE_FULLPHYSICS``: time, qpos, qvel, ...).
-
-        Returns:
-            The state before the first step (a (1, state size) array, reused).
+            states: (n + 1, state size) C-contiguous: the state now, then the state
+                after each step (``mjSTATE_FULLPHYSICS``: time, qpos, qvel, ...).
         """
         model, data = self._mj_model, self._mj_data
+        mujoco.mj_getState(model, data, states[0], FULL_STATE)
+        if not len(controls):
+            return
         if self._rollout is None:
             self._rollout = rollout.Rollout(nthread=0)
             self._one_model, self._one_data = [model], [data]
-        mujoco.mj_getState(model, data, self._start[0], FULL_STATE)
         controls[:, :model.nu] = data.ctrl
         options = self._options
         flags = options.disableflags
         options.disableflags = flags | _NO_CONTACTS
         try:  # (the Python wrapper's checks skipped: the arrays are made to fit)
-            self._rollout.rollout(self._one_model, self._one_data, self._start, controls[None],
+            self._rollout.rollout(self._one_model, self._one_data, states[:1], controls[None],
                                   control_spec=ROLLOUT_CONTROL, skip_checks=True,
-                                  nstep=len(controls), state=states[None], sensordata=None)
+                                  nstep=len(controls), state=states[None, 1:], sensordata=None)
         finally:
             options.disableflags = flags
-        return self._start
 
     def get_state(self, out: np.ndarray) -> np.ndarray:
         """The time, positions and velocities now (``mj_getState``, FULLPHYSICS).

@@ -367,15 +367,19 @@ class NavigationTask(control.Task):
             done = 0
             if (self.roll_out and self.outcome is None and not scalars["in_contact"]
                     and not physics.constrained()):
+                # The first step's first half is the last settle (nothing found there):
+                # its second half here, the other steps rolled out from its state.
+                start = physics.get_state(self._start)
+                physics.integrate()
                 states = self._states[:n]
-                start = physics.roll_out(self._controls[row:row + n], states)
+                physics.roll_out(self._controls[row + 1:row + n], states)
                 done = self._check((states, placed[1:], self._untouched[:n],
                                     self._no_depth[:n]), n, self._quiet_above)
                 self.log.rolled_steps += done
                 # Back to the last state checked (the data holds the last rolled out),
                 # to be settled: its positions and contacts as MuJoCo computes them.
                 if done < n or self.outcome is not None:
-                    physics.set_state(states[done - 1] if done else start[0])
+                    physics.set_state(states[done - 1] if done else start)
                 physics.set_obstacle_positions(placed[done])
                 if done == n and self.outcome is None:  # the tick is done: rays too
                     physics.steps_end()
@@ -480,6 +484,7 @@ class NavigationTask(control.Task):
         self._scalars = self._state.scalars[0]  # a view of the record
         self._rule_fields, self._state_fields = tuple(self._rule), tuple(self._state)
         self._states = np.empty((n, physics.state_size()))
+        self._start = np.empty(physics.state_size())
         self._untouched = np.zeros((n, m), dtype=bool)
         self._no_depth = np.zeros(n)
         self._one = monitor.Snapshots(states=np.zeros((1, physics.state_size())),
