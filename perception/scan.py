@@ -6,7 +6,8 @@ clusters of neighbouring unexplained hits, a circle fitted to each (split where 
 surfaces meet), and which of those circles the same scan's rays contradict. This module
 does all of it in one numba call (:func:`scan_fits`), a few microseconds instead of a
 few hundred small NumPy calls; :mod:`perception.tracking` holds the fits themselves
-(:func:`perception.tracking.fit_circle`), shared with it.
+(:func:`perception.tracking.fit_circle_span`, :func:`perception.tracking.fit_centre`),
+shared with it.
 
 Nothing here reads the simulator's state.
 """
@@ -20,23 +21,9 @@ import numpy as np
 
 from perception.records import BeliefSettings, Fits, Known, Scan
 from perception.tracking import circle_rms, fit_circle_span
+from psomfb.geometry import ray_entry
 
 _MIN_RADIUS, _MAX_RADIUS = 0.01, 3.0  # a fit outside these is not an obstacle
-
-
-@numba.njit(cache=True)
-def _ray_entry(px: float, py: float, dx: float, dy: float, cx: float, cy: float,
-               radius: float) -> float:
-    """Distance along a ray from (px, py) to where it enters a circle (inf: misses)."""
-    rx, ry = cx - px, cy - py
-    b = dx * rx + dy * ry
-    c = (rx * rx + ry * ry) - radius * radius
-    disc = b * b - c
-    if disc > 0.0 and c > 0.0:
-        entry = b - math.sqrt(disc)
-        if entry > 0.0:
-            return entry
-    return np.inf
 
 
 @numba.njit(cache=True)
@@ -46,7 +33,7 @@ def _passes_through(px: float, py: float, dirs: np.ndarray, ranges: np.ndarray,
     """Whether at least two rays run on through a circle they reach (it is not there)."""
     count = 0
     for i in range(len(ranges)):
-        entry = _ray_entry(px, py, dirs[i, 0], dirs[i, 1], cx, cy, radius)
+        entry = ray_entry(px, py, dirs[i, 0], dirs[i, 1], cx, cy, radius)
         if entry < max_range - tolerance:
             seen = ranges[i] if hit[i] else np.inf
             if seen > entry + tolerance:

@@ -1,7 +1,7 @@
 """The pieces of tracking obstacles from rangefinder readings alone.
 
 A circle fitted to the hits of a cluster of rays (algebraic least squares,
-:func:`fit_circle`, or with its radius known, :func:`fit_centre`; both compiled with
+:func:`fit_circle_span`, or with its radius known, :func:`fit_centre`; both compiled with
 numba, being on the belief map's per-tick path), and the table of tracks whose
 velocities are the least-squares slopes of their centres over their last fixes, with
 the compiled per-scan work on it (:func:`table_tick`, on a :class:`TrackTable`'s arrays).
@@ -22,7 +22,10 @@ from perception.records import BeliefSettings, Fits, Known, TrackMap, Tracks
 
 @numba.njit(cache=True)
 def fit_circle_span(points: np.ndarray, lo: int, n: int) -> tuple[float, float, float]:
-    """Least-squares circle (Kasa) through ``points[lo:lo + n]``; see :func:`fit_circle`.
+    """Least-squares circle (Kasa) through ``points[lo:lo + n]``.
+
+    The circle ``x^2 + y^2 + D x + E y + F = 0`` nearest the points in the least-squares
+    sense of its implicit equation.
 
     Args:
         points: (K, 2) hit points.
@@ -82,20 +85,6 @@ def circle_rms(points: np.ndarray, lo: int, n: int, cx: float, cy: float,
         e = math.sqrt(dx * dx + dy * dy) - radius
         total += e * e
     return math.sqrt(total / n)
-
-
-def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """Least-squares circle through points (Kasa): ``x^2 + y^2 + D x + E y + F = 0``.
-
-    Args:
-        points: (K, 2), K >= 3.
-
-    Returns:
-        ``(centre, radius)``; centre and radius inf if the points lie on a line.
-    """
-    pts = np.ascontiguousarray(points, dtype=float)
-    cx, cy, radius = fit_circle_span(pts, 0, len(pts))
-    return np.array([cx, cy]), radius
 
 
 @numba.njit(cache=True)
@@ -560,20 +549,6 @@ class TrackTable:
         self._n[:, :slots] = n
         self.arrays.size[0] = size
 
-    def associate(self, t: float, viewpoint: np.ndarray, fits: Fits,
-                  settings: BeliefSettings) -> None:
-        """Add one scan's fits as fixes (:func:`associate`), growing the table first.
-
-        Args:
-            t: the scan's time (s).
-            viewpoint: (2,) where the rays were cast from.
-            fits: the scan's fits.
-            settings: the belief's settings (``window``, ``reach``, ``noisy``).
-        """
-        self.room(len(fits.radii))
-        associate(float(t), np.ascontiguousarray(viewpoint, dtype=float), fits,
-                  settings.typed(), self.arrays)
-
     def centres(self, index: int, k: int) -> np.ndarray:
         """A track's last ``k`` centres, oldest first.
 
@@ -613,19 +588,6 @@ class TrackTable:
         if drop is None:
             drop = np.zeros(len(self), np.bool_)
         keep(float(now), float(forget), drop, self.arrays)
-
-    def velocity(self, index: int, window: int) -> tuple[float, float]:
-        """A track's least-squares velocity over its last ``window`` fixes.
-
-        Args:
-            index: the track's position in track order.
-            window: how many fixes (at most ``memory``).
-
-        Returns:
-            ``(vx, vy)`` (m/s); 0 with fewer than two fixes.
-        """
-        a = self.arrays
-        return ring_velocity(a.ts, a.xs, a.ys, a.fixes, int(a.order[index]), int(window))
 
     def views(self) -> list[TrackView]:
         """Copies of the live tracks' remembered fixes, in track order.

@@ -185,6 +185,39 @@ def segment_enters(px: float, py: float, qx: float, qy: float, cx: float, cy: fl
     return s1 if s1 <= 1.0 else math.inf
 
 
+@numba.njit(cache=True)
+def ray_entry(px: float, py: float, dx: float, dy: float, cx: float, cy: float,
+              radius: float) -> float:
+    """Distance along a ray from (px, py) to where it enters a circle: a rangefinder's reading.
+
+    ``|p + s u - c|^2 = r^2`` with ``|u| = 1``: ``s^2 - 2 b s + c = 0``, ``b = u.(c - p)``,
+    ``c = |c - p|^2 - r^2``, so ``s = b - sqrt(b^2 - c)``. Tangency rule: a ray that only
+    touches the circle (``b^2 - c == 0``) misses it, and a ray from on or inside the
+    circle (``c <= 0``) reads nothing of it; an entry must lie ahead (``s > 0``).
+
+    Args:
+        px: ray origin x.
+        py: ray origin y.
+        dx: unit direction x.
+        dy: unit direction y.
+        cx: circle centre x.
+        cy: circle centre y.
+        radius: circle radius.
+
+    Returns:
+        The distance s to the entry, ``inf`` where the ray misses.
+    """
+    rx, ry = cx - px, cy - py
+    b = dx * rx + dy * ry
+    c = (rx * rx + ry * ry) - radius * radius
+    disc = b * b - c
+    if disc > 0.0 and c > 0.0:
+        entry = b - math.sqrt(disc)
+        if entry > 0.0:
+            return entry
+    return math.inf
+
+
 def segments_clear(
     start: np.ndarray, end: np.ndarray, centers: np.ndarray, radii: np.ndarray
 ) -> np.ndarray:

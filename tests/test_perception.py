@@ -453,6 +453,7 @@ _BELIEF_RUN = """
 import json, sys
 import numpy as np
 from perception.belief import BeliefMap
+from psomfb.geometry import ray_entry
 from psomfb.navigator import Observation
 
 belief = BeliefMap(9, 3.0)
@@ -464,10 +465,8 @@ for k in range(40):
         circles.append((np.array([1.5, 0.0]), 0.3))  # a landmark, then gone
     ranges = np.full(len(belief.dirs), np.inf)
     for centre, r in circles:
-        b = belief.dirs @ centre
-        disc = b ** 2 - (centre @ centre - r ** 2)
-        entry = b - np.sqrt(np.maximum(disc, 0.0))
-        ranges = np.where((disc > 0) & (entry > 0), np.minimum(ranges, entry), ranges)
+        for i, (dx, dy) in enumerate(belief.dirs):
+            ranges[i] = min(ranges[i], ray_entry(0.0, 0.0, dx, dy, centre[0], centre[1], r))
     ranges = np.where(ranges < 3.0, ranges, -1.0)
     belief.update(Observation(t, np.zeros(2), np.array([9.0, 9.0]), np.zeros((0, 2)),
                               np.zeros(0), np.zeros(0, bool), np.zeros(12, bool),

@@ -1,10 +1,13 @@
 """One scan's geometry (``perception.scan.scan_fits``) against circles cast exactly."""
 
+import math
+
 import numpy as np
 import pytest
 
 from perception.records import BeliefSettings, Known, Scan
 from perception.scan import scan_fits
+from psomfb.geometry import ray_entry
 from psomfb.sectors import ray_bearings
 from sim.kinematic import cast_rays
 
@@ -163,3 +166,14 @@ def test_a_reading_at_the_cutoff_is_no_hit():
     assert (clipped == MAX_RANGE).sum() == 2 and (clipped > 0).sum() == 7
     _, centres, radii, _, _, _, _ = _fits(p, clipped)
     assert len(radii) == 1 and centres[0] == pytest.approx(truth, abs=1e-9)
+
+
+def test_ray_entry_reads_the_near_surface_and_misses_a_tangent_circle():
+    # the ray (0, 0) + s (1, 0) against (5, 0.5) r 1: s = b - sqrt(b^2 - c), b = 5,
+    # c = 25.25 - 1, so s = 5 - sqrt(0.75)
+    assert ray_entry(0.0, 0.0, 1.0, 0.0, 5.0, 0.5, 1.0) == pytest.approx(5.0 - math.sqrt(0.75))
+    # (5, 1) r 1 only touches the ray at (5, 0): b^2 - c = 25 - 25 = 0, a miss
+    assert ray_entry(0.0, 0.0, 1.0, 0.0, 5.0, 1.0, 1.0) == math.inf
+    # a circle behind the ray, or one the origin is inside, reads nothing
+    assert ray_entry(0.0, 0.0, 1.0, 0.0, -5.0, 0.0, 1.0) == math.inf
+    assert ray_entry(0.0, 0.0, 1.0, 0.0, 0.5, 0.0, 1.0) == math.inf

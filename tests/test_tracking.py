@@ -5,7 +5,7 @@ import pytest
 
 from perception.belief import BeliefMap
 from perception.records import BeliefSettings, Fits
-from perception.tracking import TrackTable, fit_circle
+from perception.tracking import TrackTable, associate, fit_circle_span, ring_velocity
 from psomfb.navigator import ObstacleMap
 from sim.episode import make_environment
 from sim.navigation import robot_observation
@@ -18,8 +18,11 @@ from world.scenario import load_scenario
 def test_circle_fit_recovers_an_arc():
     a = np.linspace(0.3, 1.2, 7)
     pts = np.array([2.0, -1.0]) + 0.45 * np.stack([np.cos(a), np.sin(a)], axis=1)
-    centre, radius = fit_circle(pts)
-    assert centre == pytest.approx([2.0, -1.0]) and radius == pytest.approx(0.45)
+    cx, cy, radius = fit_circle_span(pts, 0, len(pts))
+    assert (cx, cy) == pytest.approx((2.0, -1.0)) and radius == pytest.approx(0.45)
+    # collinear points: a line, not a circle
+    line = np.stack([np.linspace(0.0, 1.0, 5), np.linspace(1.0, 3.0, 5)], axis=1)
+    assert fit_circle_span(line, 0, 5) == (np.inf, np.inf, np.inf)
 
 
 @pytest.mark.parametrize("heading, speed", [(110.0, 0.2), (200.0, 0.12)])
@@ -50,6 +53,12 @@ def test_track_velocity_is_the_least_squares_slope_of_its_last_fixes():
     # noisy fixes of a mover, four times as many as the track table remembers
     rng = np.random.default_rng(7)
     table = TrackTable(memory=10)
+    settings = BeliefSettings(window=6, reach=1.0).typed()
+
+    def velocity(window):  # the first track's least-squares slope over `window` fixes
+        a = table.arrays
+        return ring_velocity(a.ts, a.xs, a.ys, a.fixes, int(a.order[0]), window)
+
     times = np.cumsum(rng.uniform(0.04, 0.06, 40))
     truth = np.array([0.3, -0.2])
     centres = []
@@ -58,7 +67,8 @@ def test_track_velocity_is_the_least_squares_slope_of_its_last_fixes():
         centres.append(centre)
         fit = Fits(centre[None], np.array([0.3]), np.zeros(1), np.zeros(1, np.int64),
                    np.ones(1, np.int64), centre[None])
-        table.associate(float(t), np.zeros(2), fit, BeliefSettings(window=6, reach=1.0))
+        table.room(1)
+        associate(float(t), np.zeros(2), fit, settings, table.arrays)
         n = len(centres)
         assert len(table) == 1 and table.views()[0].fixes == n
         for window in (2, 6, 10):
@@ -66,9 +76,9 @@ def test_track_velocity_is_the_least_squares_slope_of_its_last_fixes():
             if n >= 2:
                 k = min(n, window)
                 expected = np.polyfit(times[n - k:n], np.array(centres[-k:]), 1)[0]
-            assert np.allclose(table.velocity(0, window), expected, rtol=1e-9, atol=1e-12)
+            assert np.allclose(velocity(window), expected, rtol=1e-9, atol=1e-12)
         assert np.array_equal(table.centres(0, min(n, 10)), np.array(centres[-10:]))
-    assert np.allclose(table.velocity(0, 10), truth, atol=0.05)
+    assert np.allclose(velocity(10), truth, atol=0.05)
 
 
 def test_tracking_report_judges_every_tick_against_the_truth():
