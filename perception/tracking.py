@@ -429,7 +429,11 @@ def believed_map(now: float, settings: BeliefSettings, known: Known, tracks: Tra
 
 @numba.njit(cache=True)
 def empty_map() -> TrackMap:
-    """A believed map of no obstacle (what :func:`table_tick` gives while a track settles)."""
+    """A believed map of no obstacle (what :func:`table_tick` gives while a track settles).
+
+    Returns:
+        The empty :class:`~perception.records.TrackMap`.
+    """
     return TrackMap(np.empty((0, 2)), np.empty(0), np.empty(0, np.bool_), np.empty((0, 2)),
                     np.empty(0), np.empty(0, np.int64))
 

@@ -21,7 +21,17 @@ __all__ = ["StraightLineNavigator", "tangent_graph_path"]
 
 def tangent_graph_path(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
                        bounds: np.ndarray) -> np.ndarray | None:
-    """Waypoints of the exact shortest path (arcs as 2-degree chords)."""
+    """Waypoints of the exact shortest path (arcs as 2-degree chords).
+
+    Args:
+        start: (2,) the robot's position.
+        goal: (2,) the goal.
+        obstacles: inflated obstacles.
+        bounds: (4,) the arena (unused: the tangent graph is not boxed).
+
+    Returns:
+        (K, 2) the path's points from ``start`` to ``goal``, or None when there is none.
+    """
     sp = shortest_path(start, goal, obstacles.centers, obstacles.radii)
     return None if sp is None else sp.points
 

@@ -202,7 +202,15 @@ def _holding(wanted: np.ndarray) -> bool:
 
 
 def candidates(wanted: np.ndarray, max_speed: float) -> np.ndarray:
-    """(K, 2) the wanted command first, then turned and slowed versions of it, then stop."""
+    """The commands the shield tries, in order of preference.
+
+    Args:
+        wanted: (2,) the velocity command the navigator asked for.
+        max_speed: the robot's top speed (m/s); a holding robot tries it every way.
+
+    Returns:
+        (K, 2) the wanted command first, then turned and slowed versions of it, then stop.
+    """
     if _holding(wanted):
         wanted, speed = np.array([max_speed, 0.0]), max_speed  # holding: any way out
         first = [np.zeros(2)]

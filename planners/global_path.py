@@ -107,11 +107,24 @@ def _interp(s: float, cum: np.ndarray, fp: np.ndarray, j: int) -> float:
 
 @numba.njit(cache=True)
 def mover_clearance_kernel(route: np.ndarray, centers: np.ndarray, radii: np.ndarray,
-                     velocities: np.ndarray, speed: float, waits: np.ndarray,
-                     horizon: float, spacing: float) -> np.ndarray:
+                           velocities: np.ndarray, speed: float, waits: np.ndarray,
+                           horizon: float, spacing: float) -> np.ndarray:
     """:func:`mover_clearance` compiled (its arithmetic, sample by sample).
 
     Callable from other kernels: every array C-contiguous float64.
+
+    Args:
+        route: (K, 2) polyline.
+        centers: (M, 2) the movers' centres now.
+        radii: (M,) their inflated radii.
+        velocities: (M, 2) their velocities.
+        speed: the robot's speed along the route (m/s).
+        waits: (W,) waits (s).
+        horizon: seconds of driving that are checked.
+        spacing: metres between samples along the route.
+
+    Returns:
+        (W,) min over samples and movers of ``distance - inflated radius`` (m).
     """
     k_pts = len(route)
     cum = np.zeros(k_pts)
@@ -185,10 +198,10 @@ def mover_clearance(route: np.ndarray, movers: Movers, speed: float,
     if len(movers.radii) == 0:
         return np.full(len(waits), np.inf)
     return mover_clearance_kernel(np.ascontiguousarray(route, dtype=float),
-                            np.ascontiguousarray(movers.centers, dtype=float),
-                            np.ascontiguousarray(movers.radii, dtype=float),
-                            np.ascontiguousarray(movers.velocities, dtype=float),
-                            float(speed), waits, float(horizon), float(spacing))
+                                  np.ascontiguousarray(movers.centers, dtype=float),
+                                  np.ascontiguousarray(movers.radii, dtype=float),
+                                  np.ascontiguousarray(movers.velocities, dtype=float),
+                                  float(speed), waits, float(horizon), float(spacing))
 
 
 def _side_steps(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,

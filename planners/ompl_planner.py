@@ -52,10 +52,15 @@ def motion_clear(x1: float, y1: float, x2: float, y2: float, segment: float, fac
     and ``from + (to - from) * (j / n)``. The start is taken as valid, as OMPL takes it.
 
     Args:
-        x1, y1, x2, y2: the motion's start and end states.
+        x1: the motion's start x.
+        y1: its start y.
+        x2: its end x.
+        y2: its end y.
         segment: the space's longest valid segment length.
         factor: the space's valid segment count factor.
-        cx, cy, r2: the circles' centres and squared radii.
+        cx: (M,) the circles' centre x.
+        cy: (M,) their centre y.
+        r2: (M,) their squared (inflated) radii.
 
     Returns:
         True if the end state and every intermediate state are clear of every circle.
@@ -171,6 +176,17 @@ def make_ompl_planner(kind: str, iterations: int = 2000, seed: int = 0, budget: 
 
     def plan(start: np.ndarray, goal: np.ndarray, obstacles: Obstacles,
              bounds: np.ndarray) -> np.ndarray | None:
+        """One OMPL plan from ``start`` to ``goal`` clear of the circles.
+
+        Args:
+            start: (2,) the robot's position.
+            goal: (2,) the goal.
+            obstacles: inflated obstacles.
+            bounds: (4,) the arena, widened to hold start and goal.
+
+        Returns:
+            (K, 2) the path's points, or None when the planner finds none.
+        """
         # OMPL seeds every random generator it creates from one global seed generator:
         # resetting it here makes this plan depend on (seed, plan index) alone.
         calls[0] += 1
@@ -189,6 +205,14 @@ def make_ompl_planner(kind: str, iterations: int = 2000, seed: int = 0, budget: 
         r2 = np.ascontiguousarray(obstacles.radii, dtype=float) ** 2
 
         def valid(state) -> bool:
+            """OMPL's state validity: the state lies outside every inflated circle.
+
+            Args:
+                state: an OMPL state (or any (2,) point).
+
+            Returns:
+                True if clear.
+            """
             return _clear_of(state[0], state[1], cx, cy, r2)
 
         if not valid(goal):
@@ -214,6 +238,11 @@ def make_ompl_planner(kind: str, iterations: int = 2000, seed: int = 0, budget: 
         limit = iterations // 3 if kind == "ompl-prmstar" else iterations
 
         def stop() -> bool:
+            """OMPL's termination condition: True once ``limit`` calls have passed.
+
+            Returns:
+                Whether the planner must stop.
+            """
             count[0] += 1
             return count[0] > limit
 

@@ -65,7 +65,11 @@ class PathNavigator(Navigator):
         self.path: list[np.ndarray] = []
 
     def reset(self, start: np.ndarray) -> None:
-        """Forget the path."""
+        """Forget the path.
+
+        Args:
+            start: (2,) the start point, the planned path's first point.
+        """
         super().reset(start)
         self.path = []
 
@@ -135,8 +139,10 @@ def _closes_in(centers: np.ndarray, need: np.ndarray, moving: np.ndarray,
         need: (M,) the distance each must keep (inflated radius and half ODA's margin).
         moving: (M,) which obstacles move (the others are skipped).
         velocities: (M, 2) their velocities.
-        px, py: the robot's position.
-        ox, oy: the robot's velocity.
+        px: the robot's x.
+        py: the robot's y.
+        ox: the robot's velocity x.
+        oy: the robot's velocity y.
         horizon: the look-ahead (s).
 
     Returns:
@@ -196,7 +202,8 @@ def _route_checks(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
     left (:func:`~planners.global_path.mover_clearance`). The same arithmetic.
 
     Args:
-        px, py: the robot's position.
+        px: the robot's x.
+        py: the robot's y.
         centers: (M, 2) the planning circles' centres.
         radii: (M,) their radii.
         moving: (M,) which the map believes move.
@@ -275,7 +282,11 @@ class MotionAwareNavigator(PathNavigator):
                            config.control_period, config.max_speed)
 
     def reset(self, start: np.ndarray) -> None:
-        """Forget the path and the tracks."""
+        """Forget the path and the tracks.
+
+        Args:
+            start: (2,) the start point, the planned path's first point.
+        """
         super().reset(start)
         self.global_planner.evaluations = 0
         self.hold_until = -np.inf
@@ -314,7 +325,15 @@ class MotionAwareNavigator(PathNavigator):
             self._fresh_routes = True
 
     def act(self, obs: Observation) -> Command:
-        """Decide as a path follower, shield the command."""
+        """Decide as a path follower, shield the command.
+
+        Args:
+            obs: the observation at this tick.
+
+        Returns:
+            The path follower's command, or, with the robot's velocity observed, the
+            shield's nearest safe one (:func:`~planners.drive_shield.shield`).
+        """
         command = super().act(obs)
         if obs.velocity is None:
             return command

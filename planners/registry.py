@@ -120,6 +120,18 @@ def _tangent(params: PlannerParams, config: NavigatorConfig, rng: np.random.Gene
 def _ompl(kind: str) -> Factory:
     def build(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
               rays_per_sector: int, world: WorldModel) -> Navigator:
+        """The OMPL path follower of ``kind``, seeded from ``rng``.
+
+        Args:
+            params: planner parameters (``ompl_iterations``, ``budget``).
+            config: the navigator's configuration.
+            rng: the episode's generator (one draw seeds OMPL).
+            rays_per_sector: unused (the factories' common signature).
+            world: the world model.
+
+        Returns:
+            A :class:`~planners.path_follower.PathNavigator` planning with OMPL.
+        """
         seed = int(rng.integers(0, 2**31 - 1))
         planner = make_ompl_planner(kind, params.ompl_iterations, seed, params.budget)
         return PathNavigator(params, config, rng, planner, world)

@@ -97,6 +97,24 @@ def pso_settings(params: PlannerParams) -> PsoSettings:
                        GAMMA_RANGE[1], GAMMA_START_MAX, bool(params.freeze_pso))
 
 
+class SwarmResult(NamedTuple):
+    """What :func:`algorithm_1` found.
+
+    Attributes:
+        found: whether any feasible point was found.
+        point: (2,) the best point (gbest's best bat), NaN if none.
+        fitness: its fitness (eq. 6).
+        alpha_gamma: (2,) the particle ``[alpha, gamma]`` that found it.
+        n_seen: rows of the ``seen`` buffer used.
+    """
+
+    found: bool
+    point: np.ndarray
+    fitness: float
+    alpha_gamma: np.ndarray
+    n_seen: int
+
+
 class PsoTrace(NamedTuple):
     """What each PSO iteration produced, filled when its arrays are not empty.
 
@@ -157,13 +175,16 @@ def pso_draw_count(settings: PsoSettings, mfb_settings: MfbSettings) -> int:
 @numba.njit(cache=True)
 def algorithm_1(problem: Problem, mfb_settings: MfbSettings, settings: PsoSettings,
                 u: np.ndarray, seen: np.ndarray, trace: PsoTrace
-                ) -> tuple[bool, np.ndarray, float, np.ndarray, int]:
+                ) -> SwarmResult:
     """Algorithm 1: PSO (eq. 11-12) over the particles' MFB runs.
 
     A particle is ``x = [alpha, gamma]``. Every iteration each particle runs a whole
     MFB (lines 3-5, all particles at once); the particle whose best bat has the best
-    fitness is gbest (lines 6-8); velocities and positions follow eq. 11-12 (no inertia
-    weight, as in the paper), clipped so that alpha stays in (0, 1) and gamma > 0.
+    fitness (lines 6-7) becomes gbest if that bat beats every earlier iteration's best:
+    gbest is the best so far, as in standard PSO and eq. 11's text, where line 8 reads
+    per iteration (docs/paper.md). Each MFB's walk (eq. 16) is centred on its z*.
+    Velocities and positions follow eq. 11-12 (no inertia weight, as in the paper),
+    clipped so that alpha stays in (0, 1) and gamma > 0.
 
     Args:
         problem: where to search.
@@ -174,8 +195,8 @@ def algorithm_1(problem: Problem, mfb_settings: MfbSettings, settings: PsoSettin
         trace: filled if not empty (:func:`pso_trace`).
 
     Returns:
-        ``(found, best point (2,), its fitness, the (alpha, gamma) that found it, rows
-        of seen used)``.
+        The :class:`SwarmResult`: whether a point was found, the best point, its fitness,
+        the (alpha, gamma) that found it and the rows of ``seen`` used.
     """
     n = settings.particles
     on = len(trace.r1) > 0
@@ -237,7 +258,7 @@ def algorithm_1(problem: Problem, mfb_settings: MfbSettings, settings: PsoSettin
             trace.gbest[it] = gbest
             trace.v[it] = v
             trace.x[it] = x
-    return found, best_point, gbest_fit, best_ag, n_seen
+    return SwarmResult(found, best_point, gbest_fit, best_ag, n_seen)
 
 
 def pso_mfb(problem: PlanningProblem, params: PlannerParams,
@@ -262,13 +283,13 @@ def pso_mfb(problem: PlanningProblem, params: PlannerParams,
     evaluations = settings.iterations * settings.particles * inner.bats * (1 + inner.iterations)
     seen = np.empty((evaluations, 2))
     record = pso_trace(settings, trace is not None)
-    found, point, fit, ag, used = algorithm_1(kernel_problem(problem), inner, settings, u,
-                                              seen, record)
+    swarm = algorithm_1(kernel_problem(problem), inner, settings, u, seen, record)
+    point, fit, ag = swarm.point, swarm.fitness, swarm.alpha_gamma
     if trace is not None:
         trace.extend({name: getattr(record, name)[i] for name in PsoTrace._fields}
                      for i in range(settings.iterations))
-    cands = seen[:used].copy()
-    if not found:
+    cands = seen[:swarm.n_seen].copy()
+    if not swarm.found:
         return WaypointChoice(None, 0.0, cands, float(ag[0]), float(ag[1]), evaluations)
     return WaypointChoice(point, float(fit), cands, float(ag[0]), float(ag[1]), evaluations)
 

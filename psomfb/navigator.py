@@ -117,7 +117,14 @@ class WorldModel(Protocol):
         """Forget everything sensed."""
 
     def update(self, obs: Observation) -> ObstacleMap:
-        """Take one tick's observation; return the map as believed now."""
+        """Take one tick's observation; return the map as believed now.
+
+        Args:
+            obs: the tick's observation (prior map, rays, time).
+
+        Returns:
+            The obstacles believed at ``obs.time``.
+        """
 
 
 class GivenMap:
@@ -244,7 +251,11 @@ class Navigator:
         self._best_time = 0.0
 
     def reset(self, start: np.ndarray) -> None:
-        """Forget the plan; the path starts at ``start`` (Algorithm 3, lines 2-3)."""
+        """Forget the plan; the path starts at ``start`` (Algorithm 3, lines 2-3).
+
+        Args:
+            start: (2,) the start point SP_Pos, the path's first point.
+        """
         self.waypoint = None
         self.planned_path = [np.asarray(start, dtype=float).copy()]
         self.planning_time = 0.0
@@ -319,8 +330,8 @@ class Navigator:
             The command (zero at the target).
         """
         vx, vy = velocity_to(float(position[0]), float(position[1]),
-                                      float(target[0]), float(target[1]),
-                                      self.config.max_speed, self.config.control_period)
+                             float(target[0]), float(target[1]),
+                             self.config.max_speed, self.config.control_period)
         return Command(vx, vy)
 
     def _oda_engaged(self, obs: Observation, dist: np.ndarray, q: np.ndarray) -> bool:
@@ -345,8 +356,8 @@ class Navigator:
             q: (M,) each one's Q.
 
         Returns:
-            What Algorithm 2 decided (:func:`psomfb.oda.avoid` of the obstacles within
-            Q, the nearest of them giving ``d_sh`` and ``r_Obs``).
+            What Algorithm 2 decided (:func:`psomfb.oda.avoid_on_map`: the obstacles
+            within Q, the nearest of them giving ``d_sh`` and ``r_Obs``).
         """
         m, p, goal = self.map, obs.position, obs.goal
         p = np.asarray(p, dtype=float)
@@ -369,23 +380,23 @@ class Navigator:
         p = np.asarray(obs.position, dtype=float)
         goal = np.asarray(obs.goal, dtype=float)
         (px, py), (gx, gy) = p.tolist(), goal.tolist()
-        self.map = self.world.update(obs)
+        self.map = self.world.update(obs)  # Alg. 3 lines 5-8: the obstacles now, the sensors
         self._note_progress(obs)
         self._trail.append(p.copy())
         if len(self._trail) > 40:
             self._trail.pop(0)
-        if math.hypot(gx - px, gy - py) <= self.config.goal_tolerance:
+        if math.hypot(gx - px, gy - py) <= self.config.goal_tolerance:  # Alg. 3 line 4
             self.last = Decision("goal", None, self.waypoint)
             return Command(0.0, 0.0)
         m = self.map
         if len(m.radii) and np.count_nonzero(obs.sector_occupied):
             # Q of each obstacle (r_MR + r_Obs + SR) and its centre distance
             dist, q = reach(px, py, m.centers, m.radii, self.config.robot_radius,
-                                     self.config.sensing_range)
+                            self.config.sensing_range)
             engaged = self._oda_engaged(obs, dist, q)
         else:
             engaged = False
-        if engaged:
+        if engaged:  # Alg. 3 line 9: d(MR_Pos, Obs_Pos) <= Q -> line 10, Algorithm 2
             avoidance = self._avoid(obs, dist, q)
             self.waypoint = None  # after avoiding, PSO-MFB plans afresh
             if avoidance.target is None:
@@ -399,7 +410,7 @@ class Navigator:
             avoidance.target = target
             self.last = Decision("oda", target, None, avoidance=avoidance)
             return self._velocity_to(p, target)
-        return self._follow(obs, p, goal)
+        return self._follow(obs, p, goal)  # Alg. 3 line 12: toward GP by Algorithm 1
 
     def _follow(self, obs: Observation, p: np.ndarray, goal: np.ndarray) -> Command:
         """Algorithm 3's PSO-MFB branch: follow, and re-plan, waypoints."""

@@ -306,8 +306,8 @@ def reach(px: float, py: float, centers: np.ndarray, radii: np.ndarray,
     for i in range(m):
         dx = centers[i, 0] - px
         dy = centers[i, 1] - py
-        dist[i] = math.sqrt(dx * dx + dy * dy)
-        q[i] = q_of(robot_radius, radii[i], sensing_range)
+        dist[i] = math.sqrt(dx * dx + dy * dy)  # lines 1-3: d_i = d(MR_Pos, obs_i_Pos)
+        q[i] = q_of(robot_radius, radii[i], sensing_range)  # line 6
     return dist, q
 
 
@@ -367,7 +367,7 @@ def avoid_on_map(position: np.ndarray, goal: np.ndarray, occupied: np.ndarray,
     m = len(dist)
     sensed = np.empty(m, np.bool_)
     k = 0
-    for i in range(m):  # lines 1-2: the obstacles sensed, within their Q
+    for i in range(m):  # lines 1-3: the obstacles sensed (d_i within their Q)
         sensed[i] = dist[i] <= q[i]
         if sensed[i]:
             k += 1
@@ -380,7 +380,7 @@ def avoid_on_map(position: np.ndarray, goal: np.ndarray, occupied: np.ndarray,
             if sensed[i]:
                 k += 1
     nearest, best = 0, math.inf
-    for i in range(m):  # lines 3-5: d_sh, the shortest distance, and its r_Obs
+    for i in range(m):  # lines 4-5: d_sh = min(d_1, ..., d_m), and its r_Obs
         if sensed[i] and dist[i] < best:
             nearest, best = i, dist[i]
     centers = np.empty((k, 2))
