@@ -135,3 +135,103 @@ def test_motion_laws_at_many_times_are_those_at_each_time(dynamic_scenario):
     many = motion.track(steps * dynamic_scenario.timestep)
     for k, row in zip(steps, many, strict=True):
         assert np.array_equal(row, motion.positions(k * dynamic_scenario.timestep))
+
+
+# ------------------------------------------------ hostile values: huge integers, deep nesting
+
+HUGE = 10**400  # a TOML integer (unbounded) beyond a float's range
+#: A valid obstacle of each motion, so that the key under test is the only bad one.
+OBSTACLE = {"static": {"center": [5.0, 5.0], "radius": 0.3},
+            "linear": {"center": [5.0, 5.0], "radius": 0.3, "motion": "linear",
+                       "speed": 0.1, "heading_deg": 0.0},
+            "circular": {"center": [5.0, 5.0], "radius": 0.3, "motion": "circular",
+                         "speed": 0.1, "orbit_center": [6.0, 5.0]}}
+
+
+def _toml(value):
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, str):
+        return '"' + value + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return repr(value)  # int (any size) or float
+
+
+def _every_key():
+    """(table, key) of every key the loader accepts, from its own key tables."""
+    from psomfb.params import PlannerParams
+    from world import scenario as sc
+
+    keys = [("", k) for k in sorted(sc._TOP)]
+    for table, allowed in (("robot", sc._ROBOT), ("sensing", sc._SENSING),
+                           ("perception", sc._PERCEPTION), ("sim", sc._SIM),
+                           ("dynamics", sc._DYNAMICS), ("arena", {"bounds"}),
+                           ("planner", set(PlannerParams.field_types()) | {"seed", "latency"})):
+        keys += [(table, k) for k in sorted(allowed)]
+    for motion, allowed in sc._OBSTACLE_KEYS.items():
+        keys += [(f"obstacles:{motion}", k) for k in sorted(allowed)]
+    return keys
+
+
+def _document(table, key, value):
+    tables = {"robot": {"start": [1.0, 1.0], "goal": [9.0, 9.0], "radius": 0.3}}
+    top = {"name": "t"}
+    obstacles = []
+    if table == "":
+        top[key] = value
+    elif table.startswith("obstacles:"):
+        obstacles.append({**OBSTACLE[table.split(":")[1]], key: value})
+    else:
+        tables.setdefault(table, {})[key] = value
+    lines = [f"{k} = {_toml(v)}" for k, v in top.items()]
+    for name, body in tables.items():
+        if table == "" and key == name:
+            continue  # the table itself is the value under test
+        lines += [f"[{name}]"] + [f"{k} = {_toml(v)}" for k, v in body.items()]
+    for o in obstacles:
+        lines += ["[[obstacles]]"] + [f"{k} = {_toml(v)}" for k, v in o.items()]
+    return "\n".join(lines) + "\n"
+
+
+KEYS = _every_key()
+
+
+def test_the_key_list_covers_every_table():
+    assert len(KEYS) > 75
+    assert ("robot", "radius") in KEYS and ("obstacles:circular", "orbit_center") in KEYS
+    assert ("planner", "c1") in KEYS and ("arena", "bounds") in KEYS
+
+
+@pytest.mark.parametrize("table, key", KEYS, ids=[f"{t or 'top'}.{k}" for t, k in KEYS])
+def test_an_integer_beyond_a_float_is_an_error_naming_the_key(tmp_path, table, key):
+    """Every key, as a scalar and as each item of an array: one line naming the key."""
+    name = ("obstacles[0]." if table.startswith("obstacles:") else
+            f"{table}." if table else "") + key
+    for value in (HUGE, -HUGE, [HUGE, 1.0], [1.0, -HUGE], [1.0, 2.0, 3.0, HUGE]):
+        path = write(tmp_path, _document(table, key, value))
+        with pytest.raises(ScenarioError) as info:
+            load_scenario(path)
+        text = str(info.value)
+        assert text.startswith((f"{path}: {name}: ", f"{path}: {name}[")), text
+        assert "\n" not in text and len(text) < 300  # not the 400 digits
+
+
+@pytest.mark.parametrize("where, key", [("x = {}", "x"), ("[robot]\nstart = {}", "robot.start"),
+                                        ("[[obstacles]]\nradius = {}", "obstacles[0].radius")])
+@pytest.mark.parametrize("open_, close", [("[", "]"), ("{a = ", "}")], ids=["arrays", "tables"])
+def test_values_nested_500_deep_are_an_error_naming_the_key(tmp_path, where, key, open_, close):
+    text = 'name = "t"\n# a comment [[[[ and a string: s = "{{{{"\n' + where.format(
+        open_ * 500 + "1" + close * 500) + "\n"
+    path = write(tmp_path, text)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert str(info.value).startswith(f"{path}: {key}: arrays or inline tables nested 500 deep")
+
+
+def test_an_integer_too_long_for_python_is_an_error_naming_the_key(tmp_path):
+    # beyond sys.get_int_max_str_digits (4300), tomllib raises a plain ValueError
+    path = write(tmp_path, BASE.replace("radius = 0.3", "radius = 1" + "0" * 5000))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert str(info.value).startswith(f"{path}: robot.radius: an integer of 5001 digits")

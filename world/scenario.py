@@ -182,6 +182,23 @@ class _Reader:
     def has(self, key: str) -> bool:
         return key in self.table
 
+    def _float(self, key: str, value: Any, what: str) -> float:
+        """The one place a TOML number becomes a float: a finite float or ScenarioError.
+
+        An integer beyond a float's range (TOML integers are unbounded) is refused here,
+        not left to raise OverflowError in ``float()``.
+        """
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise _fail(self.where, self._key(key), f"{what}, not {_kind(value)}")
+        try:
+            number = float(value)
+        except OverflowError:
+            raise _fail(self.where, self._key(key),
+                        f"must be finite, got {_show(value)}") from None
+        if not math.isfinite(number):
+            raise _fail(self.where, self._key(key), "must be finite")
+        return number
+
     def number(self, key: str, default: float | None = None, *, positive: bool = False,
                nonnegative: bool = False, lo: float | None = None,
                hi: float | None = None) -> float:
@@ -189,12 +206,7 @@ class _Reader:
             if default is None:
                 raise _fail(self.where, self._key(key), "required key is missing")
             return default
-        value = self.table[key]
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise _fail(self.where, self._key(key), f"must be a number, not {_kind(value)}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise _fail(self.where, self._key(key), "must be finite")
+        value = self._float(key, self.table[key], "must be a number")
         if positive and value <= 0:
             raise _fail(self.where, self._key(key), f"must be > 0, got {value:g}")
         if nonnegative and value < 0:
@@ -213,9 +225,9 @@ class _Reader:
         if isinstance(value, bool) or not isinstance(value, int):
             raise _fail(self.where, self._key(key), f"must be an integer, not {_kind(value)}")
         if minimum is not None and value < minimum:
-            raise _fail(self.where, self._key(key), f"must be >= {minimum}, got {value}")
+            raise _fail(self.where, self._key(key), f"must be >= {minimum}, got {_show(value)}")
         if maximum is not None and value > maximum:
-            raise _fail(self.where, self._key(key), f"must be <= {maximum}, got {value}")
+            raise _fail(self.where, self._key(key), f"must be <= {maximum}, got {_show(value)}")
         return value
 
     def string(self, key: str, default: str | None = None) -> str:
@@ -246,15 +258,21 @@ class _Reader:
             raise _fail(self.where, self._key(key), f"must be an array of {length} numbers")
         out = []
         for item in value:
-            if isinstance(item, bool) or not isinstance(item, int | float):
-                raise _fail(self.where, self._key(key), f"must be an array of {length} numbers")
-            if not math.isfinite(float(item)):
-                raise _fail(self.where, self._key(key), "must be finite")
-            if abs(float(item)) > COORDINATE_LIMIT:
+            number = self._float(key, item, f"must be an array of {length} numbers")
+            if abs(number) > COORDINATE_LIMIT:
                 raise _fail(self.where, self._key(key),
                             f"coordinates must be within +-{COORDINATE_LIMIT:g} m")
-            out.append(float(item))
+            out.append(number)
         return tuple(out)
+
+
+def _show(value: int | float) -> str:
+    """A number for a message: a huge integer by its digit count, not its 400 digits."""
+    text = str(value)
+    digits = len(text.lstrip("-"))
+    if digits <= 20:
+        return text
+    return f"{'a negative' if value < 0 else 'an'} integer of {digits} digits"
 
 
 def _kind(value: Any) -> str:
@@ -415,9 +433,7 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
 
     sensing = _Reader(where, data.get("sensing", {}), "sensing.", _SENSING)
     sensing_range = sensing.number("range", 0.8, positive=True, hi=50.0)
-    rays = sensing.integer("rays_per_sector", 9, minimum=1)
-    if rays > 64:
-        raise _fail(where, "sensing.rays_per_sector", f"must be <= 64, got {rays}")
+    rays = sensing.integer("rays_per_sector", 9, minimum=1, maximum=64)
     mode = sensing.string("mode", "rangefinder")
     if mode not in SENSING_MODES:
         raise _fail(where, "sensing.mode",
@@ -534,4 +550,79 @@ def load_scenario(path: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(_printable(f"{where}: not valid TOML: {exc}")) from None
+    except (RecursionError, ValueError) as exc:
+        # tomllib recurses once a nesting level (RecursionError near 500 levels) and
+        # refuses an integer of more than sys.get_int_max_str_digits() digits with a
+        # plain ValueError: name the key from a lexical scan of the text
+        deep = isinstance(exc, RecursionError)
+        key, line, size = _culprit(text, deep)
+        what = (f"arrays or inline tables nested {size} deep, not a scenario value" if deep
+                else f"an integer of {size} digits, beyond any number the file may hold")
+        raise _fail(where, key, f"{what} (line {line})") from None
     return parse_scenario(data, where)
+
+
+#: The lexical pieces of TOML that :func:`_culprit` tells apart (strings and comments
+#: are skipped whole, so that brackets and digits inside them do not count).
+_TOKEN = re.compile(r'''
+    (?P<string>"""(?:[^\\]|\\.)*?"""|\'\'\'.*?\'\'\'|"(?:[^"\\\n]|\\.)*"|'[^'\n]*')
+  | (?P<comment>\#[^\n]*)
+  | (?P<punct>[\[\]{}=,\n])
+  | (?P<bare>[^\s"'\#\[\]{}=,]+)
+  | (?P<other>\S)
+''', re.VERBOSE | re.DOTALL)
+
+
+def _culprit(text: str, deep: bool) -> tuple[str, int, int]:
+    """The key whose value is nested deepest (or holds the longest integer literal).
+
+    Args:
+        text: the TOML text.
+        deep: look for the deepest nesting (else for the longest integer).
+
+    Returns:
+        ``(dotted key, line, depth or digits)``; the key is ``"<document>"`` if none
+        is found.
+    """
+    best = ("<document>", 1, 0)
+    prefix, key, words = "", "", []
+    seen: dict[str, int] = {}
+    depth, line, at_line_start = 0, 1, True
+    skip = 0
+    for m in _TOKEN.finditer(text):
+        kind, token = m.lastgroup, m.group()
+        if m.start() < skip:  # the rest of a header line
+            continue
+        if kind == "punct" and token == "\n":
+            line += 1
+            if depth == 0:
+                words, at_line_start = [], True
+            continue
+        if kind == "comment":
+            continue
+        if depth == 0 and at_line_start and token == "[":  # a [table] or [[table]] header
+            skip = text.find("\n", m.start()) % (len(text) + 1)  # -1: the end
+            header = text[m.start():skip].split("#")[0]
+            name = header.strip().strip("[]").strip().replace(" ", "")
+            if header.lstrip().startswith("[["):  # the k-th table of an array of tables
+                seen[name] = seen.get(name, -1) + 1
+                name += f"[{seen[name]}]"
+            prefix = name + "."
+            continue
+        at_line_start = False
+        if depth == 0 and token == "=":
+            key = prefix + "".join(words).replace(" ", "")
+            words = []
+        elif depth == 0 and kind in ("bare", "string"):
+            words.append(token.strip("\"'"))
+        if token in "[{" and kind == "punct":
+            depth += 1
+            if deep and depth > best[2]:
+                best = (key or "<document>", line, depth)
+        elif token in "]}" and kind == "punct":
+            depth = max(depth - 1, 0)
+        elif not deep and kind == "bare":
+            digits = len(token.lstrip("+-").replace("_", ""))
+            if token.lstrip("+-").replace("_", "").isdigit() and digits > best[2]:
+                best = (key or "<document>", line, digits)
+    return best
