@@ -235,3 +235,18 @@ def test_an_integer_too_long_for_python_is_an_error_naming_the_key(tmp_path):
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     assert str(info.value).startswith(f"{path}: robot.radius: an integer of 5001 digits")
+
+
+def test_a_seed_is_a_64_bit_signed_integer_in_the_file_and_the_override(tmp_path):
+    """[0, 2**63 - 1]: TOML's integers, and the recording stores the seed as an int64."""
+    from world.scenario import MAX_SEED
+
+    assert MAX_SEED == 2**63 - 1
+    path = write(tmp_path, BASE + f"[planner]\nseed = {MAX_SEED}\n")
+    scenario = load_scenario(path)
+    assert scenario.seed == MAX_SEED and scenario.with_planner(seed=MAX_SEED).seed == MAX_SEED
+    with pytest.raises(ScenarioError, match="planner.seed: must be <="):
+        load_scenario(write(tmp_path, BASE + f"[planner]\nseed = {MAX_SEED + 1}\n"))
+    for bad in (MAX_SEED + 1, 2**64, -1):
+        with pytest.raises(ValueError, match=r"seed: must be in \[0, 2\*\*63 - 1\]"):
+            scenario.with_planner(seed=bad)

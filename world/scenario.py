@@ -32,6 +32,9 @@ PLANNER_FLOAT_LIMITS = {"search_radius": 100.0, "budget": 60.0, "escape_radius":
                         "escape_after": 1e3, "margin": 1.0, "safety_distance": 1.0,
                         "oda_margin": 1.0, "c1": 10.0, "c2": 10.0, "rho": 10.0, "delta": 10.0,
                         "loudness0": 10.0, "gamma": 100.0}
+#: The largest planner seed, in the file and on the command line: seeds are TOML's
+#: 64-bit signed integers, and the recording's ``/meta`` seed is a Rerun int64 (NumPy's
+#: SeedSequence would take any non-negative integer, JSON too).
 MAX_SEED = 2**63 - 1
 MAX_FILE_BYTES = 1024 * 1024
 _NAME = re.compile(r"[a-z0-9_-]+")
@@ -89,7 +92,12 @@ class Scenario:
 
         Returns:
             The new scenario.
+
+        Raises:
+            ValueError: a seed outside [0, :data:`MAX_SEED`].
         """
+        if seed is not None and not 0 <= seed <= MAX_SEED:
+            raise ValueError(f"seed: must be in [0, 2**63 - 1], got {_show(seed)}")
         params = self.planner
         if algorithm is not None:
             params = PlannerParams(**{**params.__dict__, "algorithm": algorithm})
