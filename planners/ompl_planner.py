@@ -28,9 +28,6 @@ from planners.global_path import PathPlanner
 from psomfb.geometry import segments_clear
 from psomfb.local_search import Obstacles
 
-#: Baseline name -> OMPL planner class.
-OMPL_PLANNERS = {"ompl-rrtstar": "RRTstar", "ompl-bitstar": "BITstar", "ompl-prmstar": "PRMstar"}
-
 
 @numba.njit(cache=True)
 def _clear_of(x: float, y: float, cx: np.ndarray, cy: np.ndarray, r2: np.ndarray) -> bool:
@@ -157,12 +154,13 @@ def _query_roadmap(planner: og.PRMstar, si: ob.SpaceInformation, start: np.ndarr
     return nodes[order[::-1]]
 
 
-def make_ompl_planner(kind: str, iterations: int = 2000, seed: int = 0, budget: float = 0.0
-                      ) -> PathPlanner:
+def make_ompl_planner(planner_class: str, iterations: int = 2000, seed: int = 0,
+                      budget: float = 0.0) -> PathPlanner:
     """A path planner ``(start, goal, obstacles, bounds) -> path | None`` backed by OMPL.
 
     Args:
-        kind: one of :data:`OMPL_PLANNERS`.
+        planner_class: the OMPL planner class, ``"RRTstar"``, ``"BITstar"`` or
+            ``"PRMstar"`` (:data:`planners.registry.OMPL_PLANNERS` maps the names).
         iterations: planner iterations for each call (the deterministic budget; PRM*
             grows its roadmap for a third of them).
         seed: the episode's OMPL seed.
@@ -230,12 +228,12 @@ def make_ompl_planner(kind: str, iterations: int = 2000, seed: int = 0, budget: 
         g[0], g[1] = float(goal[0]), float(goal[1])
         pdef.setStartAndGoalStates(s, g)
         pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
-        planner = getattr(og, OMPL_PLANNERS[kind])(si)
+        planner = getattr(og, planner_class)(si)
         planner.setProblemDefinition(pdef)
         planner.setup()
         count = [0]
         # A PRM* iteration adds and connects a milestone, several times an RRT* one.
-        limit = iterations // 3 if kind == "ompl-prmstar" else iterations
+        limit = iterations // 3 if planner_class == "PRMstar" else iterations
 
         def stop() -> bool:
             """OMPL's termination condition: True once ``limit`` calls have passed.
@@ -249,7 +247,7 @@ def make_ompl_planner(kind: str, iterations: int = 2000, seed: int = 0, budget: 
         ptc = ob.PlannerTerminationCondition(stop)
         if budget > 0.0:
             ptc = ob.plannerOrTerminationCondition(ptc, ob.timedPlannerTerminationCondition(budget))
-        if kind == "ompl-prmstar":
+        if planner_class == "PRMstar":
             # PRM*'s solve() runs its roadmap in a second thread that cannot call back
             # into Python: grow the roadmap in this thread, then query it here.
             planner.growRoadmapPtc(ptc)

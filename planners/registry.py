@@ -20,7 +20,6 @@ from perception.records import BeliefSettings
 from planners.ablation import random_ls
 from planners.baselines import StraightLineNavigator, tangent_graph_path
 from planners.global_path import GlobalPlanner
-from planners.ompl_planner import OMPL_PLANNERS, make_ompl_planner
 from planners.path_follower import MotionAwareNavigator, PathNavigator
 from psomfb.navigator import (
     GivenMap,
@@ -117,6 +116,11 @@ def _tangent(params: PlannerParams, config: NavigatorConfig, rng: np.random.Gene
     return PathNavigator(params, config, rng, tangent_graph_path, world)
 
 
+#: The OMPL baselines: planner name -> OMPL planner class (built by
+#: :func:`planners.ompl_planner.make_ompl_planner`).
+OMPL_PLANNERS = {"ompl-rrtstar": "RRTstar", "ompl-bitstar": "BITstar", "ompl-prmstar": "PRMstar"}
+
+
 def _ompl(kind: str) -> Factory:
     def build(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
               rays_per_sector: int, world: WorldModel) -> Navigator:
@@ -132,8 +136,13 @@ def _ompl(kind: str) -> Factory:
         Returns:
             A :class:`~planners.path_follower.PathNavigator` planning with OMPL.
         """
+        # imported here, not at the top: only the ompl-* planners need OMPL's bindings,
+        # which take a while to import
+        from planners.ompl_planner import make_ompl_planner
+
         seed = int(rng.integers(0, 2**31 - 1))
-        planner = make_ompl_planner(kind, params.ompl_iterations, seed, params.budget)
+        planner = make_ompl_planner(OMPL_PLANNERS[kind], params.ompl_iterations, seed,
+                                    params.budget)
         return PathNavigator(params, config, rng, planner, world)
 
     return build

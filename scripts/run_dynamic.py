@@ -42,11 +42,11 @@ from planners.registry import PERCEPTIONS, PLANNERS  # noqa: E402
 from sim.episode import run_loop, start_episode  # noqa: E402
 from sim.outputs import (  # noqa: E402
     OutputPathError,
+    RecordingWriteError,
     check_output_path,
     same_file,
     write_json_atomic,
 )
-from sim.recorder import RecordingWriteError, RerunRecorder  # noqa: E402
 from sim.video import Listeners, VideoRecorder  # noqa: E402
 from world.realism import PROFILES  # noqa: E402
 from world.scenario import SENSING_MODES, ScenarioError, load_scenario  # noqa: E402
@@ -215,6 +215,10 @@ def main(argv: list[str] | None = None) -> int:
     recorder = video = None
     try:
         if rrd is not None:
+            # imported here, not at the top: Rerun (with pyarrow and pandas) takes ~0.8 s
+            # to import, and a --no-rrd run never needs it
+            from sim.recorder import RerunRecorder
+
             recorder = RerunRecorder(rrd, episode, decimate=args.rrd_decimate)
         if video_path is not None:
             video = VideoRecorder(video_path, episode)

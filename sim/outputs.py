@@ -13,6 +13,14 @@ class OutputPathError(ValueError):
     """An output path that cannot be written; the message names the option."""
 
 
+class RecordingWriteError(OSError):
+    """The recording could not be written (a full disk, a file too large, ...).
+
+    Defined here, not in :mod:`sim.recorder`, so that a caller can catch it without
+    importing Rerun (the recorder re-exports it).
+    """
+
+
 #: Longest file name most file systems take.
 NAME_MAX = 255
 

@@ -51,7 +51,11 @@ from psomfb.navigator import Navigator, ObstacleMap  # noqa: E402
 from psomfb.oda import gap_vector  # noqa: E402
 from psomfb.sectors import ray_bearings  # noqa: E402
 from sim.episode import Episode  # noqa: E402
-from sim.outputs import move_into_place, temporary_beside  # noqa: E402
+from sim.outputs import (  # noqa: E402
+    RecordingWriteError,
+    move_into_place,
+    temporary_beside,
+)
 from sim.reading import FORMAT  # noqa: E402
 from sim.rerun_columns import (  # noqa: E402
     any_values,
@@ -324,10 +328,6 @@ class _Ticks:
         self.gap[:self.n] = np.nan
         self.n = self.rays_n = 0
         self.beliefs = []
-
-
-class RecordingWriteError(OSError):
-    """The recording could not be written (a full disk, a file too large, ...)."""
 
 
 class RerunRecorder:

@@ -14,7 +14,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import imageio.v2 as imageio
 import mujoco
 import numpy as np
 
@@ -45,6 +44,10 @@ class VideoRecorder:
         self._option = mujoco.MjvOption()
         self._option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = True
         self._every = max(1, round(1.0 / (fps * episode.scenario.control_period)))
+        # imported here, not at the top: imageio takes ~0.1 s to import and only a
+        # --video run needs it (this module also holds the tick Listeners every run uses)
+        import imageio.v2 as imageio
+
         self._writer = imageio.get_writer(str(self.partial), fps=fps, codec="libx264",
                                           macro_block_size=8, quality=7)
         self.frames = 0
