@@ -28,19 +28,24 @@ VEC2 = pa.list_(pa.field("item", pa.float32(), nullable=False), 2)
 STRIP2 = pa.list_(pa.field("item", VEC2, nullable=False))
 
 
+#: The fields the recorder sends, by archetype.
+FIELDS = {rr.Points2D: ("positions", "radii", "colors", "labels", "draw_order"),
+          rr.Arrows2D: ("origins", "vectors", "colors"),
+          rr.Scalars: ("scalars",),
+          rr.LineStrips2D: ("strips", "colors", "radii", "draw_order"),
+          rr.TextLog: ("text", "level"),
+          rr.TextDocument: ("text", "media_type")}
+
+
 def _descriptors() -> dict[str, rr.ComponentDescriptor]:
-    """Every component the recorder sends, keyed ``"Archetype:field"``, as Rerun names it."""
-    one = np.zeros((1, 2))
-    rgba = np.zeros((1, 4), dtype=np.uint8)
-    columns = [*rr.Points2D.columns(positions=one, radii=[1.0], colors=rgba, labels=["x"],
-                                    draw_order=[1.0]),
-               *rr.Arrows2D.columns(origins=one, vectors=one, colors=rgba),
-               *rr.Scalars.columns(scalars=[0.0]),
-               *rr.LineStrips2D.columns(strips=[one], colors=rgba, radii=[1.0],
-                                        draw_order=[1.0]),
-               *rr.TextLog.columns(text=["x"], level=["DEBUG"]),
-               *rr.TextDocument.columns(text=["x"], media_type=["text/markdown"])]
-    return {c.component_descriptor().component: c.component_descriptor() for c in columns}
+    """Every component the recorder sends, keyed ``"Archetype:field"``, as Rerun names it.
+
+    Read from the archetypes' ``descriptor_<field>()`` class methods (some 60 us in
+    all; making a column of each archetype to read its descriptor took ~0.1 s).
+    """
+    found = (getattr(archetype, f"descriptor_{name}")()
+             for archetype, names in FIELDS.items() for name in names)
+    return {d.component: d for d in found}
 
 
 DESCRIPTORS = _descriptors()
