@@ -40,8 +40,8 @@ FIELDS = {rr.Points2D: ("positions", "radii", "colors", "labels", "draw_order"),
 def _descriptors() -> dict[str, rr.ComponentDescriptor]:
     """Every component the recorder sends, keyed ``"Archetype:field"``, as Rerun names it.
 
-    Read from the archetypes' ``descriptor_<field>()`` class methods (some 60 us in
-    all; making a column of each archetype to read its descriptor took ~0.1 s).
+    Read from the archetypes' ``descriptor_<field>()`` class methods (about 50 us in
+    all), without building a throw-away column of each archetype (about 4 ms).
     """
     found = (getattr(archetype, f"descriptor_{name}")()
              for archetype, names in FIELDS.items() for name in names)
