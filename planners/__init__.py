@@ -10,3 +10,5 @@
 :mod:`planners.registry` maps every name, the paper's two included, to a navigator.
 Nothing below this package imports it.
 """
+
+import psomfb.kernel_cache  # noqa: F401  (first: the kernel cache is set up before numba)

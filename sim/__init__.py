@@ -6,6 +6,8 @@ on a machine without a display neither warns nor tries to open one.
 
 import os
 
+import psomfb.kernel_cache  # noqa: F401  (first: the kernel cache is set up before numba)
+
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 import gymnasium  # noqa: E402
