@@ -1,8 +1,10 @@
 """The house rules: each package has one layer, and imports only point down.
 
 The layer order is written once, here. A module may import its own package and any
-package of a lower layer; never a higher one, never from inside a function, and
-nothing under ``psomfb/`` touches MuJoCo, dm_control or Rerun.
+package of a lower layer; never a higher one, never from inside a function (the
+declared exceptions below are imports deferred for their cost, of modules that import
+cleanly at the top as well), and nothing under ``psomfb/`` touches MuJoCo, dm_control
+or Rerun.
 """
 
 import ast
@@ -15,6 +17,11 @@ from tests.conftest import ROOT
 LAYERS = ["psomfb", "perception", "planners", "world", "sim", "bench", "scripts"]
 RANK = {name: i for i, name in enumerate(LAYERS)}
 SIMULATORS = {"mujoco", "dm_control", "dm_env", "rerun"}
+#: (module, the project module it imports inside a function): deferred for cost only.
+DEFERRED = {
+    ("scripts/run_dynamic.py", "sim.recorder"),  # Rerun, pyarrow, pandas: ~0.8 s; --no-rrd
+    ("planners/registry.py", "planners.ompl_planner"),  # OMPL's bindings: ompl-* only
+}
 
 
 def _modules():
@@ -24,16 +31,17 @@ def _modules():
 
 
 def _imports(tree):
-    """(top-level name, line, inside a function) of every import in a module."""
+    """(top-level name, line, inside a function, full name) of every import in a module."""
     out = []
 
     def visit(node, in_function):
         for child in ast.iter_child_nodes(node):
             nested = in_function or isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef)
             if isinstance(child, ast.Import):
-                out.extend((a.name.split(".")[0], child.lineno, in_function) for a in child.names)
+                out.extend((a.name.split(".")[0], child.lineno, in_function, a.name)
+                           for a in child.names)
             elif isinstance(child, ast.ImportFrom) and child.level == 0 and child.module:
-                out.append((child.module.split(".")[0], child.lineno, in_function))
+                out.append((child.module.split(".")[0], child.lineno, in_function, child.module))
             visit(child, nested)
 
     visit(tree, False)
@@ -44,10 +52,10 @@ def _violations():
     found = []
     for package, path in _modules():
         rel = path.relative_to(ROOT)
-        for name, line, in_function in _imports(ast.parse(path.read_text())):
+        for name, line, in_function, full in _imports(ast.parse(path.read_text())):
             if name in RANK and RANK[name] > RANK[package]:
                 found.append(f"{rel}:{line}: {package} imports {name}, a higher layer")
-            if name in RANK and in_function:
+            if name in RANK and in_function and (str(rel), full) not in DEFERRED:
                 found.append(f"{rel}:{line}: imports {name} inside a function")
             if package == "psomfb" and name in SIMULATORS:
                 found.append(f"{rel}:{line}: the paper's method imports {name}")
@@ -66,8 +74,15 @@ def test_imports_point_down_only():
 def test_the_checker_sees_a_violation(tmp_path, monkeypatch):
     # The walk itself must catch an upward import and one hidden in a function.
     tree = ast.parse("import numpy\ndef f():\n    from sim import episode\n")
-    assert ("sim", 3, True) in _imports(tree)
-    assert ("numpy", 1, False) in _imports(tree)
+    assert ("sim", 3, True, "sim") in _imports(tree)
+    assert ("numpy", 1, False, "numpy") in _imports(tree)
+
+
+def test_deferred_imports_are_still_in_place():
+    # Each declared exception names an import that exists: a stale entry would widen the rule.
+    found = {(str(path.relative_to(ROOT)), full) for _, path in _modules()
+             for _, _, inside, full in _imports(ast.parse(path.read_text())) if inside}
+    assert DEFERRED <= found
 
 
 @pytest.mark.parametrize("package", LAYERS[:-1])
