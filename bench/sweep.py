@@ -16,11 +16,12 @@ import hashlib
 import json
 import math
 import os
+import signal
+import stat
 import tempfile
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
-from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -48,6 +49,65 @@ CODE_DIRS = ("psomfb", "perception", "planners", "world", "sim", "bench", "model
 #: The paper scenes' seed-0 rows keep their executed path, one point every this many
 #: physics steps (and the last), for the figures.
 PATH_EVERY = 20
+
+
+class ResultsError(ValueError):
+    """A results file the sweep cannot resume from or write to; the message names it."""
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """A sweep stopped by SIGINT: the rows finished are in the file, whole.
+
+    Attributes:
+        done: tasks of the sweep that have their row.
+        total: tasks of the sweep.
+        out: the results file.
+    """
+
+    def __init__(self, done: int, total: int, out: Path) -> None:
+        super().__init__(f"{done} of {total} episodes done")
+        self.done, self.total, self.out = done, total, out
+
+
+def ignore_interrupts() -> None:
+    """A worker's initializer: SIGINT is the parent's to handle.
+
+    A Ctrl-C in a terminal goes to the whole process group; the parent stops the
+    sweep (and ends the workers), so a worker must neither die with a traceback of
+    its own nor abandon an episode half-way on its own.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def new_pool(workers: int) -> ProcessPoolExecutor:
+    """Worker processes for sweeps, SIGINT left to the parent (:func:`ignore_interrupts`).
+
+    Args:
+        workers: processes, >= 1.
+
+    Returns:
+        The pool; end it with :func:`stop_pool` on an interrupt.
+    """
+    return ProcessPoolExecutor(workers, initializer=ignore_interrupts)
+
+
+def stop_pool(pool: Executor) -> None:
+    """End a process pool now: nothing queued runs, running episodes are ended.
+
+    The workers are terminated (SIGTERM: no interpreter shutdown in them, so no
+    extension's leak report either), then the pool is shut down.
+
+    Args:
+        pool: a :class:`ProcessPoolExecutor` (another executor is only shut down).
+    """
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if terminate is not None:
+        terminate()
+    else:
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            if process.is_alive():
+                process.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 class Backend(NamedTuple):
@@ -179,24 +239,99 @@ def key(row: dict[str, Any] | Task) -> tuple:
     return tuple(row[k] for k in KEY)
 
 
+def check_out(path: Path) -> None:
+    """Refuse a results path the sweep could not write (before anything is written).
+
+    Args:
+        path: the JSON-lines file.
+
+    Raises:
+        ResultsError: it is a folder or not a regular file, or a part of its folder
+            is a file, or its folder cannot be written.
+    """
+    try:
+        info = os.stat(path)
+    except (FileNotFoundError, NotADirectoryError):  # absent, or under a file (below)
+        info = None
+    except OSError as exc:
+        raise ResultsError(f"{path}: cannot use: {exc.strerror or exc}") from None
+    if info is not None and stat.S_ISDIR(info.st_mode):
+        raise ResultsError(f"{path}: is a folder, not a results file")
+    if info is not None and not stat.S_ISREG(info.st_mode):
+        raise ResultsError(f"{path}: not a regular file")
+    folder = path.absolute().parent
+    while not os.path.lexists(folder):  # the first part that exists must be a folder
+        folder = folder.parent
+    if not folder.is_dir():
+        raise ResultsError(f"{path}: {folder} is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ResultsError(f"{path}: cannot write in {folder}")
+
+
 def read_rows(path: Path) -> list[dict[str, Any]]:
     """The whole rows of a results file (empty when absent; a cut-off last line dropped).
+
+    Only the last line may be cut off (a sweep killed mid-write): the start of a
+    row's line, with no newline. Anything else that is not a row is an error: the
+    file is not this tool's to overwrite.
 
     Args:
         path: the JSON-lines file.
 
     Returns:
         Its rows, in file order.
+
+    Raises:
+        ResultsError: naming the file and the line: not UTF-8, not a JSON object with
+            a row's fields, or unreadable.
     """
-    if not path.exists():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
+    return _read(path)[0]
+
+
+def _read(path: Path) -> tuple[list[dict[str, Any]], bool]:
+    """The rows of a results file, and whether it ends with a whole line (or is absent)."""
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        return [], True
+    except OSError as exc:
+        raise ResultsError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise ResultsError(f"{path}: line {line}: not UTF-8 text, not a results file") from None
+    lines = text.split("\n")
+    tail = lines.pop()  # "" when the file ends with a newline
+    rows = [_row(path, number, line) for number, line in enumerate(lines, 1)]
+    if tail:
         try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:  # the tail of a sweep killed mid-write
-            continue
-    return rows
+            rows.append(_row(path, len(lines) + 1, tail))  # a whole row, but its newline
+        except ResultsError:
+            if not _ROW_START.startswith(tail[:len(_ROW_START)]):
+                raise
+    return rows, not tail
+
+
+def _row(path: Path, number: int, line: str) -> dict[str, Any]:
+    """One line of a results file as a row, or ResultsError naming the line."""
+    try:
+        row = json.loads(line)
+    except ValueError:  # JSONDecodeError, or a number too long to convert
+        row = None
+    if not isinstance(row, dict) or not _ROW_KEYS <= row.keys():
+        raise ResultsError(f"{path}: line {number}: not a results row")
+    if not all(isinstance(row[k], str | int) and not isinstance(row[k], bool)
+               for k in KEY) or not isinstance(row["code"], str | None):
+        raise ResultsError(f"{path}: line {number}: a malformed results row (its "
+                           f"{', '.join(KEY)} and code)")
+    return row
+
+
+#: How every row's line begins (json.dumps of FIELDS in order); what a cut-off tail shows.
+_ROW_START = '{"' + FIELDS[0] + '": '
+#: What a line must hold to be a row.
+_ROW_KEYS = frozenset(FIELDS)
 
 
 def write_rows(path: Path, rows: Iterable[dict[str, Any]]) -> None:
@@ -259,13 +394,22 @@ def run_sweep(tasks: list[Task], out: Path, backend: Backend | None = None,
 
     Returns:
         The rows of ``tasks``, in their order (rows of other tasks stay in the file).
+
+    Raises:
+        ResultsError: ``out`` cannot be written or holds lines that are not rows
+            (raised before anything is written).
+        SweepInterrupted: SIGINT; the rows finished are in ``out``, whole.
+        ValueError: fewer than one worker.
     """
     backend = backend or Backend()
+    if backend.workers < 1:
+        raise ValueError(f"workers must be >= 1, got {backend.workers}")
+    check_out(out)
     code = code_fingerprint()
-    found = read_rows(out)
+    found, whole = _read(out)
     # rows of other code are not results of this code: they are run again
     rows = {key(r): r for r in found if r.get("code") == code}
-    if len(rows) < len(found) or (out.exists() and not out.read_text().endswith("\n")):
+    if len(rows) < len(found) or not whole:
         write_rows(out, rows.values())
     todo = sorted((t for t in tasks if key(t) not in rows), key=expected_cost)
     # Longest first: a sampling planner's dynamic episode can outlast a whole sweep of
@@ -282,6 +426,9 @@ def run_sweep(tasks: list[Task], out: Path, backend: Backend | None = None,
 
         try:
             _dispatch(todo, backend, finished)
+        except KeyboardInterrupt:
+            raise SweepInterrupted(sum(key(t) in rows for t in tasks), len(tasks),
+                                   out) from None
         finally:
             bar.close()
     ordered = [rows[key(t)] for t in tasks]
@@ -290,33 +437,74 @@ def run_sweep(tasks: list[Task], out: Path, backend: Backend | None = None,
     return ordered
 
 
+def ray_temp_dir() -> str:
+    """A short folder for a local Ray's sockets: ``/tmp/ray-<uid>``, yours alone.
+
+    Ray puts its sockets under ``$RAY_TMPDIR``, else ``$TMPDIR``, else ``/tmp``; a
+    long ``$TMPDIR`` makes a socket path longer than AF_UNIX's 107 bytes and Ray
+    cannot start. ``$RAY_TMPDIR``, when set, is honoured; otherwise the folder is
+    ``/tmp/ray-<uid>`` (mode 0700), or a new one under ``/tmp`` if that name is
+    taken by someone else.
+
+    Returns:
+        The folder (absolute), to pass as ``ray.init(_temp_dir=...)``.
+    """
+    if os.environ.get("RAY_TMPDIR"):
+        return os.path.join(os.path.abspath(os.environ["RAY_TMPDIR"]), "ray")
+    folder = f"/tmp/ray-{os.getuid()}"
+    try:
+        os.mkdir(folder, 0o700)
+    except FileExistsError:
+        pass
+    except OSError:
+        return tempfile.mkdtemp(prefix="ray-", dir="/tmp")
+    info = os.lstat(folder)
+    if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid():
+        return tempfile.mkdtemp(prefix="ray-", dir="/tmp")
+    return folder
+
+
 def _dispatch(todo: list[Task], backend: Backend,
               finished: Callable[[Task, dict[str, Any]], None]) -> None:
     """Run the tasks on the backend, calling ``finished`` as each row arrives."""
     if backend.kind == "ray":
         import ray  # optional: the ``ray`` extra
 
+        started = not ray.is_initialized()
+        local = {} if backend.ray_address else {"num_cpus": backend.workers,
+                                                "_temp_dir": ray_temp_dir()}
         ray.init(address=backend.ray_address, ignore_reinit_error=True,
-                 include_dashboard=False, log_to_driver=False,
-                 num_cpus=None if backend.ray_address else backend.workers)
+                 include_dashboard=False, log_to_driver=False, **local)
         remote = ray.remote(run_task)
         pending = {remote.remote(t): t for t in todo}
         try:
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1)
                 finished(pending.pop(ready[0]), ray.get(ready[0]))
+        except KeyboardInterrupt:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            pending.clear()
+            if started:  # a Ray this sweep started ends with it
+                ray.shutdown()
+            raise
         finally:
             for ref in pending:
                 ray.cancel(ref)
         return
     if backend.kind != "process":
         raise ValueError(f"unknown backend {backend.kind!r}")
-    with nullcontext(backend.pool) if backend.pool else ProcessPoolExecutor(
-            backend.workers) as executor:
-        futures = {executor.submit(run_task, t): t for t in todo}
-        try:
-            for future in as_completed(futures):
-                finished(futures[future], future.result())
-        finally:  # a stopped sweep leaves nothing queued (in a shared pool too)
-            for future in futures:
-                future.cancel()
+    executor = backend.pool or new_pool(backend.workers)
+    futures = {executor.submit(run_task, t): t for t in todo}
+    try:
+        for future in as_completed(futures):
+            finished(futures[future], future.result())
+    except KeyboardInterrupt:
+        if backend.pool is None:  # its own workers end now, mid-episode
+            stop_pool(executor)
+        raise
+    finally:  # a stopped sweep leaves nothing queued (in a shared pool too)
+        for future in futures:
+            future.cancel()
+        if backend.pool is None:
+            executor.shutdown(wait=True)

@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,6 +30,7 @@ os.environ.setdefault("RERUN_ANALYTICS", "0")
 
 from bench import report  # noqa: E402
 from bench.ablation import choice_report  # noqa: E402
+from bench.sweep import new_pool, stop_pool  # noqa: E402
 from scripts import bench_loop, bench_planner, benchmark  # noqa: E402
 from sim.outputs import write_json_atomic  # noqa: E402
 
@@ -46,8 +48,8 @@ def main(argv: list[str] | None = None) -> int:
         The exit code.
     """
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                        help="worker processes of the sweep")
+    parser.add_argument("--workers", type=benchmark._count(1), default=os.cpu_count() or 1,
+                        help="worker processes of the sweep (>= 1)")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--quick", action="store_true",
                         help="a small version of every stage (2 worlds a suite, 1 paper seed, "
@@ -60,14 +62,17 @@ def main(argv: list[str] | None = None) -> int:
     (LOGS / "bench").mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     run = report.machine()
-    pool = ProcessPoolExecutor(args.workers)
+    pool = new_pool(args.workers)  # SIGINT is this process's to handle, not the workers'
+    signal.signal(signal.SIGINT, _on_sigint)
     stages = 5
 
     def stage(k: int, what: str) -> float:
+        _check_sigint()
         print(f"== [{k}/{stages}] {what}", flush=True)
         return time.perf_counter()
 
     def done(k: int, t0: float) -> None:
+        _check_sigint()
         print(f"== [{k}/{stages}] done in {time.perf_counter() - t0:.0f} s", flush=True)
 
     try:
@@ -87,11 +92,15 @@ def main(argv: list[str] | None = None) -> int:
         t0 = stage(4, f"psomfb-bench --sweep all --out {RESULTS.relative_to(ROOT)}")
         sweep = ["--sweep", "all", "--out", str(RESULTS), *small.get("sweep", [])]
         code = benchmark.main(sweep + ["--no-progress"] * args.no_progress, pool)
+        if code == 130:  # interrupted: the sweep said so, in one line
+            _interrupted(pool, None)
         write_json_atomic(LOGS / "bench" / "ablation_choice.json", choice.result())
         done(4, t0)
-    except KeyboardInterrupt:
-        print("error: stopped", file=sys.stderr)
-        return 130
+    except (KeyboardInterrupt, SystemError) as exc:
+        if not _by_sigint(exc):
+            raise
+        _interrupted(pool, "interrupted: make bench stopped; run again to resume its sweep "
+                           f"from {RESULTS}")
     finally:
         pool.shutdown(wait=False, cancel_futures=True)  # nothing queued is run after a stop
     t0 = stage(5, "python -m bench.report")
@@ -106,5 +115,81 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
+_SIGINT = []  # set once SIGINT has come
+
+
+def _on_sigint(signum: int, frame: object) -> None:
+    """SIGINT: remember it, and raise KeyboardInterrupt as Python's own handler does.
+
+    Python swallows an exception raised inside a ``__del__`` (and prints "Exception
+    ignored"): the remembered signal still stops the run at the next stage boundary.
+    """
+    _SIGINT.append(signum)
+    raise KeyboardInterrupt
+
+
+def _check_sigint() -> None:
+    """Raise KeyboardInterrupt if a SIGINT came and was swallowed on the way."""
+    if _SIGINT:
+        raise KeyboardInterrupt
+
+
+def _by_sigint(exc: BaseException) -> bool:
+    """Whether an exception is SIGINT's KeyboardInterrupt, as raised or as numba wraps it.
+
+    A SIGINT that lands while a compiled kernel calls back into Python (numba
+    unpickling a constant) surfaces as ``SystemError: ... returned a result with an
+    exception set``, the KeyboardInterrupt only in its causes.
+
+    Args:
+        exc: the exception caught.
+
+    Returns:
+        True if it or one of its causes is a KeyboardInterrupt.
+    """
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _interrupted(pool: Executor, message: str | None) -> None:
+    """End the run after SIGINT: the workers, one ``error:`` line, exit 130 at once.
+
+    The workers are terminated (they ignore SIGINT; an episode left running would
+    hold the exit). The process then ends with ``os._exit`` once stdout and stderr
+    are flushed: no interpreter shutdown, so nothing still referenced (the OMPL
+    bindings' nanobind objects, the stages' MuJoCo models) is torn down under a
+    half-finished stage or reported as leaked. Every file this script writes is
+    written atomically, so there is nothing left to flush but the two streams.
+
+    Args:
+        pool: the sweep's worker processes.
+        message: the line to print (None: the stage printed its own).
+    """
+    stop_pool(pool)
+    if message is not None:
+        print(f"error: {message}", file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(130)
+
+
+def entry() -> None:
+    """``python scripts/bench_all.py`` (``make bench``): exit with main's code, 130 on SIGINT."""
+    try:
+        code = main()
+    except (KeyboardInterrupt, SystemError) as exc:  # in parsing or in the report
+        if not _by_sigint(exc):
+            raise
+        print("error: interrupted", file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(130)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

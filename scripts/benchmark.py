@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections.abc import Callable
 from concurrent.futures import Executor
 from pathlib import Path
 
@@ -24,13 +25,33 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 from bench.report import sweep_tables  # noqa: E402
 from bench.suites import SWEEPS, SweepSpec, Task, sweep_tasks  # noqa: E402
-from bench.sweep import Backend, run_sweep  # noqa: E402
+from bench.sweep import (  # noqa: E402
+    Backend,
+    ResultsError,
+    SweepInterrupted,
+    check_out,
+    run_sweep,
+)
 
 DEFAULT_OUT = ROOT / "logs" / "bench" / "results.jsonl"
 
 
 def _names(text: str | None) -> tuple[str, ...] | None:
     return None if text is None else tuple(x for x in text.split(",") if x)
+
+
+def _count(minimum: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``minimum``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+
+    return parse
 
 
 def parser() -> argparse.ArgumentParser:
@@ -51,14 +72,15 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--perception", dest="perceptions", help="the same, one mode")
     p.add_argument("--rungs", "--profiles", "--profile", dest="rungs",
                    help="realism rungs: ideal, drive, sensors, latency, realistic")
-    p.add_argument("--seeds", type=int, help="planner seeds per random world")
-    p.add_argument("--paper-seeds", type=int, help="planner seeds on each paper scene")
-    p.add_argument("--worlds", "--episodes", dest="worlds", type=int,
+    p.add_argument("--seeds", type=_count(0), help="planner seeds per random world")
+    p.add_argument("--paper-seeds", type=_count(0), help="planner seeds on each paper scene")
+    p.add_argument("--worlds", "--episodes", dest="worlds", type=_count(0),
                    help="worlds per random suite (the stress suite: episodes)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the results file (JSON lines)")
     p.add_argument("--backend", choices=("process", "ray"), default="process")
     p.add_argument("--ray-address", default=None)
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--workers", type=_count(1), default=os.cpu_count() or 1,
+                   help="parallel episodes (>= 1; default: one a core)")
     p.add_argument("--no-progress", action="store_true")
     return p
 
@@ -96,8 +118,10 @@ def main(argv: list[str] | None = None, pool: Executor | None = None) -> int:
         pool: worker processes for the process backend (None: ``--workers`` new ones).
 
     Returns:
-        The exit code: 0, or 1 if an episode crashed or a collision went undetected
-        (2, through argparse, for bad input).
+        The exit code: 0; 1 if an episode crashed or a collision went undetected; 2
+        for bad input (a flag, through argparse; a results file that cannot be used,
+        with one ``error:`` line, nothing written); 130 on SIGINT (one ``error:``
+        line; the rows finished are kept and a new run resumes from them).
     """
     cli = parser()
     args = cli.parse_args(argv)
@@ -107,9 +131,27 @@ def main(argv: list[str] | None = None, pool: Executor | None = None) -> int:
             tasks += sweep_tasks(spec)
     except ValueError as e:
         cli.error(str(e))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    rows = run_sweep(tasks, args.out, Backend(args.backend, args.workers, pool, args.ray_address),
-                     progress=not args.no_progress)
+    if not tasks:
+        cli.error("the sweep has no episodes (no sweep named, or every count is 0)")
+    try:
+        check_out(args.out)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+    except ResultsError as e:
+        return _error(str(e), 2)
+    except OSError as e:  # the folder could not be made
+        return _error(f"{args.out}: cannot write: {e.strerror or e}", 2)
+    try:
+        rows = run_sweep(tasks, args.out,
+                         Backend(args.backend, args.workers, pool, args.ray_address),
+                         progress=not args.no_progress)
+    except ResultsError as e:  # a results file that is not one: left as it is
+        return _error(str(e), 2)
+    except SweepInterrupted as e:
+        return _error(f"interrupted: {e.done} of {e.total} episodes done, results kept in "
+                      f"{e.out}; run again to resume", 130)
+    except KeyboardInterrupt:
+        return _error(f"interrupted; the rows finished are in {args.out}; run again to "
+                      "resume", 130)
     try:
         print(sweep_tables(rows))
         print(f"written {args.out} ({len(rows)} rows)")
@@ -122,10 +164,20 @@ def main(argv: list[str] | None = None, pool: Executor | None = None) -> int:
     return 1 if bad else 0
 
 
+def _error(message: str, code: int) -> int:
+    """Print one ``error:`` line on stderr; return the exit code."""
+    print(f"error: {message}", file=sys.stderr, flush=True)
+    return code
+
+
 def entry() -> None:
     """The console command installed by ``pip install``: exit with main's code."""
-    sys.exit(main())
+    try:
+        code = main()
+    except KeyboardInterrupt:  # before the sweep began (parsing, the worlds)
+        code = _error("interrupted before the sweep began", 130)
+    sys.exit(code)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

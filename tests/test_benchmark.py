@@ -1,7 +1,13 @@
 """The benchmark harness: one row per episode, resume, the backends, the sweeps' definitions."""
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -214,3 +220,200 @@ def test_the_ablation_choice_measure_counts_the_budgets(static_scenario):
     for t in table.values():
         assert 0 < t["fitness_vs_best"] <= 1 and 0 <= t["states_within_0.1pct"] <= 1
         assert len(t["per_state"]) == len(states) and np.all(np.array(t["per_state"]) <= best)
+
+
+# ------------------------------------------------------------- hostile input and SIGINT
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ["--suites", "static", "--planners", "pso-mfb", "--perceptions", "static",
+         "--worlds", "1", "--no-progress"]
+
+
+def _litter(folder):
+    return sorted(p.name for p in folder.iterdir())
+
+
+@pytest.mark.parametrize("flags", [["--workers", "0"], ["--workers", "-3"], ["--worlds", "-1"],
+                                   ["--sweep", "nope"], ["--suites", "nope"], ["--sweep", ""]],
+                         ids=["workers 0", "workers -3", "worlds -1", "sweep", "suite", "none"])
+def test_bad_flags_exit_2_and_write_nothing(tmp_path, capsys, flags):
+    out = tmp_path / "new" / "results.jsonl"
+    with pytest.raises(SystemExit) as e:
+        benchmark.main([*SMALL, "--out", str(out), *flags])
+    assert e.value.code == 2
+    assert "error:" in capsys.readouterr().err and not (tmp_path / "new").exists()
+
+
+def test_bench_all_refuses_zero_workers_before_anything(capsys):
+    from scripts import bench_all
+
+    with pytest.raises(SystemExit) as e:
+        bench_all.main(["--workers", "0"])
+    assert e.value.code == 2 and "--workers: must be >= 1" in capsys.readouterr().err
+
+
+def _out_cases(tmp_path):
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "afile").write_text("x")
+    return {"a folder": (tmp_path / "folder", "is a folder"),
+            "under a file": (tmp_path / "afile" / "x.jsonl", "is not a folder"),
+            "deep under a file": (tmp_path / "afile" / "a" / "b.jsonl", "is not a folder")}
+
+
+@pytest.mark.parametrize("case", ["a folder", "under a file", "deep under a file"])
+def test_an_output_that_cannot_be_written_is_one_error_line(tmp_path, capsys, case):
+    out, what = _out_cases(tmp_path)[case]
+    before = _litter(tmp_path)
+    assert benchmark.main([*SMALL, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {out}: ") and what in err and err.count("\n") == 1
+    assert _litter(tmp_path) == before and (tmp_path / "afile").read_text() == "x"
+
+
+def _row_line(**change):
+    row = dict.fromkeys(sweep_module.FIELDS)
+    row.update(TASKS[0]._asdict(), outcome="goal", code=code_fingerprint(), **change)
+    return json.dumps(row) + "\n"
+
+
+BAD_FILES = {
+    "garbage": (b"hello, this is not a results file\nnor is this\n", 1),
+    "garbage, no newline": (b"some words", 1),
+    "binary": (bytes(range(256)) * 4, 2),  # the first byte >= 0x80 is past a newline
+    "not UTF-8 on line 2": (_row_line().encode() + b'{"sweep": "\xff"}\n', 2),
+    "a list, not a row": (_row_line().encode() + b"[1, 2, 3]\n", 2),
+    "a row without fields": (_row_line().encode() * 2 + b'{"sweep": "tiny"}\n', 3),
+    "a row with a list for a key": (_row_line(seed=[1]).encode(), 1),
+    "a huge number": (_row_line().encode() + b'{"a": 1' + b"0" * 5000 + b"}\n", 2),
+    "garbage between rows": (_row_line().encode() + b"xx\n" + _row_line().encode(), 2),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_FILES))
+def test_resuming_from_a_file_that_is_not_results_is_one_error_line(tmp_path, capsys, case):
+    content, line = BAD_FILES[case]
+    out = tmp_path / "results.jsonl"
+    out.write_bytes(content)
+    assert benchmark.main([*SMALL, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {out}: line {line}: ") and err.count("\n") == 1, err
+    assert out.read_bytes() == content and _litter(tmp_path) == ["results.jsonl"]
+
+
+def test_a_cut_off_last_row_is_still_dropped_and_a_whole_one_kept(tmp_path):
+    out = tmp_path / "r.jsonl"
+    whole = _row_line()
+    out.write_text(whole + whole[:40])
+    assert len(read_rows(out)) == 1
+    out.write_text(whole + whole.rstrip("\n"))  # a whole row but its newline
+    assert len(read_rows(out)) == 2
+
+
+def _sigint_run(args, tmp_path, wait_for, cwd=ROOT):
+    """Run a command in its own session; SIGINT its whole group (as Ctrl-C does) once
+    ``wait_for()`` holds; return (code, stdout, stderr)."""
+    env = dict(os.environ, RERUN_ANALYTICS="0", MUJOCO_GL="disable")
+    proc = subprocess.Popen([sys.executable, *args], cwd=cwd, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 240
+        while not wait_for() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert proc.poll() is None, proc.communicate()
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    return proc.returncode, out, err
+
+
+def test_sigint_mid_sweep_is_one_line_exit_130_and_resumes(tmp_path):
+    out = tmp_path / "results.jsonl"
+    args = [str(ROOT / "scripts" / "benchmark.py"), "--suites", "static", "--planners",
+            "pso-mfb,oda-only", "--perceptions", "static", "--worlds", "30", "--workers", "2",
+            "--no-progress", "--out", str(out)]
+    code, _, err = _sigint_run(args, tmp_path, lambda: out.exists() and out.stat().st_size > 0)
+    assert code == 130, err
+    rows = read_rows(out)
+    assert err.startswith(f"error: interrupted: {len(rows)} of 60 episodes done, results "
+                          f"kept in {out}; run again to resume") and err.count("\n") == 1, err
+    assert 0 < len(rows) < 60 and out.read_text().endswith("\n")  # whole rows only
+    assert _litter(tmp_path) == ["results.jsonl"]
+
+
+def test_bench_all_on_sigint_ends_in_one_line_and_130(tmp_path):
+    """A stage interrupted (or one that swallows the KeyboardInterrupt, as a __del__
+    does), with a live OMPL object held in the process: one line, exit 130, nothing else."""
+    started = tmp_path / "started"
+    script = f"""
+import sys, time
+from pathlib import Path
+sys.path.insert(0, {str(ROOT)!r})
+from ompl import base as ob
+from scripts import bench_all, bench_planner
+bench_all.LOGS = Path({str(tmp_path)!r})
+bench_all.RESULTS = bench_all.LOGS / "bench" / "results.jsonl"
+KEEP = [ob.RealVectorStateSpace(2)]
+
+def stage(argv):
+    Path({str(started)!r}).write_text("")
+    try:
+        time.sleep(120)
+    except KeyboardInterrupt:
+        if MODE == "swallow":
+            return 0
+        raise
+    return 0
+
+MODE = sys.argv[1]
+bench_planner.main = stage
+sys.argv[1:] = ["--workers", "2", "--no-progress"]
+bench_all.entry()
+"""
+    for mode in ("raise", "swallow"):
+        started.unlink(missing_ok=True)
+        code, out, err = _sigint_run(["-c", script, mode], tmp_path, started.exists)
+        assert code == 130, (mode, err)
+        assert err.startswith("error: interrupted") and err.count("\n") == 1, (mode, err)
+        assert "Traceback" not in err and "leak" not in err
+        assert "[2/5]" not in out  # stopped there, not at the end
+
+
+def test_a_sigint_inside_a_compiled_kernel_is_still_an_interrupt():
+    from scripts.bench_all import _by_sigint
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as inner:
+            raise SystemError("CPUDispatcher returned a result with an exception set") from inner
+    except SystemError as exc:
+        assert _by_sigint(exc)
+    assert not _by_sigint(SystemError("other")) and not _by_sigint(ValueError())
+
+
+def test_ray_starts_where_the_temporary_folder_path_is_long(tmp_path):
+    pytest.importorskip("ray")
+    long_tmp = tmp_path / ("d" * max(1, 110 - len(str(tmp_path)) - 1))
+    long_tmp.mkdir()
+    assert len(str(long_tmp)) >= 110
+    out = tmp_path / "ray.jsonl"
+    env = dict(os.environ, TMPDIR=str(long_tmp), RERUN_ANALYTICS="0", MUJOCO_GL="disable")
+    env.pop("RAY_TMPDIR", None)
+    probe = subprocess.run([sys.executable, "-c", "import ray; ray.init(num_cpus=1, "
+                            "include_dashboard=False, _temp_dir='/tmp/ray-probe-%d' % "
+                            "__import__('os').getuid()); ray.shutdown()"],
+                           env=dict(env, TMPDIR="/tmp"), capture_output=True, text=True,
+                           timeout=180)
+    if probe.returncode:
+        pytest.skip(f"Ray cannot start here at all: {probe.stderr.strip().splitlines()[-1:]}")
+    run = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), "--suites",
+                          "static", "--planners", "oda-only", "--perceptions", "static",
+                          "--worlds", "1", "--workers", "1", "--backend", "ray",
+                          "--no-progress", "--out", str(out)],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert [r["outcome"] for r in read_rows(out)] == ["goal"]
