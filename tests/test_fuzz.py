@@ -65,3 +65,49 @@ def test_random_scenarios_end_and_agree_with_geometry(obstacles, seed, robot_rad
         # the contract's rule: a collision exactly when the geometry says so
         touching = gaps.min(axis=1) < -1e-6
         assert touching.any() == (s["outcome"] == "collision")
+
+
+# ------------------------------------------ hostile values: the loader answers in one line
+
+HOSTILE = st.one_of(
+    st.integers(min_value=2**1024).flatmap(lambda n: st.sampled_from([n, -n])),  # beyond a float
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.booleans(), st.text(max_size=5),
+    st.lists(st.integers(min_value=2**1024), min_size=1, max_size=4),
+)
+
+
+def _valid():
+    return {"name": "h", "robot": {"start": [1.0, 1.0], "goal": [9.0, 9.0], "radius": 0.3},
+            "sensing": {"range": 0.8}, "sim": {"time_limit": 30.0}, "dynamics": {"mass": 5.0},
+            "planner": {"c1": 2.0, "seed": 1}, "arena": {"bounds": [0.0, 0.0, 10.0, 10.0]},
+            "obstacles": [{"center": [5.0, 5.0], "radius": 0.3, "motion": "linear",
+                           "speed": 0.1, "heading_deg": 0.0}]}
+
+
+def _places(doc, prefix=""):
+    """Every (container, key-or-index, dotted name) of a document, arrays' items too."""
+    items = doc.items() if isinstance(doc, dict) else enumerate(doc)
+    for k, v in items:
+        name = f"{prefix}[{k}]" if isinstance(doc, list) else (f"{prefix}.{k}" if prefix else k)
+        yield doc, k, name
+        if isinstance(v, dict | list):
+            yield from _places(v, name)
+
+
+PLACES = len(list(_places(_valid())))
+
+
+@settings(max_examples=150, deadline=None)
+@given(where=st.integers(0, PLACES - 1), value=HOSTILE)
+def test_a_hostile_value_anywhere_is_a_scenario_error_or_a_scenario(where, value):
+    """Any value in any place of a valid document: a Scenario, or one ScenarioError line
+    (never OverflowError, TypeError or another traceback)."""
+    doc = _valid()
+    container, k, name = list(_places(doc))[where]
+    container[k] = value
+    try:
+        parse_scenario(doc, "hostile.toml")
+    except ScenarioError as exc:
+        text = str(exc)
+        assert text.startswith("hostile.toml: ") and "\n" not in text and len(text) < 400
