@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import multiprocessing
 import os
 import signal
 import stat
@@ -103,10 +104,12 @@ def stop_pool(pool: Executor) -> None:
     terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
     if terminate is not None:
         terminate()
-    else:
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
-            if process.is_alive():
-                process.terminate()
+    elif isinstance(pool, ProcessPoolExecutor):
+        # Before 3.14 an executor does not expose its workers; they are this process's
+        # multiprocessing children (the sweeps start no others), which the public
+        # multiprocessing.active_children() lists.
+        for process in multiprocessing.active_children():
+            process.terminate()
     pool.shutdown(wait=True, cancel_futures=True)
 
 

@@ -49,19 +49,26 @@ from sim.outputs import (  # noqa: E402
 )
 from sim.video import Listeners, VideoRecorder  # noqa: E402
 from world.realism import PROFILES  # noqa: E402
-from world.scenario import SENSING_MODES, ScenarioError, load_scenario  # noqa: E402
+from world.scenario import MAX_SEED, SENSING_MODES, ScenarioError, load_scenario  # noqa: E402
 
 DEFAULT_SCENARIO = ROOT / "models" / "scenarios" / "paper_dynamic.toml"
 
 
 def seed_type(text: str) -> int:
-    """A non-negative integer seed."""
+    """A planner seed: an integer in [0, 2**63 - 1] (``world.scenario.MAX_SEED``).
+
+    Args:
+        text: the flag's value.
+
+    Returns:
+        The seed.
+    """
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid seed {text!r}: not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"invalid seed {value}: must be >= 0")
+        raise argparse.ArgumentTypeError(f"invalid seed {text[:40]!r}: not an integer") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"invalid seed {text[:40]!r}: must be in [0, 2**63 - 1]")
     return value
 
 

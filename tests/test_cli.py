@@ -29,6 +29,8 @@ CASES = [
     ("scenario is a folder", lambda d: ["--scenario", d], "is a directory"),
     ("negative seed", lambda d: ["--scenario", good(d), "--seed", "-1"], "invalid seed"),
     ("seed not a number", lambda d: ["--scenario", good(d), "--seed", "x"], "invalid seed"),
+    ("seed of 2**63", lambda d: ["--scenario", good(d), "--seed", str(2**63), "--rrd", d / "r.rrd"],
+     "must be in [0, 2**63 - 1]"),
     ("unknown planner", lambda d: ["--scenario", good(d), "--planner", "astar"], "invalid choice"),
     ("unknown flag", lambda d: ["--scenario", good(d), "--fast"], "unrecognized arguments"),
     ("summary folder missing", lambda d: ["--scenario", good(d), "--summary", d / "no" / "s.json"],
