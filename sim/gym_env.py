@@ -9,6 +9,8 @@ position, velocity and clock, the goal, the rangefinder readings (-1: no hit), t
 sectors' nearest ranges (``max_range`` where nothing is sensed) and Vs, and the prior
 map when there is one. Reward: 1 on the step the goal is reached, 0 otherwise.
 ``terminated`` on goal, collision or stuck; ``truncated`` at the time limit.
+A step before the first ``reset`` or after ``terminated``/``truncated`` raises
+``gymnasium.error.ResetNeeded`` (the dm_env below would silently start a new episode).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from sim.episode import make_environment
 from world.scenario import Scenario, load_scenario
@@ -59,6 +62,8 @@ class NavigationEnv(gym.Env):
             fields["prior_radii"] = spaces.Box(0.0, 100.0, (k,), np.float64)
         self.observation_space = spaces.Dict(fields)
         self.action_space = spaces.Box(-s.max_speed, s.max_speed, (2,), np.float64)
+        #: Whether an episode is running (reset done, not yet terminated/truncated).
+        self._running = False
 
     def _observation(self, obs: dict[str, Any]) -> dict[str, np.ndarray]:
         out = {
@@ -92,6 +97,7 @@ class NavigationEnv(gym.Env):
             self.scenario = self.scenario.with_planner(seed=seed)
             self._env, self._task = make_environment(self.scenario)
         ts = self._env.reset()
+        self._running = True
         return self._observation(ts.observation), {"outcome": None}
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool,
@@ -106,8 +112,13 @@ class NavigationEnv(gym.Env):
             is the episode's outcome once it has one.
 
         Raises:
+            ResetNeeded: no episode is running (``reset`` not called yet, or the last
+                step returned ``terminated`` or ``truncated``).
             ValueError: the action is not two finite numbers.
         """
+        if not self._running:
+            raise ResetNeeded("step() called with no episode running: call reset() first"
+                              " (before the first step and after terminated or truncated)")
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (2,) or not np.all(np.isfinite(a)):
             raise ValueError(f"action must be two finite numbers (vx, vy), got {action!r}")
@@ -115,6 +126,7 @@ class NavigationEnv(gym.Env):
         outcome = self._task.outcome
         terminated = outcome is not None
         truncated = ts.last() and not terminated
+        self._running = not (terminated or truncated)
         info = {"outcome": outcome or ("timeout" if truncated else None),
                 "reason": self._task.reason}
         return self._observation(ts.observation), float(ts.reward or 0.0), terminated, \
