@@ -30,8 +30,10 @@ from __future__ import annotations
 
 import atexit
 import hashlib
+import io
 import json
 import os
+import pickletools
 import shutil
 import stat
 import sys
@@ -197,6 +199,24 @@ def _digest(path: str) -> tuple[tuple[int, int, int, int], str] | None:
         return None
 
 
+def _whole_index(path: str) -> bool:
+    """Whether a function's index file is two whole pickles and nothing more.
+
+    numba rewrites a function's index (by atomic rename) each time it adds a compiled
+    version, so a changed index is usually not damage: it is kept when its pickles are
+    whole (walked opcode by opcode, nothing loaded), and removed when not.
+    """
+    try:
+        with open(path, "rb") as handle:
+            stream = io.BytesIO(handle.read())
+        for _ in range(2):
+            for _op in pickletools.genops(stream):
+                pass
+        return stream.read(1) == b""
+    except (OSError, ValueError, EOFError):
+        return False
+
+
 def check(root: str) -> tuple[_Root, int]:
     """Delete the cache files of ``root`` that do not match their records.
 
@@ -226,7 +246,8 @@ def check(root: str) -> tuple[_Root, int]:
                 seen[name] = _stamp(st)
                 continue
             read = _digest(path)  # moved or copied: the content decides
-            if read is not None and read[1] == entry[4]:
+            if read is not None and (read[1] == entry[4]
+                                     or (name.endswith(".nbi") and _whole_index(path))):
                 seen[name] = read[0]
                 refresh.add(name)
                 continue

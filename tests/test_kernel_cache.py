@@ -216,3 +216,25 @@ def test_check_keeps_good_and_unrecorded_files_and_removes_altered_ones(tmp_path
     (root / kernel_cache.MANIFEST).write_text("{")       # an unreadable manifest
     _, removed = kernel_cache.check(str(root))
     assert removed == 3 and not list(root.glob("*.nb[ic]"))
+
+
+def test_an_index_numba_rewrote_is_kept_and_a_broken_one_removed(tmp_path):
+    # numba rewrites a function's index whenever it compiles a new version of it (e.g. a
+    # long-lived process calling a kernel with new argument types): not damage.
+    import pickle
+
+    root = tmp_path / "cache"
+    root.mkdir()
+    index = root / "f-1.py311.nbi"
+    index.write_bytes(pickle.dumps("0.68") + pickle.dumps((1.0, {"sig a": "f-1.py311.1.nbc"})))
+    found, _ = kernel_cache.check(str(root))
+    kernel_cache.record(found)
+    index.write_bytes(pickle.dumps("0.68") + pickle.dumps(
+        (1.0, {"sig a": "f-1.py311.1.nbc", "sig b": "f-1.py311.2.nbc"})))  # a new version
+    found, removed = kernel_cache.check(str(root))
+    assert removed == 0 and index.exists()
+    kernel_cache.record(found)
+    data = index.read_bytes()
+    index.write_bytes(data[: len(data) - 5])                              # truncated
+    _, removed = kernel_cache.check(str(root))
+    assert removed == 1 and not index.exists()
