@@ -14,6 +14,7 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 os.environ.setdefault("RUST_LOG", "off")  # a bad file is reported here, in one line
 
+from sim.outputs import print_stdout  # noqa: E402
 from sim.reading import RecordingError, read_recording  # noqa: E402
 
 
@@ -32,19 +33,22 @@ def main(argv: list[str] | None = None) -> int:
     except RecordingError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    # print_stdout: a reader that closed the pipe early (| head -1) is exit 0, a
+    # failing stdout (/dev/full) one error line and exit 1, an ASCII stdout gets escapes
     if args.json:
-        print(json.dumps(s, indent=args.indent, separators=None if args.indent else (",", ":")))
-        return 0
+        return print_stdout(json.dumps(s, indent=args.indent,
+                                       separators=None if args.indent else (",", ":")))
     clear = s["min_clearance"]
-    print(f"scenario       {s['scenario']}")
-    print(f"planner        {s['planner']}   seed {s['seed']}")
-    print(f"outcome        {s['outcome']}" + (f" ({s['reason']})" if s.get("reason") else ""))
-    print(f"collisions     {s['collisions']}" + (
-        f" (first at {s['first_collision_time']:.3f} s)" if s["collisions"] else ""))
-    print(f"path length    {s['path_length']:.3f} m")
-    print("min clearance  " + (f"{clear:.3f} m" if clear is not None else "n/a"))
-    print(f"sim time       {s['sim_time']:.2f} s   ({len(s['trajectory'])} samples)")
-    return 0
+    return print_stdout("\n".join([
+        f"scenario       {s['scenario']}",
+        f"planner        {s['planner']}   seed {s['seed']}",
+        f"outcome        {s['outcome']}" + (f" ({s['reason']})" if s.get("reason") else ""),
+        f"collisions     {s['collisions']}" + (
+            f" (first at {s['first_collision_time']:.3f} s)" if s["collisions"] else ""),
+        f"path length    {s['path_length']:.3f} m",
+        "min clearance  " + (f"{clear:.3f} m" if clear is not None else "n/a"),
+        f"sim time       {s['sim_time']:.2f} s   ({len(s['trajectory'])} samples)",
+    ]))
 
 
 

@@ -23,7 +23,15 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from sim.outputs import OutputPathError, check_output_path, temporary_beside  # noqa: E402
+from sim.outputs import (  # noqa: E402
+    OutputPathError,
+    check_output_path,
+    print_stdout,
+    remove_temporaries,
+    same_file,
+    shown,
+    temporary_beside,
+)
 from sim.reading import RecordingError, read_recording  # noqa: E402
 
 
@@ -115,6 +123,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         out = check_output_path(args.png, "png")
+        # the picture must never replace the recording it is drawn from (the same
+        # path, a symlink to it, a hard link)
+        if same_file(out, args.recording):
+            raise OutputPathError(f"png {shown(args.png)}: is the recording "
+                                  f"{shown(args.recording)}")
         summary = read_recording(args.recording)
     except (RecordingError, OutputPathError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -125,8 +138,8 @@ def main(argv: list[str] | None = None) -> int:
         os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)
-    print(f"written {out}")
-    return 0
+        remove_temporaries()
+    return print_stdout(f"written {shown(out)}")
 
 
 def entry() -> None:

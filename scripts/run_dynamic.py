@@ -17,7 +17,14 @@ from pathlib import Path
 
 
 def _stopped_during_startup(signum: int, frame: object) -> None:
-    """A signal before the episode has begun: nothing written yet, one line, exit 1."""
+    """A signal before the episode has begun: nothing written yet, one line, exit 1.
+
+    The outputs' temporary files, if already made, are removed first (sim.outputs
+    registers each one; the module is imported only once the handler is needed).
+    """
+    outputs_module = sys.modules.get("sim.outputs")
+    if outputs_module is not None:
+        outputs_module.remove_temporaries()
     os.write(2, f"error: stopped by {signal.Signals(signum).name} during start-up; "
                 f"nothing written\n".encode())
     os._exit(1)
@@ -44,12 +51,21 @@ from sim.outputs import (  # noqa: E402
     OutputPathError,
     RecordingWriteError,
     check_output_path,
+    print_stdout,
+    remove_temporaries,
     same_file,
+    shown,
     write_json_atomic,
 )
 from sim.video import Listeners, VideoRecorder  # noqa: E402
 from world.realism import PROFILES  # noqa: E402
-from world.scenario import MAX_SEED, SENSING_MODES, ScenarioError, load_scenario  # noqa: E402
+from world.scenario import (  # noqa: E402
+    MAX_SEED,
+    SENSING_MODES,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+)
 
 DEFAULT_SCENARIO = ROOT / "models" / "scenarios" / "paper_dynamic.toml"
 
@@ -183,23 +199,32 @@ def outputs(args: argparse.Namespace, scenario_name: str
     rrd: Path | None = None
     if not args.no_rrd:
         if args.rrd is None:
-            (ROOT / "logs").mkdir(exist_ok=True)
+            logs = ROOT / "logs"
+            if not logs.is_dir():
+                if logs.exists() or logs.is_symlink():
+                    raise OutputPathError(f"--rrd (default) {shown(logs)}: exists and is not "
+                                          f"a folder (give --rrd PATH or --no-rrd)")
+                try:
+                    logs.mkdir()
+                except OSError as exc:
+                    raise OutputPathError(f"--rrd (default) {shown(logs)}: cannot make the "
+                                          f"folder ({exc.strerror or exc})") from None
             rrd = check_output_path(ROOT / "logs" / f"{scenario_name}.rrd", "--rrd (default)")
         else:
             rrd = check_output_path(args.rrd, "--rrd")
     summary = None if args.summary is None else check_output_path(args.summary, "--summary")
     video = None if args.video is None else check_output_path(args.video, "--video")
     if video is not None and video.suffix.lower() != ".mp4":
-        raise OutputPathError(f"--video {video}: must end in .mp4")
+        raise OutputPathError(f"--video {shown(video)}: must end in .mp4")
     named = [(p, o) for p, o in ((rrd, "--rrd"), (summary, "--summary"), (video, "--video"))
              if p is not None]
     for path, option in named:
         if same_file(path, args.scenario):
-            raise OutputPathError(f"{option} {path}: is the scenario file")
+            raise OutputPathError(f"{option} {shown(path)}: is the scenario file")
     for i, (a, oa) in enumerate(named):
         for b, ob in named[i + 1:]:
             if same_file(a, b):
-                raise OutputPathError(f"{oa} and {ob} name the same file {a}")
+                raise OutputPathError(f"{oa} and {ob} name the same file {shown(a)}")
     return rrd, summary, video
 
 
@@ -216,6 +241,15 @@ def main(argv: list[str] | None = None) -> int:
         rrd, summary_path, video_path = outputs(args, scenario.name)
     except (ScenarioError, OutputPathError) as exc:
         return fail(str(exc))
+    try:
+        return _run(args, scenario, rrd, summary_path, video_path)
+    finally:  # every way out: no temporary file is left beside a target
+        remove_temporaries()
+
+
+def _run(args: argparse.Namespace, scenario: Scenario, rrd: Path | None,
+         summary_path: Path | None, video_path: Path | None) -> int:
+    """Run the checked episode and write its outputs; return the exit code."""
     scenario = scenario.with_planner(profile=args.profile)
     episode = start_episode(scenario, args.seed, args.planner, args.sensing,
                             args.perception)
@@ -268,7 +302,9 @@ def main(argv: list[str] | None = None) -> int:
             recorder.close(None, f"internal fault: {exc!r}")
         return fail(f"internal fault: {exc!r}", 1)
     if not args.quiet:
-        print(human_summary(summary, rrd, video_path))
+        # the outputs are written: a reader that closed the pipe early is no failure
+        # (exit 0), a stdout that fails otherwise (/dev/full) is exit 1 (docs/outputs.md)
+        return print_stdout(human_summary(summary, rrd, video_path))
     return 0
 
 

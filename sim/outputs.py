@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import base64
+import errno
 import json
 import os
+import stat
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -23,12 +27,34 @@ class RecordingWriteError(OSError):
 
 #: Longest file name most file systems take.
 NAME_MAX = 255
+#: Longest path Linux takes (PATH_MAX, the terminating NUL included).
+PATH_MAX = 4096
+
+#: Every temporary file :func:`temporary_beside` made that may still exist: removed by
+#: :func:`remove_temporaries` on every way out (a signal, a fault, a full disk).
+TEMPORARIES: set[Path] = set()
+
+
+def shown(path: str | Path) -> str:
+    """A path as one printable ASCII line (non-ASCII and undecodable bytes escaped).
+
+    Args:
+        path: any path, also one holding bytes that are not UTF-8 (surrogate escapes).
+
+    Returns:
+        The text to put in a message.
+    """
+    return str(path).encode("unicode_escape").decode("ascii")
 
 
 def check_output_path(path: str | Path, option: str) -> Path:
     """Reject an output path that cannot be written as a regular file.
 
-    A symlink is followed: the file it points to is what gets (atomically) replaced.
+    Checked before anything is written: a name that is not UTF-8 (Rerun's writer takes
+    UTF-8 only), a folder or file name over 255 bytes, a path over PATH_MAX, a symlink
+    loop, anything existing that is not a regular file (a folder, a FIFO, a device such
+    as ``/dev/stdout``), a missing or unwritable folder. A symlink is followed: the file
+    it points to is what gets (atomically) replaced.
 
     Args:
         path: the file to be written.
@@ -41,25 +67,49 @@ def check_output_path(path: str | Path, option: str) -> Path:
         OutputPathError: with a one-line reason.
     """
     p = Path(path)
-    shown = str(p).encode("unicode_escape").decode("ascii")
-    if len(os.fsencode(p.name)) > NAME_MAX:
-        raise OutputPathError(f"{option} {shown}: file name longer than {NAME_MAX} bytes")
+    name = shown(p)
+
+    def refuse(why: str) -> OutputPathError:
+        return OutputPathError(f"{option} {name}: {why}")
+
+    try:
+        str(p).encode("utf-8")
+    except UnicodeEncodeError:
+        raise refuse("the file name is not valid UTF-8") from None
+    raw = os.fsencode(p)
+    if any(len(part) > NAME_MAX for part in raw.split(b"/")):
+        raise refuse(f"file name longer than {NAME_MAX} bytes")
+    if len(os.fsencode(os.path.abspath(p))) >= PATH_MAX:
+        raise refuse(f"path longer than {PATH_MAX - 1} bytes")
+    try:
+        st = os.stat(p)  # follows symlinks
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise refuse("a symlink loop") from None
+        if exc.errno == errno.ENOTDIR:
+            raise refuse("a part of the path is not a folder") from None
+        raise refuse(exc.strerror or str(exc)) from None
+    if st is not None and stat.S_ISDIR(st.st_mode):
+        raise refuse("is a directory")
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        raise refuse("not a regular file")
     if p.is_symlink():
-        p = p.resolve()
-    if p.is_dir():
-        raise OutputPathError(f"{option} {shown}: is a directory")
-    if p.exists() and not p.is_file():
-        raise OutputPathError(f"{option} {shown}: not a regular file")
+        try:
+            p = p.resolve(strict=st is not None)
+        except (OSError, RuntimeError):
+            raise refuse("a symlink loop or a broken symlink") from None
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
-        raise OutputPathError(f"{option} {shown}: folder {parent} does not exist")
+        raise refuse(f"folder {shown(parent)} does not exist")
     if not os.access(parent, os.W_OK):
-        raise OutputPathError(f"{option} {shown}: folder {parent} is not writable")
+        raise refuse(f"folder {shown(parent)} is not writable")
     return p
 
 
 def same_file(a: str | Path, b: str | Path) -> bool:
-    """Whether two paths name one file (through symlinks and relative paths).
+    """Whether two paths name one file (through symlinks, hard links, relative paths).
 
     Args:
         a: a path.
@@ -68,10 +118,61 @@ def same_file(a: str | Path, b: str | Path) -> bool:
     Returns:
         True if writing one would overwrite the other.
     """
-    a, b = Path(a), Path(b)
-    if a.exists() and b.exists():
+    try:
         return os.path.samefile(a, b)
-    return a.resolve() == b.resolve()
+    except OSError:
+        pass
+    try:
+        return Path(a).resolve() == Path(b).resolve()
+    except (OSError, RuntimeError):
+        return False
+
+
+def print_stdout(text: str) -> int:
+    """Print ``text`` and a newline on stdout, surviving a closed or failing stdout.
+
+    A reader that closed the pipe early (``| head -1``) chose to stop reading: that is
+    not a failure, stdout is pointed at /dev/null so that Python's exit flush stays
+    quiet, and 0 is returned. Any other failure (``/dev/full``: no space) is one
+    ``error:`` line on stderr and 1. Characters the stdout's encoding lacks (an ASCII
+    locale) are printed as backslash escapes.
+
+    Args:
+        text: what to print.
+
+    Returns:
+        0 when printed or the reader had gone; 1 when the write failed.
+    """
+    try:
+        if hasattr(sys.stdout, "reconfigure"):
+            sys.stdout.reconfigure(errors="backslashreplace")
+        sys.stdout.write(text + "\n")
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _stdout_to_devnull()
+        return 0
+    except OSError as exc:
+        _stdout_to_devnull()
+        print(f"error: cannot print to stdout: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _stdout_to_devnull() -> None:
+    """Point fd 1 at /dev/null so that the interpreter's exit flush cannot fail."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+
+
+def remove_temporaries() -> None:
+    """Delete every temporary output file not moved into place (safe in a signal handler)."""
+    for tmp in list(TEMPORARIES):
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        TEMPORARIES.discard(tmp)
 
 
 def move_into_place(partial: Path, path: Path) -> None:
@@ -85,10 +186,15 @@ def move_into_place(partial: Path, path: Path) -> None:
     os.umask(umask)
     os.chmod(partial, 0o666 & ~umask)
     os.replace(partial, path)
+    TEMPORARIES.discard(Path(partial))
 
 
 def temporary_beside(path: Path, suffix: str = ".tmp") -> Path:
     """A fresh, unique, hidden name in the target's folder, to write before moving in.
+
+    The name is put in :data:`TEMPORARIES` before the file is made (``O_EXCL``), so a
+    signal handler that calls :func:`remove_temporaries` at any moment leaves nothing
+    behind (with ``tempfile.mkstemp`` the file existed a moment before it was known).
 
     Args:
         path: the final file.
@@ -97,10 +203,22 @@ def temporary_beside(path: Path, suffix: str = ".tmp") -> Path:
     Returns:
         The temporary path (created empty, so no other run can take it).
     """
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name[:200]}.", suffix=suffix,
-                               dir=path.parent or ".")
-    os.close(fd)
-    return Path(tmp)
+    folder = path.parent if str(path.parent) else Path(".")
+    for _ in range(100):
+        tag = base64.b32encode(os.urandom(5)).decode("ascii").lower()
+        tmp = folder / f".{path.name[:200]}.{tag}{suffix}"
+        TEMPORARIES.add(tmp)
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        except FileExistsError:
+            TEMPORARIES.discard(tmp)
+            continue
+        except BaseException:
+            TEMPORARIES.discard(tmp)
+            raise
+        os.close(fd)
+        return tmp
+    raise FileExistsError(errno.EEXIST, "no free temporary name", str(folder))
 
 
 def write_json_atomic(path: str | Path, data: Any) -> None:

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import shutil
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 from typing import Any
@@ -14,6 +18,10 @@ os.environ.setdefault("RERUN_ANALYTICS", "0")
 
 #: The recording format this reader understands (written to ``/meta`` by the recorder).
 FORMAT = "psomfb-testbed/1"
+#: The recording's last entity: the SHA-256 of every chunk written before it
+#: (:func:`chunk_digest`). Rerun 0.47 keeps no checksum of its own (`rerun rrd verify`
+#: passes a file with a flipped byte in a chunk's data), so the testbed keeps one.
+DIGEST_ENTITY = "/meta/digest"
 
 from rerun.chunk import RrdReader  # noqa: E402
 
@@ -32,6 +40,88 @@ def _values(table: Any, column: str) -> list[Any]:
             continue
         out.extend(cell if isinstance(cell, list) else [cell])
     return out
+
+
+def chunk_digest(digest: Any, chunk: Any, batch: Any) -> None:
+    """Add one chunk, as decoded from the file, to a running SHA-256.
+
+    The entity path, whether static, the schema (with Rerun's metadata: chunk and
+    component descriptors) and every column's name and Arrow buffers (data,
+    offsets, validity, nested ones included) in file order: any changed byte of a chunk's
+    data changes the digest, and a file read twice gives the same one.
+
+    Args:
+        digest: a ``hashlib.sha256()`` object, updated in place.
+        chunk: a chunk from ``RrdReader.stream()``.
+        batch: ``chunk.to_record_batch()``.
+    """
+    digest.update(chunk.entity_path.encode() + (b"\0S\0" if chunk.is_static else b"\0T\0"))
+    schema = batch.schema  # Rerun's metadata maps come in any order: sorted here
+    digest.update(repr(sorted((schema.metadata or {}).items())).encode())
+    for field in schema:
+        digest.update(repr((field.name, str(field.type),
+                            sorted((field.metadata or {}).items()))).encode())
+    for name, column in zip(batch.schema.names, batch.columns, strict=True):
+        digest.update(name.encode() + b"\0")
+        for buffer in column.buffers():
+            if buffer is not None:
+                digest.update(memoryview(buffer))
+
+
+def recording_digest(path: str | Path) -> str:
+    """The SHA-256 of a recording's chunks so far, in file order (the recorder's checksum).
+
+    Args:
+        path: an .rrd (also one still being written: no footer yet).
+
+    Returns:
+        The hex digest, over every chunk but the digest entity's.
+    """
+    digest = hashlib.sha256()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a file still being written has no footer yet
+        reader = RrdReader(str(path))
+    for chunk in reader.stream():
+        if chunk.entity_path != DIGEST_ENTITY:
+            chunk_digest(digest, chunk, chunk.to_record_batch())
+    return digest.hexdigest()
+
+
+def _rerun_cli() -> str | None:
+    """Rerun's command-line tool: the one beside this interpreter, else on PATH."""
+    beside = Path(sys.executable).with_name("rerun")
+    return str(beside) if beside.is_file() else shutil.which("rerun")
+
+
+def rerun_verify(path: Path) -> str | None:
+    """Run ``rerun rrd verify`` on a file, in a child process.
+
+    Rerun's reader panics (and so aborts this process, no exception to catch) on some
+    damaged chunks, e.g. a flipped bit in an Arrow type tag; the verifier meets the same
+    panic in its own process. Checked before this process opens the file.
+
+    Args:
+        path: the recording.
+
+    Returns:
+        None if the file verifies (or Rerun's CLI is not installed), else a one-line
+        reason.
+    """
+    cli = _rerun_cli()
+    if cli is None:
+        return None
+    env = {**os.environ, "RUST_BACKTRACE": "0", "RUST_LOG": "off", "RERUN_ANALYTICS": "0"}
+    try:
+        proc = subprocess.run([cli, "rrd", "verify", str(path)], capture_output=True,
+                              text=True, errors="backslashreplace", env=env, timeout=600,
+                              stdin=subprocess.DEVNULL)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"rerun rrd verify could not run: {exc}"
+    if proc.returncode == 0:
+        return None
+    lines = [ln.strip() for ln in proc.stderr.splitlines() if ln.strip()
+             and not ln.startswith(" ") and "backtrace" not in ln]
+    return lines[0][:200] if lines else f"rerun rrd verify exited {proc.returncode}"
 
 
 def one_list(static: dict[str, dict[str, list[Any]]], entity: str, key: str) -> list[Any]:
@@ -65,6 +155,11 @@ def read_recording(path: str | Path) -> dict[str, Any]:
     static: dict[str, dict[str, Any]] = {}
     series: dict[str, dict[str, list[Any]]] = {}
     metas = 0
+    digest = hashlib.sha256()
+    stored: list[str] = []
+    failed = rerun_verify(p)
+    if failed is not None:
+        raise RecordingError(f"{shown}: not a readable recording (damaged: {failed})")
     try:
         with warnings.catch_warnings(record=True) as caught:  # reported in one line, below
             warnings.simplefilter("always")
@@ -73,9 +168,20 @@ def read_recording(path: str | Path) -> dict[str, Any]:
             # every recording this testbed writes ends with Rerun's footer: a file without
             # one was cut short (or written by something else)
             raise RecordingError(f"{shown}: not a readable recording (no footer: cut short?)")
+        # one run writes one recording store and one blueprint; `rerun rrd merge` of two
+        # runs keeps two stores (or, for one recording id, one store and two blueprints)
+        stores = max(len(reader.recordings()), len(reader.blueprints()))
+        if stores != 1:
+            raise RecordingError(f"{shown}: holds {stores} recordings; this reader takes "
+                                 f"the file of one run (merged with rerun rrd merge?)")
         for chunk in reader.stream():  # one chunk at a time: memory stays small
             batch = chunk.to_record_batch()
             entity = chunk.entity_path
+            if entity == DIGEST_ENTITY:
+                stored.extend(_values(batch, "sha256") if "sha256" in batch.schema.names
+                              else ["?"])
+                continue
+            chunk_digest(digest, chunk, batch)
             if chunk.is_static and entity == "/meta" and "format" in batch.schema.names:
                 metas += 1
             for name in batch.schema.names:
@@ -96,6 +202,12 @@ def read_recording(path: str | Path) -> dict[str, Any]:
         raise RecordingError(f"{shown}: not a recording of this testbed (no {FORMAT} /meta)")
     if metas != 1:
         raise RecordingError(f"{shown}: holds {metas} recordings, not one (files joined?)")
+    if len(stored) != 1:
+        raise RecordingError(f"{shown}: damaged recording (no checksum: {DIGEST_ENTITY} "
+                             f"missing or repeated)")
+    if stored[0] != digest.hexdigest():
+        raise RecordingError(f"{shown}: damaged recording (its data do not match its "
+                             f"SHA-256 checksum)")
 
     def one(entity: str, key: str, default: Any = None) -> Any:
         vals = static.get(entity, {}).get(key)

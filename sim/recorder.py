@@ -56,7 +56,7 @@ from sim.outputs import (  # noqa: E402
     move_into_place,
     temporary_beside,
 )
-from sim.reading import FORMAT  # noqa: E402
+from sim.reading import DIGEST_ENTITY, FORMAT, recording_digest  # noqa: E402
 from sim.rerun_columns import (  # noqa: E402
     any_values,
     column,
@@ -668,7 +668,13 @@ class RerunRecorder:
         rr.send_chunks(chunks, recording=rec)
         try:
             rec.flush()
-        except RuntimeError as exc:  # Rerun's file writer stopped: the write failed
+            # the last entity: the SHA-256 of every chunk on disk before it, read back from
+            # the file (sim.reading checks it: Rerun keeps no checksum of a chunk's data)
+            digest = recording_digest(self.partial)
+            rr.send_chunks([Chunk.from_columns(DIGEST_ENTITY, [], any_values(
+                sha256=digest))], recording=rec)
+            rec.flush()
+        except (RuntimeError, ValueError, OSError) as exc:  # the write (or read-back) failed
             raise RecordingWriteError(f"the recording could not be written ({exc})") from None
         rec.disconnect()
         move_into_place(self.partial, self.path)

@@ -76,7 +76,29 @@ PATH_CASES = [
      "not a regular file"),
     ("rrd name too long", lambda d: ["--scenario", small(d), "--rrd", d / ("r" * 300)],
      "longer than 255"),
+    # issue 38: each of these was a traceback (RuntimeError, OSError) or exit 1
+    ("rrd is a symlink loop", lambda d: ["--scenario", small(d), "--rrd", _loop(d)],
+     "symlink loop"),
+    ("rrd is /dev/stdout", lambda d: ["--scenario", small(d), "--rrd", "/dev/stdout"],
+     "not a regular file"),
+    ("summary is /dev/stdout", lambda d: ["--scenario", small(d), "--no-rrd", "--summary",
+                                          "/dev/stdout"], "not a regular file"),
+    ("folder name too long", lambda d: ["--scenario", small(d), "--rrd",
+                                        d / ("f" * 300) / "r.rrd"], "longer than 255"),
+    ("path over PATH_MAX", lambda d: ["--scenario", small(d), "--rrd",
+                                      d.joinpath(*["abcdefghij"] * 450, "r.rrd")],
+     "path longer than 4095"),
+    ("rrd name not UTF-8", lambda d: ["--scenario", small(d), "--rrd",
+                                      str(d) + "/r\udcff.rrd"], "not valid UTF-8"),
+    ("summary name not UTF-8", lambda d: ["--scenario", small(d), "--no-rrd", "--summary",
+                                          str(d) + "/s\udcff.json"], "not valid UTF-8"),
 ]
+
+
+def _loop(d):
+    (d / "loop-a").symlink_to(d / "loop-b")
+    (d / "loop-b").symlink_to(d / "loop-a")
+    return d / "loop-a"
 
 
 @pytest.mark.parametrize("label, make_args, message", PATH_CASES, ids=[c[0] for c in PATH_CASES])
@@ -336,7 +358,17 @@ INSPECT_CASES = [
     ("another program's", lambda d, r: _foreign(d), "not a recording of this testbed"),
     ("two joined", lambda d, r: (d / "j.rrd").write_bytes(r.read_bytes() * 2) and d / "j.rrd",
      "holds 2 recordings|not a readable recording"),
+    # issue 38: Rerun's reader took this one as good, with different data
+    ("a byte flipped a quarter in", lambda d, r: _flipped(d, r, 0.25), "damaged|not a readable"),
 ]
+
+
+def _flipped(d, recording, where, mask=0xFF):
+    data = bytearray(recording.read_bytes())
+    data[int(len(data) * where)] ^= mask
+    path = d / f"flipped-{where}.rrd"
+    path.write_bytes(bytes(data))
+    return path
 
 
 @pytest.mark.parametrize("label, make, message", INSPECT_CASES, ids=[c[0] for c in INSPECT_CASES])
@@ -356,6 +388,162 @@ def test_inspect_json_is_one_line_unless_indented(recording):
     pretty = run(recording, "--json", "--indent", "1", script=INSPECT)
     assert json.loads(pretty.stdout) == json.loads(compact.stdout)
     assert pretty.stdout.count("\n") > 100
+
+
+# --------------------------------------------------------------------------- issue 38
+
+def test_plot_never_overwrites_its_recording(tmp_path, recording):
+    rec = tmp_path / "r.rrd"
+    rec.write_bytes(recording.read_bytes())
+    (tmp_path / "link.png").symlink_to(rec)
+    os.link(rec, tmp_path / "hard.png")
+    plot = ROOT / "scripts" / "plot_run.py"
+    for out in (rec, tmp_path / "link.png", tmp_path / "hard.png"):
+        proc = run(rec, out, script=plot)
+        assert proc.returncode == 2 and "is the recording" in one_error_line(proc)
+        assert rec.read_bytes() == recording.read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hard.png", "link.png", "r.rrd"]
+
+
+def test_default_recording_folder_that_is_a_file(tmp_path, monkeypatch):
+    import scripts.run_dynamic as rd
+
+    (tmp_path / "logs").write_text("a file, not a folder")
+    monkeypatch.setattr(rd, "ROOT", tmp_path)
+    args = rd.parse_args(["--scenario", str(small(tmp_path))])
+    with pytest.raises(rd.OutputPathError, match="is not a folder"):
+        rd.outputs(args, "ok")
+    assert (tmp_path / "logs").read_text() == "a file, not a folder"
+
+
+def _closed_pipe():
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader has gone (| head -1 after its line)
+    return write_end
+
+
+STDOUT_CASES = [  # (label, env, stdout maker, exit code, stderr must contain)
+    ("closed pipe", {}, _closed_pipe, 0, None),
+    ("/dev/full", {}, lambda: os.open("/dev/full", os.O_WRONLY), 1, "No space left"),
+    ("ascii stdout", {"PYTHONIOENCODING": "ascii", "LC_ALL": "C"}, None, 0, None),
+]
+
+
+@pytest.mark.parametrize("label, env, make_out, code, message", STDOUT_CASES,
+                         ids=[c[0] for c in STDOUT_CASES])
+def test_a_failing_stdout_keeps_the_outputs_and_says_so(tmp_path, label, env, make_out, code,
+                                                          message):
+    rrd, summary = tmp_path / "r\u00fc.rrd", tmp_path / "s.json"
+    out = make_out() if make_out else subprocess.PIPE
+    try:
+        proc = subprocess.run([sys.executable, str(SCRIPT), "--scenario", str(small(tmp_path)),
+                               "--rrd", str(rrd), "--summary", str(summary)], stdout=out,
+                              stderr=subprocess.PIPE, text=True, env={**ENV, **env},
+                              timeout=300)
+    finally:
+        if make_out:
+            os.close(out)
+    assert proc.returncode == code, proc.stderr
+    if message:
+        assert message in one_error_line(proc)
+    else:
+        assert proc.stderr == ""
+    if label == "ascii stdout":
+        assert "r\\xfc.rrd" in proc.stdout
+    assert read_recording(rrd)["outcome"] == "goal"
+    assert json.loads(summary.read_text())["outcome"] == "goal"
+    assert not list(tmp_path.glob(".*.tmp"))
+    # psomfb-inspect: the same answers
+    out = make_out() if make_out else subprocess.PIPE
+    try:
+        proc = subprocess.run([sys.executable, str(INSPECT), str(rrd)], stdout=out,
+                              stderr=subprocess.PIPE, text=True, env={**ENV, **env},
+                              timeout=300)
+    finally:
+        if make_out:
+            os.close(out)
+    assert proc.returncode == code, proc.stderr
+    if message:
+        assert message in one_error_line(proc)
+    else:
+        assert proc.stderr == ""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_once_the_temporary_files_exist_leaves_only_the_earlier_files(tmp_path, sig):
+    rrd, summary = tmp_path / "s.rrd", tmp_path / "s.json"
+    rrd.write_bytes(b"earlier recording")
+    summary.write_text("earlier summary")
+    proc = subprocess.Popen([sys.executable, str(SCRIPT), "--scenario", str(small(tmp_path)),
+                             "--rrd", str(rrd), "--summary", str(summary)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    deadline = time.time() + 120
+    while not _partial(rrd) and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.002)
+    assert proc.poll() is None, "the run ended before its temporary file was seen"
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:
+        pytest.skip("the episode began before the signal arrived")
+    assert proc.returncode == 1
+    assert err.strip().startswith(f"error: stopped by {sig.name}") and "\n" not in err.strip()
+    names = sorted(p.name for p in tmp_path.iterdir())
+    if "during start-up" in err:
+        assert rrd.read_bytes() == b"earlier recording"
+    assert names == ["ok.toml", "s.json", "s.rrd"]
+
+
+def test_a_file_size_limit_of_zero_leaves_no_temporary_file(tmp_path):
+    rrd, summary = tmp_path / "z.rrd", tmp_path / "z.json"
+    rrd.write_bytes(b"earlier recording")
+    summary.write_text("earlier summary")
+
+    def nothing_may_be_written():  # a disk full from the first byte
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (0, 0))
+
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--scenario", str(small(tmp_path)),
+                           "--rrd", str(rrd), "--summary", str(summary)], capture_output=True,
+                          text=True, env=ENV, preexec_fn=nothing_may_be_written, timeout=300)
+    assert proc.returncode == 1
+    one_error_line(proc)
+    assert rrd.read_bytes() == b"earlier recording"
+    assert summary.read_text() == "earlier summary"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.toml", "z.json", "z.rrd"]
+
+
+def test_a_damaged_recording_is_never_read_as_good(tmp_path, recording):
+    # Rerun 0.47 keeps no checksum of a chunk's data (`rerun rrd verify` passes such a
+    # file); the recording's last entity holds a SHA-256 of its chunks (sim.reading)
+    good = run(recording, "--json", script=INSPECT)
+    assert good.returncode == 0
+    for k in range(1, 20):
+        path = _flipped(tmp_path, recording, k / 20, mask=0x01)
+        proc = run(path, "--json", script=INSPECT)
+        if proc.returncode == 0:  # a byte no data depend on (padding): the same data
+            assert proc.stdout == good.stdout, k
+        else:
+            assert proc.returncode == 2, (k, proc.stderr)
+            assert re.search("damaged|not a readable", one_error_line(proc))
+
+
+def test_inspect_refuses_recordings_merged_by_rerun(tmp_path, recording):
+    # a second run of the same scene and seed has the same recording id: Rerun merges the
+    # two into one store (with two blueprints); another seed stays a second store
+    again, other = tmp_path / "again.rrd", tmp_path / "seed1.rrd"
+    for path, seed in ((again, []), (other, ["--seed", "1"])):
+        assert run("--scenario", small(tmp_path), *seed, "--rrd", path,
+                   "--quiet").returncode == 0
+    for label, parts in (("same id", [recording, again]), ("another", [recording, other])):
+        merged = tmp_path / f"merged-{label}.rrd"
+        with merged.open("wb") as f:
+            subprocess.run([RERUN, "rrd", "merge", *map(str, parts)], stdout=f,
+                           stderr=subprocess.DEVNULL, check=True)
+        with pytest.raises(RecordingError, match="holds 2 recordings"):
+            read_recording(merged)
+        proc = run(merged, script=INSPECT)
+        assert proc.returncode == 2 and "holds 2 recordings" in one_error_line(proc)
+        assert proc.stdout == ""
 
 
 # --------------------------------------------------------------------------- OMPL
