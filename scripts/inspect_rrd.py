@@ -7,6 +7,7 @@ import argparse
 import json
 import os
 import sys
+import warnings
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -15,7 +16,7 @@ os.environ.setdefault("RERUN_ANALYTICS", "0")
 os.environ.setdefault("RUST_LOG", "off")  # a bad file is reported here, in one line
 
 from sim.outputs import print_stdout  # noqa: E402
-from sim.reading import RecordingError, read_recording  # noqa: E402
+from sim.reading import RecordingError, UnverifiedRecording, read_recording  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,10 +30,15 @@ def main(argv: list[str] | None = None) -> int:
                         help="with --json: pretty-print with N spaces")
     args = parser.parse_args(argv)
     try:
-        s = read_recording(args.recording)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", UnverifiedRecording)
+            s = read_recording(args.recording)
     except RecordingError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    for warning in caught:
+        if issubclass(warning.category, UnverifiedRecording):
+            print(f"warning: {warning.message}", file=sys.stderr)
     # print_stdout: a reader that closed the pipe early (| head -1) is exit 0, a
     # failing stdout (/dev/full) one error line and exit 1, an ASCII stdout gets escapes
     if args.json:

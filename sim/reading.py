@@ -23,6 +23,10 @@ FORMAT = "psomfb-testbed/1"
 #: passes a file with a flipped byte in a chunk's data), so the testbed keeps one.
 DIGEST_ENTITY = "/meta/digest"
 
+
+class UnverifiedRecording(UserWarning):
+    """A recording from before checksums (its ``/meta`` has no ``checksum``): read unverified."""
+
 from rerun.chunk import RrdReader  # noqa: E402
 
 from psomfb.objective import path_length  # noqa: E402
@@ -202,10 +206,15 @@ def read_recording(path: str | Path) -> dict[str, Any]:
         raise RecordingError(f"{shown}: not a recording of this testbed (no {FORMAT} /meta)")
     if metas != 1:
         raise RecordingError(f"{shown}: holds {metas} recordings, not one (files joined?)")
-    if len(stored) != 1:
+    if not stored and meta.get("checksum", [None])[0] is None:
+        # written before recordings carried a checksum (no /meta checksum field): read,
+        # but say that it could not be verified
+        warnings.warn(f"{shown}: recorded before recordings carried a checksum; read "
+                      f"unverified", UnverifiedRecording, stacklevel=2)
+    elif len(stored) != 1:
         raise RecordingError(f"{shown}: damaged recording (no checksum: {DIGEST_ENTITY} "
                              f"missing or repeated)")
-    if stored[0] != digest.hexdigest():
+    elif stored[0] != digest.hexdigest():
         raise RecordingError(f"{shown}: damaged recording (its data do not match its "
                              f"SHA-256 checksum)")
 

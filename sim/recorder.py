@@ -410,7 +410,8 @@ class RerunRecorder:
                 "Points2D:draw_order": _order("inflated")}))
         params = dict(s.planner.__dict__)
         chunks.append(Chunk.from_columns("/meta", [], any_values(
-            format=FORMAT, scenario=s.name, description=s.description, planner=ep.planner,
+            format=FORMAT, checksum="sha256", scenario=s.name, description=s.description,
+            planner=ep.planner,
             seed=ep.seed,
             sensing=ep.task.sensing, perception=s.perception,
             perception_note=PERCEPTION_NOTE[s.perception], robot_radius=s.robot_radius,

@@ -414,3 +414,19 @@ def test_belief_circles_read_back_as_the_planner_believed_them_each_tick(tmp_pat
         assert np.allclose(shown[k][0], c, atol=1e-5) and np.allclose(shown[k][1], r, atol=1e-5)
         changed += k > 1 and not np.array_equal(believed[k - 1][0], c)
     assert changed > 50  # the map changes from tick to tick, so a stale map would show
+
+
+def test_a_recording_from_before_checksums_reads_with_one_warning(tmp_path):
+    # tests/data/legacy_recording.rrd was written by the code before recordings carried a
+    # checksum (no /meta checksum, no /meta/digest): still read, said to be unverified.
+    legacy = ROOT / "tests" / "data" / "legacy_recording.rrd"
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "inspect_rrd.py"), str(legacy),
+                           "--json"], capture_output=True, text=True,
+                          env=dict(os.environ, RERUN_ANALYTICS="0"))
+    assert done.returncode == 0, done.stderr
+    assert [line for line in done.stderr.splitlines() if line] == [
+        f"warning: {legacy}: recorded before recordings carried a checksum; read unverified"]
+    assert json.loads(done.stdout)["outcome"] == "goal"
+    # the library says it as a warning (UnverifiedRecording), not on stderr
+    with pytest.warns(UserWarning, match="unverified"):
+        read_recording(legacy)
