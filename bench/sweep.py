@@ -19,6 +19,7 @@ import multiprocessing
 import os
 import signal
 import stat
+import sys
 import tempfile
 import traceback
 from collections.abc import Callable, Iterable
@@ -417,8 +418,12 @@ def run_sweep(tasks: list[Task], out: Path, backend: Backend | None = None,
     todo = sorted((t for t in tasks if key(t) not in rows), key=expected_cost)
     # Longest first: a sampling planner's dynamic episode can outlast a whole sweep of
     # the others, and started last it would run alone on one core.
+    # on a terminal the bar redraws in place; into a log file (make bench > log) each
+    # redraw is a line, so there it is written every 30 s only
+    on_terminal = sys.stderr.isatty()
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), disable=not progress,
-               desc="episodes", unit="ep", dynamic_ncols=True)
+               desc="episodes", unit="ep", dynamic_ncols=True,
+               mininterval=0.1 if on_terminal else 30.0)
     with out.open("a") as f:
         def finished(task: Task, row: dict[str, Any]) -> None:
             line = _line({**row, "code": code})
