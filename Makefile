@@ -25,8 +25,10 @@ $(KERNELS): $(STAMP)
 run: setup
 	$(PY) scripts/run_dynamic.py $(ARGS)
 
+# the suite spread over the machine's cores (pytest-xdist): most tests run the CLI in a
+# child process, so two cores take about half the time of one
 test: setup
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto --maxprocesses 8 --dist worksteal
 
 bench: setup
 	$(PY) scripts/bench_all.py

@@ -20,3 +20,19 @@ def static_scenario():
 @pytest.fixture(scope="session")
 def dynamic_scenario():
     return load_scenario(SCENARIOS / "paper_dynamic.toml")
+
+
+def pytest_collection_modifyitems(items):
+    """The files with tests marked ``slow`` first, those tests first in them.
+
+    Spread over cores (``make test``), the longest then start early; a file's tests stay
+    together, so its fixtures are made once.
+    """
+    def slow(item):
+        return item.get_closest_marker("slow") is not None
+
+    first = {}  # module -> rank, in collection order
+    for item in items:
+        if slow(item):
+            first.setdefault(item.module, len(first))
+    items.sort(key=lambda item: (first.get(item.module, len(first)), not slow(item)))

@@ -125,6 +125,7 @@ def test_rows_of_other_code_are_run_again(swept, tmp_path):
                                               if r["planner"] == "pso-mfb"]
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_same_rows(swept, tmp_path):
     pytest.importorskip("ray")
     import ray
@@ -395,6 +396,7 @@ def test_a_sigint_inside_a_compiled_kernel_is_still_an_interrupt():
     assert not _by_sigint(SystemError("other")) and not _by_sigint(ValueError())
 
 
+@pytest.mark.slow
 def test_ray_starts_where_the_temporary_folder_path_is_long(tmp_path):
     pytest.importorskip("ray")
     long_tmp = tmp_path / ("d" * max(1, 110 - len(str(tmp_path)) - 1))

@@ -1,8 +1,9 @@
 """The compiled-kernel cache: a damaged entry is rebuilt, a read-only install runs.
 
-Every case runs ``scripts/run_dynamic.py`` on a copy of the package in a temporary folder
-(never on the checkout's own cache) and compares the summary's trajectory with a run on a
-good cache. The copy's cache is seeded from the checkout's compiled files (read, never
+Every case runs ``scripts/run_dynamic.py`` on the paper's dynamic scene in a copy of the
+package in a temporary folder (never on the checkout's own cache) and compares the
+summary's trajectory with a run on a good cache: with a good cache, a damaged one, a
+read-only package and ``NUMBA_DISABLE_JIT=1`` the trajectory is the same. The copy's cache is seeded from the checkout's compiled files (read, never
 written) so that only what is stale compiles; the read-only case compiles from nothing.
 """
 
@@ -22,7 +23,7 @@ from psomfb import kernel_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ("psomfb", "perception", "planners", "world", "sim", "models", "scripts")
-SCENE = "models/scenarios/paper_static.toml"
+SCENE = "models/scenarios/paper_dynamic.toml"
 ENV = dict(os.environ, RERUN_ANALYTICS="0", MUJOCO_GL="disable")
 for _name in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT", "XDG_CACHE_HOME"):
     ENV.pop(_name, None)
@@ -44,7 +45,7 @@ def copy_package(dest: Path, seed: bool) -> Path:
 
 def run(tree: Path, summary: Path, env: dict | None = None,
         prefix: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
-    """One episode of the small scene in ``tree``, its summary written to ``summary``."""
+    """One episode of the paper's dynamic scene in ``tree``, its summary written to ``summary``."""
     command = [*prefix, sys.executable, str(tree / "scripts" / "run_dynamic.py"),
                "--scenario", str(tree / SCENE), "--no-rrd", "--summary", str(summary), "--quiet"]
     return subprocess.run(command, cwd=tree, env=dict(env or ENV, PYTHONPATH=str(tree)),
@@ -89,6 +90,7 @@ def one(folder: Path, pattern: str) -> Path:
     return found[0]
 
 
+@pytest.mark.slow
 def test_damaged_entries_are_rebuilt_with_one_warning(good, tmp_path):
     tree = tmp_path / "tree"
     shutil.copytree(good[0], tree, symlinks=True)
@@ -136,6 +138,7 @@ def _nobody_can_run() -> str:
     return "" if probe.returncode == 0 else f"nobody cannot run {sys.executable}"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(bool(_nobody_can_run()), reason=_nobody_can_run() or "runs")
 def test_read_only_install_runs(good):
     base = Path(tempfile.mkdtemp(prefix="psomfb-ro-", dir="/tmp"))

@@ -219,7 +219,7 @@ def _start_long(tmp_path, rrd):
                              "--rrd", str(rrd)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=ENV)
     deadline = time.time() + 120
-    while time.time() < deadline:
+    while time.time() < deadline and proc.poll() is None:
         parts = _partial(rrd)
         if parts and parts[0].stat().st_size > 100_000:
             break
@@ -515,16 +515,21 @@ def test_a_file_size_limit_of_zero_leaves_no_temporary_file(tmp_path):
 def test_a_damaged_recording_is_never_read_as_good(tmp_path, recording):
     # Rerun 0.47 keeps no checksum of a chunk's data (`rerun rrd verify` passes such a
     # file); the recording's last entity holds a SHA-256 of its chunks (sim.reading)
-    good = run(recording, "--json", script=INSPECT)
-    assert good.returncode == 0
+    good = json.dumps(read_recording(recording))
+    refused = []
     for k in range(1, 20):
         path = _flipped(tmp_path, recording, k / 20, mask=0x01)
-        proc = run(path, "--json", script=INSPECT)
-        if proc.returncode == 0:  # a byte no data depend on (padding): the same data
-            assert proc.stdout == good.stdout, k
-        else:
-            assert proc.returncode == 2, (k, proc.stderr)
-            assert re.search("damaged|not a readable", one_error_line(proc))
+        try:
+            back = json.dumps(read_recording(path))
+        except RecordingError as error:
+            assert re.search("damaged|not a readable", str(error)), (k, error)
+            refused.append(path)
+        else:  # a byte no data depend on (padding): the same data
+            assert back == good, k
+    assert refused
+    proc = run(refused[0], "--json", script=INSPECT)  # and the command says so in one line
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert re.search("damaged|not a readable", one_error_line(proc))
 
 
 def test_inspect_refuses_recordings_merged_by_rerun(tmp_path, recording):
