@@ -10,10 +10,11 @@ export MUJOCO_GL := disable
 
 setup: $(KERNELS)
 
+# --no-compile: Python compiles what it imports on first use; byte-compiling every file
+# of every package up front (Ray's alone are thousands) was a third of the install
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet --no-compile -e '.[test]'
 	touch $(STAMP)
 
 # numba's kernels compiled once into their cache, so that the first run is as fast as
