@@ -88,6 +88,43 @@ def seed_type(text: str) -> int:
     return value
 
 
+def trajectory_choice(text: str) -> str:
+    """The ``--summary-trajectory`` choice: ``full``, ``none`` or ``every:N`` (N >= 1).
+
+    Args:
+        text: the flag's value.
+
+    Returns:
+        ``"full"``, ``"none"`` or ``"every:N"`` (``every:1`` is ``full``).
+
+    Raises:
+        ValueError: any other value (the message says what is allowed).
+    """
+    if text in ("full", "none"):
+        return text
+    head, _, count = text.partition(":")
+    if head == "every" and count.isdigit() and count.isascii() and len(count) <= 9:
+        n = int(count)
+        if n >= 1:
+            return "full" if n == 1 else f"every:{n}"
+    raise ValueError(f"invalid value {shown(text[:40])!r}: full, none or every:N with N a "
+                     f"whole number from 1 to 999999999")
+
+
+def summary_every(choice: str) -> int:
+    """Physics steps between trajectory samples of a ``--summary-trajectory`` choice (0: none).
+
+    Args:
+        choice: a value of :func:`trajectory_choice`.
+
+    Returns:
+        1 for ``full``, N for ``every:N``, 0 for ``none``.
+    """
+    if choice == "none":
+        return 0
+    return int(choice.partition(":")[2] or 1)
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line of CONTRACT.md section 2."""
     parser = argparse.ArgumentParser(prog="run_dynamic.py", description=__doc__.split("\n")[0])
@@ -108,8 +145,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--no-rrd", action="store_true", help="write no recording")
     parser.add_argument("--rrd-decimate", type=int, default=1, metavar="N",
                         help="record the rays and the swarm's candidates every N control "
-                             "ticks only (default 1: every tick)")
+                             "ticks, and the per-step entities (/world/robot, /robot/state, "
+                             "/plots/clearance) every N physics steps (and the last), only "
+                             "(default 1: everything, the trajectory every step)")
     parser.add_argument("--summary", type=Path, help="write the run summary as JSON")
+    parser.add_argument("--summary-trajectory", default="full",
+                        metavar="{full,none,every:N}",
+                        help="the summary's per-step trajectory: full (default: every "
+                             "physics step), none (left out), every:N (every N-th physics "
+                             "step and the last); a non-default choice is named in the "
+                             "summary's trajectory_sampling field")
     parser.add_argument("--video", type=Path, metavar="PATH.mp4",
                         help="render the episode to an MP4 (MuJoCo's renderer, headless EGL)")
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
@@ -236,6 +281,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.quiet:
         warnings.simplefilter("ignore")
         np.seterr(all="ignore")
+    try:  # checked here, not by argparse: one error line, as for a bad scenario
+        args.summary_trajectory = trajectory_choice(args.summary_trajectory)
+    except ValueError as exc:
+        return fail(f"--summary-trajectory: {exc}")
     try:
         scenario = load_scenario(args.scenario)
         rrd, summary_path, video_path = outputs(args, scenario.name)
@@ -270,7 +319,11 @@ def _run(args: argparse.Namespace, scenario: Scenario, rrd: Path | None,
         for sig in STOP_SIGNALS:
             signal.signal(sig, signal.SIG_IGN)
         stop.tick()  # a signal during the last tick stops the run all the same
-        summary = episode.summary()
+        # the figures; the trajectory streamed from the episode's samples when written
+        every = summary_every(args.summary_trajectory)
+        summary = episode.summary(trajectory="stream" if every else False, every=max(every, 1))
+        if args.summary_trajectory != "full":
+            summary["trajectory_sampling"] = args.summary_trajectory
         if video is not None:
             video.close()
             video = None

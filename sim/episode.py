@@ -7,7 +7,9 @@ dm_control's ``Environment`` of :class:`~sim.task.NavigationTask`) and the kinem
 
 from __future__ import annotations
 
+import functools
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -15,8 +17,8 @@ import numpy as np
 from dm_control.rl import control
 
 from psomfb.navigator import Navigator, Observation
-from psomfb.objective import path_length
 from sim.navigation import hand_truth, navigator_for, robot_observation
+from sim.outputs import StreamedRows
 from sim.physics import NavigationPhysics
 from sim.scene import scene_xml
 from sim.task import NavigationTask
@@ -157,32 +159,73 @@ class Episode:
         """The environment's physics."""
         return self.env.physics
 
-    def trajectory(self) -> np.ndarray:
-        """(K, 3) ``[t, x, y]`` of every physics step so far, from t = 0."""
-        log = self.task.log
-        if not log.times:
-            return np.zeros((0, 3))
-        n = min(len(log.times), len(log.positions))  # a signal may land between the two
-        return np.column_stack([np.array(log.times[:n]), np.array(log.positions[:n])])
+    def trajectory(self, every: int = 1) -> np.ndarray:
+        """(K, 3) ``[t, x, y]`` of every physics step so far, from t = 0.
 
-    def summary(self, trajectory: bool = True) -> dict[str, Any]:
+        Read back from the task's samples (from the spill file of a long episode,
+        :class:`sim.task.Track`): the array is made when asked for.
+
+        Args:
+            every: keep every this many steps only (the first and the last always).
+
+        Returns:
+            The samples, a new array.
+        """
+        blocks = list(self.trajectory_blocks(every))
+        return np.concatenate(blocks) if blocks else np.zeros((0, 3))
+
+    def trajectory_blocks(self, every: int = 1, size: int = 1 << 15) -> Iterator[np.ndarray]:
+        """The trajectory of :meth:`trajectory` in consecutive blocks (memory: one block).
+
+        Args:
+            every: keep the steps whose index is a multiple of this, and the last step.
+            size: steps read at a time.
+
+        Yields:
+            (k, 3) ``[t, x, y]`` rows, in order.
+        """
+        track = self.task.log.track
+        every = max(1, int(every))
+        n = len(track)
+        for lo in range(0, n, size):
+            rows = track.read(lo, min(lo + size, n))
+            first = (-lo) % every
+            block = rows[first::every, :3]
+            if lo + len(rows) == n and (n - 1) % every:
+                block = np.concatenate([block, rows[-1:, :3]])
+            yield np.array(block)
+
+    def summary(self, trajectory: bool | str = True, every: int = 1) -> dict[str, Any]:
         """The run summary (``docs/summary.md``).
 
         Args:
             trajectory: include the ``trajectory`` list (every physics step's
-                ``[t, x, y]``); sweeps that keep only the figures leave it out, and
-                :meth:`trajectory` gives it as an array.
+                ``[t, x, y]``); sweeps that keep only the figures leave it out (False),
+                and :meth:`trajectory` gives it as an array. ``"stream"``: the field is a
+                :class:`sim.outputs.StreamedRows` of :meth:`trajectory_blocks`, written
+                block by block by :func:`sim.outputs.write_json_atomic` (a long
+                episode's trajectory is never one Python list).
+            every: keep every this many physics steps of the trajectory (the first and
+                the last always); 1: all of them (the contract's summary).
 
         Returns:
             The summary's fields.
         """
         log = self.task.log
-        traj = self.trajectory()
-        sim_time = float(traj[-1, 0]) if len(traj) else 0.0
+        track = log.track
+        last = track.read(len(track) - 1, len(track))
+        sim_time = float(last[0, 0]) if len(last) else 0.0
         planned = [list(map(float, p)) for p in self.navigator.planned_path]
         swept = set(log.swept_onsets)
-        length = path_length(traj[:, 1:]) if len(traj) else 0.0
-        rest = float(np.linalg.norm(self.scenario.goal - traj[-1, 1:])) if len(traj) else 0.0
+        length = track.path_length()
+        rest = (float(np.linalg.norm(self.scenario.goal - last[0, 1:3])) if len(last)
+                else 0.0)
+        if trajectory == "stream":
+            rows: Any = StreamedRows(functools.partial(self.trajectory_blocks, every))
+        elif trajectory:
+            rows = self.trajectory(every).tolist()
+        else:
+            rows = None
         out = {
             "schema": SCHEMA,
             "scenario": self.scenario.name,
@@ -199,7 +242,7 @@ class Episode:
             "sim_time": sim_time,
             "wall_time": self.wall_time,
             "planning_time": self.planning_time,
-            "trajectory": traj.tolist() if trajectory else None,
+            "trajectory": rows,
             # extensions
             "sensing": self.task.sensing,
             "perception": self.scenario.perception,

@@ -8,9 +8,11 @@ import json
 import os
 import stat
 import sys
-import tempfile
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 
 class OutputPathError(ValueError):
@@ -221,29 +223,97 @@ def temporary_beside(path: Path, suffix: str = ".tmp") -> Path:
     raise FileExistsError(errno.EEXIST, "no free temporary name", str(folder))
 
 
+class StreamedRows:
+    """A JSON list of number rows made block by block as it is written (never held whole).
+
+    :func:`write_json_atomic` writes it as ``json.dumps`` would write the list of the
+    blocks' rows: the same text.
+    """
+
+    def __init__(self, blocks: Callable[[], Iterable[np.ndarray]]) -> None:
+        """A list whose rows are those of ``blocks()``'s arrays, in order.
+
+        Args:
+            blocks: makes the iterator of (k, w) float arrays (called once a write).
+        """
+        self.blocks = blocks
+
+    def rows(self) -> list[list[float]]:
+        """The whole list, in memory (for a caller that wants it)."""
+        return [row for block in self.blocks() for row in np.asarray(block).tolist()]
+
+
+#: The text put in a document where a :class:`StreamedRows` goes, before it is written.
+_HOLE = "\x00streamed rows {}\x00"
+
+
+def _rows_text(rows: StreamedRows, indent: int, level: int) -> Iterator[str]:
+    """The text ``json.dumps(..., indent=indent)`` gives a list of rows at ``level``.
+
+    Args:
+        rows: the rows.
+        indent: the document's indent (spaces).
+        level: the nesting level of the list (1: a top-level key's value).
+
+    Yields:
+        The text in pieces, one block's rows a piece.
+    """
+    outer = "\n" + " " * (indent * level)
+    item = "\n" + " " * (indent * (level + 1))
+    inner = "\n" + " " * (indent * (level + 2))
+    first = True
+    for block in rows.blocks():
+        values = np.asarray(block, dtype=float)
+        if not len(values):
+            continue
+        if not np.isfinite(values).all():
+            raise ValueError("Out of range float values are not JSON compliant")
+        lead = "[" + item if first else "," + item
+        first = False
+        yield lead + ("," + item).join(
+            "[" + inner + ("," + inner).join(map(float.__repr__, row)) + item + "]"
+            for row in values.tolist())
+    yield "[]" if first else outer + "]"
+
+
 def write_json_atomic(path: str | Path, data: Any) -> None:
     """Write JSON so that the file is either the whole document or absent.
 
+    The text is ``json.dumps(data, indent=1)`` and a newline. A top-level value that is
+    a :class:`StreamedRows` is written block by block, as the list it stands for: a long
+    episode's trajectory is never held whole, in memory or as text.
+
     Args:
         path: destination file.
-        data: a JSON-serialisable object with finite numbers only.
+        data: a JSON-serialisable object with finite numbers only (top-level values
+            may be :class:`StreamedRows`).
     """
     p = Path(path)
+    streamed: list[StreamedRows] = []
+    if isinstance(data, dict):
+        data = dict(data)
+        for key, value in data.items():
+            if isinstance(value, StreamedRows):
+                data[key] = _HOLE.format(len(streamed))
+                streamed.append(value)
     text = json.dumps(data, indent=1, allow_nan=False)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
+    tmp = temporary_beside(p)
     try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "w") as f:
+        with open(tmp, "w") as f:
+            for i, rows in enumerate(streamed):
+                hole = json.dumps(_HOLE.format(i))
+                head, text = text.split(hole, 1)
+                f.write(head)
+                f.writelines(_rows_text(rows, 1, 1))
             f.write(text)
             f.write("\n")
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, p)
+        move_into_place(tmp, p)
     except BaseException:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        TEMPORARIES.discard(tmp)
         raise

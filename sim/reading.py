@@ -280,4 +280,13 @@ def read_recording(path: str | Path) -> dict[str, Any]:
     for key in ("planned_path", "wall_time", "planning_time", "sensing"):
         if key in figures:
             out[key] = figures[key]
+    decimate = int(one("/meta", "decimate", 1) or 1)
+    if decimate > 1:
+        # the per-step entities hold every decimate-th step (and the last): the figures
+        # of every step are the summary's, written at the end (a recording cut short
+        # has none and keeps those of its samples)
+        out["decimate"] = decimate
+        for key in ("path_length", "min_clearance"):
+            if key in figures:
+                out[key] = figures[key]
     return out

@@ -7,11 +7,14 @@ Entity paths (timelines ``sim_time`` and ``tick``):
   ``/world/obstacles/inflated``: the same circles inflated by the robot radius.
 - ``/world/robot``: the robot's footprint (its radius) at every physics step;
   ``/world/robot/velocity`` and ``/world/robot/command`` arrows per tick;
-  ``/world/trajectory``: the whole executed path, written at the end.
+  ``/world/trajectory``: the whole executed path, written at the end (thinned to at
+  most :data:`TRAJECTORY_POINTS` points).
 - ``/world/sensors/rays``: the twelve sectors' rays as arrows from the robot's centre
   (green: free to the range limit, red: hit within range); one origin a tick, which
   Rerun repeats for every arrow of the row.
-- ``/world/planner/waypoint``, ``/world/planner/path`` (the waypoints chosen so far),
+- ``/world/planner/waypoint``, ``/world/planner/path`` (the waypoints chosen so far: each
+  row holds the points new since the last row, from the last point sent, and the map
+  view shows every row up to the cursor),
   ``/world/planner/candidates`` (the swarm's feasible candidates when it planned),
   ``/world/oda/gap`` (the gap Algorithm 2 chose).
 - ``/sensing/vs``: Vs as twelve series, sector i drawn at height i, raised by 0.8
@@ -24,6 +27,12 @@ Entity paths (timelines ``sim_time`` and ``tick``):
   ``clearance``); ``/events/mode``: mode changes.
 - ``/robot/state``: ``t``, ``x``, ``y`` in float64 at every physics step (the exact
   trajectory of the summary).
+
+With ``decimate`` N > 1 the per-step entities (``/world/robot``, ``/robot/state``,
+``/plots/clearance``) keep every N-th physics step and the last one, and the per-tick
+signals (obstacles, arrows, Vs, Vg, distance, speed, beliefs) every N-th tick, as the
+rays and candidates; decisions (mode, planning time, waypoint, gap, path) and events
+stay whole. ``/meta`` names N (``decimate``).
 - ``/meta``: scenario, planner, seed, parameters (static); ``/meta/outcome``: the
   summary figures, written when the episode ends (or is cut short).
 """
@@ -77,6 +86,17 @@ PERCEPTION_NOTE = {
     "static": "the planner is given the static obstacles; moving ones only through its rays",
     "none": "the planner is given nothing; every obstacle only through its rays",
 }
+#: The planned path's entity: each row holds only the points new since the row before.
+PATH_ENTITY = "/world/planner/path"
+#: The map shows every row of the planned path up to the time cursor (the whole path so
+#: far), not only the latest row.
+PATH_HISTORY = rrb.VisibleTimeRange("sim_time", start=rrb.TimeRangeBoundary.infinite(),
+                                    end=rrb.TimeRangeBoundary.cursor_relative())
+#: At most this many points in the static ``/world/trajectory`` line (a longer episode's
+#: line is thinned to every k-th physics step and the last; ``/robot/state`` stays whole).
+TRAJECTORY_POINTS = 50_000
+
+
 def blueprint(kind: type[rrb.Blueprint] = rrb.Blueprint) -> rrb.Blueprint:
     """The layout the recording opens with: the map (y up), one plot per unit, sensors, events.
 
@@ -92,7 +112,8 @@ def blueprint(kind: type[rrb.Blueprint] = rrb.Blueprint) -> rrb.Blueprint:
     """
     return kind(
         rrb.Horizontal(
-            rrb.Spatial2DView(origin="/", contents="/world/**", name="map (x right, y up)"),
+            rrb.Spatial2DView(origin="/", contents="/world/**", name="map (x right, y up)",
+                              overrides={PATH_ENTITY: PATH_HISTORY}),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="/plots", name="distances (m)",
                                    contents=["/plots/distance_to_goal", "/plots/clearance"]),
@@ -296,7 +317,8 @@ class _Ticks:
     into circles at the flush.
     """
 
-    def __init__(self, capacity: int, obstacles: int, rays: int) -> None:
+    def __init__(self, capacity: int, obstacles: int, readings: int, rays: int) -> None:
+        """Empty rows: ``capacity`` ticks, the rays of ``rays`` ticks of ``readings`` each."""
         self.n = 0
         self.rays_n = 0
         self.times = np.empty(capacity)
@@ -311,10 +333,10 @@ class _Ticks:
         self.planning_time = np.zeros(capacity)
         self.target = np.full((capacity, 2), np.nan)
         self.gap = np.full((capacity, 2), np.nan)
-        self.ray_times = np.empty(capacity)
-        self.ray_ticks = np.empty(capacity, dtype=np.int64)
-        self.ray_origins = np.empty((capacity, 2))
-        self.ray_ranges = np.empty((capacity, rays))
+        self.ray_times = np.empty(rays)
+        self.ray_ticks = np.empty(rays, dtype=np.int64)
+        self.ray_origins = np.empty((rays, 2))
+        self.ray_ranges = np.empty((rays, readings))
         self.beliefs: list[ObstacleMap] = []
 
     def commit(self, with_rays: bool) -> None:
@@ -326,22 +348,26 @@ class _Ticks:
         """Empty the rows (the target and gap rows to NaN: a tick without one writes none)."""
         self.target[:self.n] = np.nan
         self.gap[:self.n] = np.nan
-        self.n = self.rays_n = 0
+        self.n = 0
         self.beliefs = []
 
 
 class RerunRecorder:
     """Streams an episode to an .rrd file.
 
-    Control-tick data is batched and sent every ``flush_ticks`` ticks, every entity's
-    rows as one chunk and all of them in one ``rr.send_chunks`` call (columns made by
-    :mod:`sim.rerun_columns`, not per ray or per tick); events go out at once.
+    Control-tick data is batched and sent every ``flush_ticks`` ticks (the physics
+    steps, read from the task's samples, and the rays), the small per-tick signals every
+    ``signal_flushes`` sends, every entity's rows as one chunk and all of them in one
+    ``rr.send_chunks`` call (columns made by :mod:`sim.rerun_columns`, not per ray or
+    per tick); events go out at once. Nothing is held per tick beyond the sends'
+    buffers: memory does not grow with the episode (but for Rerun's footer manifest,
+    a few KiB a chunk).
     Whatever was sent is in a valid file at every moment, and :meth:`close` sends the
     rest, also after a fault.
     """
 
     def __init__(self, path: str | Path, episode: Episode, flush_ticks: int = 500,
-                 decimate: int = 1) -> None:
+                 decimate: int = 1, signal_flushes: int = 4) -> None:
         """Open the recording and log the scene and metadata.
 
         Args:
@@ -350,9 +376,16 @@ class RerunRecorder:
             flush_ticks: control ticks between sends (500 ticks, 25 s of an episode at
                 the default control period: Rerun encodes and writes each send on its
                 own thread, and on two cores more, smaller sends slow the loop).
-            decimate: record the rays and the swarm's candidates every this many ticks
-                only (the trajectory, the decisions and the events are always whole):
-                long episodes stay small.
+            signal_flushes: the per-tick signals (some 20 small entities: arrows, Vs,
+                Vg, plots, beliefs, obstacles) are sent every this many sends only, the
+                bulky entities (per-step, rays, candidates) at every send. Rerun's file
+                footer holds a manifest entry of a few KiB for every chunk written, in
+                memory until the file is closed (and serialised then): fewer, larger
+                chunks of the small entities keep it small, their buffers stay small.
+            decimate: record the rays, the swarm's candidates and the per-tick signals
+                every this many ticks, and the per-step entities every this many physics
+                steps (and the last), only (the decisions and the events are always
+                whole): long episodes stay small.
         """
         self.decimate = max(1, int(decimate))
         self.path = Path(path)
@@ -361,6 +394,8 @@ class RerunRecorder:
         self.partial = temporary_beside(self.path)
         self.episode = episode
         self.flush_ticks = flush_ticks
+        self.signal_ticks = flush_ticks * max(1, int(signal_flushes))
+        self._since_flush = 0  # ticks since the last send
         s = episode.scenario
         self.rec = rr.RecordingStream(APP_ID, recording_id=f"{s.name}-{episode.planner}-"
                                                            f"{episode.seed}")
@@ -371,11 +406,13 @@ class RerunRecorder:
         self._steps_sent = 0
         self._modes, self._paths, self._candidates = _Rows(), _Rows(), _Rows()
         self._planned: list[np.ndarray] = []  # the navigator's planned path (it only grows)
+        self._path_noted = self._path_sent = 0  # its points in rows, and sent, so far
         b = ray_bearings(s.rays_per_sector).ravel()
         self._ray_dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
         self._sector_rows = np.arange(1.0, 13.0)
         self._obstacles = len(s.obstacles)
-        self._ticks = _Ticks(flush_ticks, self._obstacles, 12 * s.rays_per_sector)
+        self._ticks = _Ticks(self.signal_ticks, self._obstacles, 12 * s.rays_per_sector,
+                             rays=flush_ticks)
         self._log_scene()
 
     # ------------------------------------------------------------------ scene
@@ -416,7 +453,7 @@ class RerunRecorder:
             sensing=ep.task.sensing, perception=s.perception,
             perception_note=PERCEPTION_NOTE[s.perception], robot_radius=s.robot_radius,
             sensing_range=s.sensing_range, max_speed=s.max_speed, timestep=s.timestep,
-            control_period=s.control_period, time_limit=s.time_limit,
+            control_period=s.control_period, time_limit=s.time_limit, decimate=self.decimate,
             parameters=json.dumps(params), source=s.source,
             obstacle_radii=s.motion.radii.tolist(),
             obstacle_motion=[o.motion for o in s.obstacles],
@@ -465,8 +502,9 @@ class RerunRecorder:
         if (len(log.contact_onsets) != self._events_done
                 or len(log.near_misses) != self._near_done):
             self._log_events(episode)
-        if rows.n >= self.flush_ticks:
-            self.flush()
+        self._since_flush += 1
+        if self._since_flush >= self.flush_ticks or rows.n >= self.signal_ticks:
+            self.flush(signals=rows.n >= self.signal_ticks)
 
     def _belief_chunks(self, index: list[Any], maps: list[ObstacleMap]) -> list[Chunk]:
         """What the planner believed beyond its prior map: circles with their margins."""
@@ -503,34 +541,59 @@ class RerunRecorder:
             # The planned path only grows during an episode: a tick's path is the first
             # so many points of it, cut out at the flush.
             self._planned = nav.planned_path
-            self._paths.add(t, k, len(nav.planned_path))
+            if len(nav.planned_path) > self._path_noted:  # a row only when it grew
+                self._path_noted = len(nav.planned_path)
+                self._paths.add(t, k, self._path_noted)
             if len(d.choice.candidates) and with_rays:
                 self._candidates.add(t, k, d.choice.candidates)
         if d.avoidance is not None and d.avoidance.target is not None:
             rows.gap[i] = d.avoidance.target - p
 
-    def flush(self) -> None:
-        """Send the buffered ticks and physics steps (one ``send_chunks`` call)."""
+    def _steps_kept(self, start: int, end: int, last: bool) -> np.ndarray:
+        """Which of physics steps ``start .. end - 1`` are sent (as rows from ``start``).
+
+        Multiples of ``decimate``, and step ``end - 1`` when ``last``.
+        """
+        n = self.decimate
+        keep = np.arange(start + (-start) % n, end, n)
+        if last and end > start and (end - 1) % n:
+            keep = np.append(keep, end - 1)
+        return keep - start
+
+    def flush(self, last: bool = False, signals: bool = True) -> None:
+        """Send the buffered ticks and physics steps (one ``send_chunks`` call).
+
+        Args:
+            last: the episode's last flush (the last physics step is sent whatever the
+                decimation).
+            signals: send the per-tick signals too (else they stay buffered until a
+                later send: see ``signal_flushes``).
+        """
+        self._since_flush = 0
         log = self.episode.task.log
         chunks = []
-        # A signal can stop the run between a step's appends: only whole steps go.
         start = self._steps_sent
-        end = min(len(log.times), len(log.positions), len(log.clearances))
+        end = len(log.track)
         if end > start:
-            times = np.array(log.times[start:end])
-            pos = np.array(log.positions[start:end])
+            rows = log.track.read(start, end)
+            if self.decimate > 1:
+                rows = rows[self._steps_kept(start, end, last)]
+            times = np.array(rows[:, 0])
+            pos = np.array(rows[:, 1:3])
             index = [rr.TimeColumn("sim_time", duration=times)]
             chunks.append(Chunk.from_columns("/world/robot", index, [
                 column("Points2D:positions", vec2(pos))]))
             chunks.append(Chunk.from_columns("/robot/state", index, [
                 named("t", pa.array(times)), named("x", pa.array(pos[:, 0])),
                 named("y", pa.array(pos[:, 1]))]))
-            clear = np.array(log.clearances[start:end])
-            if np.isfinite(clear).all():
+            clear = np.array(rows[:, 3])
+            if len(clear) and np.isfinite(clear).all():
                 chunks.append(Chunk.from_columns("/plots/clearance", index, [
                     column("Scalars:scalars", floats(clear))]))
             self._steps_sent = end
-        chunks += self._tick_chunks()
+        chunks += self._ray_chunks()
+        if signals:
+            chunks += self._tick_chunks()
         taken = self._modes.take()
         if taken is not None:
             index, texts = taken
@@ -540,9 +603,16 @@ class RerunRecorder:
         taken = self._paths.take()
         if taken is not None:
             index, lengths = taken
-            points = np.array(self._planned[:max(lengths)])
-            chunks.append(Chunk.from_columns("/world/planner/path", index, [
-                column("LineStrips2D:strips", strips([points[:n] for n in lengths]))]))
+            # each row: the points new since the row before, from the last one sent (the
+            # strips join up); the map view shows every row up to its cursor
+            lo = max(self._path_sent - 1, 0)
+            points = np.array(self._planned[lo:max(lengths)])
+            parts = []
+            for n in lengths:
+                parts.append(points[max(self._path_sent - 1, 0) - lo:n - lo])
+                self._path_sent = n
+            chunks.append(Chunk.from_columns(PATH_ENTITY, index, [
+                column("LineStrips2D:strips", strips(parts))]))
         taken = self._candidates.take()
         if taken is not None:
             index, points = taken
@@ -552,16 +622,32 @@ class RerunRecorder:
         if chunks:
             rr.send_chunks(chunks, recording=self.rec)
 
+    def _ray_chunks(self) -> list[Chunk]:
+        """The buffered rays of :class:`_Ticks` as a chunk of arrows; empties them."""
+        rows, m = self._ticks, self._ticks.rays_n
+        if not m:
+            return []
+        vectors, colors = ray_arrows(rows.ray_ranges[:m], self._ray_dirs,
+                                     self.episode.task.detect_limit, _RAY_HIT, _RAY_FREE)
+        each = offsets_of(np.full(m, rows.ray_ranges.shape[1]))
+        rows.rays_n = 0
+        # One origin a tick: Rerun clamps a shorter batch to the vectors', so every ray
+        # of the tick starts at the robot's centre.
+        return [Chunk.from_columns("/world/sensors/rays", [
+            rr.TimeColumn("sim_time", duration=rows.ray_times[:m].copy()),
+            rr.TimeColumn("tick", sequence=rows.ray_ticks[:m].copy())], [
+            column("Arrows2D:origins", vec2(rows.ray_origins[:m])),
+            column("Arrows2D:vectors", vec2(vectors), each),
+            column("Arrows2D:colors", pa.array(colors), each)])]
+
     def _tick_chunks(self) -> list[Chunk]:
-        """The rows of :class:`_Ticks` (the per-tick entities) as chunks; empties them."""
-        rows, n, m = self._ticks, self._ticks.n, self._ticks.rays_n
+        """The rows of :class:`_Ticks` (the per-tick signals) as chunks; empties them."""
+        rows, n = self._ticks, self._ticks.n
         if n == 0:
             return []
         index = [rr.TimeColumn("sim_time", duration=rows.times[:n].copy()),
                  rr.TimeColumn("tick", sequence=rows.ticks[:n].copy())]
         p = rows.position[:n]
-        origins = vec2(p)
-        v = rows.velocity[:n]
         chunks = []
 
         def put(entity: str, columns: list[Any], keep: np.ndarray | None = None) -> None:
@@ -570,25 +656,36 @@ class RerunRecorder:
                 rr.TimeColumn("tick", sequence=rows.ticks[:n][keep])]
             chunks.append(Chunk.from_columns(entity, idx, columns))
 
-        if self._obstacles:
-            centers = vec2(rows.obstacles[:n].reshape(-1, 2))
-            every = offsets_of(np.full(n, self._obstacles))
-            put("/world/obstacles", [column("Points2D:positions", centers, every)])
-            put("/world/obstacles/inflated", [column("Points2D:positions", centers, every)])
-        put("/world/robot/velocity", [column("Arrows2D:origins", origins),
-                                      column("Arrows2D:vectors", vec2(v))])
-        put("/world/robot/command", [column("Arrows2D:origins", origins),
-                                     column("Arrows2D:vectors", vec2(rows.command[:n]))])
-        vs = rows.vs[:n]
-        twelve = offsets_of(np.full(n, 12))
-        put("/sensing/vs", [column("Scalars:scalars", floats(self._sector_rows + 0.8 * vs),
-                                   twelve)])
-        put("/sensing/vg", [column("Scalars:scalars", floats(
-            self._sector_rows + 0.4 * gap_vector(vs)), twelve)])
-        goal = self.episode.scenario.goal
-        put("/plots/distance_to_goal", [column("Scalars:scalars", floats(
-            np.hypot(goal[0] - p[:, 0], goal[1] - p[:, 1])))])
-        put("/plots/speed", [column("Scalars:scalars", floats(np.hypot(v[:, 0], v[:, 1])))])
+        # the per-tick signals: every tick, or every decimate-th
+        sig = None if self.decimate == 1 else rows.ticks[:n] % self.decimate == 0
+        k = n if sig is None else int(sig.sum())
+        ps = p if sig is None else p[sig]
+        v = rows.velocity[:n] if sig is None else rows.velocity[:n][sig]
+        origins = vec2(ps)
+        if self._obstacles and k:
+            centers = vec2((rows.obstacles[:n] if sig is None else rows.obstacles[:n][sig])
+                           .reshape(-1, 2))
+            every = offsets_of(np.full(k, self._obstacles))
+            put("/world/obstacles", [column("Points2D:positions", centers, every)], sig)
+            put("/world/obstacles/inflated", [column("Points2D:positions", centers, every)],
+                sig)
+        if k:
+            command = rows.command[:n] if sig is None else rows.command[:n][sig]
+            put("/world/robot/velocity", [column("Arrows2D:origins", origins),
+                                          column("Arrows2D:vectors", vec2(v))], sig)
+            put("/world/robot/command", [column("Arrows2D:origins", origins),
+                                         column("Arrows2D:vectors", vec2(command))], sig)
+            vs = rows.vs[:n] if sig is None else rows.vs[:n][sig]
+            twelve = offsets_of(np.full(k, 12))
+            put("/sensing/vs", [column("Scalars:scalars",
+                                       floats(self._sector_rows + 0.8 * vs), twelve)], sig)
+            put("/sensing/vg", [column("Scalars:scalars", floats(
+                self._sector_rows + 0.4 * gap_vector(vs)), twelve)], sig)
+            goal = self.episode.scenario.goal
+            put("/plots/distance_to_goal", [column("Scalars:scalars", floats(
+                np.hypot(goal[0] - ps[:, 0], goal[1] - ps[:, 1])))], sig)
+            put("/plots/speed", [column("Scalars:scalars",
+                                        floats(np.hypot(v[:, 0], v[:, 1])))], sig)
         decided = rows.decided[:n]
         if decided.any():
             put("/plots/mode", [column("Scalars:scalars", floats(rows.mode[:n][decided]))],
@@ -603,20 +700,15 @@ class RerunRecorder:
         if keep.any():
             put("/world/oda/gap", [column("Arrows2D:origins", vec2(p[keep])),
                                    column("Arrows2D:vectors", vec2(rows.gap[:n][keep]))], keep)
-        if m:
-            vectors, colors = ray_arrows(rows.ray_ranges[:m], self._ray_dirs,
-                                         self.episode.task.detect_limit, _RAY_HIT, _RAY_FREE)
-            each = offsets_of(np.full(m, rows.ray_ranges.shape[1]))
-            # One origin a tick: Rerun clamps a shorter batch to the vectors', so every
-            # ray of the tick starts at the robot's centre.
-            chunks.append(Chunk.from_columns("/world/sensors/rays", [
-                rr.TimeColumn("sim_time", duration=rows.ray_times[:m].copy()),
-                rr.TimeColumn("tick", sequence=rows.ray_ticks[:m].copy())], [
-                column("Arrows2D:origins", vec2(rows.ray_origins[:m])),
-                column("Arrows2D:vectors", vec2(vectors), each),
-                column("Arrows2D:colors", pa.array(colors), each)]))
         if rows.beliefs:  # one map a tick (a signal may have cut the last tick short)
-            chunks += self._belief_chunks(index, rows.beliefs[:n])
+            maps = rows.beliefs[:n]
+            if sig is None:
+                chunks += self._belief_chunks(index, maps)
+            elif k and len(maps) == n:
+                chunks += self._belief_chunks(
+                    [rr.TimeColumn("sim_time", duration=rows.times[:n][sig]),
+                     rr.TimeColumn("tick", sequence=rows.ticks[:n][sig])],
+                    [b for b, s in zip(maps, sig, strict=True) if s])
         rows.clear()
         return chunks
 
@@ -645,9 +737,13 @@ class RerunRecorder:
         """
         rec = self.rec
         self._log_events(self.episode)
-        self.flush()
-        path = self.episode.task.log.positions[:self._steps_sent]  # those of /robot/state
+        self.flush(last=True)
         chunks = []
+        track = self.episode.task.log.track
+        n = min(self._steps_sent, len(track))  # the steps of /robot/state
+        stride = max(1, -(-n // TRAJECTORY_POINTS))
+        blocks = [b[:, 1:3] for b in self.episode.trajectory_blocks(stride)] if n else []
+        path = np.concatenate(blocks) if blocks else np.zeros((0, 2))
         if len(path) > 1:
             chunks.append(_static("/world/trajectory", {
                 "LineStrips2D:strips": strips([path]),
@@ -655,7 +751,7 @@ class RerunRecorder:
                 "LineStrips2D:radii": floats([0.01], np.float32),
                 "LineStrips2D:draw_order": _order("paths")}))
         if summary is None:
-            summary = self.episode.summary()
+            summary = self.episode.summary(trajectory=False)
             summary["outcome"] = "incomplete"
             summary["reason"] = fault or "the episode did not finish"
         figures = {k: v for k, v in summary.items() if k != "trajectory"}

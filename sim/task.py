@@ -15,8 +15,12 @@ from __future__ import annotations
 
 import collections
 import math
+import os
+import tempfile
 from collections import deque
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 import mujoco
 import numba
@@ -68,54 +72,184 @@ class Track:
     """The episode's samples, one row a physics step: time, robot x, y, smallest clearance.
 
     Written a block of rows in place by the monitor (:meth:`storage`, then
-    :meth:`commit`); read through :class:`Column` views. A row counts once it is
-    committed, so a signal inside a write leaves the samples as they were. Rows already
-    written never change.
+    :meth:`commit`, the block starting at row :attr:`write_at` of the storage); read
+    through :class:`Column` views or :meth:`read`. A row counts once it is committed, so
+    a signal inside a write leaves the samples as they were. Rows already written never
+    change.
+
+    Memory is bounded: at most ``keep`` rows are held in memory (2 MiB by default, the
+    last rows written); older rows go, 32 bytes each, to a spill file that has no name
+    (``tempfile.TemporaryFile`` in ``TMPDIR``: removed by the system when the file is
+    closed or the process ends, however it ends). An episode shorter than ``keep``
+    steps (5.5 simulated minutes at the default 0.005 s step) never touches the disk.
+    Reading rows back from the spill gives the same float64 values.
     """
 
     WIDTH = 4
+    #: Rows held in memory before the older ones are spilled (2 MiB).
+    KEEP = 1 << 16
 
-    def __init__(self, capacity: int = 512) -> None:
+    def __init__(self, capacity: int = 512, keep: int | None = None) -> None:
         """Empty samples.
 
         Args:
-            capacity: rows before the first growth (it doubles as needed).
+            capacity: rows before the first growth (it doubles as needed, up to ``keep``).
+            keep: rows held in memory at most (more are spilled); default :data:`KEEP`.
         """
-        self._data = np.empty((capacity, self.WIDTH))
-        self._n = 0
+        self.keep = max(1, int(self.KEEP if keep is None else keep))
+        self._data = np.empty((min(capacity, self.keep), self.WIDTH))
+        self._n = 0  # rows in memory, after the spilled ones
+        self._spilled = 0  # rows in the spill file
+        self._file: Any = None
 
     def storage(self, extra: int) -> np.ndarray:
-        """The whole buffer, with room for ``extra`` rows from ``len(self)`` on.
+        """The in-memory buffer, with room for ``extra`` rows from :attr:`write_at` on.
 
         Args:
             extra: rows wanted.
 
         Returns:
-            The buffer (the same array until it has to grow).
+            The buffer (the same array until it has to grow or spill).
         """
+        if self._n and self._n + extra > self.keep:
+            self._spill()
         need = self._n + extra
         if need > len(self._data):
-            grown = np.empty((max(need, 2 * len(self._data)), self.WIDTH))
+            grown = np.empty((max(need, min(2 * len(self._data), self.keep)), self.WIDTH))
             grown[:self._n] = self._data[:self._n]
             self._data = grown
         return self._data
+
+    @property
+    def write_at(self) -> int:
+        """The buffer row of :meth:`storage` where the next sample is written."""
+        return self._n
+
+    @property
+    def spilled(self) -> int:
+        """Rows moved to the spill file so far."""
+        return self._spilled
+
+    def _spill(self) -> None:
+        """Append the rows in memory to the spill file; the buffer starts again empty."""
+        if self._file is None:
+            self._file = tempfile.TemporaryFile(prefix="psomfb-track-")
+        block = np.ascontiguousarray(self._data[:self._n])
+        os.pwrite(self._file.fileno(), block.tobytes(), self._spilled * self.WIDTH * 8)
+        self._spilled += self._n  # only once written: a signal before leaves both as were
+        self._n = 0
 
     def commit(self, k: int) -> None:
         """Count the next k rows written in :meth:`storage` as samples."""
         self._n += k
 
+    def read(self, start: int, stop: int) -> np.ndarray:
+        """(stop - start, 4) rows ``start .. stop - 1`` (a view where all are in memory).
+
+        Args:
+            start: first row, 0 <= start.
+            stop: one past the last row, <= ``len(self)``.
+
+        Returns:
+            The rows (a view of the buffer when they are all in memory, else a new array).
+        """
+        start, stop = max(0, start), min(stop, len(self))
+        if stop <= start:
+            return np.zeros((0, self.WIDTH))
+        s = self._spilled
+        if start >= s:
+            return self._data[start - s:stop - s]
+        out = np.empty((stop - start, self.WIDTH))
+        upto = min(stop, s)
+        raw = os.pread(self._file.fileno(), (upto - start) * self.WIDTH * 8,
+                       start * self.WIDTH * 8)
+        out[:upto - start] = np.frombuffer(raw, dtype=np.float64).reshape(-1, self.WIDTH)
+        if stop > s:
+            out[upto - start:] = self._data[:stop - s]
+        return out
+
+    def blocks(self, size: int = 1 << 15, start: int = 0) -> Iterator[np.ndarray]:
+        """The rows from ``start`` on, in blocks of at most ``size`` (memory: one block).
+
+        Args:
+            size: rows a block.
+            start: the first row.
+
+        Yields:
+            (k, 4) consecutive rows.
+        """
+        end = len(self)
+        for lo in range(start, end, size):
+            yield self.read(lo, min(lo + size, end))
+
     def rows(self) -> np.ndarray:
-        """(n, 4) a view of the rows so far."""
-        return self._data[:self._n]
+        """(n, 4) the rows so far (a view while none are spilled, else read back)."""
+        return self.read(0, len(self))
+
+    def path_length(self) -> float:
+        """``psomfb.objective.path_length`` of the rows' (x, y), read block by block.
+
+        The same float, bit for bit: the segment lengths are NumPy's of the whole array
+        (row by row), summed in the order of NumPy's pairwise summation (each subtree of
+        its recursion up to a block summed by NumPy itself).
+
+        Returns:
+            The length of the executed trajectory (m); 0 for fewer than two rows.
+        """
+        n = len(self) - 1  # segments
+        if n < 1:
+            return 0.0
+
+        def segments(lo: int, count: int) -> np.ndarray:
+            xy = self.read(lo, lo + count + 1)[:, 1:3]
+            return np.linalg.norm(np.diff(xy, axis=0), axis=1)
+
+        return float(pairwise_sum(segments, 0, n))
+
+    def close(self) -> None:
+        """Drop the spill file (the rows it held can no longer be read)."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
 
     def __len__(self) -> int:
-        return self._n
+        return self._spilled + self._n
+
+
+#: Elements NumPy's pairwise summation sums in one leaf (``PW_BLOCKSIZE``).
+PAIRWISE_LEAF = 128
+#: Elements :func:`pairwise_sum` hands to NumPy at once (a subtree of the recursion).
+PAIRWISE_BLOCK = 1 << 15
+
+
+def pairwise_sum(values: Callable[[int, int], np.ndarray], start: int, n: int) -> float:
+    """``np.sum`` of n float64 values given block by block: the same float, bit for bit.
+
+    NumPy sums a contiguous float64 array by halving it (the first half a multiple of
+    8 long) down to leaves of at most 128 values; every subtree depends on its length
+    only, so a subtree of at most :data:`PAIRWISE_BLOCK` values summed by NumPy is the
+    subtree the whole sum would have had.
+
+    Args:
+        values: ``values(lo, count)`` gives values ``lo .. lo + count - 1``.
+        start: the first value's index.
+        n: how many.
+
+    Returns:
+        Their sum.
+    """
+    if n <= PAIRWISE_BLOCK:
+        return float(np.add.reduce(np.ascontiguousarray(values(start, n), dtype=np.float64)))
+    half = n // 2
+    half -= half % 8
+    return pairwise_sum(values, start, half) + pairwise_sum(values, start + half, n - half)
 
 
 class Column:
     """One quantity of a :class:`Track`, read as NumPy.
 
-    ``len``, an index or a slice (a view of the rows so far), ``np.asarray``.
+    ``len``, an index or a slice (rows read back from the spill as needed),
+    ``np.asarray``.
     """
 
     def __init__(self, track: Track, index: int | slice) -> None:
@@ -127,7 +261,18 @@ class Column:
         return len(self._track)
 
     def __getitem__(self, index: int | slice) -> np.ndarray:
-        return self._track.rows()[:, self._index][index]
+        n = len(self._track)
+        if isinstance(index, slice):
+            start, stop, step = index.indices(n)
+            if step == 1:
+                return self._track.read(start, stop)[:, self._index]
+            return self._track.rows()[:, self._index][index]
+        i = int(index)
+        if i < 0:
+            i += n
+        if not 0 <= i < n:
+            raise IndexError(f"sample {index} out of range ({n} samples)")
+        return self._track.read(i, i + 1)[0, self._index]
 
     def __array__(self, dtype: np.dtype | None = None, copy: bool | None = None) -> np.ndarray:
         rows = self._track.rows()[:, self._index]
@@ -432,7 +577,7 @@ class NavigationTask(control.Task):
         """
         track = self.log.track
         done = monitor.check_fields(self._rule_fields, self._state_fields, samples,
-                                    track.storage(n), len(track), quiet_above)
+                                    track.storage(n), track.write_at, quiet_above)
         track.commit(done)
         scalars = self._scalars
         if scalars["n_events"]:

@@ -1,9 +1,9 @@
-"""How well the robot's perception tracked the obstacles, judged after the fact.
+"""How well the robot's perception tracked the obstacles, judged as the episode runs.
 
-Each control tick the testbed notes what the navigator's world model had sensed (the
-obstacles not on its prior map) beside the truth; at the end it reports detection
-delays and the tracks' position and velocity errors. Nothing here is fed back to the
-planner.
+Each control tick the testbed judges what the navigator's world model had sensed (the
+obstacles not on its prior map) against the truth, keeping only running figures; at
+the end it reports detection delays and the tracks' position and velocity errors.
+Nothing here is fed back to the planner.
 """
 
 from __future__ import annotations
@@ -22,32 +22,12 @@ from world.motion import ObstacleMotion
 MATCH_DISTANCE = 0.3
 
 
-class NotedTicks(NamedTuple):
-    """The ticks noted, what the robot had sensed.
-
-    Attributes:
-        times: (T,) tick times.
-        robots: (T, 2) robot centres.
-        offsets: (T + 1,) tick k's sensed obstacles are rows ``offsets[k]:offsets[k + 1]``.
-        sensed: (S, 2) sensed centres, all ticks.
-        velocities: (S, 2) their estimated velocities.
-        fixes: (S,) fixes behind each.
-    """
-
-    times: np.ndarray
-    robots: np.ndarray
-    offsets: np.ndarray
-    sensed: np.ndarray
-    velocities: np.ndarray
-    fixes: np.ndarray
-
-
 class Truth(NamedTuple):
-    """The obstacles not given, as they were at the noted ticks.
+    """The obstacles not given, as they are at the tick judged.
 
     Attributes:
-        centres: (T, U, 2) their true centres, U >= 1.
-        velocities: (T, U, 2) their true velocities.
+        centres: (U, 2) their true centres, U >= 1.
+        velocities: (U, 2) their true velocities.
         radii: (U,) their radii.
     """
 
@@ -56,68 +36,96 @@ class Truth(NamedTuple):
     radii: np.ndarray
 
 
-@numba.njit(cache=True)
-def _judge(noted: NotedTicks, truth: Truth, max_range: float, window: int
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Every noted tick, judged: see :meth:`TrackingLog.report`.
+class Judged(NamedTuple):
+    """What the ticks judged so far came to: the tracking log's whole state (O(U)).
+
+    Attributes:
+        in_range_at: (U,) per true obstacle the first time within ``max_range`` of the
+            robot's centre (surface distance; nan: not yet).
+        detected_at: (U,) the first time a sensed obstacle matched it (nan: not yet).
+        figures: (6,) the matches' centre distances (sum, count, max) and the velocity
+            errors of matches of tracks with ``window`` fixes (sum, count, max).
+    """
+
+    in_range_at: np.ndarray
+    detected_at: np.ndarray
+    figures: np.ndarray
+
+
+#: Rows of :attr:`Judged.figures`.
+GAP_SUM, GAP_COUNT, GAP_MAX, ERROR_SUM, ERROR_COUNT, ERROR_MAX = range(6)
+
+
+def new_judged(u: int) -> Judged:
+    """The state before any tick: nothing in range, nothing matched.
 
     Args:
-        noted: the ticks and what was sensed.
-        truth: the true obstacles not given.
-        max_range: the rangefinders' cutoff (m).
-        window: fixes a track needs before its velocity is judged.
+        u: the true obstacles not given.
 
     Returns:
-        ``(in_range_at, detected_at, position_errors, velocity_errors)``: per true
-        obstacle the first time within ``max_range`` of the robot's centre (surface
-        distance) and the first time a sensed obstacle matched it (nan: never); the
-        centre distance of every match, and the velocity error of every match of a
-        track with ``window`` fixes, tick by tick.
+        A fresh :class:`Judged`.
     """
-    times, robots, offsets = noted.times, noted.robots, noted.offsets
-    sensed, velocities, fixes = noted.sensed, noted.velocities, noted.fixes
+    figures = np.zeros(6)
+    figures[GAP_MAX] = figures[ERROR_MAX] = -np.inf
+    return Judged(np.full(u, np.nan), np.full(u, np.nan), figures)
+
+
+@numba.njit(cache=True)
+def _judge(judged: Judged, t: float, robot: np.ndarray, sensed: np.ndarray,
+           velocities: np.ndarray, fixes: np.ndarray, truth: Truth, max_range: float,
+           window: int) -> None:
+    """One noted tick, judged into ``judged`` (in place): see :meth:`TrackingLog.report`.
+
+    Args:
+        judged: the state so far (updated).
+        t: the tick's time (s).
+        robot: (2,) the robot's centre.
+        sensed: (S, 2) the sensed centres.
+        velocities: (S, 2) their estimated velocities.
+        fixes: (S,) fixes behind each.
+        truth: the true obstacles not given, now.
+        max_range: the rangefinders' cutoff (m).
+        window: fixes a track needs before its velocity is judged.
+    """
+    in_range_at, detected_at, figures = judged.in_range_at, judged.detected_at, judged.figures
     centres, true_velocities, radii = truth.centres, truth.velocities, truth.radii
     u = len(radii)
-    in_range_at = np.full(u, np.nan)
-    detected_at = np.full(u, np.nan)
-    gaps = np.empty(len(sensed))
-    errors = np.empty(len(sensed))
-    g = e = 0
-    for k in range(len(times)):
-        t = times[k]
+    for j in range(u):
+        if np.isnan(in_range_at[j]):
+            dx, dy = centres[j, 0] - robot[0], centres[j, 1] - robot[1]
+            if math.sqrt(dx * dx + dy * dy) - radii[j] <= max_range:
+                in_range_at[j] = t
+    for s in range(len(sensed)):
+        # the nearest true obstacle, if near enough to be seeing it (others are
+        # phantoms, or two obstacles seen as one)
+        best, nearest = np.inf, 0
         for j in range(u):
-            if np.isnan(in_range_at[j]):
-                dx, dy = centres[k, j, 0] - robots[k, 0], centres[k, j, 1] - robots[k, 1]
-                if math.sqrt(dx * dx + dy * dy) - radii[j] <= max_range:
-                    in_range_at[j] = t
-        for s in range(offsets[k], offsets[k + 1]):
-            # the nearest true obstacle, if near enough to be seeing it (others are
-            # phantoms, or two obstacles seen as one)
-            best, nearest = np.inf, 0
-            for j in range(u):
-                dx, dy = sensed[s, 0] - centres[k, j, 0], sensed[s, 1] - centres[k, j, 1]
-                d = math.sqrt(dx * dx + dy * dy)
-                if d < best:
-                    best, nearest = d, j
-            if best > radii[nearest] + MATCH_DISTANCE:
-                continue
-            if np.isnan(detected_at[nearest]):
-                detected_at[nearest] = t
-            gaps[g] = best
-            g += 1
-            if fixes[s] >= window:
-                ex = velocities[s, 0] - true_velocities[k, nearest, 0]
-                ey = velocities[s, 1] - true_velocities[k, nearest, 1]
-                errors[e] = math.sqrt(ex * ex + ey * ey)
-                e += 1
-    return in_range_at, detected_at, gaps[:g], errors[:e]
+            dx, dy = sensed[s, 0] - centres[j, 0], sensed[s, 1] - centres[j, 1]
+            d = math.sqrt(dx * dx + dy * dy)
+            if d < best:
+                best, nearest = d, j
+        if best > radii[nearest] + MATCH_DISTANCE:
+            continue
+        if np.isnan(detected_at[nearest]):
+            detected_at[nearest] = t
+        figures[GAP_SUM] += best
+        figures[GAP_COUNT] += 1.0
+        figures[GAP_MAX] = max(figures[GAP_MAX], best)
+        if fixes[s] >= window:
+            ex = velocities[s, 0] - true_velocities[nearest, 0]
+            ey = velocities[s, 1] - true_velocities[nearest, 1]
+            error = math.sqrt(ex * ex + ey * ey)
+            figures[ERROR_SUM] += error
+            figures[ERROR_COUNT] += 1.0
+            figures[ERROR_MAX] = max(figures[ERROR_MAX], error)
 
 
 @dataclass
 class TrackingLog:
-    """Each tick's belief beside the truth, for the obstacles the robot was not given.
+    """Each tick's belief judged against the truth, for the obstacles the robot was not given.
 
-    A tick costs only its copy here; :meth:`report` judges them all at once.
+    A tick is judged when it is noted (:func:`_judge`): what is held is O(obstacles),
+    whatever the episode's length; :meth:`report` turns it into the figures.
 
     Attributes:
         unknown: (M,) True for the obstacles not on the prior map.
@@ -130,20 +138,16 @@ class TrackingLog:
     motion: ObstacleMotion
     max_range: float
     window: int = 6
-    _ticks: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                       np.ndarray | None]] = field(default_factory=list, repr=False)
     _report: dict[str, Any] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         self._idx = np.flatnonzero(self.unknown)
+        self._radii = np.ascontiguousarray(self.motion.radii[self._idx], dtype=float)
+        self.judged = new_judged(len(self._idx))
 
     def note(self, t: float, robot: np.ndarray, sensed: ObstacleMap, true_centers: np.ndarray,
              fixes: np.ndarray | None = None) -> None:
-        """Keep one tick's sensed obstacles beside the truth.
-
-        The sensed map's arrays and the true centres are kept as they are given, not
-        copied: hand each tick its own arrays (the world models and the physics make
-        new ones every tick).
+        """Judge one tick's sensed obstacles against the truth.
 
         Args:
             t: time (s).
@@ -154,10 +158,18 @@ class TrackingLog:
         """
         if not len(self._idx):
             return
-        # the true centres are cut to the obstacles not given when judged
-        self._ticks.append((float(t), np.array(robot, dtype=float), sensed.centers,
-                            sensed.velocities, true_centers,
-                            None if fixes is None else np.array(fixes, dtype=np.int64)))
+        t = float(t)
+        centres = np.ascontiguousarray(sensed.centers, dtype=float).reshape(-1, 2)
+        if fixes is None:
+            fixes = np.full(len(centres), self.window, np.int64)
+        truth = Truth(
+            centres=np.ascontiguousarray(np.asarray(true_centers, dtype=float)[self._idx]),
+            velocities=np.ascontiguousarray(
+                self.motion.velocities_at(np.array([t]))[0, self._idx]),
+            radii=self._radii)
+        _judge(self.judged, t, np.ascontiguousarray(robot, dtype=float), centres,
+               np.ascontiguousarray(sensed.velocities, dtype=float).reshape(-1, 2),
+               np.ascontiguousarray(fixes, dtype=np.int64), truth, self.max_range, self.window)
         self._report = None
 
     def report(self) -> dict[str, Any]:
@@ -173,50 +185,38 @@ class TrackingLog:
             ``_max`` (s from first within ``max_range`` to first sensed),
             ``position_error_mean`` / ``_max`` (m) and ``velocity_error_mean`` / ``_max``
             (m/s) over every tick a track matched a true obstacle; None where there is
-            nothing to measure.
+            nothing to measure. The means are running sums over the count (summed in
+            tick order, not NumPy's pairwise order: the last bits may differ from a mean
+            of all the values at once).
         """
         if self._report is None:
             self._report = self._judged()
         return dict(self._report)
 
     def _judged(self) -> dict[str, Any]:
-        ticks, u = self._ticks, len(self._idx)
-        in_range = detected = np.zeros(0)
-        gaps = errors = np.zeros(0)
-        if ticks and u:
-            times = np.array([tick[0] for tick in ticks])
-            counts = [len(tick[2]) for tick in ticks]
-            offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-            fixes = np.concatenate([np.full(n, self.window, np.int64) if tick[5] is None
-                                    else tick[5] for n, tick in zip(counts, ticks, strict=True)])
-            truth = self.motion.velocities_at(times)[:, self._idx]
-            noted = NotedTicks(
-                times=times, robots=np.array([tick[1] for tick in ticks]), offsets=offsets,
-                sensed=np.concatenate([tick[2] for tick in ticks]).reshape(-1, 2).astype(float),
-                velocities=np.concatenate([tick[3] for tick in ticks]).reshape(-1, 2)
-                .astype(float), fixes=fixes)
-            true = Truth(
-                centres=np.array([tick[4] for tick in ticks])[:, self._idx]
-                .reshape(len(ticks), u, 2), velocities=np.ascontiguousarray(truth),
-                radii=np.ascontiguousarray(self.motion.radii[self._idx]))
-            in_range, detected, gaps, errors = _judge(noted, true, self.max_range,
-                                                      self.window)
+        in_range, detected, figures = self.judged
         seen = ~np.isnan(in_range)
         # in the order the obstacles came within range (ties by index)
         first = np.lexsort((np.arange(len(in_range)), in_range))
         delays = [max(float(detected[i] - in_range[i]), 0.0) for i in first
                   if seen[i] and not np.isnan(detected[i])]
 
-        def stat(values: np.ndarray | list[float], fn: Any) -> float | None:
+        def stat(values: list[float], fn: Any) -> float | None:
             return float(fn(values)) if len(values) else None
+
+        def mean(total: int, count: int) -> float | None:
+            return float(figures[total] / figures[count]) if figures[count] else None
+
+        def most(value: int, count: int) -> float | None:
+            return float(figures[value]) if figures[count] else None
 
         return {
             "obstacles_in_range": int(seen.sum()),
             "detected": int((~np.isnan(detected)).sum()),
             "detection_delay_mean": stat(delays, np.mean),
             "detection_delay_max": stat(delays, np.max),
-            "position_error_mean": stat(gaps, np.mean),
-            "position_error_max": stat(gaps, np.max),
-            "velocity_error_mean": stat(errors, np.mean),
-            "velocity_error_max": stat(errors, np.max),
+            "position_error_mean": mean(GAP_SUM, GAP_COUNT),
+            "position_error_max": most(GAP_MAX, GAP_COUNT),
+            "velocity_error_mean": mean(ERROR_SUM, ERROR_COUNT),
+            "velocity_error_max": most(ERROR_MAX, ERROR_COUNT),
         }

@@ -216,21 +216,33 @@ def test_plot_run_draws_a_recording_and_rejects_bad_paths(tmp_path, dynamic_scen
     assert summary["outcome"] == "goal"
 
 
-def test_decimated_recording_keeps_the_trajectory_and_drops_rays(tmp_path, dynamic_scenario):
+def test_decimated_recording_thins_the_bulky_entities_and_keeps_the_figures(
+        tmp_path, dynamic_scenario):
+    # --rrd-decimate 10: the rays and the per-tick signals every 10th tick, the per-step
+    # entities every 10th physics step and the last; the summary's figures of every
+    # step are still read back (from the outcome written at the end).
     from rerun.chunk import RrdReader
 
-    def ray_rows(path):
+    def rows_of(path, entity):
         return sum(chunk.num_rows for chunk in RrdReader(str(path)).stream()
-                   if chunk.entity_path == "/world/sensors/rays")
+                   if chunk.entity_path == entity)
 
     full, thin = tmp_path / "full.rrd", tmp_path / "thin.rrd"
-    record(dynamic_scenario, full, seed=1)
+    summary = record(dynamic_scenario, full, seed=1)
     episode = start_episode(dynamic_scenario, 1)
     recorder = RerunRecorder(thin, episode, decimate=10)
     run_loop(episode, recorder)
-    recorder.close(episode.summary())
-    assert read_recording(thin)["trajectory"] == read_recording(full)["trajectory"]
-    assert ray_rows(thin) * 9 < ray_rows(full) and thin.stat().st_size < full.stat().st_size
+    recorder.close(episode.summary(trajectory=False))
+    back, whole = read_recording(thin), read_recording(full)
+    steps = whole["trajectory"]
+    assert whole["trajectory"] == summary["trajectory"]
+    kept = steps[::10] + ([steps[-1]] if (len(steps) - 1) % 10 else [])
+    assert back["trajectory"] == kept and back["decimate"] == 10
+    for key in ("path_length", "min_clearance", "sim_time", "outcome", "collisions"):
+        assert back[key] == summary[key], key
+    for entity in ("/world/sensors/rays", "/world/obstacles", "/sensing/vs"):
+        assert rows_of(thin, entity) * 9 < rows_of(full, entity), entity
+    assert thin.stat().st_size * 3 < full.stat().st_size
 
 
 def test_a_tick_cut_short_by_a_signal_is_left_out_of_the_columns():
