@@ -53,7 +53,9 @@ def main(argv: list[str] | None = None) -> int:
             f" (first at {s['first_collision_time']:.3f} s)" if s["collisions"] else ""),
         f"path length    {s['path_length']:.3f} m",
         "min clearance  " + (f"{clear:.3f} m" if clear is not None else "n/a"),
-        f"sim time       {s['sim_time']:.2f} s   ({len(s['trajectory'])} samples)",
+        f"sim time       {s['sim_time']:.2f} s   ({len(s['trajectory'])} samples"
+        + (f", every {s['decimate']}th physics step: --rrd-decimate {s['decimate']})"
+           if s.get("decimate") else ")"),
     ]))
 
 
