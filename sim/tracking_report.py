@@ -141,9 +141,33 @@ class TrackingLog:
     _report: dict[str, Any] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
-        self._idx = np.flatnonzero(self.unknown)
-        self._radii = np.ascontiguousarray(self.motion.radii[self._idx], dtype=float)
-        self.judged = new_judged(len(self._idx))
+        idx = self._idx = np.flatnonzero(self.unknown)
+        motion = self.motion
+        self._radii = np.ascontiguousarray(motion.radii[idx], dtype=float)
+        self.judged = new_judged(len(idx))
+        # the motion laws' velocity terms of the obstacles judged (velocity_now)
+        self._phase0, self._omega = motion.phase0[idx], motion.omega[idx]
+        self._turn = (motion.orbit_radius * motion.omega)[idx][:, None]
+        self._circular = motion.circular[idx][:, None]
+        self._lin = np.ascontiguousarray(motion.lin_vel[idx])
+
+    def velocity_now(self, t: float) -> np.ndarray:
+        """(U, 2) the true velocities of the obstacles judged at time t.
+
+        ``motion.velocities_at([t])[0, unknown]`` with the same operations element by
+        element (the same floats), without its batch machinery (a tenth of the time).
+
+        Args:
+            t: simulated time (s).
+
+        Returns:
+            A new contiguous array.
+        """
+        if not self.motion.any_circular:
+            return self._lin.copy()
+        a = self._phase0 + self._omega * t
+        circ = self._turn * np.stack((-np.sin(a), np.cos(a)), axis=-1)
+        return np.ascontiguousarray(np.where(self._circular, circ, self._lin))
 
     def note(self, t: float, robot: np.ndarray, sensed: ObstacleMap, true_centers: np.ndarray,
              fixes: np.ndarray | None = None) -> None:
@@ -162,10 +186,10 @@ class TrackingLog:
         centres = np.ascontiguousarray(sensed.centers, dtype=float).reshape(-1, 2)
         if fixes is None:
             fixes = np.full(len(centres), self.window, np.int64)
+        # the true velocities are read only for sensed obstacles
         truth = Truth(
             centres=np.ascontiguousarray(np.asarray(true_centers, dtype=float)[self._idx]),
-            velocities=np.ascontiguousarray(
-                self.motion.velocities_at(np.array([t]))[0, self._idx]),
+            velocities=self.velocity_now(t) if len(centres) else self._lin,
             radii=self._radii)
         _judge(self.judged, t, np.ascontiguousarray(robot, dtype=float), centres,
                np.ascontiguousarray(sensed.velocities, dtype=float).reshape(-1, 2),

@@ -109,6 +109,17 @@ def test_the_incremental_judge_gives_a_hand_worked_case():
     assert report["velocity_error_max"] == pytest.approx(0.5, abs=1e-15)
 
 
+def test_the_true_velocities_of_one_tick_are_those_of_the_batch(dynamic_scenario):
+    # judged tick by tick, the truth is the motion laws' at that tick, the same floats
+    # as all the ticks' at once (which the log used to compute at the end)
+    motion = dynamic_scenario.motion
+    log = TrackingLog(~dynamic_scenario.prior_obstacles(), motion, 0.8)
+    times = np.concatenate([np.arange(0.0, 60.0, 0.05), [7199.95, 1e5 / 3]])
+    batch = motion.velocities_at(times)[:, log._idx]
+    assert all(np.array_equal(log.velocity_now(float(t)), row)
+               for t, row in zip(times, batch, strict=True))
+
+
 # ------------------------------------------------------------------ samples, spilled
 
 def test_the_samples_past_the_window_spill_and_read_back_exactly():
