@@ -27,14 +27,14 @@ Entity paths (timelines ``sim_time`` and ``tick``):
   ``clearance``); ``/events/mode``: mode changes.
 - ``/robot/state``: ``t``, ``x``, ``y`` in float64 at every physics step (the exact
   trajectory of the summary).
+- ``/meta``: scenario, planner, seed, parameters (static); ``/meta/outcome``: the
+  summary figures, written when the episode ends (or is cut short).
 
 With ``decimate`` N > 1 the per-step entities (``/world/robot``, ``/robot/state``,
 ``/plots/clearance``) keep every N-th physics step and the last one, and the per-tick
 signals (obstacles, arrows, Vs, Vg, distance, speed, beliefs) every N-th tick, as the
 rays and candidates; decisions (mode, planning time, waypoint, gap, path) and events
 stay whole. ``/meta`` names N (``decimate``).
-- ``/meta``: scenario, planner, seed, parameters (static); ``/meta/outcome``: the
-  summary figures, written when the episode ends (or is cut short).
 """
 
 from __future__ import annotations
