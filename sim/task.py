@@ -131,11 +131,21 @@ class Track:
         return self._spilled
 
     def _spill(self) -> None:
-        """Append the rows in memory to the spill file; the buffer starts again empty."""
-        if self._file is None:
-            self._file = tempfile.TemporaryFile(prefix="psomfb-track-")
-        block = np.ascontiguousarray(self._data[:self._n])
-        os.pwrite(self._file.fileno(), block.tobytes(), self._spilled * self.WIDTH * 8)
+        """Append the rows in memory to the spill file; the buffer starts again empty.
+
+        A spill that cannot be written (no temporary folder, a full disk) keeps the rows
+        in memory, as before spilling existed: the run goes on, its memory grows.
+        """
+        data = np.ascontiguousarray(self._data[:self._n]).tobytes()
+        try:
+            if self._file is None:
+                self._file = tempfile.TemporaryFile(prefix="psomfb-track-")
+            done = os.pwrite(self._file.fileno(), data, self._spilled * self.WIDTH * 8)
+        except OSError:
+            done = -1
+        if done != len(data):
+            self.keep = 1 << 62  # no more spills: the buffer grows (doubling) instead
+            return
         self._spilled += self._n  # only once written: a signal before leaves both as were
         self._n = 0
 

@@ -143,6 +143,20 @@ def test_the_samples_past_the_window_spill_and_read_back_exactly():
     assert pairwise_sum(lambda lo, n: values[lo:lo + n], 0, len(values)) == np.sum(values)
 
 
+def test_samples_that_cannot_spill_stay_in_memory(monkeypatch):
+    # no temporary folder to spill to (or a full disk): the run goes on, in memory
+    def refuse(*args, **kw):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(task_module.tempfile, "TemporaryFile", refuse)
+    track = Track(capacity=4, keep=100)
+    for k in range(1000):
+        track.storage(1)[track.write_at] = [k, k, -k, 0.0]
+        track.commit(1)
+    assert track.spilled == 0 and len(track) == 1000
+    assert np.array_equal(track.rows()[:, 0], np.arange(1000.0))
+
+
 def summary_text(summary):
     return json.dumps({k: v for k, v in summary.items() if k not in TIMED}, indent=1)
 
