@@ -144,10 +144,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--rrd", type=Path, help="Rerun recording (default logs/<name>.rrd)")
     parser.add_argument("--no-rrd", action="store_true", help="write no recording")
     parser.add_argument("--rrd-decimate", type=int, default=1, metavar="N",
-                        help="record the rays and the swarm's candidates every N control "
-                             "ticks, and the per-step entities (/world/robot, /robot/state, "
-                             "/plots/clearance) every N physics steps (and the last), only "
-                             "(default 1: everything, the trajectory every step)")
+                        help="thin the recording: the rays, the swarm's candidates and the "
+                             "per-tick signals every N control ticks, the per-step entities "
+                             "(/world/robot, /robot/state, /plots/clearance) every N physics "
+                             "steps and the last (default 1: everything, the trajectory every "
+                             "step); decisions and events stay whole")
     parser.add_argument("--summary", type=Path, help="write the run summary as JSON")
     parser.add_argument("--summary-trajectory", default="full",
                         metavar="{full,none,every:N}",
