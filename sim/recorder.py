@@ -39,10 +39,8 @@ stay whole. ``/meta`` names N (``decimate``).
 
 from __future__ import annotations
 
-import functools
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -54,7 +52,7 @@ os.environ.setdefault("RERUN_ANALYTICS", "0")
 
 import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
-from rerun.chunk import Chunk, RrdReader  # noqa: E402
+from rerun.chunk import Chunk  # noqa: E402
 
 from psomfb.navigator import Navigator, ObstacleMap  # noqa: E402
 from psomfb.oda import gap_vector  # noqa: E402
@@ -65,7 +63,7 @@ from sim.outputs import (  # noqa: E402
     move_into_place,
     temporary_beside,
 )
-from sim.reading import DIGEST_ENTITY, FORMAT, recording_digest  # noqa: E402
+from sim.reading import DIGEST_ENTITY, FORMAT, recording_digest, rerun_verify  # noqa: E402
 from sim.rerun_columns import (  # noqa: E402
     any_values,
     column,
@@ -95,22 +93,22 @@ PATH_HISTORY = rrb.VisibleTimeRange("sim_time", start=rrb.TimeRangeBoundary.infi
 #: At most this many points in the static ``/world/trajectory`` line (a longer episode's
 #: line is thinned to every k-th physics step and the last; ``/robot/state`` stays whole).
 TRAJECTORY_POINTS = 50_000
+#: Seconds the end of a run waits for Rerun to write what it was sent; a writer that
+#: stopped (a file-size limit) would otherwise hang the run for ever.
+FLUSH_TIMEOUT = 60.0
 
 
-def blueprint(kind: type[rrb.Blueprint] = rrb.Blueprint) -> rrb.Blueprint:
+def blueprint() -> rrb.Blueprint:
     """The layout the recording opens with: the map (y up), one plot per unit, sensors, events.
 
     Rerun's 2D views grow y downward; ``/world`` carries a static transform that mirrors
     y (:data:`Y_UP`), and the map view looks at it from the root, so the arena appears as
     in the paper's figures, start at the bottom left. The data keep their coordinates.
 
-    Args:
-        kind: the class of the blueprint made (:class:`SharedLayout` for the recorder's).
-
     Returns:
         The blueprint.
     """
-    return kind(
+    return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial2DView(origin="/", contents="/world/**", name="map (x right, y up)",
                               overrides={PATH_ENTITY: PATH_HISTORY}),
@@ -132,32 +130,6 @@ def blueprint(kind: type[rrb.Blueprint] = rrb.Blueprint) -> rrb.Blueprint:
         ),
         collapse_panels=False,
     )
-
-
-class SharedLayout(rrb.Blueprint):
-    """:func:`blueprint`'s layout, sent to every recording of a process as the same chunks.
-
-    Rerun builds a blueprint's 40-odd entries in Python for each recording it is given to
-    (about 3 ms, the largest fixed cost of a file). The layout never changes, so this
-    blueprint makes its chunks once a process (Rerun writes them to a blueprint file,
-    read back at once) and sends those to each recording's blueprint stream: the same
-    layout, with the same view ids in every file of the process, as when one
-    ``rrb.Blueprint`` is given to many recordings. It is a whole :func:`blueprint`
-    itself, so a Rerun that logs blueprints another way still gets the layout.
-    """
-
-    _chunks: list[Chunk] | None = None
-
-    def _log_to_stream(self, stream: rr.RecordingStream) -> None:
-        if SharedLayout._chunks is None:
-            with tempfile.TemporaryDirectory() as tmp:
-                path = Path(tmp) / "layout.rbl"
-                # Rerun's own entries, once: a plain blueprint of this one's views
-                rrb.Blueprint(self.root_container, collapse_panels=self.collapse_panels
-                              ).save(APP_ID, str(path))
-                reader = RrdReader(str(path))
-                SharedLayout._chunks = list(reader.stream(store=reader.blueprints()[0]))
-        rr.send_chunks(SharedLayout._chunks, recording=stream)
 
 
 #: Belief circles' colours: still, moving.
@@ -274,12 +246,6 @@ def _style_chunks() -> list[Chunk]:
 
 #: Made once: Rerun sends a chunk to any number of recordings.
 STYLE_CHUNKS = _style_chunks()
-
-
-@functools.cache
-def _layout() -> SharedLayout:
-    """The recorder's blueprint, made at the first recording of the process."""
-    return blueprint(SharedLayout)
 
 
 class _Rows:
@@ -399,7 +365,7 @@ class RerunRecorder:
         s = episode.scenario
         self.rec = rr.RecordingStream(APP_ID, recording_id=f"{s.name}-{episode.planner}-"
                                                            f"{episode.seed}")
-        self.rec.save(str(self.partial), default_blueprint=_layout())
+        self.rec.save(str(self.partial), default_blueprint=blueprint())
         self._events_done = 0
         self._near_done = 0
         self._last_mode: str | None = None
@@ -764,16 +730,22 @@ class RerunRecorder:
             "TextDocument:media_type": strings([str(rr.MediaType.MARKDOWN)])}))
         rr.send_chunks(chunks, recording=rec)
         try:
-            rec.flush()
+            rec.flush(timeout_sec=FLUSH_TIMEOUT)
             # the last entity: the SHA-256 of every chunk on disk before it, read back from
             # the file (sim.reading checks it: Rerun keeps no checksum of a chunk's data)
             digest = recording_digest(self.partial)
             rr.send_chunks([Chunk.from_columns(DIGEST_ENTITY, [], any_values(
                 sha256=digest))], recording=rec)
-            rec.flush()
+            rec.flush(timeout_sec=FLUSH_TIMEOUT)
         except (RuntimeError, ValueError, OSError) as exc:  # the write (or read-back) failed
             raise RecordingWriteError(f"the recording could not be written ({exc})") from None
         rec.disconnect()
+        # Rerun's file writer drops its write errors (a disk that fills up mid-run leaves a
+        # file cut short, without its footer): the file is checked whole before it replaces
+        # the earlier one
+        failed = rerun_verify(self.partial)
+        if failed is not None:
+            raise RecordingWriteError(f"the recording could not be written ({failed})")
         move_into_place(self.partial, self.path)
 
     def discard(self) -> None:

@@ -121,3 +121,9 @@ def test_the_dm_env_side_keeps_dm_env_s_convention(tmp_path):
     ts = env.step(np.array([0.3, 0.0]))
     assert ts.first() and ts.observation["time"] == 0.0
     assert ts.observation["position"] == pytest.approx([1.0, 1.0], abs=1e-6)
+
+
+def test_an_unknown_perception_or_profile_is_refused():
+    for kw in ({"perception": "bogus"}, {"profile": "rough"}):
+        with pytest.raises(ValueError, match="unknown"):
+            gymnasium.make("psomfb/Navigation-v0", scenario=SCENARIOS / "paper_static.toml", **kw)

@@ -8,6 +8,7 @@ import json
 import os
 import re
 import resource
+import shutil
 import signal
 import subprocess
 import sys
@@ -287,22 +288,47 @@ def test_sigkill_leaves_the_earlier_recording_intact(tmp_path):
     assert read_recording(rrd)["outcome"] == "goal"
 
 
-def test_a_failed_recording_write_keeps_the_earlier_file(tmp_path):
+@pytest.mark.parametrize("size", [10_000, 100_000])
+def test_a_failed_recording_write_keeps_the_earlier_file(tmp_path, size):
     rrd = tmp_path / "r.rrd"
     assert run("--scenario", small(tmp_path), "--rrd", rrd, "--quiet").returncode == 0
     earlier = rrd.read_bytes()
 
-    def limit():  # a file-size limit stands in for a disk that fills up mid-run
-        # (100 kB: past the recording's first write; Rerun's save() can hang when the
-        # very first write of the file already fails)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))
+    def limit():  # a file-size limit stands in for a disk that fills up (10 kB: at the
+        # first write, which hung the run when the layout went through a file of its own)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
 
     proc = subprocess.run([sys.executable, str(SCRIPT), "--scenario",
                            str(SCENARIOS / "paper_dynamic.toml"), "--rrd", str(rrd)],
-                          capture_output=True, text=True, env=ENV, preexec_fn=limit, timeout=300)
+                          capture_output=True, text=True, env=ENV, preexec_fn=limit, timeout=120)
     assert proc.returncode == 1
-    assert "could not be written" in one_error_line(proc)
+    assert re.search("could not be written|File too large", one_error_line(proc))
     assert rrd.read_bytes() == earlier and not _partial(rrd)
+
+
+def _can_mount() -> bool:
+    return os.geteuid() == 0 and shutil.which("mount") is not None
+
+
+@pytest.mark.skipif(not _can_mount(), reason="needs root to mount a small tmpfs")
+def test_a_disk_that_fills_up_mid_recording_keeps_the_earlier_file(tmp_path):
+    # Rerun's file writer drops its errors: on a full disk the file was cut short, moved
+    # into place over the earlier recording, and the run said nothing (exit 0)
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=150k", "tmpfs", str(disk)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("mount refused")
+    try:
+        rrd = disk / "r.rrd"
+        rrd.write_bytes(b"earlier recording")
+        proc = run("--scenario", SCENARIOS / "paper_dynamic.toml", "--rrd", rrd)
+        assert proc.returncode == 1
+        assert "could not be written" in one_error_line(proc)
+        assert rrd.read_bytes() == b"earlier recording"
+        assert sorted(p.name for p in disk.iterdir()) == ["r.rrd"]
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)
 
 
 # --------------------------------------------------------------------------- memory

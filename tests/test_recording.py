@@ -167,34 +167,27 @@ def test_every_recording_of_a_process_has_the_shared_styles(tmp_path, dynamic_sc
         assert entity in a and a[entity] == b[entity], entity
 
 
-def test_every_recording_opens_with_the_layout_rerun_makes_of_the_blueprint(
-        tmp_path, dynamic_scenario):
-    # The recorder sends its layout as chunks made once a process (SharedLayout): each
-    # recording's blueprint store must hold what Rerun itself writes for that layout.
-    import rerun.blueprint as rrb
+def test_every_recording_opens_with_the_recorders_layout(tmp_path, dynamic_scenario):
     from rerun.chunk import RrdReader
 
-    from sim import recorder
-
-    def layout_of(path):
+    def names_in_layout(path):
         reader = RrdReader(str(path))
-        out = {}
+        out = set()
         for chunk in reader.stream(store=reader.blueprints()[0]):
             batch = chunk.to_record_batch()
             for name in batch.schema.names:
-                if "RowId" not in name and name != "log_time":
-                    out[chunk.entity_path, name] = batch.column(name).to_pylist()
+                if name == "ViewBlueprint:display_name":
+                    out.update(str(v[0] if isinstance(v, list) else v)
+                               for v in batch.column(name).to_pylist() if v)
         return out
 
-    first, second = tmp_path / "first.rrd", tmp_path / "second.rrd"
-    record(dynamic_scenario, first, seed=0)
-    record(dynamic_scenario, second, seed=1)
-    shared = recorder._layout()
-    rrb.Blueprint(shared.root_container, collapse_panels=shared.collapse_panels).save(
-        recorder.APP_ID, str(tmp_path / "plain.rbl"))
-    expected = layout_of(tmp_path / "plain.rbl")
-    assert len({entity for entity, _ in expected}) > 10  # the views, the containers, ...
-    assert layout_of(first) == expected and layout_of(second) == expected
+    views = {"map (x right, y up)", "distances (m)", "speed (m/s)", "events",
+             "mode (1 PSO-MFB, 2 ODA, 0 hold/goal)", "Vs (sector i at i, +0.8 occupied)",
+             "Vg (gap i at i, +0.4 occupied)"}
+    for seed in (0, 1):
+        path = tmp_path / f"seed{seed}.rrd"
+        record(dynamic_scenario, path, seed=seed)
+        assert views <= names_in_layout(path), names_in_layout(path)
 
 
 def test_plot_run_draws_a_recording_and_rejects_bad_paths(tmp_path, dynamic_scenario):

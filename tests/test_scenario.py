@@ -61,6 +61,8 @@ BAD = [
     ("rays zero", BASE + "[sensing]\nrays_per_sector = 0\n", "sensing.rays_per_sector: must be >= 1"),
     ("obstacles not array", BASE.replace('name = "t"', 'name = "t"\nobstacles = 3'),
      "obstacles: must be an array"),
+    ("huge sensing latency", BASE + "[sensing]\nlatency = 1e308\n", "sensing.latency: must be <= 10"),
+    ("huge planner latency", BASE + "[planner]\nlatency = 1e308\n", "planner.latency: must be <= 10"),
 ]
 
 
@@ -250,3 +252,14 @@ def test_a_seed_is_a_64_bit_signed_integer_in_the_file_and_the_override(tmp_path
     for bad in (MAX_SEED + 1, 2**64, -1):
         with pytest.raises(ValueError, match=r"seed: must be in \[0, 2\*\*63 - 1\]"):
             scenario.with_planner(seed=bad)
+
+
+def test_overrides_of_unknown_names_are_refused(tmp_path):
+    scenario = load_scenario(write(tmp_path, BASE))
+    for kw, message in (({"algorithm": "astar"}, "planner: unknown planner 'astar'"),
+                        ({"perception": "bogus"}, "perception: unknown perception 'bogus'"),
+                        ({"profile": "rough"}, "profile: unknown profile 'rough'")):
+        with pytest.raises(ValueError, match=message):
+            scenario.with_planner(**kw)
+    assert scenario.with_planner(algorithm="mfb", perception="none",
+                                 profile="realistic").perception == "none"

@@ -94,10 +94,17 @@ class Scenario:
             The new scenario.
 
         Raises:
-            ValueError: a seed outside [0, :data:`MAX_SEED`].
+            ValueError: a seed outside [0, :data:`MAX_SEED`], or an unknown planner,
+                perception or profile.
         """
         if seed is not None and not 0 <= seed <= MAX_SEED:
             raise ValueError(f"seed: must be in [0, 2**63 - 1], got {_show(seed)}")
+        for what, value, known in (("planner", algorithm, PLANNERS),
+                                   ("perception", perception, PERCEPTIONS),
+                                   ("profile", profile, PROFILES)):
+            if value is not None and value not in known:
+                raise ValueError(f"{what}: unknown {what} {value!r} "
+                                 f"(choose from {', '.join(known)})")
         params = self.planner
         if algorithm is not None:
             params = PlannerParams(**{**params.__dict__, "algorithm": algorithm})
@@ -394,12 +401,12 @@ def _realism(where: str, data: dict[str, Any], sensing: _Reader, sim: _Reader,
         if isinstance(table, dict) and "latency" in table:
             value = _Reader(where, {"latency": table["latency"]}, key[:-7], {"latency"}).number(
                 "latency", nonnegative=True)
+            if value > 10.0:  # first: a huge value has no whole number of periods
+                raise _fail(where, key, f"must be <= 10, got {value:g}")
             ticks = value / control_period
             if abs(ticks - round(ticks)) > 1e-9 * max(1.0, ticks):
                 raise _fail(where, key, f"must be a multiple of sim.control_period "
                                         f"({control_period:g}), got {value:g}")
-            if value > 10.0:
-                raise _fail(where, key, f"must be <= 10, got {value:g}")
             out[field_name] = value
     if sim.has("on_contact"):
         rule = sim.string("on_contact")
