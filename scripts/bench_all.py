@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     Returns:
         The exit code.
     """
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--workers", type=benchmark._count(1), default=os.cpu_count() or 1,
                         help="worker processes of the sweep (>= 1)")
     parser.add_argument("--no-progress", action="store_true")

@@ -105,7 +105,7 @@ def loop(scenario, planner: str, seed: int, recording: bool) -> dict[str, float 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the table."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--reps", type=int, default=4,
                         help="rounds of every timed episode; each one's fastest counts")

@@ -30,7 +30,7 @@ PAPER = {"pso-mfb": {"best": 14.7785, "minutes": 3.48}, "mfb": {"best": 14.793, 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the table."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_planner.json")
     args = parser.parse_args(argv)

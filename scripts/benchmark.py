@@ -60,7 +60,7 @@ def parser() -> argparse.ArgumentParser:
     Returns:
         The parser; every sweep setting defaults to None (the named sweep's own).
     """
-    p = argparse.ArgumentParser(prog="psomfb-bench", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="psomfb-bench", description=(__doc__ or "").split("\n")[0])
     p.add_argument("--sweep", default="default",
                    help=f"a named sweep ({', '.join(SWEEPS)}) or 'all'; comma-separated")
     p.add_argument("--suites", help="world suites: paper, paper-static, paper-dynamic, "

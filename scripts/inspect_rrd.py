@@ -21,7 +21,7 @@ from sim.reading import RecordingError, UnverifiedRecording, read_recording  # n
 
 def main(argv: list[str] | None = None) -> int:
     """Read the recording and print its summary; return the exit code."""
-    parser = argparse.ArgumentParser(prog="inspect_rrd.py", description=__doc__)
+    parser = argparse.ArgumentParser(prog="inspect_rrd.py", description=__doc__ or "")
     parser.add_argument("recording", type=Path, help="an .rrd written by run_dynamic.py")
     parser.add_argument("--json", action="store_true",
                         help="print the run-summary fields as JSON (one line), trajectory "

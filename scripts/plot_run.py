@@ -117,7 +117,7 @@ def draw(summary: dict, out: Path, instants: int = 4) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Read the recording and write the PNG."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("recording", type=Path)
     parser.add_argument("png", type=Path)
     args = parser.parse_args(argv)

@@ -127,7 +127,8 @@ def summary_every(choice: str) -> int:
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line of CONTRACT.md section 2."""
-    parser = argparse.ArgumentParser(prog="run_dynamic.py", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="run_dynamic.py",
+                                     description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO,
                         help="scenario file (default: the paper's dynamic scene)")
     parser.add_argument("--seed", type=seed_type, help="planner seed (overrides the file)")

@@ -68,7 +68,7 @@ def _wait_http(url: str, seconds: float) -> bool:
 
 def main(argv: list[str] | None = None) -> int:
     """Take the screenshot; return the exit code."""
-    parser = argparse.ArgumentParser(prog="viewer_screenshot.py", description=__doc__.split(
+    parser = argparse.ArgumentParser(prog="viewer_screenshot.py", description=(__doc__ or "").split(
         "\n")[0])
     parser.add_argument("recording", type=Path, help="an .rrd written by run_dynamic.py")
     parser.add_argument("out", type=Path, help="the PNG to write")

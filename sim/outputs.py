@@ -105,8 +105,13 @@ def check_output_path(path: str | Path, option: str) -> Path:
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         raise refuse(f"folder {shown(parent)} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise refuse(f"folder {shown(parent)} is not writable")
+    try:  # tried, not asked (os.access says yes to root in /proc or /sys)
+        probe = temporary_beside(p, ".probe")
+    except OSError as exc:
+        raise refuse(f"folder {shown(parent)} is not writable "
+                     f"({exc.strerror or exc})") from None
+    probe.unlink()
+    TEMPORARIES.discard(probe)
     return p
 
 
@@ -313,7 +318,7 @@ def write_json_atomic(path: str | Path, data: Any) -> None:
     except BaseException:
         try:
             os.unlink(tmp)
-        except FileNotFoundError:
+        except OSError:  # gone, or its folder replaced by a file
             pass
         TEMPORARIES.discard(tmp)
         raise

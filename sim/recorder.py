@@ -59,6 +59,7 @@ from psomfb.oda import gap_vector  # noqa: E402
 from psomfb.sectors import ray_bearings  # noqa: E402
 from sim.episode import Episode  # noqa: E402
 from sim.outputs import (  # noqa: E402
+    TEMPORARIES,
     RecordingWriteError,
     move_into_place,
     temporary_beside,
@@ -420,7 +421,9 @@ class RerunRecorder:
             perception_note=PERCEPTION_NOTE[s.perception], robot_radius=s.robot_radius,
             sensing_range=s.sensing_range, max_speed=s.max_speed, timestep=s.timestep,
             control_period=s.control_period, time_limit=s.time_limit, decimate=self.decimate,
-            parameters=json.dumps(params), source=s.source,
+            parameters=json.dumps(params),
+            # a file name's bytes that are not UTF-8 as \x escapes (Arrow strings are UTF-8)
+            source=os.fsencode(s.source).decode("utf-8", "backslashreplace"),
             obstacle_radii=s.motion.radii.tolist(),
             obstacle_motion=[o.motion for o in s.obstacles],
         )))
@@ -755,4 +758,8 @@ class RerunRecorder:
         except RuntimeError:
             pass  # the writer had already failed
         finally:
-            self.partial.unlink(missing_ok=True)
+            try:
+                self.partial.unlink()
+            except OSError:  # gone, or its folder replaced by a file
+                pass
+            TEMPORARIES.discard(self.partial)

@@ -1,5 +1,6 @@
 """run_dynamic.py: bad input is rejected at the edge (CONTRACT.md sections 2 and 4)."""
 
+import os
 import subprocess
 import sys
 
@@ -95,3 +96,13 @@ def test_viewer_screenshot_rejects_bad_input_before_starting_anything(tmp_path, 
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert len([ln for ln in done.stderr.splitlines() if ln.startswith("error:")]) == 1
     assert set(tmp_path.rglob("*")) == before
+
+
+@pytest.mark.parametrize("script", ["run_dynamic", "inspect_rrd", "plot_run", "benchmark"])
+def test_the_commands_start_with_docstrings_stripped(script):
+    # python -OO (PYTHONOPTIMIZE=2) strips __doc__: the help was built from it
+    proc = subprocess.run([sys.executable, "-OO", str(ROOT / "scripts" / f"{script}.py"),
+                           "--help"], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "RERUN_ANALYTICS": "0", "MUJOCO_GL": "disable"})
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert proc.stdout.startswith("usage:")

@@ -93,6 +93,12 @@ PATH_CASES = [
                                       str(d) + "/r\udcff.rrd"], "not valid UTF-8"),
     ("summary name not UTF-8", lambda d: ["--scenario", small(d), "--no-rrd", "--summary",
                                           str(d) + "/s\udcff.json"], "not valid UTF-8"),
+    # found by the hostile catalogue: os.access says yes to root in /proc and /sys (the
+    # summary was lost after the whole episode)
+    ("rrd in /proc", lambda d: ["--scenario", small(d), "--rrd", "/proc/r.rrd"],
+     "is not writable"),
+    ("summary in /sys", lambda d: ["--scenario", small(d), "--no-rrd", "--summary",
+                                   "/sys/s.json"], "is not writable"),
 ]
 
 
@@ -584,3 +590,22 @@ def test_ompl_baselines_repeat_bit_for_bit(static_scenario, planner):
     a = run_episode(static_scenario, seed=2, planner=planner).trajectory()
     b = run_episode(static_scenario, seed=2, planner=planner).trajectory()
     assert np.array_equal(a, b)
+
+
+def test_a_summary_name_of_255_bytes_is_written(tmp_path):
+    # its temporary name was longer than 255 bytes: the summary was lost after the run
+    summary = tmp_path / ("s" * 250 + ".json")
+    proc = run("--scenario", small(tmp_path), "--no-rrd", "--summary", summary, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(summary.read_text())["outcome"] == "goal"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.toml", summary.name]
+
+
+def test_a_scenario_file_name_that_is_not_utf8_runs_and_records(tmp_path):
+    scenario = small(tmp_path)
+    odd = os.fsdecode(os.fsencode(str(tmp_path)) + b"/\xff.toml")
+    os.rename(scenario, odd)
+    rrd = tmp_path / "r.rrd"
+    proc = run("--scenario", odd, "--rrd", rrd, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert read_recording(rrd)["outcome"] == "goal"
