@@ -268,8 +268,11 @@ def check_out(path: Path) -> None:
         folder = folder.parent
     if not folder.is_dir():
         raise ResultsError(f"{path}: {folder} is not a folder")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ResultsError(f"{path}: cannot write in {folder}")
+    try:  # tried, not asked (os.access says yes to root in /proc or /sys)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise ResultsError(f"{path}: cannot write in {folder}: {exc.strerror or exc}") from None
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
@@ -321,7 +324,7 @@ def _row(path: Path, number: int, line: str) -> dict[str, Any]:
     """One line of a results file as a row, or ResultsError naming the line."""
     try:
         row = json.loads(line)
-    except ValueError:  # JSONDecodeError, or a number too long to convert
+    except (ValueError, RecursionError):  # not JSON, a number too long, nested too deep
         row = None
     if not isinstance(row, dict) or not _ROW_KEYS <= row.keys():
         raise ResultsError(f"{path}: line {number}: not a results row")

@@ -48,8 +48,9 @@ def main(argv: list[str] | None = None) -> int:
         The exit code.
     """
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
-    parser.add_argument("--workers", type=benchmark._count(1), default=os.cpu_count() or 1,
-                        help="worker processes of the sweep (>= 1)")
+    parser.add_argument("--workers", type=benchmark._count(1, benchmark.MAX_WORKERS),
+                        default=os.cpu_count() or 1,
+                        help="worker processes of the sweep (1 to 256)")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--quick", action="store_true",
                         help="a small version of every stage (2 worlds a suite, 1 paper seed, "

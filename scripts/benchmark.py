@@ -34,14 +34,17 @@ from bench.sweep import (  # noqa: E402
 )
 
 DEFAULT_OUT = ROOT / "logs" / "bench" / "results.jsonl"
+#: The most parallel episodes: each worker is a process of some 300 MB (a million was a
+#: fork bomb).
+MAX_WORKERS = 256
 
 
 def _names(text: str | None) -> tuple[str, ...] | None:
     return None if text is None else tuple(x for x in text.split(",") if x)
 
 
-def _count(minimum: int) -> Callable[[str], int]:
-    """An argparse type: an integer >= ``minimum``."""
+def _count(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``minimum`` (and <= ``maximum`` if given)."""
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -49,6 +52,8 @@ def _count(minimum: int) -> Callable[[str], int]:
             raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
         if value < minimum:
             raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"must be <= {maximum}, got {value}")
         return value
 
     return parse
@@ -79,8 +84,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the results file (JSON lines)")
     p.add_argument("--backend", choices=("process", "ray"), default="process")
     p.add_argument("--ray-address", default=None)
-    p.add_argument("--workers", type=_count(1), default=os.cpu_count() or 1,
-                   help="parallel episodes (>= 1; default: one a core)")
+    p.add_argument("--workers", type=_count(1, MAX_WORKERS), default=os.cpu_count() or 1,
+                   help=f"parallel episodes (1 to {MAX_WORKERS}; default: one a core)")
     p.add_argument("--no-progress", action="store_true")
     return p
 
@@ -152,6 +157,9 @@ def main(argv: list[str] | None = None, pool: Executor | None = None) -> int:
     except KeyboardInterrupt:
         return _error(f"interrupted; the rows finished are in {args.out}; run again to "
                       "resume", 130)
+    except OSError as e:  # a full disk, a file-size limit: the whole rows stay in the file
+        return _error(f"{args.out}: cannot write: {e.strerror or e}; the rows finished "
+                      "are kept, run again to resume", 1)
     try:
         print(sweep_tables(rows))
         print(f"written {args.out} ({len(rows)} rows)")

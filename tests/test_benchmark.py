@@ -2,6 +2,7 @@
 
 import json
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -235,8 +236,10 @@ def _litter(folder):
 
 
 @pytest.mark.parametrize("flags", [["--workers", "0"], ["--workers", "-3"], ["--worlds", "-1"],
-                                   ["--sweep", "nope"], ["--suites", "nope"], ["--sweep", ""]],
-                         ids=["workers 0", "workers -3", "worlds -1", "sweep", "suite", "none"])
+                                   ["--sweep", "nope"], ["--suites", "nope"], ["--sweep", ""],
+                                   ["--workers", "1000000"]],
+                         ids=["workers 0", "workers -3", "worlds -1", "sweep", "suite", "none",
+                              "a million workers"])
 def test_bad_flags_exit_2_and_write_nothing(tmp_path, capsys, flags):
     out = tmp_path / "new" / "results.jsonl"
     with pytest.raises(SystemExit) as e:
@@ -258,10 +261,12 @@ def _out_cases(tmp_path):
     (tmp_path / "afile").write_text("x")
     return {"a folder": (tmp_path / "folder", "is a folder"),
             "under a file": (tmp_path / "afile" / "x.jsonl", "is not a folder"),
-            "deep under a file": (tmp_path / "afile" / "a" / "b.jsonl", "is not a folder")}
+            "deep under a file": (tmp_path / "afile" / "a" / "b.jsonl", "is not a folder"),
+            # os.access says yes to root there: the sweep ran, then a traceback
+            "in /proc": (Path("/proc/x.jsonl"), "cannot write in /proc")}
 
 
-@pytest.mark.parametrize("case", ["a folder", "under a file", "deep under a file"])
+@pytest.mark.parametrize("case", ["a folder", "under a file", "deep under a file", "in /proc"])
 def test_an_output_that_cannot_be_written_is_one_error_line(tmp_path, capsys, case):
     out, what = _out_cases(tmp_path)[case]
     before = _litter(tmp_path)
@@ -269,6 +274,20 @@ def test_an_output_that_cannot_be_written_is_one_error_line(tmp_path, capsys, ca
     err = capsys.readouterr().err
     assert err.startswith(f"error: {out}: ") and what in err and err.count("\n") == 1
     assert _litter(tmp_path) == before and (tmp_path / "afile").read_text() == "x"
+
+
+def test_a_results_file_that_cannot_grow_is_one_error_line(tmp_path):
+    def limit():  # a file-size limit of 100 bytes stands in for a full disk
+        resource.setrlimit(resource.RLIMIT_FSIZE, (100, 100))
+
+    out = tmp_path / "results.jsonl"
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), *SMALL,
+                           "--workers", "1", "--out", str(out)], capture_output=True,
+                          text=True, preexec_fn=limit, timeout=300,
+                          env={**os.environ, "RERUN_ANALYTICS": "0", "MUJOCO_GL": "disable"})
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {out}: cannot write: "), lines
 
 
 def _row_line(**change):
@@ -287,6 +306,7 @@ BAD_FILES = {
     "a row with a list for a key": (_row_line(seed=[1]).encode(), 1),
     "a huge number": (_row_line().encode() + b'{"a": 1' + b"0" * 5000 + b"}\n", 2),
     "garbage between rows": (_row_line().encode() + b"xx\n" + _row_line().encode(), 2),
+    "nested 100 000 deep": (_row_line().encode() + b"[" * 100_000 + b"]" * 100_000 + b"\n", 2),
 }
 
 
