@@ -15,6 +15,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+# The picture is drawn off screen whatever backend the user's MPLBACKEND names (a name
+# matplotlib does not know would end the import in a traceback).
+os.environ.pop("MPLBACKEND", None)
 import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
@@ -132,13 +135,21 @@ def main(argv: list[str] | None = None) -> int:
     except (RecordingError, OutputPathError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    tmp = temporary_beside(out, ".tmp.png")
     try:
-        draw(summary, tmp)
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
-        remove_temporaries()
+        tmp = temporary_beside(out, ".tmp.png")
+        try:
+            draw(summary, tmp)
+            os.replace(tmp, out)
+        finally:
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+            remove_temporaries()
+    except OSError as exc:  # a full disk: the earlier picture stays as it was
+        print(f"error: png {shown(args.png)}: cannot write: {exc.strerror or exc}",
+              file=sys.stderr)
+        return 1
     return print_stdout(f"written {shown(out)}")
 
 

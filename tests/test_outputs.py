@@ -26,13 +26,14 @@ from world.scenario import ScenarioError, load_scenario
 
 SCRIPT = ROOT / "scripts" / "run_dynamic.py"
 INSPECT = ROOT / "scripts" / "inspect_rrd.py"
+PLOT = ROOT / "scripts" / "plot_run.py"
 RERUN = os.path.join(os.path.dirname(sys.executable), "rerun")
 ENV = {**os.environ, "RERUN_ANALYTICS": "0", "MUJOCO_GL": "disable"}
 
 
-def run(*args, script=SCRIPT, **kw):
+def run(*args, script=SCRIPT, env=None, **kw):
     return subprocess.run([sys.executable, str(script), *map(str, args)], capture_output=True,
-                          text=True, timeout=300, env=ENV, **kw)
+                          text=True, timeout=300, env=env or ENV, **kw)
 
 
 def one_error_line(proc):
@@ -609,3 +610,17 @@ def test_a_scenario_file_name_that_is_not_utf8_runs_and_records(tmp_path):
     proc = run("--scenario", odd, "--rrd", rrd, "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert read_recording(rrd)["outcome"] == "goal"
+
+
+def test_plot_ignores_a_bogus_mplbackend_and_reports_a_full_disk(tmp_path, recording):
+    png = tmp_path / "p.png"
+    proc = run(recording, png, script=PLOT, env={**ENV, "MPLBACKEND": "bogus"})
+    assert proc.returncode == 0 and png.read_bytes().startswith(b"\x89PNG"), proc.stderr
+    earlier = png.read_bytes()
+
+    def limit():  # a file-size limit stands in for a full disk
+        resource.setrlimit(resource.RLIMIT_FSIZE, (5_000, 5_000))
+
+    proc = run(recording, png, script=PLOT, preexec_fn=limit)
+    assert proc.returncode == 1 and "cannot write" in one_error_line(proc)
+    assert png.read_bytes() == earlier and sorted(p.name for p in tmp_path.iterdir()) == ["p.png"]
