@@ -38,12 +38,18 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 os.environ.setdefault("RUST_LOG", "off")  # failures are reported here, in one line
-if any(a == "--video" or a.startswith("--video=") for a in sys.argv[1:]):
-    # MuJoCo picks its OpenGL backend when imported: EGL renders headless (Mesa).
-    os.environ["MUJOCO_GL"] = "egl"
+# MuJoCo picks its OpenGL backend when imported: EGL renders headless (Mesa) for --video;
+# without it nothing is rendered, so whatever MUJOCO_GL says (a name MuJoCo does not
+# know ended the import in a traceback; glfw warned of a missing display) does not apply.
+VIDEO = any(a == "--video" or a.startswith("--video=") for a in sys.argv[1:])
+os.environ["MUJOCO_GL"] = "egl" if VIDEO else "disable"
+THREADS = os.environ.get("NUMBA_NUM_THREADS")  # numba refuses a bad one with a traceback
+if THREADS is not None and not (THREADS.strip().isdigit() and int(THREADS) >= 1):
+    os.write(2, f"error: NUMBA_NUM_THREADS={THREADS!r}: must be a whole number >= 1\n"
+             .encode("ascii", "backslashreplace"))
+    os._exit(2)
 
 from planners.registry import PERCEPTIONS, PLANNERS  # noqa: E402
 from sim.episode import run_loop, start_episode  # noqa: E402

@@ -106,3 +106,18 @@ def test_the_commands_start_with_docstrings_stripped(script):
                           env={**os.environ, "RERUN_ANALYTICS": "0", "MUJOCO_GL": "disable"})
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
     assert proc.stdout.startswith("usage:")
+
+
+@pytest.mark.parametrize("name, value, code", [("MUJOCO_GL", "bogus", 0), ("MUJOCO_GL", "glfw", 0),
+                                               ("NUMBA_NUM_THREADS", "0", 2)])
+def test_the_environment_cannot_end_a_run_in_a_traceback(tmp_path, name, value, code):
+    # a MUJOCO_GL MuJoCo does not know (no rendering asked for) and NUMBA_NUM_THREADS=0
+    # ended the import in a traceback; glfw warned of a missing display
+    env = {**os.environ, "RERUN_ANALYTICS": "0", name: value}
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--scenario", good(tmp_path), "--no-rrd",
+                           "--quiet"], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == code
+    if code == 0:
+        assert proc.stderr == ""
+    else:
+        assert proc.stderr.startswith(f"error: {name}=") and proc.stderr.count("\n") == 1
