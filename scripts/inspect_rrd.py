@@ -18,6 +18,9 @@ os.environ.setdefault("RUST_LOG", "off")  # a bad file is reported here, in one 
 from sim.outputs import print_stdout  # noqa: E402
 from sim.reading import RecordingError, UnverifiedRecording, read_recording  # noqa: E402
 
+#: The widest ``--indent``.
+MAX_INDENT = 16
+
 
 def main(argv: list[str] | None = None) -> int:
     """Read the recording and print its summary; return the exit code."""
@@ -27,8 +30,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="print the run-summary fields as JSON (one line), trajectory "
                              "included")
     parser.add_argument("--indent", type=int, default=None, metavar="N",
-                        help="with --json: pretty-print with N spaces")
+                        help=f"with --json: pretty-print with N spaces (0 to {MAX_INDENT})")
     args = parser.parse_args(argv)
+    if args.indent is not None and not 0 <= args.indent <= MAX_INDENT:
+        # (a huge one wrote without end: 10^8 spaces a line)
+        parser.error(f"argument --indent: must be in 0 to {MAX_INDENT}, got {args.indent}")
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", UnverifiedRecording)

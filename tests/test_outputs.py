@@ -421,6 +421,9 @@ def test_inspect_json_is_one_line_unless_indented(recording):
     pretty = run(recording, "--json", "--indent", "1", script=INSPECT)
     assert json.loads(pretty.stdout) == json.loads(compact.stdout)
     assert pretty.stdout.count("\n") > 100
+    for wide in ("17", "100000000", "-1"):  # 10^8 spaces a line wrote without end
+        proc = run(recording, "--json", "--indent", wide, script=INSPECT)
+        assert proc.returncode == 2 and proc.stdout == "" and "--indent" in proc.stderr
 
 
 # --------------------------------------------------------------------------- issue 38
