@@ -5,6 +5,10 @@ STAMP := $(VENV)/.installed
 KERNELS := $(VENV)/.kernels
 export RERUN_ANALYTICS := 0
 export MUJOCO_GL := disable
+# Python writes the bytecode of what it imports into the venv (pip does not compile it:
+# --no-compile below); without the cache every test's child process would compile the
+# same modules again
+unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: setup run test bench lint mutation clean
 

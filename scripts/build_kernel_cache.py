@@ -7,6 +7,12 @@ as the second. Each configuration below runs one short episode of the paper's sc
 through the same command a user runs, so that every kernel a default run, the shipped
 planners and the realism profiles need is compiled once. Later runs load them.
 
+The first two configurations (the paper planner, and the global planner whose kernels
+are its own) compile side by side, one process each, when the machine has two cores or
+more; the others, whose kernels are mostly compiled by then, follow one by one. Every
+process checks the cache when it starts (``psomfb.kernel_cache``), so none starts while
+another is writing files it would check.
+
 Run: ``python scripts/build_kernel_cache.py`` (prints one progress line per episode;
 exit 0 when every episode ran, 1 with the failing command otherwise).
 """
@@ -21,11 +27,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
+#: How many of the first configurations compile side by side (their kernels differ most).
+SIDE_BY_SIDE = 2
 #: (scenario, extra arguments): each a configuration whose kernels differ.
 CONFIGURATIONS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("paper_dynamic", ()),
-    ("paper_static", ("--planner", "mfb")),
     ("paper_dynamic", ("--planner", "pso-mfb-global")),
+    ("paper_static", ("--planner", "mfb")),
     ("paper_dynamic", ("--profile", "realistic")),
     ("paper_dynamic", ("--perception", "none", "--planner", "pso-mfb-global")),
     ("paper_dynamic", ("--perception", "all", "--sensing", "geometric")),
@@ -45,19 +53,27 @@ def build(quiet: bool = False) -> int:
     env = dict(os.environ, RERUN_ANALYTICS="0", MUJOCO_GL=os.environ.get("MUJOCO_GL", "disable"))
     start = time.perf_counter()
     total = len(CONFIGURATIONS)
-    for k, (scenario, extra) in enumerate(CONFIGURATIONS, 1):
-        if not quiet:
-            label = " ".join(extra) or "defaults"
-            print(f"compiling kernels (once per install) {k}/{total}: {scenario} {label}",
-                  flush=True)
-        command = [sys.executable, str(ROOT / "scripts" / "run_dynamic.py"), "--scenario",
-                   str(ROOT / "models" / "scenarios" / f"{scenario}.toml"), "--no-rrd",
-                   "--quiet", *extra]
-        done = subprocess.run(command, cwd=ROOT, env=env, check=False)
-        if done.returncode != 0:
-            print(f"error: kernel cache: {' '.join(command)} exited {done.returncode}",
-                  file=sys.stderr)
-            return 1
+    side_by_side = SIDE_BY_SIDE if (os.cpu_count() or 1) >= 2 else 1
+    stages = [range(side_by_side)] + [[k] for k in range(side_by_side, total)]
+    for stage in stages:
+        running = []
+        for k in stage:
+            scenario, extra = CONFIGURATIONS[k]
+            if not quiet:
+                label = " ".join(extra) or "defaults"
+                print(f"compiling kernels (once per install) {k + 1}/{total}: {scenario} "
+                      f"{label}", flush=True)
+            command = [sys.executable, str(ROOT / "scripts" / "run_dynamic.py"), "--scenario",
+                       str(ROOT / "models" / "scenarios" / f"{scenario}.toml"), "--no-rrd",
+                       "--quiet", *extra]
+            running.append((command, subprocess.Popen(command, cwd=ROOT, env=env)))
+        for command, process in running:
+            if process.wait() != 0:
+                for _, other in running:
+                    other.wait()
+                print(f"error: kernel cache: {' '.join(command)} exited {process.returncode}",
+                      file=sys.stderr)
+                return 1
     if not quiet:
         print(f"kernel cache ready ({time.perf_counter() - start:.0f} s)", flush=True)
     return 0
