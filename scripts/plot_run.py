@@ -29,6 +29,7 @@ from matplotlib.patches import Circle  # noqa: E402
 from sim.outputs import (  # noqa: E402
     OutputPathError,
     check_output_path,
+    move_into_place,
     print_stdout,
     remove_temporaries,
     same_file,
@@ -139,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         tmp = temporary_beside(out, ".tmp.png")
         try:
             draw(summary, tmp)
-            os.replace(tmp, out)
+            move_into_place(tmp, out)  # with the usual permissions (the temporary's are 0600)
         finally:
             try:
                 tmp.unlink()

@@ -14,6 +14,7 @@ import signal
 import sys
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 
 def _stopped_during_startup(signum: int, frame: object) -> None:
@@ -72,6 +73,9 @@ from world.scenario import (  # noqa: E402
     ScenarioError,
     load_scenario,
 )
+
+if TYPE_CHECKING:  # imported when a recording is asked for (Rerun's import takes 0.4 s)
+    from sim.recorder import RerunRecorder
 
 DEFAULT_SCENARIO = ROOT / "models" / "scenarios" / "paper_dynamic.toml"
 
@@ -304,6 +308,24 @@ def main(argv: list[str] | None = None) -> int:
         remove_temporaries()
 
 
+def _close_incomplete(recorder: RerunRecorder, fault: str) -> str:
+    """Close the recording of an episode that did not finish, as far as it can be written.
+
+    Args:
+        recorder: the run's recorder.
+        fault: what cut the episode short.
+
+    Returns:
+        "" when the recording was written, else what became of it (for the error line).
+    """
+    try:
+        recorder.close(None, fault)
+    except (RecordingWriteError, OSError) as exc:  # its folder gone, a full disk
+        recorder.discard()
+        return f"; {exc}"
+    return ""
+
+
 def _run(args: argparse.Namespace, scenario: Scenario, rrd: Path | None,
          summary_path: Path | None, video_path: Path | None) -> int:
     """Run the checked episode and write its outputs; return the exit code."""
@@ -344,9 +366,10 @@ def _run(args: argparse.Namespace, scenario: Scenario, rrd: Path | None,
     except Stopped as exc:
         if video is not None:
             video.discard()
+        where = ""
         if recorder is not None:
-            recorder.close(None, f"stopped by {exc}")
-        where = f"; the recording {rrd} holds the episode up to here" if recorder else ""
+            lost = _close_incomplete(recorder, f"stopped by {exc}")
+            where = lost or f"; the recording {rrd} holds the episode up to here"
         return fail(f"stopped by {exc} at t = {episode.task.log.times[-1]:.2f} s{where}", 1)
     except RecordingWriteError as exc:  # the earlier recording at the path stays as it was
         recorder.discard()
@@ -359,9 +382,8 @@ def _run(args: argparse.Namespace, scenario: Scenario, rrd: Path | None,
     except Exception as exc:  # an internal fault: keep what was recorded
         if video is not None:
             video.discard()
-        if recorder is not None:
-            recorder.close(None, f"internal fault: {exc!r}")
-        return fail(f"internal fault: {exc!r}", 1)
+        lost = "" if recorder is None else _close_incomplete(recorder, f"internal fault: {exc!r}")
+        return fail(f"internal fault: {exc!r}{lost}", 1)
     if not args.quiet:
         # the outputs are written: a reader that closed the pipe early is no failure
         # (exit 0), a stdout that fails otherwise (/dev/full) is exit 1 (docs/outputs.md)

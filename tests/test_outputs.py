@@ -619,6 +619,9 @@ def test_plot_ignores_a_bogus_mplbackend_and_reports_a_full_disk(tmp_path, recor
     png = tmp_path / "p.png"
     proc = run(recording, png, script=PLOT, env={**ENV, "MPLBACKEND": "bogus"})
     assert proc.returncode == 0 and png.read_bytes().startswith(b"\x89PNG"), proc.stderr
+    umask = os.umask(0)
+    os.umask(umask)
+    assert png.stat().st_mode & 0o777 == 0o666 & ~umask  # not the temporary file's 0600
     earlier = png.read_bytes()
 
     def limit():  # a file-size limit stands in for a full disk
@@ -627,3 +630,18 @@ def test_plot_ignores_a_bogus_mplbackend_and_reports_a_full_disk(tmp_path, recor
     proc = run(recording, png, script=PLOT, preexec_fn=limit)
     assert proc.returncode == 1 and "cannot write" in one_error_line(proc)
     assert png.read_bytes() == earlier and sorted(p.name for p in tmp_path.iterdir()) == ["p.png"]
+
+
+def test_an_output_folder_replaced_by_a_file_mid_run_is_one_error_line(tmp_path):
+    # the clean-up of the temporary file met NotADirectoryError: three chained tracebacks
+    out = tmp_path / "out"
+    out.mkdir()
+    rrd = out / "long.rrd"
+    proc = _start_long(tmp_path, rrd)
+    shutil.rmtree(out)
+    out.write_text("a file now")
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("error: ") and out.read_text() == "a file now"
