@@ -340,6 +340,16 @@ def _table_loop(loop: dict[str, Any]) -> list[str]:
     if static:
         lines += ["", "Planning of a whole episode on the paper's static scene: " + ", ".join(
             f"`{p}` {1e3 * t:.1f} ms" for p, t in static.items()) + "."]
+    processes = loop.get("process_seconds")
+    if processes:
+        bare_s = processes["bare"]
+        lines += ["", "Whole processes on the paper's dynamic scene, start-up included "
+                  "(wall seconds, the best of the rounds): `bare` imports MuJoCo and steps "
+                  "the model as often as the run; numba's start-up is its import and one "
+                  "cached kernel loaded and called.", ""]
+        lines += _md(["process", "s", "/ bare"],
+                     [[f"`{label}`", f"{t:.2f}", f"{t / bare_s:.1f}"]
+                      for label, t in processes.items()])
     return lines
 
 

@@ -11,7 +11,11 @@ Measures, in one process on models/scenarios/paper_dynamic.toml:
   run recorded and not, back to back (which goes first alternates), split into its part
   in the loop (the ticks' rows and the sends) and the time to open and close the file,
   and as microseconds and bare steps per physics step;
-- the planning time of a whole episode on the paper's static scene.
+- the planning time of a whole episode on the paper's static scene;
+- whole processes, start-up included: one that only imports MuJoCo and steps the scene's
+  model as often as the default ``psomfb-run`` does, the same plus numba's fixed start-up
+  (import, one cached kernel loaded and called), and ``psomfb-run`` itself without and
+  with its recording (wall seconds, the best of ``--reps`` rounds, interleaved).
 
 Every timing is the best of ``--reps`` rounds; each round times bare ``mj_step``, every
 planner on every seed, and every seed recorded and plain back to back (``--pairs``
@@ -29,6 +33,7 @@ from __future__ import annotations
 import argparse
 import gc
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -45,6 +50,7 @@ from sim.episode import make_environment, run_loop, start_episode  # noqa: E402
 from sim.outputs import write_json_atomic  # noqa: E402
 from sim.physics import bare_step_rate  # noqa: E402
 from sim.recorder import RerunRecorder  # noqa: E402
+from sim.scene import scene_xml  # noqa: E402
 from world.scenario import load_scenario  # noqa: E402
 
 PLANNERS = ("mfb", "pso-mfb", "pso-mfb-global")
@@ -101,6 +107,67 @@ def loop(scenario, planner: str, seed: int, recording: bool) -> dict[str, float 
             "share": s["planning_time"] / episode.wall_time,
             "plan_times": list(episode.navigator.plan_times),
             "planning_time": s["planning_time"]}
+
+
+#: A process that only imports MuJoCo and steps a model (argv: the MJCF file, the steps).
+BARE_PROCESS = """import sys
+import mujoco
+m = mujoco.MjModel.from_xml_path(sys.argv[1])
+d = mujoco.MjData(m)
+for _ in range(int(sys.argv[2])):
+    mujoco.mj_step(m, d)
+"""
+#: numba's fixed start-up: its import, one cached kernel loaded and called.
+NUMBA_START = """import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def one(x):
+    return x.sum()
+
+
+one(np.ones(3))
+"""
+
+
+def whole_processes(scenario, reps: int) -> dict[str, float]:
+    """Wall seconds of whole processes, start-up included (the best of ``reps`` rounds).
+
+    Args:
+        scenario: the paper's dynamic scene (the default of ``psomfb-run``).
+        reps: rounds; each times every process once, in turn.
+
+    Returns:
+        ``{label: seconds}``: ``bare`` (import MuJoCo, step the scene's model as often as
+        ``psomfb-run`` does), ``numba start-up + bare``, ``psomfb-run --no-rrd`` and
+        ``psomfb-run`` (its recording written).
+    """
+    episode = start_episode(scenario)
+    run_loop(episode)
+    steps = episode.task.log.physics_steps
+    run = [sys.executable, str(ROOT / "scripts" / "run_dynamic.py"), "--quiet"]
+    best: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        (folder / "scene.xml").write_text(scene_xml(scenario))
+        (folder / "bare.py").write_text(BARE_PROCESS)
+        (folder / "floor.py").write_text(NUMBA_START + BARE_PROCESS)
+        model = [str(folder / "scene.xml"), str(steps)]
+        commands = {
+            "bare": ([sys.executable, str(folder / "bare.py"), *model], None),
+            "numba start-up + bare": ([sys.executable, str(folder / "floor.py"), *model],
+                                      {**os.environ, "NUMBA_CACHE_DIR": str(folder / "nb")}),
+            "psomfb-run --no-rrd": ([*run, "--no-rrd"], None),
+            "psomfb-run": ([*run, "--rrd", str(folder / "r.rrd")], None)}
+        for command, env in commands.values():  # once untimed: caches warm
+            subprocess.run(command, env=env, check=True, stdout=subprocess.DEVNULL)
+        for _ in range(reps):
+            for label, (command, env) in commands.items():
+                t0 = time.perf_counter()
+                subprocess.run(command, env=env, check=True, stdout=subprocess.DEVNULL)
+                best[label] = min(best.get(label, np.inf), time.perf_counter() - t0)
+    return best
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -202,6 +269,7 @@ def main(argv: list[str] | None = None) -> int:
                                            for s in range(args.seeds)]))
                        for p in ("pso-mfb", "pso-mfb-global")}
     gc.unfreeze()  # the frozen objects freed at exit as usual (nanobind checks for leaks)
+    processes = whole_processes(scenario, args.reps)
     print(f"paper dynamic scene, {rays} rays, timestep {scenario.timestep} s, "
           f"control period {scenario.control_period} s, {args.seeds} seeds")
     print(f"bare mj_step: {bare_us:.1f} us ({bare:,.0f} steps/s); physics + sensing + task "
@@ -225,10 +293,14 @@ def main(argv: list[str] | None = None) -> int:
           f"{rec['recording_over_bare']:.2f} of a bare mj_step")
     print("paper static scene, planning per episode: " + ", ".join(
         f"{p} {t * 1e3:.1f} ms" for p, t in static_planning.items()))
+    print("whole processes (s, start-up included): " + ", ".join(
+        f"{label} {t:.2f} ({t / processes['bare']:.1f}x bare)"
+        for label, t in processes.items()))
     args.out.parent.mkdir(exist_ok=True)
     write_json_atomic(args.out, {"bare_steps_per_second": bare, "physics_only_steps_per_second":
                                  alone, "rays": rays, "loops": rows,
-                                 "paper_static_planning_s": static_planning})
+                                 "paper_static_planning_s": static_planning,
+                                 "process_seconds": processes})
     print(f"written {args.out}")
     return 0
 
