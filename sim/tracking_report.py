@@ -120,12 +120,62 @@ def _judge(judged: Judged, t: float, robot: np.ndarray, sensed: np.ndarray,
             figures[ERROR_MAX] = max(figures[ERROR_MAX], error)
 
 
+class NotedTicks(NamedTuple):
+    """Ticks noted and not judged yet (a batch), what the robot had sensed.
+
+    Attributes:
+        times: (T,) tick times.
+        robots: (T, 2) robot centres.
+        offsets: (T + 1,) tick k's sensed obstacles are rows ``offsets[k]:offsets[k + 1]``.
+        sensed: (S, 2) sensed centres, all ticks.
+        velocities: (S, 2) their estimated velocities.
+        fixes: (S,) fixes behind each.
+        centres: (T, U, 2) the true centres of the obstacles not given, tick by tick.
+        true_velocities: (T, U, 2) their true velocities.
+    """
+
+    times: np.ndarray
+    robots: np.ndarray
+    offsets: np.ndarray
+    sensed: np.ndarray
+    velocities: np.ndarray
+    fixes: np.ndarray
+    centres: np.ndarray
+    true_velocities: np.ndarray
+
+
+@numba.njit(cache=True)
+def _judge_ticks(judged: Judged, noted: NotedTicks, radii: np.ndarray, max_range: float,
+                 window: int) -> None:
+    """A batch of noted ticks judged in order, each by :func:`_judge` (in place).
+
+    Args:
+        judged: the state so far (updated).
+        noted: the ticks.
+        radii: (U,) the radii of the obstacles not given.
+        max_range: the rangefinders' cutoff (m).
+        window: fixes a track needs before its velocity is judged.
+    """
+    offsets = noted.offsets
+    for k in range(len(noted.times)):
+        a, b = offsets[k], offsets[k + 1]
+        _judge(judged, noted.times[k], noted.robots[k], noted.sensed[a:b],
+               noted.velocities[a:b], noted.fixes[a:b],
+               Truth(noted.centres[k], noted.true_velocities[k], radii), max_range, window)
+
+
+#: Ticks noted before they are judged together (one compiled call a batch: a call a tick
+#: cost as much as the rest of the tick's bookkeeping).
+BATCH_TICKS = 256
+
+
 @dataclass
 class TrackingLog:
     """Each tick's belief judged against the truth, for the obstacles the robot was not given.
 
-    A tick is judged when it is noted (:func:`_judge`): what is held is O(obstacles),
-    whatever the episode's length; :meth:`report` turns it into the figures.
+    Ticks are judged in batches of :data:`BATCH_TICKS` as they are noted (:func:`_judge`
+    each): what is held is one batch and O(obstacles), whatever the episode's length;
+    :meth:`report` judges the last batch and turns the state into the figures.
 
     Attributes:
         unknown: (M,) True for the obstacles not on the prior map.
@@ -139,39 +189,23 @@ class TrackingLog:
     max_range: float
     window: int = 6
     _report: dict[str, Any] | None = field(default=None, repr=False)
+    _pending: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None,
+                         np.ndarray]] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
         idx = self._idx = np.flatnonzero(self.unknown)
         motion = self.motion
         self._radii = np.ascontiguousarray(motion.radii[idx], dtype=float)
         self.judged = new_judged(len(idx))
-        # the motion laws' velocity terms of the obstacles judged (velocity_now)
-        self._phase0, self._omega = motion.phase0[idx], motion.omega[idx]
-        self._turn = (motion.orbit_radius * motion.omega)[idx][:, None]
-        self._circular = motion.circular[idx][:, None]
-        self._lin = np.ascontiguousarray(motion.lin_vel[idx])
-
-    def velocity_now(self, t: float) -> np.ndarray:
-        """(U, 2) the true velocities of the obstacles judged at time t.
-
-        ``motion.velocities_at([t])[0, unknown]`` with the same operations element by
-        element (the same floats), without its batch machinery (a tenth of the time).
-
-        Args:
-            t: simulated time (s).
-
-        Returns:
-            A new contiguous array.
-        """
-        if not self.motion.any_circular:
-            return self._lin.copy()
-        a = self._phase0 + self._omega * t
-        circ = self._turn * np.stack((-np.sin(a), np.cos(a)), axis=-1)
-        return np.ascontiguousarray(np.where(self._circular, circ, self._lin))
 
     def note(self, t: float, robot: np.ndarray, sensed: ObstacleMap, true_centers: np.ndarray,
              fixes: np.ndarray | None = None) -> None:
-        """Judge one tick's sensed obstacles against the truth.
+        """Keep one tick's sensed obstacles beside the truth, judged with its batch.
+
+        At most :data:`BATCH_TICKS` ticks are held; then they are judged together
+        (:func:`_judge_ticks`) and dropped. The sensed map's arrays are kept as they are
+        given, not copied: hand each tick its own arrays (the world models make new ones
+        every tick).
 
         Args:
             t: time (s).
@@ -182,19 +216,35 @@ class TrackingLog:
         """
         if not len(self._idx):
             return
-        t = float(t)
-        centres = np.ascontiguousarray(sensed.centers, dtype=float).reshape(-1, 2)
-        if fixes is None:
-            fixes = np.full(len(centres), self.window, np.int64)
-        # the true velocities are read only for sensed obstacles
-        truth = Truth(
-            centres=np.ascontiguousarray(np.asarray(true_centers, dtype=float)[self._idx]),
-            velocities=self.velocity_now(t) if len(centres) else self._lin,
-            radii=self._radii)
-        _judge(self.judged, t, np.ascontiguousarray(robot, dtype=float), centres,
-               np.ascontiguousarray(sensed.velocities, dtype=float).reshape(-1, 2),
-               np.ascontiguousarray(fixes, dtype=np.int64), truth, self.max_range, self.window)
+        self._pending.append((float(t), np.array(robot, dtype=float), sensed.centers,
+                              sensed.velocities, fixes,
+                              np.asarray(true_centers, dtype=float)[self._idx]))
         self._report = None
+        if len(self._pending) >= BATCH_TICKS:
+            self._judge_pending()
+
+    def _judge_pending(self) -> None:
+        """Judge the ticks held, in order, and drop them."""
+        ticks, self._pending = self._pending, []
+        if not ticks:
+            return
+        times = np.array([tick[0] for tick in ticks])
+        counts = [len(tick[2]) for tick in ticks]
+        sensed = [tick for tick in ticks if len(tick[2])]
+        true_velocities = np.ascontiguousarray(self.motion.velocities_at(times)[:, self._idx])
+        noted = NotedTicks(
+            times=times, robots=np.array([tick[1] for tick in ticks]),
+            offsets=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+            sensed=np.concatenate([np.asarray(tick[2], dtype=float).reshape(-1, 2)
+                                   for tick in ticks]) if sensed else np.zeros((0, 2)),
+            velocities=np.concatenate([np.asarray(tick[3], dtype=float).reshape(-1, 2)
+                                       for tick in ticks]) if sensed else np.zeros((0, 2)),
+            fixes=np.concatenate([np.full(n, self.window, np.int64) if tick[4] is None
+                                  else np.asarray(tick[4], dtype=np.int64)
+                                  for n, tick in zip(counts, ticks, strict=True)]),
+            centres=np.ascontiguousarray(np.array([tick[5] for tick in ticks])),
+            true_velocities=true_velocities)
+        _judge_ticks(self.judged, noted, self._radii, self.max_range, self.window)
 
     def report(self) -> dict[str, Any]:
         """The summary's ``tracking`` figures.
@@ -214,6 +264,7 @@ class TrackingLog:
             of all the values at once).
         """
         if self._report is None:
+            self._judge_pending()
             self._report = self._judged()
         return dict(self._report)
 

@@ -23,7 +23,7 @@ from sim.episode import run_episode, run_loop, start_episode
 from sim.outputs import write_json_atomic
 from sim.recorder import PATH_ENTITY, RerunRecorder
 from sim.task import Track, pairwise_sum
-from sim.tracking_report import TrackingLog
+from sim.tracking_report import BATCH_TICKS, TrackingLog
 from tests.conftest import ROOT
 from tests.helpers import scenario_text
 from world.motion import Obstacle, ObstacleMotion
@@ -62,7 +62,8 @@ def sensed_map(centres, velocities):
 
 def test_the_tracking_log_holds_as_much_after_10n_ticks_as_after_n():
     # A mover seen every tick: the log used to keep every tick's arrays (5 KB a tick on
-    # the paper scene) to judge them at the end; it now keeps running figures only.
+    # the paper scene) to judge them at the end; it now keeps running figures and at most
+    # one batch of ticks not judged yet.
     motion = ObstacleMotion((Obstacle((2.0, 0.0), 0.3, "linear", 0.1, 90.0),
                              Obstacle((0.0, 3.0), 0.4)))
     log = TrackingLog(np.array([True, True]), motion, max_range=2.0)
@@ -74,10 +75,13 @@ def test_the_tracking_log_holds_as_much_after_10n_ticks_as_after_n():
             log.note(t, np.array([0.01 * k, 0.0]),
                      sensed_map([truth[0] + 0.02, [7.0, 7.0]], [[0.0, 0.1], [0.0, 0.0]]),
                      truth, np.array([k, 9]))
+            assert len(log._pending) < BATCH_TICKS
 
     run(50, 0)
-    after_n, report_n = held(log), log.report()
-    run(450, 50)
+    report_n = log.report()  # (judges the ticks held)
+    after_n = held(log)
+    run(4 * BATCH_TICKS + 13, 50)
+    log.report()
     assert held(log) == after_n
     assert log.report()["position_error_max"] == pytest.approx(0.02 * math.sqrt(2))
     assert report_n["detected"] == log.report()["detected"] == 1
@@ -98,7 +102,9 @@ def test_the_incremental_judge_gives_a_hand_worked_case():
     for t, x, centres, velocities, fixes in ticks:
         log.note(t, np.array([x, 0.0]), sensed_map(centres, velocities), truth,
                  np.array(fixes, dtype=np.int64))
-        if t == 0.05:  # judged as noted: in range now, nothing sensed yet
+        if t == 0.05:  # in range now, nothing sensed yet
+            now = log.report()
+            assert now["obstacles_in_range"] == 1 and now["detected"] == 0
             assert log.judged.in_range_at[0] == 0.05 and np.isnan(log.judged.detected_at[0])
     report = log.report()
     assert report["obstacles_in_range"] == 1 and report["detected"] == 1
@@ -107,17 +113,6 @@ def test_the_incremental_judge_gives_a_hand_worked_case():
     assert report["position_error_mean"] == pytest.approx(0.15, abs=1e-15)
     assert report["velocity_error_mean"] == report["velocity_error_max"]
     assert report["velocity_error_max"] == pytest.approx(0.5, abs=1e-15)
-
-
-def test_the_true_velocities_of_one_tick_are_those_of_the_batch(dynamic_scenario):
-    # judged tick by tick, the truth is the motion laws' at that tick, the same floats
-    # as all the ticks' at once (which the log used to compute at the end)
-    motion = dynamic_scenario.motion
-    log = TrackingLog(~dynamic_scenario.prior_obstacles(), motion, 0.8)
-    times = np.concatenate([np.arange(0.0, 60.0, 0.05), [7199.95, 1e5 / 3]])
-    batch = motion.velocities_at(times)[:, log._idx]
-    assert all(np.array_equal(log.velocity_now(float(t)), row)
-               for t, row in zip(times, batch, strict=True))
 
 
 # ------------------------------------------------------------------ samples, spilled
