@@ -97,6 +97,42 @@ def _rerun_cli() -> str | None:
     return str(beside) if beside.is_file() else shutil.which("rerun")
 
 
+#: Decodes every chunk of a recording as :func:`read_recording` does (argv: the file).
+_DECODE_ALL = """import sys
+from rerun.chunk import RrdReader
+reader = RrdReader(sys.argv[1])
+for chunk in reader.stream():
+    chunk.to_record_batch()
+"""
+
+
+def decodes_in_a_child(path: Path) -> str | None:
+    """Decode every chunk of a file in a child process first.
+
+    ``rerun rrd verify`` passes some damaged files on which Rerun's decoder then panics
+    and aborts the process that reads them (a flipped byte in a chunk's Arrow data): the
+    child meets the abort instead. A Python error in the child is left to the reader,
+    which reports it in its own words.
+
+    Args:
+        path: the recording.
+
+    Returns:
+        None if the child decoded it (or failed with a Python error), else a one-line
+        reason.
+    """
+    env = {**os.environ, "RUST_BACKTRACE": "0", "RUST_LOG": "off", "RERUN_ANALYTICS": "0"}
+    try:
+        proc = subprocess.run([sys.executable, "-c", _DECODE_ALL, str(path)],
+                              capture_output=True, text=True, errors="backslashreplace",
+                              env=env, timeout=600, stdin=subprocess.DEVNULL)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"the decoder could not run: {exc}"
+    if proc.returncode >= 0:
+        return None
+    return f"Rerun's decoder aborted (signal {-proc.returncode})"
+
+
 def rerun_verify(path: Path) -> str | None:
     """Run ``rerun rrd verify`` on a file, in a child process.
 
@@ -161,7 +197,7 @@ def read_recording(path: str | Path) -> dict[str, Any]:
     metas = 0
     digest = hashlib.sha256()
     stored: list[str] = []
-    failed = rerun_verify(p)
+    failed = rerun_verify(p) or decodes_in_a_child(p)
     if failed is not None:
         raise RecordingError(f"{shown}: not a readable recording (damaged: {failed})")
     try:
