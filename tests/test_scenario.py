@@ -48,8 +48,10 @@ BAD = [
      "robot.start: robot at start touches obstacles[0]"),
     ("goal touching obstacle", BASE + "[[obstacles]]\ncenter = [9.6, 9.0]\nradius = 0.3\n",
      "robot.goal: robot at goal touches obstacles[0]"),
-    ("unknown obstacle key", BASE + "[[obstacles]]\ncenter = [5.0, 5.0]\nradius = 0.3\nmass = 2\n",
-     "obstacles[0].mass: unknown key"),
+    ("unknown obstacle key", BASE + "[[obstacles]]\ncenter = [5.0, 5.0]\nradius = 0.3\nweight = 2\n",
+     "obstacles[0].weight: unknown key"),
+    ("mass on static", BASE + "[[obstacles]]\ncenter = [5.0, 5.0]\nradius = 0.3\nmass = 2\n",
+     "obstacles[0].mass: not used by motion 'static'"),
     ("heading on static", BASE + "[[obstacles]]\ncenter = [5.0, 5.0]\nradius = 0.3\nheading_deg = 3\n",
      "obstacles[0].heading_deg: not used by motion 'static'"),
     ("linear without heading", BASE + '[[obstacles]]\ncenter = [5.0, 5.0]\nradius = 0.3\n'
@@ -147,7 +149,15 @@ OBSTACLE = {"static": {"center": [5.0, 5.0], "radius": 0.3},
             "linear": {"center": [5.0, 5.0], "radius": 0.3, "motion": "linear",
                        "speed": 0.1, "heading_deg": 0.0},
             "circular": {"center": [5.0, 5.0], "radius": 0.3, "motion": "circular",
-                         "speed": 0.1, "orbit_center": [6.0, 5.0]}}
+                         "speed": 0.1, "orbit_center": [6.0, 5.0]},
+            "waypoints": {"center": [5.0, 5.0], "radius": 0.3, "motion": "waypoints",
+                          "speed": 0.1, "waypoints": [[6.0, 5.0]], "mode": "once"},
+            "bounce": {"center": [5.0, 5.0], "radius": 0.3, "motion": "bounce",
+                       "speed": 0.1, "heading_deg": 0.0},
+            "random-walk": {"center": [5.0, 5.0], "radius": 0.3, "motion": "random-walk",
+                            "speed": 0.1, "heading_deg": 0.0, "turn_std_deg": 30.0},
+            "pedestrian": {"center": [5.0, 5.0], "radius": 0.3, "motion": "pedestrian",
+                           "speed": 1.0, "goals": [[6.0, 5.0]], "mass": 70.0}}
 
 
 def _toml(value):

@@ -3,7 +3,8 @@
 ``profile = "ideal"`` (the default) is the testbed as the paper imagines it, bar the
 robot's own dynamics: a stiff velocity servo, perfect instant rays, the episode ending
 at the first contact. ``profile = "realistic"`` is a small indoor base with a velocity
-smoother, sonar/lidar-grade ranging and 20 Hz compute. Any key a scenario sets
+smoother, sonar/lidar-grade ranging, 20 Hz compute and an AMCL-grade position estimate
+(a few centimetres of error, correlated over seconds). Any key a scenario sets
 explicitly overrides its profile's value.
 """
 
@@ -33,6 +34,10 @@ class Realism:
             ``[planner] latency``.
         on_contact: ``"end"`` (the episode ends at the first contact) or ``"continue"``
             (the contact plays out in MuJoCo), ``[sim] on_contact``.
+        pose_noise: standard deviation (m) of the error of the robot's position estimate
+            on each axis, an Ornstein-Uhlenbeck process (the planner receives the
+            estimate; the rays are cast from the truth), ``[sensing] pose_noise``.
+        pose_noise_time: that error's correlation time (s), ``[sensing] pose_noise_time``.
     """
 
     mass: float = 5.0
@@ -43,13 +48,16 @@ class Realism:
     sensing_latency: float = 0.0
     planner_latency: float = 0.0
     on_contact: str = "end"
+    pose_noise: float = 0.0
+    pose_noise_time: float = 2.0
 
 
 #: Each profile's values; keys a scenario sets explicitly override them.
 PRESETS: dict[str, Realism] = {
     "ideal": Realism(),
     "realistic": Realism(max_accel=1.0, lag=0.1, noise_std=0.01, dropout=0.01,
-                         sensing_latency=0.05, planner_latency=0.05),
+                         sensing_latency=0.05, planner_latency=0.05, pose_noise=0.02,
+                         pose_noise_time=2.0),
 }
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from planners.registry import PERCEPTIONS, PLANNERS
 from psomfb.params import PlannerParams
-from world.motion import MOTIONS, Obstacle, ObstacleMotion
+from world.motion import MOTIONS, WAYPOINT_MODES, Obstacle, ObstacleMotion
 from world.realism import CONTACT_RULES, PROFILES, Realism, resolve
 
 __all__ = ["MOTIONS", "Obstacle", "ObstacleMotion", "Scenario", "ScenarioError",
@@ -24,6 +24,10 @@ SENSING_MODES = ("rangefinder", "geometric")
 #: Limits beyond which the testbed cannot honour a value (bad input, exit 2).
 COORDINATE_LIMIT = 1e4
 MAX_OBSTACLES = 200
+#: The most points in one obstacle's ``waypoints`` or ``goals``.
+MAX_POINTS = 1000
+#: Laws that need ``[arena] bounds``: the walls they reflect off or walk between.
+ARENA_MOTIONS = ("bounce", "random-walk", "pedestrian")
 PLANNER_INT_LIMITS = {"iterations": 100, "particles": 100, "bats": 100, "mfb_iterations": 100,
                       "max_repairs": 20, "ompl_iterations": 1_000_000, "restarts": 1000,
                       "samples": 100_000}
@@ -71,12 +75,14 @@ class Scenario:
     arena_given: bool = False
     profile: str = "ideal"
     realism_keys: tuple[tuple[str, Any], ...] = ()
+    world_seed: int = 0
     realism: Realism = field(init=False, repr=False, compare=False)
     motion: ObstacleMotion = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         """Precompute the vectorised motion laws."""
-        object.__setattr__(self, "motion", ObstacleMotion(self.obstacles))
+        object.__setattr__(self, "motion", ObstacleMotion(self.obstacles, self.bounds,
+                                                          self.world_seed, self.timestep))
         object.__setattr__(self, "realism", resolve(self.profile, dict(self.realism_keys)))
 
     def with_planner(self, algorithm: str | None = None, seed: int | None = None,
@@ -280,6 +286,18 @@ class _Reader:
             out.append(number)
         return tuple(out)
 
+    def points(self, key: str) -> tuple[tuple[float, float], ...]:
+        """A required array of 1 to :data:`MAX_POINTS` ``[x, y]`` points; items named."""
+        if key not in self.table:
+            raise _fail(self.where, self._key(key), "required key is missing")
+        value = self.table[key]
+        if not isinstance(value, list) or not 1 <= len(value) <= MAX_POINTS:
+            raise _fail(self.where, self._key(key),
+                        f"must be an array of 1 to {MAX_POINTS} [x, y] points")
+        items = _Reader(self.where, {f"{key}[{j}]": item for j, item in enumerate(value)},
+                        self.prefix, {f"{key}[{j}]" for j in range(len(value))})
+        return tuple(items.vector(f"{key}[{j}]") for j in range(len(value)))  # type: ignore[misc]
+
 
 def _show(value: int | float) -> str:
     """A number for a message: a huge integer by its digit count, not its 400 digits."""
@@ -298,14 +316,19 @@ def _kind(value: Any) -> str:
 _TOP = {"name", "description", "robot", "sensing", "planner", "sim", "obstacles", "arena",
         "perception", "profile", "dynamics"}
 _ROBOT = {"start", "goal", "radius", "max_speed", "goal_tolerance"}
-_SENSING = {"range", "rays_per_sector", "mode", "max_range", "noise_std", "dropout", "latency"}
+_SENSING = {"range", "rays_per_sector", "mode", "max_range", "noise_std", "dropout", "latency",
+            "pose_noise", "pose_noise_time"}
 _PERCEPTION = {"prior"}
-_SIM = {"timestep", "control_period", "time_limit", "on_contact"}
+_SIM = {"timestep", "control_period", "time_limit", "on_contact", "world_seed"}
 _DYNAMICS = {"mass", "max_accel", "lag"}
 _OBSTACLE_KEYS = {
     "static": {"center", "radius", "motion"},
     "linear": {"center", "radius", "motion", "speed", "heading_deg"},
     "circular": {"center", "radius", "motion", "speed", "orbit_center", "clockwise"},
+    "waypoints": {"center", "radius", "motion", "speed", "waypoints", "mode"},
+    "bounce": {"center", "radius", "motion", "speed", "heading_deg"},
+    "random-walk": {"center", "radius", "motion", "speed", "heading_deg", "turn_std_deg"},
+    "pedestrian": {"center", "radius", "motion", "speed", "goals", "mass"},
 }
 
 
@@ -359,16 +382,65 @@ def _obstacle(where: str, index: int, table: Any) -> Obstacle:
     radius = r.number("radius", positive=True, lo=0.01, hi=50.0)
     if motion == "static":
         return Obstacle((center[0], center[1]), radius)
+    c = (center[0], center[1])
+    if motion == "pedestrian":
+        speed = r.number("speed", positive=True, hi=3.0)
+        goals = r.points("goals")
+        mass = r.number("mass", 70.0, lo=1.0, hi=500.0)
+        return Obstacle(c, radius, motion, speed, goals=goals, mass=mass)  # type: ignore[arg-type]
     speed = r.number("speed", nonnegative=True, hi=1000.0)
-    if motion == "linear":
+    if motion in ("linear", "bounce"):
         heading = r.number("heading_deg")
-        return Obstacle((center[0], center[1]), radius, "linear", speed, heading)
+        return Obstacle(c, radius, motion, speed, heading)
+    if motion == "random-walk":
+        heading = r.number("heading_deg", 0.0)
+        turn = r.number("turn_std_deg", 30.0, nonnegative=True, hi=3600.0)
+        return Obstacle(c, radius, motion, speed, heading, turn_std_deg=turn)
+    if motion == "waypoints":
+        points = r.points("waypoints")
+        mode = r.string("mode", "loop")
+        if mode not in WAYPOINT_MODES:
+            raise _fail(where, prefix + "mode",
+                        f"unknown mode {mode!r} (choose from {', '.join(WAYPOINT_MODES)})")
+        return Obstacle(c, radius, motion, speed, waypoints=points,  # type: ignore[arg-type]
+                        mode=mode)
     orbit = r.vector("orbit_center")
     if math.hypot(center[0] - orbit[0], center[1] - orbit[1]) <= 1e-9:
         raise _fail(where, prefix + "orbit_center",
                     "equals center: a circular obstacle needs an orbit radius > 0")
     return Obstacle((center[0], center[1]), radius, "circular", speed, 0.0,
                     (orbit[0], orbit[1]), r.boolean("clockwise", False))
+
+
+def _check_arena_motions(where: str, obstacles: tuple[Obstacle, ...],
+                         bounds: np.ndarray | None) -> None:
+    """The laws that need ``[arena]`` have it, and start inside it.
+
+    A bouncing or walking obstacle's circle lies inside the arena at t = 0 (the arena
+    wider than its diameter on each axis); a pedestrian's centre and its goals inside it.
+    """
+    for i, o in enumerate(obstacles):
+        if o.motion not in ARENA_MOTIONS:
+            continue
+        prefix = f"obstacles[{i}]."
+        if bounds is None:
+            raise _fail(where, prefix + "motion", f"{o.motion!r} needs [arena] bounds")
+        lo, hi = bounds[:2], bounds[2:]
+        if o.motion == "pedestrian":
+            for key, points in (("center", (o.center,)), ("goals", o.goals)):
+                for j, p in enumerate(points):
+                    if not (lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1]):
+                        name = prefix + (key if key == "center" else f"{key}[{j}]")
+                        raise _fail(where, name, "lies outside arena.bounds")
+            continue
+        if np.any(hi - lo <= 2.0 * o.radius):
+            raise _fail(where, prefix + "radius",
+                        f"a {o.motion} obstacle's diameter {2.0 * o.radius:g} must be smaller "
+                        "than the arena's width and height")
+        c = np.array(o.center)
+        if np.any(c < lo + o.radius) or np.any(c > hi - o.radius):
+            raise _fail(where, prefix + "center",
+                        f"a {o.motion} obstacle's circle must lie inside arena.bounds at t = 0")
 
 
 def _realism(where: str, data: dict[str, Any], sensing: _Reader, sim: _Reader,
@@ -394,6 +466,10 @@ def _realism(where: str, data: dict[str, Any], sensing: _Reader, sim: _Reader,
         out["dropout"] = sensing.number("dropout", nonnegative=True)
         if out["dropout"] > 1.0:
             raise _fail(where, "sensing.dropout", f"must be in [0, 1], got {out['dropout']:g}")
+    if sensing.has("pose_noise"):
+        out["pose_noise"] = sensing.number("pose_noise", nonnegative=True, hi=1.0)
+    if sensing.has("pose_noise_time"):
+        out["pose_noise_time"] = sensing.number("pose_noise_time", positive=True, hi=1000.0)
     planner = data.get("planner", {})
     latencies = (("sensing_latency", "sensing.latency", sensing.table),
                  ("planner_latency", "planner.latency", planner))
@@ -486,6 +562,7 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
     if time_limit < control:
         raise _fail(where, "sim.time_limit",
                     f"must be >= sim.control_period ({control:g}), got {time_limit:g}")
+    world_seed = sim.integer("world_seed", 0, minimum=0, maximum=MAX_SEED)
     realism_keys = _realism(where, data, sensing, sim, control, timestep)
     profile = top.string("profile", "ideal")
     if profile not in PROFILES:
@@ -516,6 +593,7 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
     else:
         pts = np.vstack([start, goal] + [np.array(o.center) for o in obstacles])
         bounds = np.concatenate([pts.min(axis=0) - 1.0, pts.max(axis=0) + 1.0])
+    _check_arena_motions(where, obstacles, bounds if "arena" in data else None)
 
     return Scenario(
         name=name, description=description, start=start, goal=goal, robot_radius=radius,
@@ -524,6 +602,7 @@ def parse_scenario(data: dict[str, Any], where: str) -> Scenario:
         timestep=timestep, control_period=control, time_limit=time_limit, bounds=bounds,
         obstacles=obstacles, source=where, perception=prior, max_range=max_range,
         arena_given="arena" in data, profile=profile, realism_keys=realism_keys,
+        world_seed=world_seed,
     )
 
 
