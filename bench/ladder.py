@@ -3,7 +3,8 @@
 Each rung is a profile plus explicit keys (see :mod:`world.realism`): ``ideal``; one
 factor at a time on top of it (``drive``: the realistic base's acceleration limit and
 lag; ``sensors``: its ranging noise and dropout; ``latency``: its sensing and planning
-latencies); and ``realistic``, all of them together.
+latencies; ``pose``: its localisation error, the robot's position estimate off the truth
+by an Ornstein-Uhlenbeck error of 2 cm and 2 s); and ``realistic``, all of them together.
 """
 
 from __future__ import annotations
@@ -14,6 +15,10 @@ from world.realism import PRESETS
 from world.scenario import Scenario
 
 _REAL = PRESETS["realistic"]
+#: The realistic profile's pose error (m) and its correlation time (s); the values it
+#: sets (CONTRACT.md section 9) where world.realism does not have the fields yet.
+POSE_NOISE = getattr(_REAL, "pose_noise", 0.02)
+POSE_NOISE_TIME = getattr(_REAL, "pose_noise_time", 2.0)
 
 #: Rung name -> (profile, explicit realism keys).
 RUNGS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -22,6 +27,7 @@ RUNGS: dict[str, tuple[str, dict[str, Any]]] = {
     "sensors": ("ideal", {"noise_std": _REAL.noise_std, "dropout": _REAL.dropout}),
     "latency": ("ideal", {"sensing_latency": _REAL.sensing_latency,
                           "planner_latency": _REAL.planner_latency}),
+    "pose": ("ideal", {"pose_noise": POSE_NOISE, "pose_noise_time": POSE_NOISE_TIME}),
     "realistic": ("realistic", {}),
 }
 

@@ -157,7 +157,7 @@ def _scope(rows: list[Row]) -> str:
     """What a sweep's rows cover: episodes, worlds and seeds per suite, perceptions, rungs."""
     parts = []
     for suite in _order((r["suite"] for r in rows), (*PAPER, "static", "cluttered", "dynamic",
-                                                      "stress", "ablation")):
+                                                      "stress", "crowd", "ablation")):
         mine = _select(rows, suite=suite)
         worlds = len({r["index"] for r in mine})
         seeds = len({(r["index"], r["seed"]) for r in mine}) // worlds
@@ -169,7 +169,7 @@ def _scope(rows: list[Row]) -> str:
 
 
 def _moving(suite: str) -> bool:
-    return suite in ("paper-dynamic", "dynamic", "stress")
+    return suite in ("paper-dynamic", "dynamic", "stress", "crowd")
 
 
 # ---------------------------------------------------------------- the sweeps' tables
@@ -281,6 +281,69 @@ def _table_stress(rows: list[Row]) -> list[str]:
                    "episodes with MuJoCo warnings"], body)
 
 
+#: CrowdNav's discomfort distance (m): the robot's surface within it of a person's.
+DISCOMFORT_DISTANCE = 0.2
+#: The outcomes the crowd table gives as rates, in its order.
+CROWD_OUTCOMES = ("goal", "collision", "timeout", "stuck", "crash")
+
+
+def crowd_figures(rows: list[Row]) -> dict[str, Any]:
+    """CrowdNav's figures over some episodes.
+
+    As CrowdNav's evaluation counts them (Chen et al. 2019; ``vita-epfl/CrowdNav``,
+    ``crowd_nav/utils/explorer.py``, ``run_k_episodes``): the rate of each outcome, the
+    navigation time of the successes, and the time in danger (closer than the
+    discomfort distance to a person) over the time of all the episodes together.
+    CrowdNav's "average min separate distance in danger" is replaced by the closest
+    approach to a person, per episode.
+
+    Args:
+        rows: the episodes' results rows.
+
+    Returns:
+        ``episodes``; ``rates``: outcome -> its share of the episodes, for each of
+        :data:`CROWD_OUTCOMES`; ``time``: the mean ``sim_time`` of the goals (CrowdNav's
+        navigation time, None without goals); ``discomfort``: the share of the
+        simulated time the robot spent within :data:`DISCOMFORT_DISTANCE` of a person,
+        over all the episodes together (each episode's ``discomfort_share`` weighted by
+        its ``sim_time``, as CrowdNav counts its danger steps over all the steps of
+        all its episodes; None without the field); ``closest_mean``, ``closest_min``:
+        the mean and the smallest of the episodes' ``pedestrian_min_clearance`` (m,
+        surface to surface; None without the field).
+    """
+    n = len(rows)
+    rates = {o: sum(r["outcome"] == o for r in rows) / n if n else 0.0 for o in CROWD_OUTCOMES}
+    timed = [(r["discomfort_share"], r["sim_time"]) for r in rows
+             if r.get("discomfort_share") is not None and r.get("sim_time") is not None]
+    total = sum(t for _, t in timed)
+    closest = [r["pedestrian_min_clearance"] for r in rows
+               if r.get("pedestrian_min_clearance") is not None]
+    return {"episodes": n, "rates": rates,
+            "time": _mean(r["sim_time"] for r in rows if r["outcome"] == "goal"),
+            "discomfort": sum(d * t for d, t in timed) / total if total > 0 else None,
+            "closest_mean": _mean(closest), "closest_min": min(closest) if closest else None}
+
+
+def _table_crowd(rows: list[Row]) -> list[str]:
+    """A table per rung: each planner's CrowdNav figures (:func:`crowd_figures`)."""
+    out: list[str] = []
+    for rung in _rungs(rows):
+        body = []
+        for p in _planners(rows):
+            f = crowd_figures(_select(rows, planner=p, rung=rung))
+            if not f["episodes"]:
+                continue
+            body.append([_label(p), f["episodes"], *(f"{f['rates'][o]:.2f}" for o in
+                                                    CROWD_OUTCOMES),
+                         _f(f["time"], 1), _f(f["discomfort"], 3),
+                         f"{_f(f['closest_mean'], 3)} / {_f(f['closest_min'], 3)}"])
+        out += [f"Rung `{rung}`:", "", *_md(
+            ["planner", "episodes", "success", "collision", "timeout", "stuck", "crash",
+             "time to goal (s), successes", f"discomfort (time within "
+             f"{DISCOMFORT_DISTANCE} m)", "closest approach (m), mean / min"], body), ""]
+    return out[:-1]
+
+
 def _table_ablation(rows: list[Row], choice: dict[str, Any] | None) -> list[str]:
     """Each variant: its evaluations and chosen fitness, its closed-loop lengths."""
     body = []
@@ -376,6 +439,7 @@ def sweep_tables(rows: list[Row]) -> str:
     for name in _order((r["sweep"] for r in rows), SWEEPS):
         mine = _select(rows, sweep=name)
         table = {"global": _table_global, "ladder": _table_ladder, "stress": _table_stress,
+                 "crowd": _table_crowd,
                  "ablation": lambda rs: _table_ablation(rs, None)}.get(name, _table_default)
         out += [f"sweep {name}: {len(mine)} episodes", "", *table(mine), ""]
     failed = [r for r in rows if r["outcome"] != "goal"]
@@ -606,8 +670,9 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
     section("The realism ladder (the `ladder` sweep)",
             _scope(of["ladder"]) + " The same worlds under more and more of the real "
             "robot: `ideal`; `drive` (1 m/s^2, 0.1 s lag); `sensors` (1 cm "
-            "noise, 1 % dropout); `latency` (50 ms sensing, 50 ms planning); `realistic`, "
-            "all of them. Cells: goals / episodes and collisions.",
+            "noise, 1 % dropout); `latency` (50 ms sensing, 50 ms planning); `pose` (the "
+            "planner's position an estimate, off by 2 cm with a 2 s correlation time); "
+            "`realistic`, all of them. Cells: goals / episodes and collisions.",
             _table_ladder(of["ladder"]) if of["ladder"] else None)
     figure(_figure_ladder(of["ladder"], docs / "realism_ladder.png"),
            "goal rate against the realism rung")
@@ -618,6 +683,19 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
             "sweep) is checked against the collision rule recomputed from its trajectory "
             "on a grid four times finer than the physics step.",
             _table_stress(of["stress"]) if of["stress"] else None)
+    section("Crowds (the `crowd` sweep)",
+            "Pedestrians (social-force walkers with goals, who react to the robot and to "
+            "each other) in CrowdNav's two settings, alternated over the worlds: circle "
+            "crossing (people on a 4 m circle walking to the opposite point and back) and "
+            "square crossing (from one half of a 10 m square to the other and back), 5 to "
+            "20 people; the robot crosses from 4 m below the centre to 4 m above it, in "
+            "60 s. " + _scope(of["crowd"]) + " CrowdNav's figures (Chen et al. 2019): "
+            "the rates of each outcome, the mean time to goal of the successes, the "
+            f"discomfort (the share of the time the robot spent within "
+            f"{DISCOMFORT_DISTANCE} m of a person, surface to surface, over all the "
+            "episodes) and the closest approach to a person (surface to surface; the "
+            "mean of the episodes' closest, and the closest of all).",
+            _table_crowd(of["crowd"]) if of["crowd"] else None)
     section("What each part of the paper's method contributes (the `ablation` sweep)",
             "Every variant chooses the next waypoint from the same planning states (the "
             f"current points of a PSO-MFB run of the static scene, "

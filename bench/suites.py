@@ -13,6 +13,8 @@ Every benchmark of ``make bench`` is a :class:`SweepSpec` of :data:`SWEEPS`:
   and random dynamic worlds;
 - ``stress``: 500 random dynamic worlds (:func:`bench.worlds.stress_world`), every
   episode checked against the collision rule;
+- ``crowd``: every planner among pedestrians (:func:`bench.worlds.crowd_world`,
+  CrowdNav's circle and square crossings), ideal and realistic, with CrowdNav's figures;
 - ``ablation``: the variants of :data:`VARIANTS` at equal evaluation budgets on the
   paper's static scene and random static worlds.
 """
@@ -35,7 +37,7 @@ SCENARIOS = ROOT / "models" / "scenarios"
 #: The paper's scenes, by suite name.
 PAPER = ("paper-static", "paper-dynamic")
 #: Every world suite a sweep can name (``paper`` is both paper scenes).
-SUITES = ("paper", *PAPER, "static", "cluttered", "dynamic", "stress", "ablation")
+SUITES = ("paper", *PAPER, "static", "cluttered", "dynamic", "stress", "crowd", "ablation")
 
 #: The optimum is the shortest path among the obstacles inflated by r_MR plus the
 #: clearance the path planners keep (m): the planner margin 2 cm + the path margin 3 cm.
@@ -118,6 +120,7 @@ SWEEPS: dict[str, SweepSpec] = {s.name: s for s in (
               rungs=tuple(RUNGS)),
     SweepSpec("stress", ("stress",), ("pso-mfb", "pso-mfb-global"),
               rungs=("ideal", "realistic"), worlds=500),
+    SweepSpec("crowd", ("crowd",), DEFAULT_PLANNERS, rungs=("ideal", "realistic"), worlds=8),
     SweepSpec("ablation", ("paper-static", "ablation"), (), seeds=2, paper_seeds=10,
               worlds=8, variants=tuple(VARIANTS)),
 )}

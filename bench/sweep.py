@@ -38,7 +38,8 @@ from world.scenario import Scenario
 #: The fields of a row, in order (docs/benchmarks.md explains each).
 FIELDS = ("sweep", "suite", "index", "scenario", "planner", "variant", "perception", "rung",
           "seed", "outcome", "reason", "path_length", "length_to_goal", "optimum", "length_ratio",
-          "fitness", "min_clearance", "swept_min_clearance", "collisions",
+          "fitness", "min_clearance", "swept_min_clearance", "pedestrian_min_clearance",
+          "discomfort_share", "collisions",
           "caught_between_steps", "undetected", "contact_mismatches", "mujoco_warnings",
           "sim_time", "within_limit", "wall_time", "planning_time", "plans",
           "evaluations_per_plan", "path", "crash", "code")
@@ -148,30 +149,66 @@ def code_fingerprint(root: Path = ROOT) -> str:
     return h.hexdigest()[:12]
 
 
-def overlaps(scenario: Scenario, traj: np.ndarray) -> bool:
+def overlaps(scenario: Scenario, traj: np.ndarray,
+             obstacle_paths: dict[int, np.ndarray] | None = None) -> bool:
     """Whether the robot overlaps an obstacle anywhere on a grid 4x finer than its samples.
 
     The contract's collision rule recomputed from the trajectory alone: the robot is
     interpolated linearly between its samples, the obstacles placed by their motion
-    laws. Only the sample intervals where an overlap is possible are refined: between
-    two samples the clearance to obstacle j can fall below the larger of its two end
-    values by at most the robot's move plus ``speed_j`` times the interval (a chord is
-    no longer than its arc), so an interval whose bound stays clear cannot hold an
-    overlapping grid point.
+    laws, or, for an obstacle whose rows ``obstacle_paths`` gives (the laws without a
+    closed form: ``random-walk``, ``pedestrian``, whose places come from the physics),
+    interpolated linearly between those rows. A pedestrian without rows is not checked
+    (its law holds no place but its start). Only the sample intervals where an overlap
+    is possible are refined: between two samples the clearance to obstacle j can fall
+    below the larger of its two end values by at most the robot's move plus obstacle
+    j's (``speed_j`` times the interval for a law, a chord being no longer than its
+    arc; its rows' own move for an obstacle given by rows), so an interval whose bound
+    stays clear cannot hold an overlapping grid point.
 
     Args:
         scenario: the episode's scenario.
         traj: (K, 3) ``[t, x, y]`` samples, K >= 2.
+        obstacle_paths: obstacle index -> (K, 3) ``[t, x, y]`` rows at the trajectory's
+            times (``episode.obstacle_trajectories()``); None: none.
 
     Returns:
         True if some grid point has the robot more than 1 um inside an obstacle.
+
+    Raises:
+        ValueError: rows whose times are not the trajectory's.
     """
     motion, r = scenario.motion, scenario.robot_radius
     times = traj[:, 0]
-    ends = motion.clearances(times, traj[:, 1:], r)  # (K, M)
+    paths = obstacle_paths or {}
+    given = np.array(sorted(paths), dtype=int)
+    rows = np.stack([np.asarray(paths[j], dtype=float) for j in given]) if len(given) else (
+        np.zeros((0, len(times), 3)))  # (J, K, 3)
+    if rows.shape[1:] != traj.shape or not np.array_equal(rows[:, :, 0],
+                                                          np.broadcast_to(times, rows.shape[:2])):
+        raise ValueError("obstacle rows must be [t, x, y] at the trajectory's times")
+    pedestrian = np.asarray(getattr(motion, "pedestrian", np.zeros(len(motion.radii), bool)))
+    unchecked = pedestrian.copy()
+    unchecked[given] = False
+
+    def clearances(t: np.ndarray, robot: np.ndarray) -> np.ndarray:
+        """(T, M) clearances: the laws', the given rows' (interpolated) in their columns."""
+        out = motion.clearances(t, robot, r)
+        if len(given):
+            k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+            w = ((t - times[k]) / (times[k + 1] - times[k]))[None, :, None]
+            centres = rows[:, k, 1:] * (1 - w) + rows[:, k + 1, 1:] * w  # (J, T, 2)
+            out[:, given] = (np.linalg.norm(centres - robot[None], axis=2).T
+                             - motion.radii[given] - r)
+        out[:, unchecked] = np.inf
+        return out
+
+    ends = clearances(times, traj[:, 1:])  # (K, M)
     move = np.hypot(*np.diff(traj[:, 1:], axis=0).T)  # robot, per interval
     speeds = np.array([o.speed for o in scenario.obstacles], dtype=float)
-    bound = np.maximum(ends[:-1], ends[1:]) - move[:, None] - np.diff(times)[:, None] * speeds
+    reach = np.diff(times)[:, None] * speeds  # (K - 1, M): obstacles' move, by their laws
+    if len(given):
+        reach[:, given] = np.linalg.norm(np.diff(rows[:, :, 1:], axis=1), axis=2).T
+    bound = np.maximum(ends[:-1], ends[1:]) - move[:, None] - reach
     risky = (bound < -1e-6).any(axis=1)  # (K - 1,)
     if not risky.any():
         return False
@@ -180,7 +217,7 @@ def overlaps(scenario: Scenario, traj: np.ndarray) -> bool:
     near = risky[interval] | risky[np.clip(interval - 1, 0, None)]  # points on a boundary
     t = t[near]
     robot = np.column_stack([np.interp(t, times, traj[:, 1]), np.interp(t, times, traj[:, 2])])
-    return bool((motion.clearances(t, robot, r).min(axis=1) < -1e-6).any())
+    return bool((clearances(t, robot).min(axis=1) < -1e-6).any())
 
 
 def run_task(task: Task) -> dict[str, Any]:
@@ -204,16 +241,23 @@ def run_task(task: Task) -> dict[str, Any]:
                               perception=task.perception)
         s = episode.summary(trajectory=False)
         traj = episode.trajectory()
+        # the places of the obstacles without a closed form (pedestrians: the physics')
+        paths = (episode.obstacle_trajectories()
+                 if hasattr(episode, "obstacle_trajectories") else None)
     except Exception:  # a crash is a finding, not the end of the sweep
         row.update(outcome="crash", reason=traceback.format_exc(limit=1).strip().splitlines()[-1],
                    crash=traceback.format_exc(limit=3))
         return row
     ok = s["outcome"] == "goal"
-    overlap = bool(len(scenario.obstacles) and len(traj) > 1 and overlaps(scenario, traj))
+    overlap = bool(len(scenario.obstacles) and len(traj) > 1
+                   and overlaps(scenario, traj, paths))
     row.update({k: s[k] for k in ("outcome", "reason", "path_length", "length_to_goal",
                                   "min_clearance", "swept_min_clearance", "collisions",
                                   "contact_mismatches", "mujoco_warnings", "sim_time",
                                   "wall_time", "planning_time", "plans")})
+    # CrowdNav's discomfort figures (None without pedestrians, or from a simulator
+    # that does not give them)
+    row.update({k: s.get(k) for k in ("pedestrian_min_clearance", "discomfort_share")})
     row.update(
         optimum=optimum,
         length_ratio=s["length_to_goal"] / optimum if ok and optimum else None,
@@ -337,8 +381,9 @@ def _row(path: Path, number: int, line: str) -> dict[str, Any]:
 
 #: How every row's line begins (json.dumps of FIELDS in order); what a cut-off tail shows.
 _ROW_START = '{"' + FIELDS[0] + '": '
-#: What a line must hold to be a row.
-_ROW_KEYS = frozenset(FIELDS)
+#: What a line must hold to be a row: its identity, outcome and code (a row of code
+#: from before a field was added lacks that field; it is run again, being other code's).
+_ROW_KEYS = frozenset((*KEY, "outcome", "code"))
 
 
 def write_rows(path: Path, rows: Iterable[dict[str, Any]]) -> None:
@@ -383,7 +428,7 @@ def expected_cost(task: Task) -> int:
     Returns:
         0 (longest) to 7.
     """
-    moving = task.suite in ("dynamic", "stress", "paper-dynamic")
+    moving = task.suite in ("dynamic", "stress", "paper-dynamic", "crowd")
     return 4 * (not task.planner.startswith("ompl-")) + 2 * (not moving) + (
         task.perception != "none")
 

@@ -1,15 +1,22 @@
-"""Seeded random worlds in the scenario format (CONTRACT.md section 1).
+"""Seeded random worlds in the scenario format (CONTRACT.md sections 1 and 9).
 
 A world is a plain dict shaped like a parsed scenario file, so it can be written out as
 TOML (:func:`to_toml`) or validated straight into a Scenario (:func:`world_scenario`).
 The same seed gives the same world.
+
+The crowd worlds (:func:`crowd_world`) are CrowdNav's two human generators (Chen, Liu,
+Kreiss and Alahi, "Crowd-robot interaction: crowd-aware robot navigation with
+attention-based deep reinforcement learning", ICRA 2019; the code
+``vita-epfl/CrowdNav``, ``crowd_sim/envs/crowd_sim.py``,
+``generate_circle_crossing_human`` and ``generate_square_crossing_human``) with
+``motion = "pedestrian"`` obstacles in place of ORCA-driven humans.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -45,7 +52,7 @@ WORLD_STREAM = 0x57_0D_1D
 
 
 #: The random suites and the offsets of their world seeds (no two suites share a world).
-SUITE_OFFSETS = {"static": 0, "dynamic": 1000, "cluttered": 2000}
+SUITE_OFFSETS = {"static": 0, "dynamic": 1000, "cluttered": 2000, "crowd": 3000}
 
 
 def suite_spec(suite: str, k: int) -> WorldSpec:
@@ -244,8 +251,9 @@ def suite_world(suite: str, k: int) -> dict[str, Any]:
 
     Args:
         suite: ``static``, ``dynamic``, ``cluttered`` (:func:`suite_spec`), ``stress``
-            (:func:`stress_world`, seed k) or ``ablation`` (8 static obstacles, seed
-            5000 + k).
+            (:func:`stress_world`, seed k), ``ablation`` (8 static obstacles, seed
+            5000 + k) or ``crowd`` (:func:`crowd_spec`, :func:`crowd_world`, seed
+            3000 + k).
         k: the world's index in the suite.
 
     Returns:
@@ -258,6 +266,175 @@ def suite_world(suite: str, k: int) -> dict[str, Any]:
         return stress_world(k)
     if suite == "ablation":
         return random_world(WorldSpec(obstacles=8), ABLATION_OFFSET + k, name=f"ablation-{k}")
+    if suite == "crowd":
+        return crowd_world(crowd_spec(k), SUITE_OFFSETS["crowd"] + k, name=f"crowd-{k}")
     if suite not in SUITE_OFFSETS:
         raise ValueError(f"unknown suite {suite!r}")
     return random_world(suite_spec(suite, k), SUITE_OFFSETS[suite] + k, name=f"{suite}-{k}")
+
+
+# ---------------------------------------------------------------- crowds (CrowdNav)
+
+#: The crowd suite's two human generators, alternated over the world index.
+CROWD_GENERATORS = ("circle", "square")
+#: The crowd suite's head counts, in turn over every pair of worlds.
+CROWD_COUNTS = (5, 10, 15, 20)
+
+
+class CrowdSpec(NamedTuple):
+    """A crowd world family: CrowdNav's setting, in this testbed's arena.
+
+    Attributes:
+        generator: ``"circle"`` (circle crossing) or ``"square"`` (square crossing).
+        people: number of pedestrians.
+        centre: the arena's centre (m); CrowdNav's origin.
+        circle_radius: circle crossing's circle (m), CrowdNav's ``circle_radius = 4``.
+        square_width: square crossing's square side (m), CrowdNav's ``square_width = 10``.
+        arena: side of the square arena around the centre (m): its walls repel the walkers.
+        person_radius: a pedestrian's radius (m), CrowdNav's humans' ``radius = 0.3``.
+        speed: preferred walking speed (m/s), CrowdNav's humans' ``v_pref = 1``.
+        mass: a pedestrian's mass (kg), the scenario key's default.
+        spacing: no pedestrian starts nearer than this, centre to centre (m), to the
+            robot's start or goal or another pedestrian's start (0.4 m surface to
+            surface between two people; CrowdNav keeps 0.3 + 0.3 + its 0.2 m
+            discomfort distance).
+        robot_radius: r_MR (m), CrowdNav's robot ``radius = 0.3``.
+        time_limit: seconds before timeout.
+    """
+
+    generator: str
+    people: int
+    centre: tuple[float, float] = (7.0, 7.0)
+    circle_radius: float = 4.0
+    square_width: float = 10.0
+    arena: float = 14.0
+    person_radius: float = 0.3
+    speed: float = 1.0
+    mass: float = 70.0
+    spacing: float = 1.0
+    robot_radius: float = 0.3
+    time_limit: float = 60.0
+
+
+def crowd_spec(k: int) -> CrowdSpec:
+    """The family of the crowd suite's k-th world: the generators and counts in turn.
+
+    World k uses generator ``CROWD_GENERATORS[k % 2]`` and ``CROWD_COUNTS[(k // 2) % 4]``
+    pedestrians: worlds 0-7 are circle 5, square 5, circle 10, square 10, ..., square
+    20, each pair once, and so on again.
+
+    Args:
+        k: the world's index in the suite (>= 0).
+
+    Returns:
+        The family.
+    """
+    return CrowdSpec(CROWD_GENERATORS[k % 2], CROWD_COUNTS[(k // 2) % len(CROWD_COUNTS)])
+
+
+def crowd_world(spec: CrowdSpec, seed: int, name: str | None = None,
+                max_draws: int = 100_000) -> dict[str, Any]:
+    """Draw one crowd world: the robot crosses a crowd of pedestrians walking to goals.
+
+    The robot goes from ``centre - (0, circle_radius)`` to ``centre + (0,
+    circle_radius)``, as CrowdNav's robot from (0, -4) to (0, 4). Each pedestrian is
+    drawn as CrowdNav draws a human (``crowd_sim.py``), relative to the centre:
+
+    - circle crossing: an angle a ~ U[0, 2 pi) and a noise (U - 1/2) * v_pref per axis,
+      start s = R (cos a, sin a) + noise, goal -s (the point opposite through the
+      centre);
+    - square crossing: a side sign = -1 if U > 1/2 else 1, start (U * W/2 * sign,
+      (U - 1/2) W), goal (U * W/2 * (-sign), (U - 1/2) W): start and goal uniform in
+      the two opposite halves of the W x W square.
+
+    A pedestrian's ``goals`` are its goal, then its start (cycled: it walks back and
+    forth). A draw is refused (and drawn again, from the same generator) whose start
+    lies within ``spacing`` of the robot's start or goal or of another pedestrian's
+    start, or (square crossing, whose goals are drawn apart from the starts, as
+    CrowdNav's) whose goal lies within ``spacing`` of the robot's start or goal or of
+    another pedestrian's goal. The arena is the ``arena`` x ``arena`` box around the
+    centre; ``[sim] world_seed`` is the seed. Coordinates are rounded to 0.1 mm before
+    they are checked.
+
+    Args:
+        spec: the family.
+        seed: the world's seed: the world's own stream is
+            ``SeedSequence([WORLD_STREAM, seed])``, as :func:`random_world`'s.
+        name: scenario name (default ``crowd-<seed>``).
+        max_draws: pedestrian draws before giving up.
+
+    Returns:
+        A scenario document (a dict as ``tomllib`` would return).
+
+    Raises:
+        ValueError: an unknown generator, or fewer than ``spec.people`` pedestrians
+            placed in ``max_draws`` draws.
+    """
+    if spec.generator not in CROWD_GENERATORS:
+        raise ValueError(f"unknown crowd generator {spec.generator!r} "
+                         f"(choose from {', '.join(CROWD_GENERATORS)})")
+    rng = np.random.default_rng(np.random.SeedSequence([WORLD_STREAM, seed]))
+    centre = np.array(spec.centre, dtype=float)
+    robot = np.array([[0.0, -spec.circle_radius], [0.0, spec.circle_radius]]) + centre
+    draw = _circle_crossing if spec.generator == "circle" else _square_crossing
+    starts, goals = np.zeros((0, 2)), np.zeros((0, 2))
+    for _ in range(max_draws):
+        if len(starts) == spec.people:
+            break
+        start, goal = (np.round(centre + p, 4) for p in draw(spec, rng))
+        # sequential rejection, as CrowdNav's: each draw is checked against those kept
+        if _near(start, np.vstack([robot, starts]), spec.spacing) or (
+                spec.generator == "square" and _near(goal, np.vstack([robot, goals]),
+                                                     spec.spacing)):
+            continue
+        starts, goals = np.vstack([starts, start]), np.vstack([goals, goal])
+    if len(starts) < spec.people:
+        raise ValueError(f"placed {len(starts)} of {spec.people} pedestrians in "
+                         f"{max_draws} draws for {spec}")
+    half = spec.arena / 2
+    box = np.concatenate([centre - half, centre + half])
+    return {
+        "name": name or f"crowd-{seed}",
+        "description": f"crowd world, seed {seed}: {spec.generator} crossing, "
+                       f"{spec.people} pedestrians (CrowdNav's generator)",
+        "robot": {"start": robot[0].tolist(), "goal": robot[1].tolist(),
+                  "radius": spec.robot_radius},
+        "sim": {"time_limit": spec.time_limit, "world_seed": seed},
+        "arena": {"bounds": box.tolist()},
+        "planner": {"seed": 0},
+        "obstacles": [{"center": s.tolist(), "radius": spec.person_radius,
+                       "motion": "pedestrian", "speed": spec.speed,
+                       "goals": [g.tolist(), s.tolist()], "mass": spec.mass}
+                      for s, g in zip(starts, goals, strict=True)],
+    }
+
+
+def _near(point: np.ndarray, others: np.ndarray, spacing: float) -> bool:
+    """Whether a point lies within ``spacing`` of any of ``others`` ((N, 2))."""
+    return bool(len(others)) and bool(np.hypot(*(others - point).T).min() < spacing)
+
+
+def _circle_crossing(spec: CrowdSpec, rng: np.random.Generator
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """One circle-crossing human's start and goal, relative to the centre.
+
+    CrowdNav's ``generate_circle_crossing_human``: on the circle plus noise, and opposite.
+    """
+    angle = rng.random() * np.pi * 2
+    noise = (rng.random(2) - 0.5) * spec.speed  # px_noise, py_noise = (U - 0.5) * v_pref
+    start = spec.circle_radius * np.array([np.cos(angle), np.sin(angle)]) + noise
+    return start, -start
+
+
+def _square_crossing(spec: CrowdSpec, rng: np.random.Generator
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """One square-crossing human's start and goal, relative to the centre.
+
+    CrowdNav's ``generate_square_crossing_human``: in opposite halves of the square.
+    """
+    sign = -1.0 if rng.random() > 0.5 else 1.0
+    w = spec.square_width
+    u = rng.random(4)
+    start = np.array([u[0] * w * 0.5 * sign, (u[1] - 0.5) * w])
+    goal = np.array([u[2] * w * 0.5 * -sign, (u[3] - 0.5) * w])
+    return start, goal

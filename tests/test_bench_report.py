@@ -80,7 +80,8 @@ def test_results_page_from_a_small_results_file(tmp_path):
     assert "3 of 9 episodes" in text
     # what this run did not hold is said so, not left out silently
     assert "## The realism ladder (the `ladder` sweep)\n\n" in text
-    assert text.count("*Not in this run's results.*") == 4  # bench_planner, global, its paper dynamic table, ladder
+    # bench_planner, global, its paper dynamic table, ladder, crowd
+    assert text.count("*Not in this run's results.*") == 5
     for name in ("paths_paper-static.png", "length_ratio.png", "loop_speed.png"):
         assert (docs / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
         assert f"]({name})" in text
@@ -101,3 +102,52 @@ def test_a_run_without_results_still_writes_the_page(tmp_path):
     text = (docs / "results.md").read_text()
     assert text.startswith("# Benchmark results") and "0 of 0 episodes" in text
     assert "Not in this run's results" in text
+
+
+def _crowd(planner, rung, outcome, sim_time, share, closest, index=0):
+    return _row("crowd", "crowd", planner, 0, outcome, rung=rung, index=index,
+                scenario=f"crowd-{index}", sim_time=sim_time, discomfort_share=share,
+                pedestrian_min_clearance=closest)
+
+
+CROWD = [
+    _crowd("pso-mfb", "ideal", "goal", 20.0, 0.1, 0.12, 0),
+    _crowd("pso-mfb", "ideal", "goal", 30.0, 0.0, 0.4, 1),
+    _crowd("pso-mfb", "ideal", "collision", 10.0, 0.5, -0.02, 2),
+    _crowd("pso-mfb", "ideal", "timeout", 60.0, 0.05, 0.3, 3),
+    _crowd("pso-mfb", "realistic", "stuck", 12.0, None, None, 0),
+    _crowd("pso-mfb", "realistic", "goal", 24.0, None, None, 1),
+    _crowd("oracle", "ideal", "goal", 18.0, 0.0, 0.5, 0),
+    *(_row("ladder", "dynamic", "pso-mfb", 0, "goal", rung=g) for g in ("realistic", "pose",
+                                                                       "ideal")),
+]
+
+
+def test_the_crowd_tables_give_crowdnavs_figures_per_rung(tmp_path):
+    logs, docs = _logs(tmp_path, CROWD, loop=None), tmp_path / "docs"
+    assert report.main(["--logs", str(logs), "--docs", str(docs),
+                        "--readme", str(tmp_path / "none.md")]) == 0
+    text = (docs / "results.md").read_text()
+    crowd = text.split("## Crowds (the `crowd` sweep)\n\n", 1)[1].split("\n## ", 1)[0]
+    assert "7 episodes: 4 crowd worlds x 1 seed" in crowd  # indices 0-3
+    assert crowd.index("Rung `ideal`:") < crowd.index("Rung `realistic`:")
+    ideal, realistic = crowd.split("Rung `realistic`:")
+    # pso-mfb, ideal: 4 episodes, 2 goals (0.50), 1 collision, 1 timeout (0.25 each);
+    # time to goal (20 + 30) / 2 = 25.0 s; discomfort over the time of all four,
+    # (0.1 * 20 + 0 * 30 + 0.5 * 10 + 0.05 * 60) / (20 + 30 + 10 + 60) = 10 / 120 =
+    # 0.083; closest approach (0.12 + 0.4 - 0.02 + 0.3) / 4 = 0.200 m, at the least -0.020
+    assert ("| pso-mfb | 4 | 0.50 | 0.25 | 0.25 | 0.00 | 0.00 | 25.0 | 0.083 | "
+            "0.200 / -0.020 |") in ideal
+    assert "| oracle (oracle) | 1 | 1.00 | 0.00 | 0.00 | 0.00 | 0.00 | 18.0 | 0.000 | " \
+           "0.500 / 0.500 |" in ideal
+    # realistic: a stuck episode counted apart, one goal at 24 s; a simulator without
+    # the discomfort fields gives n/a, not a number
+    assert "| pso-mfb | 2 | 0.50 | 0.00 | 0.00 | 0.50 | 0.00 | 24.0 | n/a | n/a / n/a |" \
+        in realistic
+    assert "oracle" not in realistic  # no row of a planner without episodes on the rung
+    # the ladder's table and figure show the pose rung, before the realistic one
+    assert "| planner | ideal | pose | realistic |" in text
+    assert (docs / "realism_ladder.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "`pose` (the planner's position an estimate" in text
+    # what psomfb-bench prints holds the same table
+    assert "| pso-mfb | 4 | 0.50 | 0.25 | 0.25 |" in report.sweep_tables(CROWD)

@@ -15,7 +15,8 @@ import pytest
 
 from bench import sweep as sweep_module
 from bench.ablation import choice_fitness, planning_states
-from bench.suites import SWEEPS, SweepSpec, Task, sweep_tasks
+from bench.ladder import RUNGS, on_rung
+from bench.suites import DEFAULT_PLANNERS, SWEEPS, SweepSpec, Task, sweep_tasks, task_world
 from bench.sweep import (
     KEY,
     TIMING,
@@ -26,11 +27,12 @@ from bench.sweep import (
     run_sweep,
     run_task,
 )
+from bench.worlds import crowd_spec, crowd_world, suite_world, to_toml, world_scenario
 from planners.tangent_graph import shortest_path
 from scripts import benchmark
 from sim.episode import run_episode
 from tests.helpers import write_scenario
-from world.scenario import load_scenario
+from world.scenario import load_scenario, parse_scenario
 
 SPEC = SweepSpec("tiny", ("paper", "static"), ("pso-mfb", "oda-only"), paper_seeds=1, worlds=1)
 TASKS = sweep_tasks(SPEC)
@@ -163,14 +165,146 @@ def test_a_crash_is_a_row_not_the_end_of_the_sweep(monkeypatch):
 
 def test_the_sweeps_of_make_bench_are_the_benchmarks_of_before():
     # episodes per sweep: what the three runners of before ran
+    # (the ladder: the paper's dynamic scene x 3 seeds + 6 dynamic worlds, 6 planners,
+    # 6 rungs with the pose rung: 9 x 6 x 6 = 324; the crowd: 8 worlds x 9 planners x 2)
     counts = {name: len(sweep_tasks(spec)) for name, spec in SWEEPS.items()}
-    assert counts == {"default": 600, "global": 648, "ladder": 270, "stress": 2000,
-                      "ablation": 182}
+    assert counts == {"default": 600, "global": 648, "ladder": 324, "stress": 2000,
+                      "crowd": 144, "ablation": 182}
     stress = sweep_tasks(SWEEPS["stress"])
     assert all(t.seed == t.index for t in stress)  # each stress world is its own seed
     default = sweep_tasks(SWEEPS["default"])
     assert {t.perception for t in default if t.planner == "oracle"} == {"static"}
     assert len({t for t in default}) == len(default)
+
+
+def test_the_crowd_sweep_is_every_planner_on_8_crowd_worlds_ideal_and_realistic():
+    tasks = sweep_tasks(SWEEPS["crowd"])
+    assert len(DEFAULT_PLANNERS) == 9 and "ompl-bitstar" in DEFAULT_PLANNERS
+    assert "random-ls" not in DEFAULT_PLANNERS  # an ablation planner
+    assert tasks[:3] == [Task("crowd", "crowd", 0, "pso-mfb", "", 0, "static", "ideal"),
+                         Task("crowd", "crowd", 0, "pso-mfb", "", 0, "static", "realistic"),
+                         Task("crowd", "crowd", 0, "mfb", "", 0, "static", "ideal")]
+    assert {(t.index, t.planner, t.rung) for t in tasks} == {
+        (k, p, g) for k in range(8) for p in DEFAULT_PLANNERS for g in ("ideal", "realistic")}
+    assert {(t.seed, t.perception, t.variant) for t in tasks} == {(0, "static", "")}
+    # the realistic rung's scenario of a crowd task: the realistic profile, pose noise too
+    scenario, optimum = task_world(tasks[1])
+    assert optimum is None  # people move: no shortest path at t = 0
+    assert scenario.name == "crowd-0" and scenario.realism.pose_noise == 0.02
+    assert scenario.realism.max_accel == 1.0
+
+
+def _crowd_rows(world):
+    """Each pedestrian's start, goal and its goals' list, from a crowd document."""
+    starts = np.array([o["center"] for o in world["obstacles"]])
+    goals = np.array([o["goals"][0] for o in world["obstacles"]])
+    return starts, goals
+
+
+def test_crowd_worlds_alternate_the_generators_and_the_counts():
+    centre = np.array([7.0, 7.0])
+    for k in range(10):
+        world = suite_world("crowd", k)
+        starts, goals = _crowd_rows(world)
+        # worlds 0-7: circle 5, square 5, circle 10, square 10, ..., square 20; 8: circle 5
+        assert len(starts) == [5, 5, 10, 10, 15, 15, 20, 20, 5, 5][k], k
+        assert all(o["goals"][1] == o["center"] for o in world["obstacles"])  # and back
+        rel_s, rel_g = starts - centre, goals - centre
+        if k % 2 == 0:  # circle crossing: 4 m off the centre, +-0.5 m per axis, goal opposite
+            assert np.all(np.abs(np.hypot(*rel_s.T) - 4.0) <= np.sqrt(0.5) + 1e-3)
+            assert np.allclose(rel_g, -rel_s, atol=2e-4)
+        else:  # square crossing: in the 10 m square, start and goal in opposite halves
+            assert np.all(np.abs(np.vstack([rel_s, rel_g])) <= 5.0 + 1e-4)
+            assert np.all(rel_s[:, 0] * rel_g[:, 0] <= 0)
+            assert not np.allclose(rel_g, -rel_s, atol=0.1)
+    assert crowd_spec(3) == crowd_spec(11) and crowd_spec(3).generator == "square"
+
+
+def test_crowd_worlds_are_seeded_valid_scenarios_with_room_to_start():
+    first = [suite_world("crowd", k) for k in range(8)]
+    assert first == [suite_world("crowd", k) for k in range(8)]  # same index, same world
+    for k, world in enumerate(first):
+        assert world["name"] == f"crowd-{k}" and world["sim"] == {"time_limit": 60.0,
+                                                                  "world_seed": 3000 + k}
+        assert world == crowd_world(crowd_spec(k), 3000 + k, name=f"crowd-{k}")
+        scenario = world_scenario(world)
+        # the 14 m box around (7, 7); the robot from 4 m below the centre to 4 m above
+        assert scenario.bounds.tolist() == [0.0, 0.0, 14.0, 14.0]
+        assert scenario.start.tolist() == [7.0, 3.0] and scenario.goal.tolist() == [7.0, 11.0]
+        assert scenario.robot_radius == 0.3 and scenario.time_limit == 60.0
+        assert scenario.max_speed == 0.5  # the scenario default
+        assert all(o.motion == "pedestrian" and o.radius == 0.3 and o.speed == 1.0
+                   and o.mass == 70.0 for o in scenario.obstacles)
+        assert scenario.motion.pedestrian.all() and scenario.motion.moving.all()
+        # no one starts within 1 m of the robot's start or goal or of another one
+        starts, goals = _crowd_rows(world)
+        points = np.vstack([[[7.0, 3.0], [7.0, 11.0]], starts])
+        gaps = np.hypot(*(points[:, None] - points[None]).transpose(2, 0, 1))
+        assert gaps[np.triu_indices(len(points), 1)].min() >= 1.0
+        if k % 2:  # square crossing's goals are drawn apart as well
+            points = np.vstack([[[7.0, 3.0], [7.0, 11.0]], goals])
+            gaps = np.hypot(*(points[:, None] - points[None]).transpose(2, 0, 1))
+            assert gaps[np.triu_indices(len(points), 1)].min() >= 1.0
+    # another index (so another seed), another world: the same family, other places
+    assert crowd_world(crowd_spec(0), 3008)["obstacles"] == suite_world("crowd", 8)["obstacles"]
+    assert suite_world("crowd", 8)["obstacles"] != first[0]["obstacles"]
+    assert len({str(w["obstacles"]) for w in first}) == 8
+
+
+def test_a_crowd_world_written_as_a_file_reads_back_the_same(tmp_path):
+    world = suite_world("crowd", 5)
+    path = tmp_path / "crowd.toml"
+    path.write_text(to_toml(world))
+    again, scenario = load_scenario(path), world_scenario(world)
+    assert again.obstacles == scenario.obstacles and again.world_seed == 3005
+    assert again.bounds.tolist() == scenario.bounds.tolist()
+
+
+def test_the_ladder_has_a_pose_rung_before_the_realistic_one(static_scenario):
+    assert list(RUNGS) == ["ideal", "drive", "sensors", "latency", "pose", "realistic"]
+    pose = on_rung(static_scenario, "pose").realism
+    # the ideal robot, but for the realistic profile's localisation error: 2 cm, 2 s
+    assert (pose.pose_noise, pose.pose_noise_time) == (0.02, 2.0)
+    assert (pose.max_accel, pose.noise_std, pose.sensing_latency) == (8.0, 0.0, 0.0)
+    assert on_rung(static_scenario, "ideal").realism.pose_noise == 0.0
+
+
+def _crossing(ped_x, ped_y):
+    """A robot driving (1, 5) -> (9, 5) at 1 m/s, sampled every second, beside a
+    pedestrian whose rows are ``ped_x(t), ped_y(t)`` at the same times."""
+    doc = {"name": "crossing", "robot": {"start": [1.0, 5.0], "goal": [9.0, 5.0],
+                                         "radius": 0.3},
+           "arena": {"bounds": [0.0, 0.0, 10.0, 10.0]},
+           "obstacles": [{"center": [5.0, 1.5], "radius": 0.3, "motion": "pedestrian",
+                          "speed": 1.0, "goals": [[5.0, 9.0]]}]}
+    times = np.arange(9.0)
+    traj = np.column_stack([times, 1.0 + times, np.full(9, 5.0)])
+    return parse_scenario(doc, "<crossing>"), traj, np.column_stack(
+        [times, ped_x(times), ped_y(times)])
+
+
+def test_overlaps_rechecks_pedestrians_from_their_rows():
+    # head on along y = 5, the pedestrian at x = 10 - t: at t = 4 the centres are 1 m
+    # apart (0.4 m clear), at t = 5 too; at t = 4.5 both are at x = 5.5: overlap, found
+    # only between two samples, on the 4x grid (t = 4.25: 0.5 m apart, 0.1 m deep)
+    scenario, traj, rows = _crossing(lambda t: 10.0 - t, lambda t: np.full_like(t, 5.0))
+    assert np.all(np.abs(traj[:, 1] - rows[:, 1]) >= 1.0)  # clear at every sample
+    assert overlaps(scenario, traj, {0: rows})
+    # the same walk half a metre to the side: 0.5 m between the centres at the closest,
+    # 0.1 m inside each other
+    assert overlaps(scenario, traj, {0: rows + [0.0, 0.0, 0.5]})
+    # and a metre to the side: 1 m apart at the closest, 0.4 m clear
+    assert not overlaps(scenario, traj, {0: rows + [0.0, 0.0, 1.0]})
+    # walking up x = 5 from y = 1.5 at 0.5 m/s: the robot is at x = 5 at t = 4, the
+    # pedestrian then at y = 3.5, 1.5 m away; it reaches y = 5 at t = 7, the robot then
+    # at x = 8, 3 m away: the centres never come within 0.6 m
+    scenario, traj, rows = _crossing(lambda t: np.full_like(t, 5.0), lambda t: 1.5 + 0.5 * t)
+    assert not overlaps(scenario, traj, {0: rows})
+    # without rows a pedestrian is not checked (its law holds only its start)
+    scenario, traj, rows = _crossing(lambda t: 10.0 - t, lambda t: np.full_like(t, 5.0))
+    assert not overlaps(scenario, traj, None) and not overlaps(scenario, traj, {})
+    with pytest.raises(ValueError, match="trajectory's times"):
+        overlaps(scenario, traj, {0: rows[:-1]})
 
 
 def test_old_flags_still_name_the_same_sweeps():
