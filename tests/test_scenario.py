@@ -273,3 +273,166 @@ def test_overrides_of_unknown_names_are_refused(tmp_path):
             scenario.with_planner(**kw)
     assert scenario.with_planner(algorithm="mfb", perception="none",
                                  profile="realistic").perception == "none"
+
+
+# ------------------------------------------ section 9: the new laws, world_seed, pose noise
+
+ARENA = "[arena]\nbounds = [0.0, 0.0, 12.0, 12.0]\n"
+
+
+def obstacle(**keys):
+    return "[[obstacles]]\n" + "".join(f"{k} = {_toml(v)}\n" for k, v in keys.items())
+
+
+PATROL = {"center": [5.0, 5.0], "radius": 0.3, "motion": "waypoints", "speed": 0.5,
+          "waypoints": [[7.0, 5.0], [7.0, 7.0]]}
+BOUNCER = {"center": [5.0, 5.0], "radius": 0.3, "motion": "bounce", "speed": 0.5,
+           "heading_deg": 10.0}
+WALKER = {"center": [5.0, 5.0], "radius": 0.3, "motion": "random-walk", "speed": 0.5}
+PERSON = {"center": [5.0, 5.0], "radius": 0.3, "motion": "pedestrian", "speed": 1.2,
+          "goals": [[10.0, 2.0], [2.0, 10.0]]}
+
+BAD_SECTION9 = [
+    ("waypoints missing", ARENA + obstacle(**{k: v for k, v in PATROL.items() if k != "waypoints"}),
+     "obstacles[0].waypoints: required key is missing"),
+    ("waypoints empty", obstacle(**{**PATROL, "waypoints": []}),
+     "obstacles[0].waypoints: must be an array of 1 to 1000 [x, y] points"),
+    ("waypoints not an array", obstacle(**{**PATROL, "waypoints": 3.0}),
+     "obstacles[0].waypoints: must be an array of 1 to 1000"),
+    ("waypoint not a pair", obstacle(**{**PATROL, "waypoints": [[7.0, 5.0], [7.0]]}),
+     "obstacles[0].waypoints[1]: must be an array of 2 numbers"),
+    ("waypoint a string", obstacle(**{**PATROL, "waypoints": [[7.0, "x"]]}),
+     "obstacles[0].waypoints[0]: must be an array of 2 numbers"),
+    ("waypoint nan", obstacle(**{**PATROL, "waypoints": [[7.0, math.nan]]}),
+     "obstacles[0].waypoints[0]: must be finite"),
+    ("waypoint too far", obstacle(**{**PATROL, "waypoints": [[7.0, 2e4]]}),
+     "obstacles[0].waypoints[0]: coordinates must be within +-10000 m"),
+    ("too many waypoints", obstacle(**{**PATROL, "waypoints": [[7.0, 5.0]] * 1001}),
+     "obstacles[0].waypoints: must be an array of 1 to 1000"),
+    ("unknown mode", obstacle(**{**PATROL, "mode": "zigzag"}),
+     "obstacles[0].mode: unknown mode 'zigzag' (choose from loop, pingpong, once)"),
+    ("mode not a string", obstacle(**{**PATROL, "mode": 1}), "obstacles[0].mode: must be a string"),
+    ("waypoints without speed", obstacle(**{k: v for k, v in PATROL.items() if k != "speed"}),
+     "obstacles[0].speed: required key is missing"),
+    ("heading on waypoints", obstacle(**{**PATROL, "heading_deg": 3.0}),
+     "obstacles[0].heading_deg: not used by motion 'waypoints'"),
+    ("mode on bounce", ARENA + obstacle(**{**BOUNCER, "mode": "loop"}),
+     "obstacles[0].mode: not used by motion 'bounce'"),
+    ("bounce without heading", ARENA + obstacle(**{k: v for k, v in BOUNCER.items()
+                                                   if k != "heading_deg"}),
+     "obstacles[0].heading_deg: required key is missing"),
+    ("bounce without arena", obstacle(**BOUNCER),
+     "obstacles[0].motion: 'bounce' needs [arena] bounds"),
+    ("walk without arena", obstacle(**WALKER),
+     "obstacles[0].motion: 'random-walk' needs [arena] bounds"),
+    ("pedestrian without arena", obstacle(**PERSON),
+     "obstacles[0].motion: 'pedestrian' needs [arena] bounds"),
+    ("bounce circle across a wall", ARENA + obstacle(**{**BOUNCER, "center": [11.8, 5.0]}),
+     "obstacles[0].center: a bounce obstacle's circle must lie inside arena.bounds at t = 0"),
+    ("walk outside", ARENA + obstacle(**{**WALKER, "center": [5.0, -3.0]}),
+     "obstacles[0].center: a random-walk obstacle's circle must lie inside arena.bounds"),
+    ("bounce wider than the arena", BASE.replace("[1.0, 1.0]", "[1.0, 0.5]").replace(
+        "[9.0, 9.0]", "[11.0, 0.5]") + "[arena]\nbounds = [0.0, 0.0, 12.0, 1.0]\n"
+     + obstacle(**{**BOUNCER, "center": [5.0, 0.5], "radius": 0.5}),
+     "obstacles[0].radius: a bounce obstacle's diameter 1 must be smaller than the arena"),
+    ("turn_std negative", ARENA + obstacle(**{**WALKER, "turn_std_deg": -1.0}),
+     "obstacles[0].turn_std_deg: must be >= 0"),
+    ("turn_std huge", ARENA + obstacle(**{**WALKER, "turn_std_deg": 3601.0}),
+     "obstacles[0].turn_std_deg: must be <= 3600"),
+    ("turn_std a string", ARENA + obstacle(**{**WALKER, "turn_std_deg": "fast"}),
+     "obstacles[0].turn_std_deg: must be a number"),
+    ("turn_std on bounce", ARENA + obstacle(**{**BOUNCER, "turn_std_deg": 3.0}),
+     "obstacles[0].turn_std_deg: not used by motion 'bounce'"),
+    ("pedestrian speed zero", ARENA + obstacle(**{**PERSON, "speed": 0.0}),
+     "obstacles[0].speed: must be > 0"),
+    ("pedestrian too fast", ARENA + obstacle(**{**PERSON, "speed": 3.5}),
+     "obstacles[0].speed: must be <= 3"),
+    ("pedestrian without goals", ARENA + obstacle(**{k: v for k, v in PERSON.items()
+                                                     if k != "goals"}),
+     "obstacles[0].goals: required key is missing"),
+    ("goals empty", ARENA + obstacle(**{**PERSON, "goals": []}),
+     "obstacles[0].goals: must be an array of 1 to 1000 [x, y] points"),
+    ("goal outside the arena", ARENA + obstacle(**{**PERSON, "goals": [[10.0, 2.0], [2.0, 13.0]]}),
+     "obstacles[0].goals[1]: lies outside arena.bounds"),
+    ("pedestrian outside the arena", ARENA + obstacle(**{**PERSON, "center": [12.5, 5.0]}),
+     "obstacles[0].center: lies outside arena.bounds"),
+    ("mass too small", ARENA + obstacle(**{**PERSON, "mass": 0.5}), "obstacles[0].mass: must be >= 1"),
+    ("mass too big", ARENA + obstacle(**{**PERSON, "mass": 501.0}), "obstacles[0].mass: must be <= 500"),
+    ("mass a boolean", ARENA + obstacle(**{**PERSON, "mass": True}),
+     "obstacles[0].mass: must be a number, not a boolean"),
+    ("heading on pedestrian", ARENA + obstacle(**{**PERSON, "heading_deg": 0.0}),
+     "obstacles[0].heading_deg: not used by motion 'pedestrian'"),
+    ("mass on bounce", ARENA + obstacle(**{**BOUNCER, "mass": 70.0}),
+     "obstacles[0].mass: not used by motion 'bounce'"),
+    ("world_seed negative", "[sim]\nworld_seed = -1\n", "sim.world_seed: must be >= 0"),
+    ("world_seed too big", f"[sim]\nworld_seed = {2**63}\n", "sim.world_seed: must be <="),
+    ("world_seed a float", "[sim]\nworld_seed = 1.5\n", "sim.world_seed: must be an integer"),
+    ("pose_noise negative", "[sensing]\npose_noise = -0.01\n", "sensing.pose_noise: must be >= 0"),
+    ("pose_noise above 1 m", "[sensing]\npose_noise = 1.5\n", "sensing.pose_noise: must be <= 1"),
+    ("pose_noise a string", '[sensing]\npose_noise = "2 cm"\n', "sensing.pose_noise: must be a number"),
+    ("pose_noise_time zero", "[sensing]\npose_noise_time = 0.0\n",
+     "sensing.pose_noise_time: must be > 0"),
+    ("pose_noise_time huge", "[sensing]\npose_noise_time = 1001.0\n",
+     "sensing.pose_noise_time: must be <= 1000"),
+    ("pose_noise_time inf", "[sensing]\npose_noise_time = inf\n",
+     "sensing.pose_noise_time: must be finite"),
+]
+
+
+@pytest.mark.parametrize("label, body, message", BAD_SECTION9, ids=[b[0] for b in BAD_SECTION9])
+def test_invalid_section9_keys_are_rejected_naming_the_key(tmp_path, label, body, message):
+    document = body if body.startswith(BASE[:9]) else BASE + body
+    path = write(tmp_path, document)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    text = str(info.value)
+    assert text.startswith(f"{path}: {message}"), text
+    assert "\n" not in text
+
+
+def test_section9_keys_load_with_their_defaults(tmp_path):
+    text = (BASE + ARENA + "[sim]\nworld_seed = 123456789012\n" + obstacle(**PATROL)
+            + obstacle(**BOUNCER) + obstacle(**WALKER) + obstacle(**PERSON))
+    s = load_scenario(write(tmp_path, text))
+    patrol, bouncer, walker, person = s.obstacles
+    assert patrol.waypoints == ((7.0, 5.0), (7.0, 7.0)) and patrol.mode == "loop"
+    assert bouncer.heading_deg == 10.0
+    assert (walker.heading_deg, walker.turn_std_deg) == (0.0, 30.0)
+    assert person.goals == ((10.0, 2.0), (2.0, 10.0)) and person.mass == 70.0
+    assert person.speed == 1.2
+    assert s.world_seed == 123456789012
+    assert s.with_planner(seed=4).world_seed == 123456789012
+    assert s.with_realism("realistic", {}).world_seed == 123456789012
+    assert s.motion.kinematic.tolist() == [True, True, True, False]
+    assert s.motion.closed_form.tolist() == [True, True, False, False]
+    # the loop patrol 5 m into its 6.828 m round: (5, 5) -> (7, 5) -> (7, 7) -> (5, 5),
+    # 2 + 2 m, then 1 m back along the diagonal from (7, 7)
+    back = 1.0 / math.sqrt(2.0)
+    assert s.motion.positions(10.0)[0] == pytest.approx((7.0 - back, 7.0 - back))
+    assert load_scenario(write(tmp_path, BASE)).world_seed == 0
+
+
+def test_the_world_seed_seeds_the_walks_and_nothing_else(tmp_path):
+    times = np.arange(0, 2000) * 0.005
+    walks = {}
+    for seed in (0, 0, 1):
+        text = (BASE + ARENA + f"[sim]\nworld_seed = {seed}\n" + obstacle(**PATROL)
+                + obstacle(**WALKER))
+        walks.setdefault(seed, []).append(load_scenario(write(tmp_path, text)).motion.track(times))
+    assert np.array_equal(walks[0][0], walks[0][1])
+    assert np.abs(walks[0][0][:, 1] - walks[1][0][:, 1]).max() > 0.05  # the walk differs
+    assert np.array_equal(walks[0][0][:, 0], walks[1][0][:, 0])  # the patrol does not
+
+
+def test_pose_noise_keys_the_profile_and_the_override(tmp_path):
+    ideal = load_scenario(write(tmp_path, BASE))
+    assert (ideal.realism.pose_noise, ideal.realism.pose_noise_time) == (0.0, 2.0)
+    realistic = ideal.with_planner(profile="realistic")
+    assert (realistic.realism.pose_noise, realistic.realism.pose_noise_time) == (0.02, 2.0)
+    s = load_scenario(write(tmp_path, BASE + "[sensing]\npose_noise = 0.05\n"
+                                          "pose_noise_time = 0.5\n"))
+    assert (s.realism.pose_noise, s.realism.pose_noise_time) == (0.05, 0.5)
+    explicit = write(tmp_path, 'profile = "realistic"\n' + BASE + "[sensing]\npose_noise = 0.0\n")
+    s = load_scenario(explicit)
+    assert s.realism.pose_noise == 0.0 and s.realism.noise_std == 0.01  # the key wins
+    assert s.with_planner(profile="ideal").realism.pose_noise == 0.0
