@@ -455,6 +455,21 @@ def test_resuming_from_a_file_that_is_not_results_is_one_error_line(tmp_path, ca
     assert out.read_bytes() == content and _litter(tmp_path) == ["results.jsonl"]
 
 
+def test_a_results_file_of_before_the_crowd_fields_is_read_not_refused(tmp_path):
+    # make bench over the logs of an earlier run: its rows lack the discomfort fields;
+    # they are rows (of other code, to be run again), not a file to refuse
+    old = {k: v for k, v in json.loads(_row_line()).items()
+           if k not in ("pedestrian_min_clearance", "discomfort_share")}
+    old["code"] = "0" * 12
+    out = tmp_path / "r.jsonl"
+    out.write_text(json.dumps(old) + "\n")
+    (row,) = read_rows(out)
+    assert row["code"] == "0" * 12 and "discomfort_share" not in row
+    out.write_text(json.dumps({k: old[k] for k in (*KEY, "outcome")}) + "\n")  # no code
+    with pytest.raises(sweep_module.ResultsError, match="line 1: not a results row"):
+        read_rows(out)
+
+
 def test_a_cut_off_last_row_is_still_dropped_and_a_whole_one_kept(tmp_path):
     out = tmp_path / "r.jsonl"
     whole = _row_line()
