@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from world.motion import WALK_CHUNK, Obstacle, ObstacleMotion
+from world.motion import WALK_CACHE, WALK_CHUNK, Obstacle, ObstacleMotion
 
 SQUARE = ((2.0, 0.0), (2.0, 2.0), (0.0, 2.0))  # with center (0, 0): a 2 m square, 8 m round
 
@@ -207,7 +207,8 @@ def test_same_world_seed_same_walk_another_seed_another():
 
 
 def test_a_walk_does_not_depend_on_the_order_or_batching_of_the_times_asked():
-    times = np.arange(0, 3 * WALK_CHUNK + 10) * DT
+    assert WALK_CACHE < 6  # older chunks are regenerated when asked again
+    times = np.arange(0, 6 * WALK_CHUNK + 10) * DT
     times = np.concatenate([times, times[:-1] + 0.3 * DT])  # between steps too
     whole = walkers(5).track(times)
     whole_v = walkers(5).velocities_at(times)
@@ -285,3 +286,40 @@ def test_which_obstacles_are_moving_kinematic_or_a_closed_form():
     # bounce: (6, 1) + 0.2 * 5 (cos 45, sin 45) = (6.7071, 1.7071), inside [0.3, 7.7]
     assert p[5] == pytest.approx((6.0 + math.sqrt(0.5), 1.0 + math.sqrt(0.5)))
     assert m.velocities(5.0)[2] == pytest.approx((0.1 * math.cos(0.5), 0.1 * math.sin(0.5)))
+
+
+def test_many_times_at_once_are_each_time_alone_to_the_bit():
+    # the simulator places the movers a window of steps at a time (track) and must get
+    # the very floats of placing them one step at a time (positions, velocities)
+    obstacles = (Obstacle((4.0, 1.0), 0.3, "waypoints", 0.7, waypoints=((4.0, 3.0), (6.0, 3.0)),
+                          mode="pingpong"),
+                 Obstacle((6.0, 1.0), 0.3, "bounce", 0.9, 45.0),
+                 Obstacle((7.0, 2.0), 0.3, "random-walk", 0.8, 10.0, turn_std_deg=60.0),
+                 Obstacle((2.0, 6.0), 0.3, "circular", 0.2, 0.0, (2.0, 5.0)))
+    m = ObstacleMotion(obstacles, BOX, 1, DT)
+    steps = 5000 + np.arange(300)
+    many, many_v = m.track(steps * DT), m.velocities_at(steps * DT)
+    for k, row, row_v in zip(steps, many, many_v, strict=True):
+        assert np.array_equal(row, m.positions(k * DT))
+        assert np.array_equal(row_v, m.velocities(k * DT))
+
+
+def test_the_chord_error_bounds_how_far_a_step_strays_from_its_chord():
+    obstacles = (Obstacle((1.0, 1.0), 0.3), Obstacle((2.0, 1.0), 0.3, "linear", 0.1, 0.0),
+                 Obstacle((3.0, 1.0), 0.3, "circular", 2.0, 0.0, (3.0, 2.0)),
+                 Obstacle((4.0, 1.0), 0.3, "waypoints", 0.8, waypoints=((4.0, 3.0),)),
+                 Obstacle((6.0, 1.0), 0.3, "bounce", 0.6, 45.0),
+                 Obstacle((7.0, 2.0), 0.3, "random-walk", 0.4, 0.0, turn_std_deg=30.0),
+                 Obstacle((7.0, 5.0), 0.3, "pedestrian", 1.0, goals=((1.0, 5.0),)))
+    bound = ObstacleMotion(obstacles, BOX).chord_error(0.01)
+    # circular: r_c = 1, w = 2 rad/s, half a step's turn 0.01 rad
+    assert bound == pytest.approx([0.0, 0.0, 1.0 - math.cos(0.01), 0.004, 0.003, 0.002, 0.0])
+    # a corner of the patrol inside one step: (4, 1) -> (4, 3) at t = 2.5, then back down
+    m = ObstacleMotion(obstacles, BOX)
+    a, b = m.positions(2.5 - 0.004)[3], m.positions(2.5 + 0.006)[3]
+    corner = np.array([4.0, 3.0])
+    # the chord from a to b lies along x = 4 (the path doubles back): the corner is
+    # 0.8 * 0.004 = 0.0032 above a and b; within the bound 0.004
+    assert a == pytest.approx((4.0, 3.0 - 0.0032)) and b == pytest.approx((4.0, 3.0 - 0.0048))
+    stray = np.abs(corner[1] - max(a[1], b[1]))
+    assert stray <= bound[3] + 1e-12

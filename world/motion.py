@@ -35,6 +35,7 @@ The laws are normative: t is simulated time since the episode began.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,6 +46,8 @@ WAYPOINT_MODES = ("loop", "pingpong", "once")
 WALK_STREAM = 0x57A1C
 #: Physics steps of a random walk generated at a time (the walk is lazy).
 WALK_CHUNK = 4096
+#: Chunks of a random walk kept whole (older ones are regenerated when asked again).
+WALK_CACHE = 4
 
 
 @dataclass(frozen=True)
@@ -145,7 +148,15 @@ class _Polylines:
 
 
 class _Walks:
-    """The random-walk law, generated lazily in chunks of physics steps and kept."""
+    """The random-walk law, generated lazily in chunks of physics steps.
+
+    Chunk c holds steps ``c C .. c C + C - 1`` (``C = WALK_CHUNK``). Each chunk's start is
+    kept (the generators' states and the carried ``theta``, ``u``: a few hundred bytes a
+    walker), the steps of the last :data:`WALK_CACHE` chunks used are kept whole, and an
+    older chunk asked again is regenerated from its start with the same arithmetic: the
+    same bits, whatever the order or batching of the times asked, in memory that does not
+    grow with the episode.
+    """
 
     def __init__(self, obstacles: list[Obstacle], index: np.ndarray, lo: np.ndarray,
                  hi: np.ndarray, world_seed: int, timestep: float) -> None:
@@ -154,47 +165,62 @@ class _Walks:
         self.speed = np.array([o.speed for o in obstacles], dtype=float)
         self.step_len = self.speed * timestep
         self.turn = np.radians([o.turn_std_deg for o in obstacles]) * np.sqrt(timestep)
-        self.rngs = [np.random.default_rng(np.random.SeedSequence(
+        rngs = [np.random.default_rng(np.random.SeedSequence(
             world_seed, spawn_key=(WALK_STREAM, int(i)))) for i in index]
-        self.theta_next = np.radians([o.heading_deg for o in obstacles]).astype(float)
-        self.u_next = np.array([o.center for o in obstacles], dtype=float).reshape(-1, 2)
-        self.known = 0  # steps k with theta_k and u_k generated
-        self.theta = np.zeros((len(obstacles), WALK_CHUNK))
-        self.u = np.zeros((len(obstacles), WALK_CHUNK, 2))
+        theta0 = np.radians([o.heading_deg for o in obstacles]).astype(float)
+        u0 = np.array([o.center for o in obstacles], dtype=float).reshape(-1, 2)
+        #: chunk c's start: (bit generators' states, theta_{cC}, u_{cC})
+        self.starts = [([g.bit_generator.state for g in rngs], theta0, u0)]
+        self.cache: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
 
-    def _extend(self, k_max: int) -> None:
-        """Generate whole chunks until steps k_max and k_max + 1 are known."""
-        while self.known <= k_max + 1:
-            if self.known + WALK_CHUNK > self.theta.shape[1]:  # grow by doubling
-                grow = self.theta.shape[1]
-                self.theta = np.concatenate([self.theta, np.zeros_like(self.theta[:, :grow])],
-                                            axis=1)
-                self.u = np.concatenate([self.u, np.zeros_like(self.u[:, :grow])], axis=1)
-            z = np.stack([rng.standard_normal(WALK_CHUNK) for rng in self.rngs])
-            # theta_{k+1} = theta_k + turn z_k and u_{k+1} = u_k + step_k: sequential sums
-            # carried across chunks (the carry leads each chunk), so no chunking changes a bit
-            theta = np.cumsum(np.concatenate([self.theta_next[:, None], self.turn[:, None] * z],
-                                             axis=1), axis=1)
-            step = self.step_len[:, None, None] * np.stack(
-                (np.cos(theta[:, :-1]), np.sin(theta[:, :-1])), axis=-1)
-            u = np.cumsum(np.concatenate([self.u_next[:, None], step], axis=1), axis=1)
-            span = slice(self.known, self.known + WALK_CHUNK)
-            self.theta[:, span] = theta[:, :-1]
-            self.u[:, span] = u[:, :-1]
-            self.theta_next, self.u_next = theta[:, -1], u[:, -1]
-            self.known += WALK_CHUNK
+    def _generate(self, c: int) -> tuple[np.ndarray, np.ndarray]:
+        """Chunk c's (W, C + 1) headings and (W, C + 1, 2) free positions, from its start."""
+        states, theta_c, u_c = self.starts[c]
+        z = np.empty((len(states), WALK_CHUNK))
+        after = []
+        for row, state in enumerate(states):
+            bits = np.random.PCG64()
+            bits.state = state
+            np.random.Generator(bits).standard_normal(out=z[row])
+            after.append(bits.state)
+        # theta_{k+1} = theta_k + turn z_k and u_{k+1} = u_k + step_k: sequential sums
+        # that carry the chunk's start in front, the arithmetic of one sum from t = 0
+        theta = np.cumsum(np.concatenate([theta_c[:, None], self.turn[:, None] * z], axis=1),
+                          axis=1)
+        step = self.step_len[:, None, None] * np.stack(
+            (np.cos(theta[:, :-1]), np.sin(theta[:, :-1])), axis=-1)
+        u = np.cumsum(np.concatenate([u_c[:, None], step], axis=1), axis=1)
+        if len(self.starts) == c + 1:
+            self.starts.append((after, theta[:, -1].copy(), u[:, -1].copy()))  # not views
+        return theta, u
+
+    def _chunk(self, c: int) -> tuple[np.ndarray, np.ndarray]:
+        """Chunk c, from the cache or generated (every chunk before it started first)."""
+        if c in self.cache:
+            self.cache.move_to_end(c)
+            return self.cache[c]
+        while len(self.starts) <= c:  # the starts up to c, generating in order
+            self._chunk(len(self.starts) - 1)
+        self.cache[c] = self._generate(c)
+        while len(self.cache) > WALK_CACHE:
+            self.cache.popitem(last=False)
+        return self.cache[c]
 
     def at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(T, W, 2) positions and velocities at the times (T,)."""
         r = np.maximum(times, 0.0) / self.dt
         k = np.floor(r + 1e-9).astype(np.int64)  # t = k dt computed in floats is step k
-        if len(k):
-            self._extend(int(k.max()))
         frac = np.clip(r - k, 0.0, 1.0)[:, None, None]
-        w = np.arange(len(self.speed))[None, :]
-        theta = self.theta[w, k[:, None]]  # (T, W)
-        u0 = self.u[w, k[:, None]]
-        u = u0 + frac * (self.u[w, k[:, None] + 1] - u0)
+        n = len(self.speed)
+        theta, u0, u1 = np.empty((len(k), n)), np.empty((len(k), n, 2)), np.empty((len(k), n, 2))
+        chunk, offset = np.divmod(k, WALK_CHUNK)  # u_{k+1} is column offset + 1 of the chunk
+        for c in np.unique(chunk):
+            rows = chunk == c
+            th, uu = self._chunk(int(c))
+            theta[rows] = th[:, offset[rows]].T
+            u0[rows] = uu[:, offset[rows]].transpose(1, 0, 2)
+            u1[rows] = uu[:, offset[rows] + 1].transpose(1, 0, 2)
+        u = u0 + frac * (u1 - u0)
         p, sign = fold(u, self.lo, self.hi)
         heading = np.stack((np.cos(theta), np.sin(theta)), axis=-1)
         return p, sign * self.speed[None, :, None] * heading
@@ -242,6 +268,7 @@ class ObstacleMotion:
         self.kinematic = self.moving & ~self.pedestrian
         self.closed_form = ~(self.random_walk | self.pedestrian)
         speed = np.array([o.speed for o in obstacles], dtype=float).reshape(n)
+        self.speed = speed
         heading = np.radians([o.heading_deg for o in obstacles]).reshape(n)
         self.lin_vel = speed[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
         orbit = np.array([o.orbit_center if o.orbit_center is not None else o.center
@@ -334,6 +361,26 @@ class ObstacleMotion:
         if self._new:
             self._section9(t[:, 0], lin, None)
         return lin
+
+    def chord_error(self, timestep: float) -> np.ndarray:
+        """How far an obstacle's path over one step can stray from its samples' chord.
+
+        Circular: the sagitta ``r_c (1 - cos(|w| dt / 2))``. Waypoints, bounce and
+        random-walk (a corner or a wall inside the step): ``speed dt / 2``, since a path of
+        length ``l`` between two points lies within the ellipse of those foci and major
+        axis ``l``, whose half minor axis is at most ``l / 2``. Static, linear and
+        pedestrian (the physics moves a body straight within a step): 0.
+
+        Args:
+            timestep: the step (s).
+
+        Returns:
+            (M,) the bound (m), to add to the continuous collision rule's reach.
+        """
+        half_turn = np.abs(self.omega) * timestep / 2.0
+        sagitta = np.where(self.circular, self.orbit_radius * (1.0 - np.cos(half_turn)), 0.0)
+        bent = self.waypoints | self.bounce | self.random_walk
+        return np.where(bent, self.speed * timestep / 2.0, sagitta)
 
     def clearances(self, times: np.ndarray, positions: np.ndarray,
                    robot_radius: float) -> np.ndarray:
