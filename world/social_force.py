@@ -36,6 +36,7 @@ of HM eq. 6 (no friends or shop windows in the testbed).
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -195,13 +196,14 @@ def social_acceleration(crowd: Crowd, around: Surroundings,
     src = np.concatenate((pos, _as_complex(around.robot_position)))
     src_vel = np.concatenate((vel, _as_complex(around.robot_velocity)))
     b, grad = _ellipse_axis(pos[:, None] - src, params.step_time * src_vel)
-    rho = radii[:, None] + np.append(radii, float(around.robot_radius))
+    rho = radii[:, None] + np.concatenate((radii, [float(around.robot_radius)]))
     mag = np.exp((rho - b) / params.sigma)
     mag.flat[::n + 2] = 0.0  # the diagonal (a, a): no one repels themself
     f = (params.v0 / params.sigma) * mag * grad
     # HM eq. 7-8: w = 1 where the source, in direction -f, is in the field of view:
     # e_a . (-f) >= |f| cos(phi), e . f being Re(conj(e) f).
-    seen = (e.conj()[:, None] * f).real <= -np.cos(np.radians(params.view_angle_deg)) * np.abs(f)
+    cos_phi = math.cos(math.radians(params.view_angle_deg))
+    seen = (e.conj()[:, None] * f).real <= -cos_phi * np.abs(f)
     acc += (np.where(seen, 1.0, params.behind_weight) * f).sum(axis=1)
 
     # HM eq. 5 with U = U0 exp(-d/R): (U0/R) exp(-d/R) along the normal, away from the
