@@ -224,12 +224,12 @@ def social_acceleration(crowd: Crowd, around: Surroundings,
 
 def _flat_goals(goals: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ragged goal lists as one (sum G_a, 2) array, each one's offset and count."""
-    counts = np.fromiter((len(g) for g in goals), dtype=int, count=len(goals))
+    counts = np.fromiter(map(len, goals), dtype=int, count=len(goals))
     if len(goals) and counts.min() < 1:
         raise ValueError("every pedestrian needs at least one goal")
-    flat = (np.concatenate([np.asarray(g, dtype=float).reshape(-1, 2) for g in goals])
-            if len(goals) else np.zeros((0, 2)))
-    offsets = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(int)
+    flat = (np.concatenate(goals, axis=0, dtype=float).reshape(-1, 2) if len(goals)
+            else np.zeros((0, 2)))
+    offsets = np.cumsum(counts) - counts
     return flat, offsets, counts
 
 
