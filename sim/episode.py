@@ -195,6 +195,31 @@ class Episode:
                 block = np.concatenate([block, rows[-1:, :3]])
             yield np.array(block)
 
+    def obstacle_trajectories(self, every: int = 1) -> dict[int, np.ndarray]:
+        """The centres of the obstacles whose law has no closed form, every physics step.
+
+        ``random-walk`` and ``pedestrian`` obstacles (``motion.closed_form`` False):
+        anyone can re-check the collision rule from these and :meth:`trajectory`.
+
+        Args:
+            every: keep every this many steps only (the first and the last always), as
+                :meth:`trajectory` does.
+
+        Returns:
+            Obstacle index -> (K, 3) rows ``[t, x, y]`` at the trajectory's times.
+        """
+        task = self.task
+        free = task.free_obstacles
+        if not len(free) or not task.log.free_tracks:
+            return {}
+        centres = np.concatenate(task.log.free_tracks)
+        times = task.log.times[:len(centres)]
+        keep = np.arange(0, len(centres), max(1, int(every)))
+        if len(centres) and keep[-1] != len(centres) - 1:
+            keep = np.r_[keep, len(centres) - 1]
+        return {int(i): np.column_stack((times[keep], centres[keep, j]))
+                for j, i in enumerate(free)}
+
     def summary(self, trajectory: bool | str = True, every: int = 1) -> dict[str, Any]:
         """The run summary (``docs/summary.md``).
 
@@ -269,8 +294,18 @@ class Episode:
             "mean_chosen_fitness": (float(np.mean(self.navigator.chosen_fitness))
                                     if self.navigator.chosen_fitness else None),
             "mujoco_warnings": self.task.warnings(self.physics),
+            "localisation_error_mean": (log.estimate_error_sum / log.estimate_ticks
+                                        if log.estimate_ticks else 0.0),
+            "localisation_error_max": log.estimate_error_max,
+            "pedestrian_min_clearance": (log.people_min_clearance
+                                         if np.isfinite(log.people_min_clearance) else None),
+            "discomfort_share": (log.discomfort_steps / log.physics_steps
+                                 if len(self.task.pedestrians) and log.physics_steps else None),
         }
-        if not trajectory:
+        if trajectory:
+            out["obstacle_trajectories"] = {
+                str(i): rows.tolist() for i, rows in self.obstacle_trajectories(every).items()}
+        else:
             del out["trajectory"]
         return out
 

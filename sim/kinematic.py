@@ -112,7 +112,7 @@ class KinematicEnvironment:
         m = len(motion.radii)
         self._rule = monitor.MonitorRule(
             offset=motion.radii + scenario.robot_radius, reach=motion.radii
-            + scenario.robot_radius, obstacle_step=0.0,
+            + scenario.robot_radius,
             goal=np.asarray(scenario.goal, dtype=float).copy(),
             goal_tolerance=float(scenario.goal_tolerance), progress_eps=PROGRESS_EPS,
             stuck_window=float(stuck_window), near_miss=0.05, tolerance=CONTACT_TOLERANCE,

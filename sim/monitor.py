@@ -12,9 +12,12 @@ reports in contact) :func:`check_samples` applies, in this order:
   closed form for the linear relative motion (a circular obstacle's chord, its sagitta
   ``r_c (1 - cos(w dt / 2))`` added to the radii sum as the error bound). Only a step
   whose lower bound ``(d0 + d1 - L) / 2`` (L the relative displacement) could be a
-  collision or a new minimum needs the closed form. A dip below the radii sum at
+  collision or a new minimum needs the closed form (L bounded by the robot's
+  displacement plus the farthest any obstacle moved, both measured). A dip below the radii sum at
   neither end of which the detector saw the contact is a collision (tunnelling);
-- the contact bookkeeping: onsets, the time in contact, the deepest penetration, the
+- the contact bookkeeping: onsets (one an approach: a contact that breaks and closes
+  again before the robot is back beyond the near-miss distance is the same contact),
+  the time in contact, the deepest penetration, the
   disagreements of the detector and the rule (mismatches);
 - near misses: an approach opens when a clearance falls under the near-miss distance
   and closes when it is back over it; one event per approach;
@@ -50,7 +53,6 @@ class MonitorRule(NamedTuple):
     Attributes:
         offset: (M,) robot radius + each obstacle's radius (m).
         reach: (M,) ``offset`` plus each obstacle's chord error over one step (m).
-        obstacle_step: farthest any obstacle moves between two samples (m).
         goal: (2,) the goal.
         goal_tolerance: reached when the centre is this close (m).
         progress_eps: progress toward the goal smaller than this is none (m).
@@ -66,7 +68,6 @@ class MonitorRule(NamedTuple):
 
     offset: np.ndarray
     reach: np.ndarray
-    obstacle_step: float
     goal: np.ndarray
     goal_tolerance: float
     progress_eps: float
@@ -103,6 +104,7 @@ class MonitorState(NamedTuple):
         scalars: (1,) a record of :data:`SCALARS` (``state.scalars[0]["outcome"]``).
         prev_p, prev_c: (2,), (M, 2) the robot and the obstacles at the last sample.
         was_close: (M,) each obstacle's approach is open (under the near-miss distance).
+        touched: (M,) the detector reported a contact with it during the open approach.
         touching: (M,) the detector's contacts at the last sample.
         events: (K, 4) event rows (see the kinds); ``n_events`` of them are written.
     """
@@ -111,6 +113,7 @@ class MonitorState(NamedTuple):
     prev_p: np.ndarray
     prev_c: np.ndarray
     was_close: np.ndarray
+    touched: np.ndarray
     touching: np.ndarray
     events: np.ndarray
 
@@ -151,6 +154,7 @@ def new_state(n_obstacles: int, events: int) -> MonitorState:
     return MonitorState(
         scalars=scalars, prev_p=np.zeros(2), prev_c=np.zeros((n_obstacles, 2)),
         was_close=np.zeros(n_obstacles, dtype=np.bool_),
+        touched=np.zeros(n_obstacles, dtype=np.bool_),
         touching=np.zeros(n_obstacles, dtype=np.bool_), events=np.zeros((events, 4)))
 
 
@@ -287,8 +291,13 @@ def check_samples(rule: MonitorRule, state: MonitorState, samples: Snapshots,
                 swept[i] = clear[i]
                 frac[i] = 0.0
             if rule.swept and sc["has_prev"]:
-                moved = math.hypot(px - state.prev_p[0], py - state.prev_p[1]) \
-                    + rule.obstacle_step
+                # the farthest any obstacle moved over the step, measured: a law's
+                # obstacle or a pedestrian the physics moves, whatever its speed
+                farthest = 0.0
+                for i in range(m):
+                    farthest = max(farthest, math.hypot(centres[i, 0] - state.prev_c[i, 0],
+                                                        centres[i, 1] - state.prev_c[i, 1]))
+                moved = math.hypot(px - state.prev_p[0], py - state.prev_p[1]) + farthest
                 bound = 0.5 * (sc["low_prev"] + lowest - moved)
                 if bound < min(sc["swept_min"], rule.tolerance):
                     for i in range(m):
@@ -349,13 +358,18 @@ def check_samples(rule: MonitorRule, state: MonitorState, samples: Snapshots,
                     if close and not state.was_close[i] and clear[i] >= 0.0:
                         _event(state, NEAR_MISS, t, i, clear[i])
                     state.was_close[i] = close
+                    if not close:
+                        state.touched[i] = False  # the approach is over
                     any_close = any_close or close
                 sc["any_close"] = any_close
             if contact or was_touching:
                 for i in range(m):
-                    if touching[i] and not state.touching[i]:
+                    # one onset an approach: the solver's contact may break and close
+                    # again by micrometres while the obstacle keeps pushing
+                    if touching[i] and not state.touching[i] and not state.touched[i]:
                         _event(state, CONTACT, t, i, 0.0)
                     state.touching[i] = touching[i]
+                    state.touched[i] = state.touched[i] or touching[i]
                 sc["in_contact"] = contact
             hit = first_touch if contact else first_tunnel
             if hit >= 0 and sc["outcome"] == RUNNING and rule.end_on_contact:

@@ -22,9 +22,9 @@ _NO_CONTACT = np.zeros(0, dtype=int)
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 _NO_CONTACTS = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
 #: The state a rollout returns per step, and what it sets per step (the velocity
-#: command and the mocap obstacles' positions).
+#: command).
 FULL_STATE = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
-ROLLOUT_CONTROL = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_MOCAP_POS)
+ROLLOUT_CONTROL = int(mujoco.mjtState.mjSTATE_CTRL)
 
 
 def nearest_per_sector(rays: np.ndarray, limit: float) -> np.ndarray:
@@ -71,7 +71,7 @@ def _read_rays(sensordata: np.ndarray, rays_per_sector: int, max_range: float,
 
 
 class NavigationPhysics(Physics):
-    """Physics of one scene: a disc robot among mocap cylinders, read as named quantities.
+    """Physics of one scene: a disc robot among cylinder bodies, read as named quantities.
 
     ``step(n)`` advances n physics steps: by ``stepper(self, n)`` where the task set one
     (it moves the obstacles and monitors every step), else by MuJoCo's ``mj_step``. The
@@ -102,9 +102,18 @@ class NavigationPhysics(Physics):
             "obstacle_"))
         self._obstacle_geoms = np.array(
             [model.name2id(f"obstacle_{i}", "geom") for i in range(n_obs)], dtype=int)
-        self._obstacle_mocap = np.array(
-            [model.body_mocapid[model.name2id(f"obstacle_{i}", "body")] for i in range(n_obs)],
-            dtype=int)
+        bodies = [model.name2id(f"obstacle_{i}", "body") for i in range(n_obs)]
+        # A static obstacle is welded to the world (its body's position is its centre);
+        # a moving one hangs on two slide joints whose coordinates are its centre.
+        jointed = np.array([model.body_jntnum[b] == 2 for b in bodies], dtype=bool).reshape(n_obs)
+        self._movers = np.flatnonzero(jointed)
+        first = [int(model.body_jntadr[bodies[i]]) for i in self._movers]
+        self._mover_qpos = np.array([[model.jnt_qposadr[j], model.jnt_qposadr[j + 1]]
+                                     for j in first], dtype=int).reshape(-1, 2)
+        self._mover_dofs = np.array([[model.jnt_dofadr[j], model.jnt_dofadr[j + 1]]
+                                     for j in first], dtype=int).reshape(-1, 2)
+        self._fixed_xy = model.body_pos[bodies, :2].copy().reshape(n_obs, 2)
+        self._fixed_xy[jointed] = 0.0
         geom_to_obstacle = np.full(model.ngeom, -1, dtype=int)
         geom_to_obstacle[self._obstacle_geoms] = np.arange(n_obs)
         self._geom_to_obstacle = geom_to_obstacle
@@ -116,15 +125,12 @@ class NavigationPhysics(Physics):
         self._state_columns = np.array([0, state_qpos + joint_x, state_qpos + joint_y])
         self._origin_xy = model.body_pos[self._robot_body, :2].copy()
         self._qvel = data.qvel
+        self._qpos = data.qpos
+        self._qfrc = data.qfrc_applied
         self._velocity_dofs = (slice(self._dof_x, self._dof_x + 2)
                                if self._dof_y == self._dof_x + 1
                                else np.array([self._dof_x, self._dof_y]))
         self._command = data.ctrl[:2]
-        m = len(self._obstacle_mocap)
-        if np.array_equal(self._obstacle_mocap, np.arange(m)):
-            self._obstacle_xy = data.mocap_pos[:m, :2]  # a view: no copy per step
-        else:
-            self._obstacle_xy = None
         self.rays_per_sector = model.nsensordata // N_SECTORS
         # MuJoCo clamps a rangefinder's reading to its cutoff: that reading means no hit.
         self.max_range = float(model.sensor_cutoff[0]) if model.nsensor else 0.0
@@ -140,10 +146,6 @@ class NavigationPhysics(Physics):
     def now(self) -> float:
         """Simulated time (s), read straight from MjData."""
         return float(self._mj_data.time)
-
-    def obstacle_xy_view(self) -> np.ndarray | None:
-        """(M, 2) view of the mocap obstacles' x, y in MjData (None if not one block)."""
-        return self._obstacle_xy
 
     def clearance_offsets(self) -> np.ndarray:
         """(M,) robot radius + each obstacle's radius, as compiled into the model (m)."""
@@ -170,17 +172,45 @@ class NavigationPhysics(Physics):
         return self._qvel[self._velocity_dofs].copy()
 
     def obstacle_positions(self) -> np.ndarray:
-        """(M, 2) obstacle centres as the mocap bodies stand now (a copy)."""
-        if self._obstacle_xy is not None:
-            return self._obstacle_xy.copy()
-        return self._mj_data.mocap_pos[self._obstacle_mocap, :2]
+        """(M, 2) obstacle centres as the bodies stand now (a new array)."""
+        out = self._fixed_xy.copy()
+        out[self._movers] = self._qpos[self._mover_qpos]
+        return out
 
-    def set_obstacle_positions(self, positions: np.ndarray) -> None:
-        """Move the mocap obstacles to (M, 2) centres (kinematically, no dynamics)."""
-        if self._obstacle_xy is not None:
-            self._obstacle_xy[:] = positions
-        elif len(self._obstacle_mocap):
-            self._mj_data.mocap_pos[self._obstacle_mocap, :2] = positions
+    def obstacle_velocities(self) -> np.ndarray:
+        """(M, 2) obstacle velocities as MuJoCo holds them now (0 for the static ones)."""
+        out = np.zeros_like(self._fixed_xy)
+        out[self._movers] = self._qvel[self._mover_dofs]
+        return out
+
+    def place_obstacles(self, which: np.ndarray, positions: np.ndarray,
+                        velocities: np.ndarray) -> None:
+        """Set moving obstacles' centres and velocities (their joints' qpos and qvel).
+
+        The task places the kinematic movers on their laws every step this way: the
+        contact solver of the next step sees these velocities (a contact is damped on the
+        relative velocity), and whatever the step does to them, the next call puts them
+        back on their paths.
+
+        Args:
+            which: (K,) indices of moving obstacles.
+            positions: (K, 2) their centres.
+            velocities: (K, 2) their velocities (m/s).
+        """
+        if len(which):
+            rows = np.searchsorted(self._movers, which)
+            self._qpos[self._mover_qpos[rows]] = positions
+            self._qvel[self._mover_dofs[rows]] = velocities
+
+    def push_obstacles(self, which: np.ndarray, forces: np.ndarray) -> None:
+        """Apply planar forces to moving obstacles for the next step (``qfrc_applied``).
+
+        Args:
+            which: (P,) obstacle indices (moving ones).
+            forces: (P, 2) the forces (N).
+        """
+        rows = np.searchsorted(self._movers, which)
+        self._qfrc[self._mover_dofs[rows]] = forces
 
     def ray_ranges(self) -> np.ndarray:
         """(12, N) rangefinder readings: centre-to-surface distance, -1 for no hit.
@@ -299,35 +329,29 @@ class NavigationPhysics(Physics):
         """Cast the rangefinders for the current positions (``mj_sensorPos``)."""
         mujoco.mj_sensorPos(self._mj_model, self._mj_data)
 
-    def rollout_controls(self, obstacles: np.ndarray) -> np.ndarray:
-        """Rows of what :meth:`roll_out` sets before each step, the obstacles placed.
+    def rollout_controls(self, n: int) -> np.ndarray:
+        """Rows of what :meth:`roll_out` sets before each step: the velocity command.
 
         Args:
-            obstacles: (T, M, 2) the obstacles' centres at the start of each step.
+            n: steps.
 
         Returns:
-            (T, control size) rows: the command (set by :meth:`roll_out`), then every
-            mocap body's position, the obstacles' x, y from ``obstacles``.
+            (n, nu) rows (their command columns are set by :meth:`roll_out`).
         """
-        model, data = self._mj_model, self._mj_data
-        rows = np.empty((len(obstacles), self._control_size))
-        rows[:, :model.nu] = data.ctrl
-        mocap = rows[:, model.nu:].reshape(len(obstacles), model.nmocap, 3)
-        mocap[:] = data.mocap_pos
-        mocap[:, self._obstacle_mocap, :2] = obstacles
-        return rows
+        return np.zeros((n, self._control_size))
 
     def roll_out(self, controls: np.ndarray, states: np.ndarray) -> None:
         """The state now to ``states[0]``, then ``len(controls)`` steps by ``mujoco.rollout``.
 
-        Step j starts as ``controls[j]`` places the obstacles
-        (:meth:`rollout_controls`), with the velocity command as set: MuJoCo's own
-        ``mj_step``, the same step as :meth:`settle` then :meth:`integrate` take.
-        MuJoCo's contact detection is off for these steps (``mjDSBL_CONTACT``): the
-        caller keeps only the steps that start where MuJoCo finds no contact (the
-        robot clear of every obstacle by more than the contact margin), for which the
-        detection changes nothing. The data is left at the last state, its position
-        stage not yet run for it.
+        Each step is MuJoCo's own ``mj_step`` with the velocity command as set, the same
+        step as :meth:`settle` then :meth:`integrate` take. MuJoCo's contact detection is
+        off for these steps (``mjDSBL_CONTACT``): the caller keeps only the steps that
+        start where MuJoCo finds no contact (the robot clear of every obstacle by more
+        than the contact margin), for which the detection changes nothing. Nothing then
+        couples the robot to the obstacles, which coast on their joints (the sensors are
+        off too); the caller puts the kinematic movers back on their laws
+        (:meth:`place_kinematic`) before anything reads them. The data is left at the
+        last state, its position stage not yet run for it.
 
         Args:
             controls: (n, control size) C-contiguous rows of :meth:`rollout_controls`

@@ -291,6 +291,7 @@ class _Ticks:
         self.times = np.empty(capacity)
         self.ticks = np.empty(capacity, dtype=np.int64)
         self.position = np.empty((capacity, 2))
+        self.estimate = np.empty((capacity, 2))
         self.velocity = np.empty((capacity, 2))
         self.command = np.empty((capacity, 2))
         self.obstacles = np.empty((capacity, obstacles, 2))
@@ -448,12 +449,12 @@ class RerunRecorder:
         rows.times[i] = t
         rows.ticks[i] = k
         p = rows.position[i]
-        p[:] = observation["position"]
+        p[:] = episode.physics.robot_position()  # the truth: the rays start here
+        rows.estimate[i] = observation["position"]  # where the robot believes it is
         rows.velocity[i] = observation["velocity"]
         rows.command[i] = command
         if self._obstacles:
-            xy = episode.physics.obstacle_xy_view()  # MjData's own rows, copied once here
-            rows.obstacles[i] = xy if xy is not None else episode.physics.obstacle_positions()
+            rows.obstacles[i] = episode.physics.obstacle_positions()
         rows.vs[i] = observation["sector_occupied"]
         with_rays = k % self.decimate == 0
         if with_rays:
@@ -638,6 +639,9 @@ class RerunRecorder:
             put("/world/obstacles", [column("Points2D:positions", centers, every)], sig)
             put("/world/obstacles/inflated", [column("Points2D:positions", centers, every)],
                 sig)
+        if k and self.episode.scenario.realism.pose_noise > 0.0:
+            estimate = rows.estimate[:n] if sig is None else rows.estimate[:n][sig]
+            put("/world/robot/estimate", [column("Points2D:positions", vec2(estimate))], sig)
         if k:
             command = rows.command[:n] if sig is None else rows.command[:n][sig]
             put("/world/robot/velocity", [column("Arrows2D:origins", origins),

@@ -1,7 +1,7 @@
 """Build the MJCF scene of a scenario as XML text, once per episode.
 
 The robot comes from ``models/disc_robot.xml``; the scenario sets its start, radius,
-mass and drive, and adds the floor, the goal marker, one mocap cylinder per obstacle,
+mass and drive, and adds the floor, the goal marker, one cylinder body per obstacle,
 the cameras and the rangefinder fan. Numbers are written with Python's ``repr`` (the
 shortest text that reads back as the same double), so the compiled model holds exactly
 the scenario's values. The standard library's ElementTree builds the tree; the
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from psomfb.sectors import N_SECTORS, ray_bearings
-from world.scenario import Scenario
+from world.scenario import Obstacle, Scenario
 
 __all__ = ["scene_xml"]
 
@@ -32,6 +32,11 @@ OBSTACLE_HALF_HEIGHT = 0.25
 #: pair and mixes solref): rubber bumper on painted furniture, a stiff contact.
 CONTACT_FRICTION = [0.5, 0.005, 0.0001]
 CONTACT_SOLREF = [0.01, 1.0]
+#: The mass of a kinematic mover (kg): next to the robot's few kilograms (or a
+#: pedestrian's 70), a contact changes its velocity by a billionth of theirs within a
+#: step, after which the task gives it its law's velocity again: infinite mass, as a
+#: kinematic body has, for the contact solver.
+KINEMATIC_MASS = 1e9
 #: Placeholders where the fan's text goes (see :func:`_fan_xml`).
 _FAN_SITES, _FAN_SENSORS = "fan_sites_here", "fan_sensors_here"
 
@@ -56,6 +61,39 @@ def _add(parent: ET.Element, tag: str, **attributes: object) -> ET.Element:
         else:
             text[key] = _num(value)
     return ET.SubElement(parent, tag, text)
+
+
+def _add_obstacle(world: ET.Element, i: int, obstacle: Obstacle) -> None:
+    """Obstacle i as a body: welded to the world if static, else on two slide joints.
+
+    A moving obstacle is a body whose velocity MuJoCo's contact solver sees (its joints'
+    ``qvel``), so that a contact is damped on the relative velocity of the two bodies.
+    A kinematic mover (every law but ``pedestrian``) is given its law's position and
+    velocity every step by the task and is heavy enough
+    (:data:`KINEMATIC_MASS`) that a contact does not move it within the step: it keeps
+    its path whatever it touches. A pedestrian has its own mass, is driven by the
+    social force and is pushed by what it touches. The body stands at the origin and
+    the joints' coordinates are the obstacle's centre, exactly.
+    """
+    colour = [0.4, 0.4, 0.45, 1] if obstacle.motion == "static" else [0.85, 0.3, 0.2, 1]
+    geom = {"type": "cylinder", "size": [obstacle.radius, OBSTACLE_HALF_HEIGHT],
+            "contype": 2, "conaffinity": 1, "friction": CONTACT_FRICTION,
+            "solref": CONTACT_SOLREF, "rgba": colour}
+    if obstacle.motion == "static":
+        holder = _add(world, "body", name=f"obstacle_{i}",
+                      pos=[obstacle.center[0], obstacle.center[1], OBSTACLE_HALF_HEIGHT])
+        _add(holder, "geom", name=f"obstacle_{i}", **geom)
+        return
+    holder = _add(world, "body", name=f"obstacle_{i}", pos=[0.0, 0.0, OBSTACLE_HALF_HEIGHT])
+    for axis, label in (([1, 0, 0], "x"), ([0, 1, 0], "y")):
+        _add(holder, "joint", name=f"obstacle_{i}_{label}", type="slide", axis=axis,
+             damping=0.0, armature=0.0, limited=False)
+    if obstacle.motion == "pedestrian":
+        # a person: pushed by the robot, the movers and the other people (contype 4)
+        geom.update(contype=4, conaffinity=7, mass=obstacle.mass, rgba=[0.95, 0.75, 0.2, 1])
+    else:
+        geom["mass"] = KINEMATIC_MASS
+    _add(holder, "geom", name=f"obstacle_{i}", **geom)
 
 
 def scene_xml(scenario: Scenario) -> str:
@@ -95,12 +133,7 @@ def scene_xml(scenario: Scenario) -> str:
          pos=[scenario.goal[0], scenario.goal[1], 0.001],
          size=[scenario.goal_tolerance + 0.05, 0.001], rgba=[0.1, 0.8, 0.2, 0.6])
     for i, obstacle in enumerate(scenario.obstacles):
-        holder = _add(world, "body", name=f"obstacle_{i}", mocap=True,
-                      pos=[obstacle.center[0], obstacle.center[1], OBSTACLE_HALF_HEIGHT])
-        _add(holder, "geom", name=f"obstacle_{i}", type="cylinder",
-             size=[obstacle.radius, OBSTACLE_HALF_HEIGHT], contype=2, conaffinity=1,
-             friction=CONTACT_FRICTION, solref=CONTACT_SOLREF,
-             rgba=[0.85, 0.3, 0.2, 1] if obstacle.motion != "static" else [0.4, 0.4, 0.45, 1])
+        _add_obstacle(world, i, obstacle)
     # Cameras for --video: one above the arena looking down, one following the robot.
     span = float(max(hi - lo))
     _add(world, "light", name="sun", pos=[centre[0], centre[1], span + 5.0],

@@ -31,6 +31,7 @@ from dm_env import specs
 from psomfb.navigator import Observation
 from psomfb.oda import sector_vector_geometric
 from sim import monitor
+from sim.crowd import CrowdDriver
 from sim.physics import NavigationPhysics, nearest_per_sector
 from world.scenario import Scenario
 
@@ -44,6 +45,29 @@ PLACE_AHEAD_TICKS = 50
 #: A rolled-out step is replayed one step at a time from the first state at which the
 #: robot is this close to contact distance (MuJoCo's margin) or closer (m).
 CONTACT_GUARD = 0.01
+#: CrowdNav's discomfort distance: the robot closer than this to a person (surface to
+#: surface) makes the person uncomfortable (m).
+DISCOMFORT_DISTANCE = 0.2
+#: The world's noise stream (the sensors' and the pose's): a SeedSequence of the
+#: world's seed and the run's seed with this spawn key, a pool no planner is given
+#: (a planner gets ``default_rng(seed)``; nothing it can spawn from it reaches here).
+NOISE_STREAM = 0x5E_4503
+
+
+def noise_generators(world_seed: int, seed: int) -> tuple[np.random.Generator,
+                                                          np.random.Generator]:
+    """The sensors' and the pose estimate's generators of a run (independent streams).
+
+    Args:
+        world_seed: ``[sim] world_seed``.
+        seed: the run's planner seed.
+
+    Returns:
+        ``(sensors, pose)``.
+    """
+    root = np.random.SeedSequence([int(world_seed), int(seed)], spawn_key=(NOISE_STREAM,))
+    sensors, pose = root.spawn(2)
+    return np.random.default_rng(sensors), np.random.default_rng(pose)
 
 
 @numba.njit(cache=True)
@@ -332,6 +356,14 @@ class EpisodeLog:
     swept_onsets: list[tuple[float, int]] = field(default_factory=list)
     peak_contact_force: float = 0.0
     rolled_steps: int = 0
+    #: (k, F, 2) blocks of the centres of the obstacles without a closed-form law, one
+    #: row a sample (``free`` of the task, in order).
+    free_tracks: list[np.ndarray] = field(default_factory=list)
+    people_min_clearance: float = math.inf
+    discomfort_steps: int = 0
+    estimate_ticks: int = 0
+    estimate_error_sum: float = 0.0
+    estimate_error_max: float = 0.0
 
     def __post_init__(self) -> None:
         self.times = Column(self.track, 0)
@@ -382,13 +414,10 @@ def monitor_rule(scenario: Scenario, physics: NavigationPhysics, near_miss: floa
     # obstacle's chord over one step, its sagitta.
     half_turn = np.abs(motion.omega) * scenario.timestep / 2.0
     sagitta = np.where(motion.circular, motion.orbit_radius * (1.0 - np.cos(half_turn)), 0.0)
-    # The farthest any obstacle moves in one step (its speed, a chord at most).
-    speeds = np.array([o.speed for o in scenario.obstacles], dtype=float)
     columns, origin = physics.state_columns()
     return monitor.MonitorRule(
         offset=np.asarray(physics.clearance_offsets(), dtype=float),
         reach=(motion.radii + scenario.robot_radius) + sagitta,
-        obstacle_step=float(speeds.max(initial=0.0)) * scenario.timestep,
         goal=np.asarray(scenario.goal, dtype=float).copy(),
         goal_tolerance=float(scenario.goal_tolerance), progress_eps=PROGRESS_EPS,
         stuck_window=float(stuck_window), near_miss=float(near_miss),
@@ -477,6 +506,11 @@ class NavigationTask(control.Task):
         self.reason = ""
         self.log = EpisodeLog()
         self._readings_now: tuple | None = None  # the last tick's readings (_observed)
+        #: Obstacles without a closed-form law (their centres are logged every step),
+        #: and the pedestrians (set at each episode's start).
+        self.free_obstacles = np.zeros(0, dtype=int)
+        self.pedestrians = np.zeros(0, dtype=int)
+        self._crowd: CrowdDriver | None = None
 
     @property
     def first_collision_time(self) -> float | None:
@@ -497,11 +531,19 @@ class NavigationTask(control.Task):
         """
         row = k - self._placed_from
         if row < 0 or row + n > len(self._placed):
-            steps = k + np.arange(max(self._place_ahead, n))
-            self._placed = self.scenario.motion.track(steps * self.scenario.timestep)
-            self._controls = physics.rollout_controls(self._placed)
+            motion, kin = self.scenario.motion, self._kinematic
+            times = (k + np.arange(max(self._place_ahead, n))) * self.scenario.timestep
+            self._placed = motion.track(times)
+            self._placed_kin = np.ascontiguousarray(self._placed[:, kin])
+            self._velocity_kin = np.ascontiguousarray(motion.velocities_at(times)[:, kin])
+            self._controls = physics.rollout_controls(len(times))
             self._placed_from, row = k, 0
         return row
+
+    def _place(self, physics: NavigationPhysics, row: int) -> None:
+        """Put the kinematic movers where their laws have them at row ``row`` of the window."""
+        physics.place_obstacles(self._kinematic, self._placed_kin[row],
+                                self._velocity_kin[row])
 
     def _advance(self, physics: NavigationPhysics, n: int) -> None:
         """Take n physics steps, every one checked by the monitor (the physics' stepper).
@@ -520,8 +562,8 @@ class NavigationTask(control.Task):
         physics.steps_begin()
         try:
             done = 0
-            if (self.roll_out and self.outcome is None and not scalars["in_contact"]
-                    and not physics.constrained()):
+            if (self.roll_out and self._crowd is None and self.outcome is None
+                    and not scalars["in_contact"] and not physics.constrained()):
                 # The first step's first half is the last settle (nothing found there):
                 # its second half here, the other steps rolled out from its state.
                 start = physics.get_state(self._start)
@@ -535,7 +577,7 @@ class NavigationTask(control.Task):
                 # to be settled: its positions and contacts as MuJoCo computes them.
                 if done < n or self.outcome is not None:
                     physics.set_state(states[done - 1] if done else start)
-                physics.set_obstacle_positions(placed[done])
+                self._place(physics, row + done)
                 if done == n and self.outcome is None:  # the tick is done: rays too
                     physics.steps_end()
                     physics.settle()
@@ -544,13 +586,17 @@ class NavigationTask(control.Task):
             for j in range(done, n):
                 if self.outcome is not None:
                     break
+                if self._crowd is not None:
+                    self._crowd.push(physics)
                 physics.integrate()
                 if scalars["in_contact"]:
                     # the solver has just given the contacts their forces: read them now
                     self.log.peak_contact_force = max(self.log.peak_contact_force,
                                                       physics.robot_contact_force())
-                physics.set_obstacle_positions(placed[j + 1])
+                self._place(physics, row + j + 1)
                 physics.settle()
+                if self._crowd is not None:
+                    self._crowd.advance_goals(physics)
                 self._check(self._snapshot(physics), 1, -math.inf)
         finally:
             physics.steps_end()
@@ -586,9 +632,15 @@ class NavigationTask(control.Task):
             The samples checked (see :func:`sim.monitor.check_samples`).
         """
         track = self.log.track
+        first = len(track)
         done = monitor.check_fields(self._rule_fields, self._state_fields, samples,
                                     track.storage(n), track.write_at, quiet_above)
         track.commit(done)
+        if done and len(self.free_obstacles):
+            self.log.free_tracks.append(samples[1][:done][:, self.free_obstacles])
+        if done and len(self.pedestrians):
+            self._note_people(track.read(first, first + done)[:, 1:3],
+                              samples[1][:done][:, self.pedestrians])
         scalars = self._scalars
         if scalars["n_events"]:
             drain_events(self._state.events[:scalars["n_events"]], self.log)
@@ -596,6 +648,19 @@ class NavigationTask(control.Task):
         if scalars["outcome"] != monitor.RUNNING and self.outcome is None:
             self.outcome, self.reason = outcome_and_reason(self._state, self.stuck_window)
         return done
+
+    def _note_people(self, robot: np.ndarray, people: np.ndarray) -> None:
+        """CrowdNav's figures over samples: the closest approach, the discomfort count.
+
+        Args:
+            robot: (k, 2) the robot's centres.
+            people: (k, P, 2) the pedestrians' centres.
+        """
+        gaps = (np.linalg.norm(people - robot[:, None, :], axis=2)
+                - self._people_offset).min(axis=1)
+        log = self.log
+        log.people_min_clearance = min(log.people_min_clearance, float(gaps.min()))
+        log.discomfort_steps += int((gaps < DISCOMFORT_DISTANCE).sum())
 
     # ------------------------------------------------------------------ Task API
 
@@ -621,9 +686,16 @@ class NavigationTask(control.Task):
         self._readings: deque = deque(maxlen=self._sensor_delay + 1)
         self._commands: deque = deque([np.zeros(2)] * self._command_delay,
                                       maxlen=self._command_delay + 1)
-        # The sensors' own random stream, independent of the planner's (same seed).
-        self._sensor_rng = np.random.default_rng(
-            np.random.SeedSequence(scenario.seed).spawn(1)[0])
+        # The world's noise: the sensors' and the pose's streams, which no planner input
+        # reproduces (see :func:`noise_generators`).
+        self._sensor_rng, self._pose_rng = noise_generators(scenario.world_seed,
+                                                            scenario.seed)
+        # The pose estimate's error: Ornstein-Uhlenbeck per axis, sampled each tick,
+        # started from its stationary law.
+        self._pose_keep = math.exp(-period / realism.pose_noise_time)
+        self._pose_kick = realism.pose_noise * math.sqrt(1.0 - self._pose_keep ** 2)
+        self._pose_error = (self._pose_rng.normal(0.0, realism.pose_noise, 2)
+                            if realism.pose_noise > 0.0 else np.zeros(2))
         steps_per_tick = max(1, round(period / scenario.timestep))
         # Obstacle centres are computed this many steps ahead at a time.
         self._place_ahead = PLACE_AHEAD_TICKS * steps_per_tick
@@ -652,8 +724,15 @@ class NavigationTask(control.Task):
         self._quiet_above = margin + CONTACT_GUARD
         self._timestep = scenario.timestep
         physics.stepper = self._advance
+        self._kinematic = np.flatnonzero(motion.kinematic)
+        self.free_obstacles = np.flatnonzero(motion.moving & ~motion.closed_form)
+        self.pedestrians = np.flatnonzero(motion.pedestrian)
+        self._people_offset = motion.radii[self.pedestrians] + scenario.robot_radius
+        self._crowd = CrowdDriver(scenario) if len(self.pedestrians) else None
         row = self._placement_rows(physics, 0, 1)
-        physics.set_obstacle_positions(self._placed[row])
+        self._place(physics, row)
+        if self._crowd is not None:
+            self._crowd.start(physics, self._placed[row])
         physics.settle()
         self._check(self._snapshot(physics), 1, -math.inf)
 
@@ -722,8 +801,32 @@ class NavigationTask(control.Task):
         rays, ranges, occupied = self._read_sensors(physics)
         prior = (physics.obstacle_positions().copy() if self.scenario.perception == "all"
                  else self._prior_centers)
-        return (physics.now(), physics.robot_position(), physics.robot_velocity(),
+        return (physics.now(), self._estimated_position(physics), physics.robot_velocity(),
                 self.scenario.goal.copy(), rays, ranges, occupied, prior)
+
+    def _estimated_position(self, physics: NavigationPhysics) -> np.ndarray:
+        """Where the robot believes it is this tick: the truth plus the pose error.
+
+        The error follows an Ornstein-Uhlenbeck process per axis, standard deviation
+        ``pose_noise``, correlation time ``pose_noise_time``, advanced once a tick
+        (``e <- a e + pose_noise sqrt(1 - a^2) z``, ``a = exp(-period / time)``).
+        Without pose noise, the truth itself.
+
+        Returns:
+            (2,) the position the planner is given.
+        """
+        truth = physics.robot_position()
+        if self._pose_kick == 0.0 and not self._pose_error.any():
+            return truth
+        if self.log.estimate_ticks:
+            self._pose_error = (self._pose_keep * self._pose_error
+                                + self._pose_kick * self._pose_rng.standard_normal(2))
+        err = float(np.hypot(self._pose_error[0], self._pose_error[1]))
+        log = self.log
+        log.estimate_ticks += 1
+        log.estimate_error_sum += err
+        log.estimate_error_max = max(log.estimate_error_max, err)
+        return truth + self._pose_error
 
     def get_observation(self, physics: NavigationPhysics) -> collections.OrderedDict:
         """The observation dict (see the class docstring); called once per control tick."""

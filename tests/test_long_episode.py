@@ -201,9 +201,11 @@ def test_the_summary_trajectory_can_be_thinned_or_left_out(tmp_path):
     assert "trajectory" not in none and none["trajectory_sampling"] == "none"
     for summary in (thin, none):
         rest = {k: v for k, v in summary.items()
-                if k not in (*TIMED, "trajectory", "trajectory_sampling")}
+                if k not in (*TIMED, "trajectory", "trajectory_sampling",
+                             "obstacle_trajectories")}
         assert rest == {k: v for k, v in full.items() if k in rest}
-        assert set(full) - set(summary) <= {*TIMED, "trajectory"}
+        # the obstacles' logged paths are sampled as the robot's is
+        assert set(full) - set(summary) <= {*TIMED, "trajectory", "obstacle_trajectories"}
 
 
 @pytest.mark.parametrize("value", ["every:0", "every:x", "sometimes"])

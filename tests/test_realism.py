@@ -206,7 +206,9 @@ def test_side_swipe_plays_out_with_continue(tmp_path):
             assert task.log.peak_contact_force == 0.0  # ended before the solver acted
         else:
             assert task.outcome != "collision" and task.log.times[-1] > first + 4.0
-            assert task.log.contact_time > 0.5
+            # the solver damps the contact on the relative velocity: the robot is pushed
+            # aside within a fifth of a second, the obstacle passing at 0.3 m/s
+            assert task.log.contact_time > 0.1
             assert task.log.max_penetration > 0.0 and task.log.peak_contact_force > 1.0
             # what the solver applied against the drive's 40 N limit, not stale memory
             assert task.log.peak_contact_force < 1e3

@@ -28,12 +28,11 @@ from world.scenario import load_scenario
 # ---------------------------------------------------------------- the monitor by hand
 
 
-def _rule(radii_sum, goal=(100.0, 100.0), swept=True, end_on_contact=True,
-          obstacle_step=0.0, reach=None):
+def _rule(radii_sum, goal=(100.0, 100.0), swept=True, end_on_contact=True, reach=None):
     offset = np.asarray(radii_sum, dtype=float)
     return monitor.MonitorRule(
         offset=offset, reach=offset if reach is None else np.asarray(reach, dtype=float),
-        obstacle_step=obstacle_step, goal=np.asarray(goal, dtype=float),
+        goal=np.asarray(goal, dtype=float),
         goal_tolerance=0.05, progress_eps=0.05, stuck_window=20.0, near_miss=0.05,
         tolerance=1e-6, end_on_contact=end_on_contact, swept=swept,
         columns=np.array([0, 1, 2]), origin=np.zeros(2))
@@ -58,7 +57,7 @@ def test_an_obstacle_jumping_over_the_robot_within_one_step_is_a_collision():
     # samples it is 1 - 0.4 = 0.6 m clear, but its centre crosses the robot's at half
     # the step: the distance falls to 0, and to the radii sum 0.4 at s = (1 - 0.4) / 2
     # = 0.3 of the step, t = 0.03.
-    rule = _rule([0.4], obstacle_step=2.0)
+    rule = _rule([0.4])
     state = monitor.new_state(1, 16)
     done, out = _check(rule, state, [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]],
                        [[[-1.0, 0.0]], [[1.0, 0.0]]])
@@ -81,7 +80,7 @@ def test_a_straight_pass_at_a_known_clearance_gives_that_swept_minimum():
     # The robot drives along y = 0 from x = -1 to x = 1 in one step; a still obstacle
     # stands at (0, 0.7), radii sum 0.5: 0.7 - 0.5 = 0.2 m at the closest, mid-step,
     # while the samples are sqrt(1 + 0.49) - 0.5 = 0.7207 m clear.
-    rule = _rule([0.5], obstacle_step=0.0)
+    rule = _rule([0.5])
     state = monitor.new_state(1, 16)
     done, out = _check(rule, state, [[0.0, -1.0, 0.0], [0.1, 1.0, 0.0]],
                        [[[0.0, 0.7]], [[0.0, 0.7]]])
