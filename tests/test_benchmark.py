@@ -307,6 +307,27 @@ def test_overlaps_rechecks_pedestrians_from_their_rows():
         overlaps(scenario, traj, {0: rows[:-1]})
 
 
+def test_a_crowd_episode_gives_crowdnavs_figures_and_rechecks_its_collisions():
+    """Two real episodes of crowd world 0 (5 people, circle crossing): the row's figures
+    agree with each other and the collision rule, re-checked from the people's rows."""
+    for planner in ("oda-only", "tangent-graph"):
+        task = Task("crowd", "crowd", 0, planner, "", 0, "static", "ideal")
+        row = run_task(task)
+        assert row["crash"] is None and row["undetected"] is False, row["crash"]
+        closest, share = row["pedestrian_min_clearance"], row["discomfort_share"]
+        # every obstacle is a person: the closest approach to one is the clearance
+        assert closest == pytest.approx(row["min_clearance"], abs=1e-12)
+        assert 0.0 <= share <= 1.0
+        # within 0.2 m of someone for a share of the time iff the closest came that close
+        assert (share > 0) == (closest < 0.2)
+        assert (row["outcome"] == "collision") == (closest < 0)
+        scenario, _ = task_world(task)
+        episode = run_episode(scenario, seed=0, planner=planner, perception="static")
+        traj, paths = episode.trajectory(), episode.obstacle_trajectories()
+        assert sorted(paths) == list(range(5))
+        assert overlaps(scenario, traj, paths) == (row["outcome"] == "collision")
+
+
 def test_old_flags_still_name_the_same_sweeps():
     # bench_stress.py --planner P --profile R --episodes N is now psomfb-bench --sweep stress
     args = benchmark.parser().parse_args(["--sweep", "stress", "--planner", "pso-mfb-global",
