@@ -13,25 +13,34 @@ and with the mass left to the physics, which applies ``mass * dv/dt``) is::
 
 - e_a = (g_a - r_a) / |g_a - r_a|, g_a the current goal (HM eq. 1); 0 within
   ``goal_radius`` of it, so that a walker whose goal cycles back onto itself comes to rest.
-- f_ab = -grad_r V0 exp(-(b - rho_ab) / sigma), r = r_a - r_b, with the semi-minor axis of
-  the ellipse through a whose foci are b and b's next step, s_b = v_b step_time
-  (HM eq. 4): ``2 b = sqrt((|r| + |r - s_b|)^2 - |s_b|^2)``. The gradient is taken in
-  closed form (:func:`_ellipse_axis`). rho_ab = R_a + R_b: b is measured from the two
-  discs' surfaces, as Helbing, Farkas and Vicsek, Nature 407, 487 (2000) measure
-  ``r_ij - d_ij`` (with s_b = 0, b - rho_ab is exactly the surface-to-surface distance).
-  b is every other pedestrian and the robot (its own velocity in s_b).
+- f_ab = -grad_r V0 exp(-b / sigma), r = r_a - r_b, with the semi-minor axis of the
+  ellipse through a whose foci are b and b's next step, s_b = v_b step_time (HM eq. 4):
+  ``2 b = sqrt((|r| + |r - s_b|)^2 - |s_b|^2)``. The gradient is taken in closed form
+  (:func:`_ellipse_axis`). b is measured between the centres, as HM 1995 calibrated V0
+  and sigma for (their pedestrians are points): the discs' radii enter through MuJoCo's
+  contacts, not here (measuring b from the surfaces with the same constants multiplies
+  every pair's force by exp((R_a + R_b) / sigma), e^2 for two 0.3 m walkers, and drives
+  a crowd to several metres a second). b is every other pedestrian and the robot (its
+  own velocity in s_b).
 - w(e, f) = 1 where e . f >= |f| cos(phi), else c (HM eq. 7): a source of force outside the
   field of view 2 phi counts c times.
 - F_aB = U0 / R exp(-d / R) n (HM eq. 5 with U_aB = U0 exp(-d / R)), d the signed
-  surface-to-surface distance to the nearest point of the static circle or the wall and n
-  the unit normal there, pointing away from it. HM weight only the pedestrians'
+  distance from the walker's centre to the nearest point of the static circle or the wall
+  and n the unit normal there, pointing away from it. HM weight only the pedestrians'
   interactions (eq. 8): borders count whole, wherever they are.
+- The speed cap of HM eq. 11-12, v_max = 1.3 v0_a, as a physics can apply it to an
+  acceleration: a walker does not choose to go faster than v_max (a shove by a contact
+  is MuJoCo's and is not capped). Given the step dt the caller integrates over
+  (v <- v + a dt), the acceleration is cut so that w = v + a dt is scaled back to
+  max(v_max, |v|) where it is faster (HM eq. 12 on that step): a walker's own forces
+  never take it past v_max, nor further past it once a contact has. Without dt (the
+  continuous-time rule), once a walker is at v_max the part of its acceleration along
+  its velocity is dropped if positive; a finite step then still overshoots v_max by up
+  to |a| dt.
 
 Left out: the fluctuation term of HM eq. 10 (the walkers are deterministic: the same world
-gives the same walk), the velocity cap of HM eq. 11-12 (the physics integrates the force
-and resolves the contacts; the driving term already relaxes the speed toward v0_a, and a
-walker shoved by the robot should move as fast as it is shoved), and the attraction terms
-of HM eq. 6 (no friends or shop windows in the testbed).
+gives the same walk) and the attraction terms of HM eq. 6 (no friends or shop windows in
+the testbed).
 """
 
 from __future__ import annotations
@@ -70,6 +79,8 @@ class SocialForceParams(NamedTuple):
             reach their goal when it is within their radius), below the distance a
             walker at 1.3 m/s covers in the relaxation time (0.65 m), so a goal is
             reached, not merely passed near.
+        max_speed_factor: v_max / v0_a, the fastest a walker chooses to go: 1.3, HM 1995
+            (eq. 11-12).
     """
 
     tau: float = 0.5
@@ -81,6 +92,7 @@ class SocialForceParams(NamedTuple):
     view_angle_deg: float = 100.0
     behind_weight: float = 0.5
     goal_radius: float = 0.3
+    max_speed_factor: float = 1.3
 
 
 class Crowd(NamedTuple):
@@ -89,7 +101,8 @@ class Crowd(NamedTuple):
     Attributes:
         positions: (P, 2) centres r_a (m).
         velocities: (P, 2) velocities v_a (m/s).
-        radii: (P,) disc radii R_a (m).
+        radii: (P,) disc radii R_a (m); the social force does not use them (the bodies'
+            extent is MuJoCo's contacts', see the module docstring).
         speeds: (P,) preferred speeds v0_a (m/s).
         targets: (P, 2) each one's current goal (m).
     """
@@ -107,7 +120,7 @@ class Surroundings(NamedTuple):
     Attributes:
         robot_position: (2,) the robot's centre (m): where it is, not where it plans to be.
         robot_velocity: (2,) its velocity (m/s), which stretches its ellipse.
-        robot_radius: its disc radius (m).
+        robot_radius: its disc radius (m); not used by the social force either.
         static_centres: (S, 2) the static obstacles' centres (m); S may be 0.
         static_radii: (S,) their radii (m).
         bounds: (4,) xmin, ymin, xmax, ymax (m): the arena's four walls.
@@ -161,17 +174,20 @@ def _ellipse_axis(r: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 def social_acceleration(crowd: Crowd, around: Surroundings,
-                        params: SocialForceParams = DEFAULTS) -> np.ndarray:
+                        params: SocialForceParams = DEFAULTS, dt: float = 0.0) -> np.ndarray:
     """Each pedestrian's dv/dt under the social forces (HM 1995 eq. 1-5, 7-9).
 
     The robot repels like one more pedestrian (its own velocity stretches its ellipse) and
-    is not pushed here: it is the robot. No fluctuation, no velocity cap (see the module
-    docstring). The simulator applies ``mass * dv/dt`` as a force.
+    is not pushed here: it is the robot. No fluctuation; the speed cap as the module
+    docstring says. The simulator applies ``mass * dv/dt`` as a force.
 
     Args:
         crowd: the pedestrians now (P of them, P may be 0).
         around: the robot, the static obstacles and the walls.
         params: the model's constants (default :data:`DEFAULTS`, HM 1995's).
+        dt: the step (s) the caller integrates the acceleration over, v <- v + a dt
+            (the physics timestep), for the speed cap to hold on that step; 0 (default):
+            the continuous-time cap, which a finite step overshoots by up to |a| dt.
 
     Returns:
         (P, 2) accelerations (m/s^2).
@@ -179,7 +195,6 @@ def social_acceleration(crowd: Crowd, around: Surroundings,
     xy = np.ascontiguousarray(crowd.positions, dtype=float).reshape(-1, 2)
     pos = _as_complex(xy)  # 2-D vectors as x + iy from here on
     vel = _as_complex(crowd.velocities)
-    radii = np.asarray(crowd.radii, dtype=float).reshape(-1)
     n = len(pos)
 
     # HM eq. 1: the desired direction e_a, 0 within goal_radius of the goal.
@@ -191,13 +206,12 @@ def social_acceleration(crowd: Crowd, around: Surroundings,
     acc = (np.asarray(crowd.speeds, dtype=float).reshape(-1) * e - vel) / params.tau
 
     # HM eq. 3-4: every other pedestrian and the robot (last column) repel through
-    # V_ab = V0 exp(-(b - rho_ab) / sigma), b the ellipse's semi-minor axis, rho_ab the
-    # sum of the radii; f_ab = -dV/db db/dr = V0/sigma exp(-(b - rho_ab)/sigma) db/dr.
+    # V_ab = V0 exp(-b / sigma), b the semi-minor axis of the ellipse of centres HM 1995
+    # calibrated V0 and sigma with; f_ab = -dV/db db/dr = V0/sigma exp(-b/sigma) db/dr.
     src = np.concatenate((pos, _as_complex(around.robot_position)))
     src_vel = np.concatenate((vel, _as_complex(around.robot_velocity)))
     b, grad = _ellipse_axis(pos[:, None] - src, params.step_time * src_vel)
-    rho = radii[:, None] + np.concatenate((radii, [float(around.robot_radius)]))
-    mag = np.exp((rho - b) / params.sigma)
+    mag = np.exp(-b / params.sigma)
     mag.flat[::n + 2] = 0.0  # the diagonal (a, a): no one repels themself
     f = (params.v0 / params.sigma) * mag * grad
     # HM eq. 7-8: w = 1 where the source, in direction -f, is in the field of view:
@@ -207,18 +221,35 @@ def social_acceleration(crowd: Crowd, around: Surroundings,
     acc += (np.where(seen, 1.0, params.behind_weight) * f).sum(axis=1)
 
     # HM eq. 5 with U = U0 exp(-d/R): (U0/R) exp(-d/R) along the normal, away from the
-    # border, d the signed distance from the walker's disc to the nearest border point.
+    # border, d the signed distance from the walker's centre to the nearest border point.
     k = params.u0 / params.r_wall
     bounds = np.asarray(around.bounds, dtype=float).reshape(4)
     to_wall = np.concatenate((xy - bounds[:2], bounds[2:] - xy), axis=1)  # x-xmin, .., ymax-y
-    acc += k * np.exp((radii[:, None] - to_wall) / params.r_wall) @ _WALL_NORMALS
+    acc += k * np.exp(-to_wall / params.r_wall) @ _WALL_NORMALS
     centres = _as_complex(around.static_centres)
     if len(centres):
         rel = pos[:, None] - centres  # (P, S) from each circle's centre to the walker
         d_c = np.abs(rel)
-        rim = radii[:, None] + np.asarray(around.static_radii, dtype=float).reshape(-1)
+        rim = np.asarray(around.static_radii, dtype=float).reshape(-1)
         acc += (k * np.exp((rim - d_c) / params.r_wall) / np.maximum(d_c, _TINY)
                 * rel).sum(axis=1)
+    # HM eq. 11-12: a walker does not choose to go faster than v_max = 1.3 v0 (a shove
+    # by a contact is MuJoCo's, and is not capped: the limit is max(v_max, |v|)).
+    speed = np.abs(vel)
+    v_max = params.max_speed_factor * np.asarray(crowd.speeds, dtype=float).reshape(-1)
+    if dt > 0.0:
+        # HM eq. 12 on the step: w = v + a dt scaled back to the limit where faster.
+        w = vel + dt * acc
+        limit = np.maximum(v_max, speed)
+        fast = np.abs(w)
+        over = fast > limit
+        acc[over] = (w[over] * (limit[over] / fast[over]) - vel[over]) / dt
+    else:
+        # in continuous time: at v_max, the part of a along v is dropped if positive.
+        heading = vel / np.maximum(speed, _TINY)
+        along = (acc * heading.conj()).real
+        over = (speed >= v_max) & (along > 0.0)
+        acc[over] -= along[over] * heading[over]
     return np.stack((acc.real, acc.imag), axis=1)
 
 
