@@ -54,6 +54,7 @@ class CrowdDriver:
         self._static_radii = motion.radii[fixed].copy()
         self._bounds = np.asarray(scenario.bounds, dtype=float).copy()
         self._robot_radius = float(scenario.robot_radius)
+        self._timestep = float(scenario.timestep)  # the step MuJoCo integrates the force over
         self.goal_index = np.zeros(len(people), dtype=int)
 
     def start(self, physics: NavigationPhysics, centres: np.ndarray) -> None:
@@ -83,7 +84,8 @@ class CrowdDriver:
                               static_centres=self._static_centres,
                               static_radii=self._static_radii, bounds=self._bounds)
         physics.push_obstacles(self.which,
-                               self._mass * social_acceleration(crowd, around, self.params))
+                               self._mass * social_acceleration(crowd, around, self.params,
+                                                                dt=self._timestep))
 
     def advance_goals(self, physics: NavigationPhysics) -> None:
         """After a step: a pedestrian at its goal turns to its next one (cycled).

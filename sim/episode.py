@@ -42,6 +42,9 @@ class Backend(Protocol):
     def true_obstacles(self) -> np.ndarray:
         """(M, 2) the obstacles' true centres now (for the truth channel only)."""
 
+    def true_velocities(self) -> np.ndarray:
+        """(M, 2) the obstacles' true velocities now (for the tracking report only)."""
+
     def steps_taken(self) -> int:
         """Samples (physics steps) taken so far."""
 
@@ -78,8 +81,12 @@ class NavigationEnvironment(control.Environment):
         return robot_observation(self.reset().observation)
 
     def true_obstacles(self) -> np.ndarray:
-        """(M, 2) the obstacles' centres as the mocap bodies stand now."""
+        """(M, 2) the obstacles' centres as the bodies stand now."""
         return self._physics.obstacle_positions()
+
+    def true_velocities(self) -> np.ndarray:
+        """(M, 2) the obstacles' velocities as MuJoCo holds them now."""
+        return self._physics.obstacle_velocities()
 
     def steps_taken(self) -> int:
         """Physics steps the task has monitored so far."""
@@ -382,7 +389,8 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
                 sensed = getattr(nav.world, "sensed", None)
                 if sensed is not None:
                     episode.tracking.note(obs.time, obs.position, sensed, truth,
-                                          getattr(nav.world, "sensed_fixes", None))
+                                          getattr(nav.world, "sensed_fixes", None),
+                                          env.true_velocities())
             if nav.failed_plans >= stall_ticks:
                 episode.outcome = "stuck"
                 episode.reason = (f"the planner found no feasible waypoint for "

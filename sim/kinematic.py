@@ -101,7 +101,14 @@ class KinematicEnvironment:
         Args:
             scenario: the world.
             stuck_window: seconds without 5 cm of progress toward the goal before ``stuck``.
+
+        Raises:
+            ValueError: the scenario has pedestrians (bodies the physics moves: only
+                the MuJoCo backend has them).
         """
+        if scenario.motion.pedestrian.any():
+            raise ValueError("the kinematic backend has no pedestrians (they are MuJoCo "
+                             "bodies): run the scenario with sim.episode.run_episode")
         self.scenario = scenario
         motion = scenario.motion
         self._given = scenario.prior_obstacles()
@@ -145,6 +152,7 @@ class KinematicEnvironment:
         scenario, motion, p = self.scenario, self.scenario.motion, self._p
         centers = motion.positions(t)
         self._centers = centers
+        self._t = t
         one = self._one
         one.states[0, 0] = t
         one.states[0, 1:] = p
@@ -188,6 +196,10 @@ class KinematicEnvironment:
     def true_obstacles(self) -> np.ndarray:
         """(M, 2) the obstacles' centres at the last tick."""
         return self._centers
+
+    def true_velocities(self) -> np.ndarray:
+        """(M, 2) the obstacles' velocities at the last tick (their laws')."""
+        return self.scenario.motion.velocities(self._t)
 
     def steps_taken(self) -> int:
         """Ticks taken (one sample each)."""

@@ -527,7 +527,7 @@ class NavigationTask(control.Task):
         the step up and drifts in the last bits), computed PLACE_AHEAD_TICKS control
         periods of steps at a time with the arithmetic of one at a time
         (``MotionLaws.track``): memory follows the window, not the time limit. The
-        rollout's controls (the mocap positions) are made for the same window.
+        rollout's controls (the velocity command) are made for the same window.
         """
         row = k - self._placed_from
         if row < 0 or row + n > len(self._placed):

@@ -190,7 +190,7 @@ class TrackingLog:
     window: int = 6
     _report: dict[str, Any] | None = field(default=None, repr=False)
     _pending: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None,
-                         np.ndarray]] = field(default_factory=list, repr=False)
+                         np.ndarray, np.ndarray]] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
         idx = self._idx = np.flatnonzero(self.unknown)
@@ -199,7 +199,8 @@ class TrackingLog:
         self.judged = new_judged(len(idx))
 
     def note(self, t: float, robot: np.ndarray, sensed: ObstacleMap, true_centers: np.ndarray,
-             fixes: np.ndarray | None = None) -> None:
+             fixes: np.ndarray | None = None,
+             true_velocities: np.ndarray | None = None) -> None:
         """Keep one tick's sensed obstacles beside the truth, judged with its batch.
 
         At most :data:`BATCH_TICKS` ticks are held; then they are judged together
@@ -213,12 +214,20 @@ class TrackingLog:
             sensed: the world model's sensed obstacles (not the prior).
             true_centers: (M, 2) the obstacles' true centres.
             fixes: (S,) number of fixes behind each sensed obstacle (None: all enough).
+            true_velocities: (M, 2) the obstacles' true velocities, as the backend has
+                them: used for the pedestrians, whose motion has no law (the others'
+                are their laws').
         """
         if not len(self._idx):
             return
+        velocities = self.motion.velocities(t)  # the laws' (a pedestrian has none)
+        people = self.motion.pedestrian
+        if true_velocities is not None and people.any():
+            velocities[people] = np.asarray(true_velocities, dtype=float)[people]
         self._pending.append((float(t), np.array(robot, dtype=float), sensed.centers,
                               sensed.velocities, fixes,
-                              np.asarray(true_centers, dtype=float)[self._idx]))
+                              np.asarray(true_centers, dtype=float)[self._idx],
+                              velocities[self._idx]))
         self._report = None
         if len(self._pending) >= BATCH_TICKS:
             self._judge_pending()
@@ -231,7 +240,7 @@ class TrackingLog:
         times = np.array([tick[0] for tick in ticks])
         counts = [len(tick[2]) for tick in ticks]
         sensed = [tick for tick in ticks if len(tick[2])]
-        true_velocities = np.ascontiguousarray(self.motion.velocities_at(times)[:, self._idx])
+        true_velocities = np.ascontiguousarray(np.array([tick[6] for tick in ticks]))
         noted = NotedTicks(
             times=times, robots=np.array([tick[1] for tick in ticks]),
             offsets=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),

@@ -20,6 +20,9 @@ def scenario_text(name="t", start=(1.0, 1.0), goal=(9.0, 9.0), radius=0.3, obsta
                 value = f'"{value}"'
             elif isinstance(value, bool):
                 value = str(value).lower()
+            elif isinstance(value, tuple | list) and value and isinstance(value[0], tuple | list):
+                value = "[" + ", ".join("[" + ", ".join(str(float(v)) for v in point) + "]"
+                                        for point in value) + "]"  # waypoints, goals
             elif isinstance(value, tuple | list):
                 value = "[" + ", ".join(str(float(v)) for v in value) + "]"
             lines.append(f"{key} = {value}")

@@ -14,8 +14,11 @@ WALL = {"center": (5.0, 5.0), "radius": 0.5}
 
 
 def _env(tmp_path, profile, obstacles=()):
+    # The drive's model against MuJoCo's drive: the robot told where it truly is (the
+    # realistic profile's pose error would blur what is measured here).
     path = write_scenario(tmp_path, f"{profile}.toml", start=(2.0, 5.0), goal=(9.0, 9.0),
-                          obstacles=list(obstacles), time_limit=20.0)
+                          obstacles=list(obstacles), time_limit=20.0,
+                          extra="[sensing]\npose_noise = 0.0\n")
     path.write_text(path.read_text().replace('name = "t"',
                                              f'name = "t"\nprofile = "{profile}"'))
     scenario = load_scenario(path)

@@ -30,7 +30,9 @@ FAR_STATIC = {"center": (3.0, 2.8), "radius": 0.4}
 def _first_in_range(summary, scenario, index):
     """First time the robot's centre is within max_range of obstacle ``index``'s surface."""
     traj = np.array(summary["trajectory"])
-    centres = scenario.motion.track(traj[:, 0])[:, index]
+    logged = summary["obstacle_trajectories"].get(str(index))
+    centres = (scenario.motion.track(traj[:, 0])[:, index] if logged is None
+               else np.array(logged)[:, 1:])
     gap = np.linalg.norm(centres - traj[:, 1:], axis=1) - scenario.motion.radii[index]
     hit = np.flatnonzero(gap <= scenario.max_range)
     assert len(hit), "the obstacle never came within range: the test shows nothing"
@@ -43,10 +45,10 @@ def _prefix_equal(a, b, t):
     return n > 10 and np.array_equal(a[:n], b[:n])
 
 
-def _pair(tmp_path, base, extra_obstacle, prior, planner):
+def _pair(tmp_path, base, extra_obstacle, prior, planner, more="", max_range=1.2):
     # A short sensor (max_range just above r_MR + SR) leaves the obstacle unseen while it
     # is already inside the 2 m window the bats fly in: a leak would show.
-    extra = f'[perception]\nprior = "{prior}"\n[sensing]\nmax_range = 1.2\n'
+    extra = f'[perception]\nprior = "{prior}"\n[sensing]\nmax_range = {max_range}\n{more}'
     a = load_scenario(write_scenario(tmp_path, "a.toml", start=(1.0, 1.0), goal=(9.0, 9.0),
                                      obstacles=base, extra=extra))
     b = load_scenario(write_scenario(tmp_path, "b.toml", start=(1.0, 1.0), goal=(9.0, 9.0),
@@ -65,6 +67,28 @@ def test_static_prior_an_unseen_mover_changes_nothing(tmp_path, planner):
     # the same pair under the paper's idealisation differs long before: the test has teeth
     b, without, with_mover = _pair(tmp_path, STATIC, MOVER, "all", planner)
     assert not _prefix_equal(without, with_mover, t_seen)
+
+
+# A person walking in from the far corner toward the robot's way, and the robot not sure
+# where it is: neither the pedestrian nor the pose error may leak before the rays see it.
+PEDESTRIAN = {"center": (8.5, 1.5), "radius": 0.3, "motion": "pedestrian", "speed": 0.5,
+              "goals": [(3.0, 7.0), (8.5, 1.5)]}
+ARENA = "[arena]\nbounds = [0.0, 0.0, 10.0, 10.0]\n"
+
+
+@pytest.mark.parametrize("planner", ["pso-mfb", "pso-mfb-global"])
+@pytest.mark.parametrize("pose", ["", "pose_noise = 0.03\n"])
+def test_an_unseen_pedestrian_changes_nothing_with_or_without_pose_noise(tmp_path, planner,
+                                                                         pose):
+    more = pose + ARENA
+    b, without, with_person = _pair(tmp_path, STATIC, PEDESTRIAN, "static", planner, more)
+    t_seen = _first_in_range(with_person, b, len(STATIC))
+    assert t_seen > 1.0
+    assert _prefix_equal(without, with_person, t_seen)
+    if pose:
+        assert with_person["localisation_error_mean"] > 0.005
+    # once seen, the person changes the run: a reaction before would have shown
+    assert not _prefix_equal(without, with_person, t_seen + 10.0)
 
 
 @pytest.mark.parametrize("planner", ["pso-mfb", "pso-mfb-global"])

@@ -17,14 +17,20 @@ LIMIT = R_ROBOT + SR
 def sensor_physics(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("sensors")
     path = write_scenario(tmp, start=(0.0, 0.0), goal=(20.0, 20.0), radius=R_ROBOT,
-                          obstacles=[{"center": (10.0, 10.0), "radius": R_OBS}])
+                          obstacles=[{"center": (10.0, 10.0), "radius": R_OBS,
+                                      "motion": "linear", "speed": 0.1, "heading_deg": 0.0}])
     scenario = load_scenario(path)
     physics = NavigationPhysics.from_xml_string(scene_xml(scenario))
     return scenario, physics
 
 
+def _put(physics, centre):
+    """The (moving) obstacle placed at ``centre``, at rest."""
+    physics.place_obstacles(np.array([0]), np.array([centre]), np.zeros((1, 2)))
+
+
 def sense(physics, centre):
-    physics.set_obstacle_positions(np.array([centre]))
+    _put(physics, centre)
     physics.settle()
     ranges = physics.sector_ranges(LIMIT)
     return np.isfinite(ranges), ranges
@@ -136,7 +142,7 @@ def test_the_one_call_reading_is_the_readings_and_their_nearest_hits(sensor_phys
 
     _, physics = sensor_physics
     for centre in (polar(10.0, 0.9), polar(95.0, 1.05), polar(200.0, 2.5), polar(0.0, 50.0)):
-        physics.set_obstacle_positions(np.array([centre]))
+        _put(physics, centre)
         physics.settle()
         want_rays, want_nearest = _readings_by_rule(physics, LIMIT)
         rays, nearest = physics.rays_and_nearest(LIMIT)
