@@ -15,10 +15,9 @@ from world.realism import PRESETS
 from world.scenario import Scenario
 
 _REAL = PRESETS["realistic"]
-#: The realistic profile's pose error (m) and its correlation time (s); the values it
-#: sets (CONTRACT.md section 9) where world.realism does not have the fields yet.
-POSE_NOISE = getattr(_REAL, "pose_noise", 0.02)
-POSE_NOISE_TIME = getattr(_REAL, "pose_noise_time", 2.0)
+#: The realistic profile's pose error (m) and its correlation time (s).
+POSE_NOISE = _REAL.pose_noise
+POSE_NOISE_TIME = _REAL.pose_noise_time
 
 #: Rung name -> (profile, explicit realism keys).
 RUNGS: dict[str, tuple[str, dict[str, Any]]] = {

@@ -120,7 +120,7 @@ SWEEPS: dict[str, SweepSpec] = {s.name: s for s in (
               rungs=tuple(RUNGS)),
     SweepSpec("stress", ("stress",), ("pso-mfb", "pso-mfb-global"),
               rungs=("ideal", "realistic"), worlds=500),
-    SweepSpec("crowd", ("crowd",), DEFAULT_PLANNERS, rungs=("ideal", "realistic"), worlds=8),
+    SweepSpec("crowd", ("crowd",), DEFAULT_PLANNERS, rungs=("ideal", "realistic"), worlds=16),
     SweepSpec("ablation", ("paper-static", "ablation"), (), seeds=2, paper_seeds=10,
               worlds=8, variants=tuple(VARIANTS)),
 )}

@@ -186,8 +186,7 @@ def overlaps(scenario: Scenario, traj: np.ndarray,
     if rows.shape[1:] != traj.shape or not np.array_equal(rows[:, :, 0],
                                                           np.broadcast_to(times, rows.shape[:2])):
         raise ValueError("obstacle rows must be [t, x, y] at the trajectory's times")
-    pedestrian = np.asarray(getattr(motion, "pedestrian", np.zeros(len(motion.radii), bool)))
-    unchecked = pedestrian.copy()
+    unchecked = motion.pedestrian.copy()
     unchecked[given] = False
 
     def clearances(t: np.ndarray, robot: np.ndarray) -> np.ndarray:
@@ -242,8 +241,7 @@ def run_task(task: Task) -> dict[str, Any]:
         s = episode.summary(trajectory=False)
         traj = episode.trajectory()
         # the places of the obstacles without a closed form (pedestrians: the physics')
-        paths = (episode.obstacle_trajectories()
-                 if hasattr(episode, "obstacle_trajectories") else None)
+        paths = episode.obstacle_trajectories()
     except Exception:  # a crash is a finding, not the end of the sweep
         row.update(outcome="crash", reason=traceback.format_exc(limit=1).strip().splitlines()[-1],
                    crash=traceback.format_exc(limit=3))

@@ -65,7 +65,9 @@ class CrowdDriver:
             centres: (M, 2) every obstacle's centre at t = 0.
         """
         self.goal_index[:] = 0
-        physics.place_obstacles(self.which, centres[self.which], np.zeros((len(self.which), 2)))
+        self._slots = physics.obstacle_slots(self.which)
+        physics.place_obstacles(self._slots, centres[self.which],
+                                np.zeros((len(self.which), 2)))
 
     def push(self, physics: NavigationPhysics) -> None:
         """Set each pedestrian's social force for the coming step (N, on its joints).
@@ -83,7 +85,7 @@ class CrowdDriver:
                               robot_radius=self._robot_radius,
                               static_centres=self._static_centres,
                               static_radii=self._static_radii, bounds=self._bounds)
-        physics.push_obstacles(self.which,
+        physics.push_obstacles(self._slots,
                                self._mass * social_acceleration(crowd, around, self.params,
                                                                 dt=self._timestep))
 

@@ -123,6 +123,27 @@ class NavigationEnvironment(control.Environment):
         return observation, last
 
 
+def _sampled(read: Any, n: int, every: int, size: int) -> Iterator[np.ndarray]:
+    """Rows ``0 .. n - 1`` of ``read(lo, hi)``, block by block: every ``every``-th and the last.
+
+    Args:
+        read: ``read(lo, hi)`` gives rows ``lo .. hi - 1`` as an array.
+        n: rows in all.
+        every: keep the rows whose index is a multiple of this, and the last row.
+        size: rows read at a time.
+
+    Yields:
+        The rows kept, in consecutive blocks (new arrays).
+    """
+    every = max(1, int(every))
+    for lo in range(0, n, size):
+        rows = read(lo, min(lo + size, n))
+        block = rows[(-lo) % every::every]
+        if lo + len(rows) == n and (n - 1) % every:
+            block = np.concatenate([block, rows[-1:]])
+        yield np.array(block)
+
+
 def make_environment(scenario: Scenario, sensing: str | None = None
                      ) -> tuple[NavigationEnvironment, NavigationTask]:
     """Build the dm_control environment of a scenario.
@@ -192,15 +213,28 @@ class Episode:
             (k, 3) ``[t, x, y]`` rows, in order.
         """
         track = self.task.log.track
-        every = max(1, int(every))
-        n = len(track)
-        for lo in range(0, n, size):
-            rows = track.read(lo, min(lo + size, n))
-            first = (-lo) % every
-            block = rows[first::every, :3]
-            if lo + len(rows) == n and (n - 1) % every:
-                block = np.concatenate([block, rows[-1:, :3]])
-            yield np.array(block)
+        return _sampled(lambda lo, hi: track.read(lo, hi)[:, :3], len(track), every, size)
+
+    def obstacle_blocks(self, index: int, every: int = 1, size: int = 1 << 15
+                        ) -> Iterator[np.ndarray]:
+        """One logged obstacle's centres in consecutive blocks (memory: one block).
+
+        Args:
+            index: the obstacle's index in the file (one of ``task.free_obstacles``).
+            every: keep the steps whose index is a multiple of this, and the last step.
+            size: steps read at a time.
+
+        Yields:
+            (k, 3) ``[t, x, y]`` rows at the trajectory's times, in order.
+        """
+        log = self.task.log
+        j = 2 * int(np.flatnonzero(self.task.free_obstacles == index)[0])
+
+        def rows(lo: int, hi: int) -> np.ndarray:
+            return np.column_stack((log.track.read(lo, hi)[:, 0],
+                                    log.free_track.read(lo, hi)[:, j:j + 2]))
+
+        return _sampled(rows, len(log.free_track), every, size)
 
     def obstacle_trajectories(self, every: int = 1) -> dict[int, np.ndarray]:
         """The centres of the obstacles whose law has no closed form, every physics step.
@@ -215,17 +249,11 @@ class Episode:
         Returns:
             Obstacle index -> (K, 3) rows ``[t, x, y]`` at the trajectory's times.
         """
-        task = self.task
-        free = task.free_obstacles
-        if not len(free) or not task.log.free_tracks:
+        if self.task.log.free_track is None:
             return {}
-        centres = np.concatenate(task.log.free_tracks)
-        times = task.log.times[:len(centres)]
-        keep = np.arange(0, len(centres), max(1, int(every)))
-        if len(centres) and keep[-1] != len(centres) - 1:
-            keep = np.r_[keep, len(centres) - 1]
-        return {int(i): np.column_stack((times[keep], centres[keep, j]))
-                for j, i in enumerate(free)}
+        return {int(i): np.concatenate(list(self.obstacle_blocks(int(i), every)) or
+                                       [np.zeros((0, 3))])
+                for i in self.task.free_obstacles}
 
     def summary(self, trajectory: bool | str = True, every: int = 1) -> dict[str, Any]:
         """The run summary (``docs/summary.md``).
@@ -309,7 +337,12 @@ class Episode:
             "discomfort_share": (log.discomfort_steps / log.physics_steps
                                  if len(self.task.pedestrians) and log.physics_steps else None),
         }
-        if trajectory:
+        if trajectory == "stream":
+            out["obstacle_trajectories"] = {
+                str(i): StreamedRows(functools.partial(self.obstacle_blocks, int(i), every))
+                for i in (self.task.free_obstacles if self.task.log.free_track is not None
+                          else ())}
+        elif trajectory:
             out["obstacle_trajectories"] = {
                 str(i): rows.tolist() for i, rows in self.obstacle_trajectories(every).items()}
         else:
@@ -378,6 +411,7 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
     stall_ticks = episode.stall_ticks
     if stall_ticks is None:
         stall_ticks = int(round(STALL_SECONDS / scenario.control_period))
+    people = bool(scenario.motion.pedestrian.any())  # velocities without a law
     t0 = time.perf_counter()
     try:
         obs = env.reset_robot()
@@ -390,7 +424,7 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
                 if sensed is not None:
                     episode.tracking.note(obs.time, obs.position, sensed, truth,
                                           getattr(nav.world, "sensed_fixes", None),
-                                          env.true_velocities())
+                                          env.true_velocities() if people else None)
             if nav.failed_plans >= stall_ticks:
                 episode.outcome = "stuck"
                 episode.reason = (f"the planner found no feasible waypoint for "

@@ -15,8 +15,8 @@ reports in contact) :func:`check_samples` applies, in this order:
   collision or a new minimum needs the closed form (L bounded by the robot's
   displacement plus the farthest any obstacle moved, both measured). A dip below the radii sum at
   neither end of which the detector saw the contact is a collision (tunnelling);
-- the contact bookkeeping: onsets (one an approach: a contact that breaks and closes
-  again before the robot is back beyond the near-miss distance is the same contact),
+- the contact bookkeeping: onsets (a contact that breaks and closes again before the
+  robot has been :data:`CONTACT_REARM` clear of that obstacle is the same contact),
   the time in contact, the deepest penetration, the
   disagreements of the detector and the rule (mismatches);
 - near misses: an approach opens when a clearance falls under the near-miss distance
@@ -43,6 +43,10 @@ RUNNING, GOAL, COLLISION, STUCK = 0, 1, 2, 3
 #: found between two samples by the continuous rule (tunnelling; also a contact onset
 #: and a mismatch), a detector contact while the rule sees the robot clear (mismatch).
 NEAR_MISS, CONTACT, SWEPT, FALSE_CONTACT = 0, 1, 2, 3
+#: A contact with an obstacle is a new onset only once the robot has been this far from it
+#: (m) since the last contact: the solver's contact with an obstacle that keeps pushing
+#: breaks and closes again by micrometres, which is one contact, not many.
+CONTACT_REARM = 0.005
 #: How a collision happened (the ``how`` of :data:`SCALARS`).
 TOUCHED, PASSED_THROUGH = 0, 1
 
@@ -104,7 +108,8 @@ class MonitorState(NamedTuple):
         scalars: (1,) a record of :data:`SCALARS` (``state.scalars[0]["outcome"]``).
         prev_p, prev_c: (2,), (M, 2) the robot and the obstacles at the last sample.
         was_close: (M,) each obstacle's approach is open (under the near-miss distance).
-        touched: (M,) the detector reported a contact with it during the open approach.
+        touched: (M,) the detector reported a contact with it, and the robot has not
+            been :data:`CONTACT_REARM` clear of it since.
         touching: (M,) the detector's contacts at the last sample.
         events: (K, 4) event rows (see the kinds); ``n_events`` of them are written.
     """
@@ -266,6 +271,11 @@ def check_samples(rule: MonitorRule, state: MonitorState, samples: Snapshots,
     drift = np.empty(2)
     n = samples.states.shape[0]
     robot = np.empty(2)
+    # the chord error the exact check allows for (reach over the radii sum), which the
+    # cheap bound below must allow for too
+    slack = 0.0
+    for i in range(m):
+        slack = max(slack, rule.reach[i] - rule.offset[i])
     t_col, x_col, y_col = rule.columns[0], rule.columns[1], rule.columns[2]
     for j in range(n):
         t = samples.states[j, t_col]
@@ -298,7 +308,7 @@ def check_samples(rule: MonitorRule, state: MonitorState, samples: Snapshots,
                     farthest = max(farthest, math.hypot(centres[i, 0] - state.prev_c[i, 0],
                                                         centres[i, 1] - state.prev_c[i, 1]))
                 moved = math.hypot(px - state.prev_p[0], py - state.prev_p[1]) + farthest
-                bound = 0.5 * (sc["low_prev"] + lowest - moved)
+                bound = 0.5 * (sc["low_prev"] + lowest - moved) - slack
                 if bound < min(sc["swept_min"], rule.tolerance):
                     for i in range(m):
                         rel[0] = state.prev_c[i, 0] - state.prev_p[0]
@@ -350,22 +360,23 @@ def check_samples(rule: MonitorRule, state: MonitorState, samples: Snapshots,
                             tunnel_time = when
             if contact and lowest > rule.tolerance:
                 _event(state, FALSE_CONTACT, t, -1, 0.0)
-            # near misses: once per approach
-            if lowest < rule.near_miss or sc["any_close"]:
+            # near misses: once per approach (and the contacts' re-arming, while any
+            # obstacle touched is not yet clear again)
+            if lowest < rule.near_miss or sc["any_close"] or contact:
                 any_close = False
                 for i in range(m):
                     close = clear[i] < rule.near_miss
                     if close and not state.was_close[i] and clear[i] >= 0.0:
                         _event(state, NEAR_MISS, t, i, clear[i])
                     state.was_close[i] = close
-                    if not close:
-                        state.touched[i] = False  # the approach is over
-                    any_close = any_close or close
+                    if clear[i] > CONTACT_REARM:
+                        state.touched[i] = False  # clear again: the next touch is new
+                    any_close = any_close or close or state.touched[i]
                 sc["any_close"] = any_close
             if contact or was_touching:
                 for i in range(m):
-                    # one onset an approach: the solver's contact may break and close
-                    # again by micrometres while the obstacle keeps pushing
+                    # the solver's contact may break and close again by micrometres while
+                    # the obstacle keeps pushing: one onset until the robot is clear again
                     if touching[i] and not state.touching[i] and not state.touched[i]:
                         _event(state, CONTACT, t, i, 0.0)
                     state.touching[i] = touching[i]

@@ -284,32 +284,40 @@ def _rows_text(rows: StreamedRows, indent: int, level: int) -> Iterator[str]:
 def write_json_atomic(path: str | Path, data: Any) -> None:
     """Write JSON so that the file is either the whole document or absent.
 
-    The text is ``json.dumps(data, indent=1)`` and a newline. A top-level value that is
-    a :class:`StreamedRows` is written block by block, as the list it stands for: a long
-    episode's trajectory is never held whole, in memory or as text.
+    The text is ``json.dumps(data, indent=1)`` and a newline. A value that is a
+    :class:`StreamedRows` (at the top level, or in a table at the top level) is written
+    block by block, as the list it stands for: a long episode's trajectories are never
+    held whole, in memory or as text.
 
     Args:
         path: destination file.
-        data: a JSON-serialisable object with finite numbers only (top-level values
-            may be :class:`StreamedRows`).
+        data: a JSON-serialisable object with finite numbers only (top-level values,
+            and the values of top-level tables, may be :class:`StreamedRows`).
     """
     p = Path(path)
-    streamed: list[StreamedRows] = []
-    if isinstance(data, dict):
-        data = dict(data)
-        for key, value in data.items():
+    streamed: list[tuple[StreamedRows, int]] = []  # the rows and their nesting level
+
+    def holes(table: dict[str, Any], level: int) -> dict[str, Any]:
+        table = dict(table)
+        for key, value in table.items():
             if isinstance(value, StreamedRows):
-                data[key] = _HOLE.format(len(streamed))
-                streamed.append(value)
+                table[key] = _HOLE.format(len(streamed))
+                streamed.append((value, level))
+            elif isinstance(value, dict) and level == 1:
+                table[key] = holes(value, 2)
+        return table
+
+    if isinstance(data, dict):
+        data = holes(data, 1)
     text = json.dumps(data, indent=1, allow_nan=False)
     tmp = temporary_beside(p)
     try:
         with open(tmp, "w") as f:
-            for i, rows in enumerate(streamed):
+            for i, (rows, level) in enumerate(streamed):
                 hole = json.dumps(_HOLE.format(i))
                 head, text = text.split(hole, 1)
                 f.write(head)
-                f.writelines(_rows_text(rows, 1, 1))
+                f.writelines(_rows_text(rows, 1, level))
             f.write(text)
             f.write("\n")
             f.flush()

@@ -183,34 +183,57 @@ class NavigationPhysics(Physics):
         out[self._movers] = self._qvel[self._mover_dofs]
         return out
 
-    def place_obstacles(self, which: np.ndarray, positions: np.ndarray,
-                        velocities: np.ndarray) -> None:
-        """Set moving obstacles' centres and velocities (their joints' qpos and qvel).
-
-        The task places the kinematic movers on their laws every step this way: the
-        contact solver of the next step sees these velocities (a contact is damped on the
-        relative velocity), and whatever the step does to them, the next call puts them
-        back on their paths.
+    def obstacle_slots(self, which: np.ndarray) -> tuple[slice | np.ndarray,
+                                                         slice | np.ndarray]:
+        """Where moving obstacles ``which`` sit in qpos and qvel (x, y each).
 
         Args:
             which: (K,) indices of moving obstacles.
+
+        Returns:
+            ``(qpos entries, dof entries)`` for :meth:`place_obstacles` and
+            :meth:`push_obstacles`, each a slice where they are one block (the usual
+            case: the movers' joints follow one another), else an index array.
+        """
+        rows = np.searchsorted(self._movers, np.asarray(which, dtype=np.int64))
+
+        def compact(entries: np.ndarray) -> slice | np.ndarray:
+            flat = entries.reshape(-1)
+            if not len(flat):
+                return slice(0, 0)
+            if np.array_equal(flat, np.arange(flat[0], flat[0] + len(flat))):
+                return slice(int(flat[0]), int(flat[0]) + len(flat))
+            return flat
+
+        return compact(self._mover_qpos[rows]), compact(self._mover_dofs[rows])
+
+    def place_obstacles(self, slots: tuple[slice | np.ndarray, slice | np.ndarray],
+                        positions: np.ndarray, velocities: np.ndarray) -> None:
+        """Set moving obstacles' centres and velocities (their joints' qpos and qvel).
+
+        The task places the kinematic movers on their laws this way: the contact solver
+        of the next step sees these velocities (a contact is damped on the relative
+        velocity), and whatever the step does to them, the next call puts them back on
+        their paths.
+
+        Args:
+            slots: :meth:`obstacle_slots` of the K obstacles.
             positions: (K, 2) their centres.
             velocities: (K, 2) their velocities (m/s).
         """
-        if len(which):
-            rows = np.searchsorted(self._movers, which)
-            self._qpos[self._mover_qpos[rows]] = positions
-            self._qvel[self._mover_dofs[rows]] = velocities
+        qpos, dofs = slots
+        self._qpos[qpos] = np.reshape(positions, -1)
+        self._qvel[dofs] = np.reshape(velocities, -1)
 
-    def push_obstacles(self, which: np.ndarray, forces: np.ndarray) -> None:
+    def push_obstacles(self, slots: tuple[slice | np.ndarray, slice | np.ndarray],
+                       forces: np.ndarray) -> None:
         """Apply planar forces to moving obstacles for the next step (``qfrc_applied``).
 
         Args:
-            which: (P,) obstacle indices (moving ones).
+            slots: :meth:`obstacle_slots` of the P obstacles.
             forces: (P, 2) the forces (N).
         """
-        rows = np.searchsorted(self._movers, which)
-        self._qfrc[self._mover_dofs[rows]] = forces
+        self._qfrc[slots[1]] = np.reshape(forces, -1)
 
     def ray_ranges(self) -> np.ndarray:
         """(12, N) rangefinder readings: centre-to-surface distance, -1 for no hit.
@@ -350,7 +373,7 @@ class NavigationPhysics(Physics):
         than the contact margin), for which the detection changes nothing. Nothing then
         couples the robot to the obstacles, which coast on their joints (the sensors are
         off too); the caller puts the kinematic movers back on their laws
-        (:meth:`place_kinematic`) before anything reads them. The data is left at the
+        (:meth:`place_obstacles`) before anything reads them. The data is left at the
         last state, its position stage not yet run for it.
 
         Args:

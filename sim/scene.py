@@ -64,7 +64,7 @@ def _add(parent: ET.Element, tag: str, **attributes: object) -> ET.Element:
 
 
 def _add_obstacle(world: ET.Element, i: int, obstacle: Obstacle) -> None:
-    """Obstacle i as a body: welded to the world if static, else on two slide joints.
+    """Obstacle i as a body: welded to the world if it never moves, else on two slide joints.
 
     A moving obstacle is a body whose velocity MuJoCo's contact solver sees (its joints'
     ``qvel``), so that a contact is damped on the relative velocity of the two bodies.
@@ -79,7 +79,7 @@ def _add_obstacle(world: ET.Element, i: int, obstacle: Obstacle) -> None:
     geom = {"type": "cylinder", "size": [obstacle.radius, OBSTACLE_HALF_HEIGHT],
             "contype": 2, "conaffinity": 1, "friction": CONTACT_FRICTION,
             "solref": CONTACT_SOLREF, "rgba": colour}
-    if obstacle.motion == "static":
+    if obstacle.motion == "static" or obstacle.speed <= 0.0:  # it never moves: welded
         holder = _add(world, "body", name=f"obstacle_{i}",
                       pos=[obstacle.center[0], obstacle.center[1], OBSTACLE_HALF_HEIGHT])
         _add(holder, "geom", name=f"obstacle_{i}", **geom)

@@ -48,24 +48,26 @@ CONTACT_GUARD = 0.01
 #: CrowdNav's discomfort distance: the robot closer than this to a person (surface to
 #: surface) makes the person uncomfortable (m).
 DISCOMFORT_DISTANCE = 0.2
-#: The world's noise stream (the sensors' and the pose's): a SeedSequence of the
-#: world's seed and the run's seed with this spawn key, a pool no planner is given
-#: (a planner gets ``default_rng(seed)``; nothing it can spawn from it reaches here).
+#: The world's noise stream (the sensors' and the pose's): a SeedSequence of the world's
+#: digest (:meth:`world.scenario.Scenario.world_digest`, of every key of the file but the
+#: planner's) with this tag and the run's seed as its spawn key. A planner is given its
+#: seed, never the file: nothing it receives lets it rebuild the stream.
 NOISE_STREAM = 0x5E_4503
 
 
-def noise_generators(world_seed: int, seed: int) -> tuple[np.random.Generator,
-                                                          np.random.Generator]:
+def noise_generators(world_digest: bytes, seed: int) -> tuple[np.random.Generator,
+                                                             np.random.Generator]:
     """The sensors' and the pose estimate's generators of a run (independent streams).
 
     Args:
-        world_seed: ``[sim] world_seed``.
+        world_digest: the scenario's :meth:`~world.scenario.Scenario.world_digest`.
         seed: the run's planner seed.
 
     Returns:
         ``(sensors, pose)``.
     """
-    root = np.random.SeedSequence([int(world_seed), int(seed)], spawn_key=(NOISE_STREAM,))
+    root = np.random.SeedSequence(int.from_bytes(world_digest, "big"),
+                                  spawn_key=(NOISE_STREAM, int(seed)))
     sensors, pose = root.spawn(2)
     return np.random.default_rng(sensors), np.random.default_rng(pose)
 
@@ -110,17 +112,22 @@ class Track:
     """
 
     WIDTH = 4
-    #: Rows held in memory before the older ones are spilled (2 MiB).
+    #: Rows held in memory before the older ones are spilled (2 MiB of 4-number rows).
     KEEP = 1 << 16
 
-    def __init__(self, capacity: int = 512, keep: int | None = None) -> None:
+    def __init__(self, capacity: int = 512, keep: int | None = None, width: int = 4) -> None:
         """Empty samples.
 
         Args:
             capacity: rows before the first growth (it doubles as needed, up to ``keep``).
-            keep: rows held in memory at most (more are spilled); default :data:`KEEP`.
+            keep: rows held in memory at most (more are spilled); default: 2 MiB of rows
+                (:data:`KEEP` rows of the default width).
+            width: numbers a row (4: the robot's samples; the obstacles' logged centres
+                are rows of 2 numbers an obstacle).
         """
-        self.keep = max(1, int(self.KEEP if keep is None else keep))
+        self.WIDTH = max(1, int(width))
+        default = max(1, (self.KEEP * 4) // self.WIDTH)
+        self.keep = max(1, int(default if keep is None else keep))
         self._data = np.empty((min(capacity, self.keep), self.WIDTH))
         self._n = 0  # rows in memory, after the spilled ones
         self._spilled = 0  # rows in the spill file
@@ -356,9 +363,9 @@ class EpisodeLog:
     swept_onsets: list[tuple[float, int]] = field(default_factory=list)
     peak_contact_force: float = 0.0
     rolled_steps: int = 0
-    #: (k, F, 2) blocks of the centres of the obstacles without a closed-form law, one
-    #: row a sample (``free`` of the task, in order).
-    free_tracks: list[np.ndarray] = field(default_factory=list)
+    #: The centres of the obstacles without a closed-form law (the task's
+    #: ``free_obstacles``, in order), a row a sample: x, y of each (spilled as ``track``).
+    free_track: Track | None = None
     people_min_clearance: float = math.inf
     discomfort_steps: int = 0
     estimate_ticks: int = 0
@@ -542,7 +549,7 @@ class NavigationTask(control.Task):
 
     def _place(self, physics: NavigationPhysics, row: int) -> None:
         """Put the kinematic movers where their laws have them at row ``row`` of the window."""
-        physics.place_obstacles(self._kinematic, self._placed_kin[row],
+        physics.place_obstacles(self._kinematic_slots, self._placed_kin[row],
                                 self._velocity_kin[row])
 
     def _advance(self, physics: NavigationPhysics, n: int) -> None:
@@ -632,12 +639,16 @@ class NavigationTask(control.Task):
             The samples checked (see :func:`sim.monitor.check_samples`).
         """
         track = self.log.track
-        first = len(track)
+        first = track.write_at + track.spilled
         done = monitor.check_fields(self._rule_fields, self._state_fields, samples,
                                     track.storage(n), track.write_at, quiet_above)
         track.commit(done)
-        if done and len(self.free_obstacles):
-            self.log.free_tracks.append(samples[1][:done][:, self.free_obstacles])
+        free = self.log.free_track
+        if done and free is not None:
+            rows = free.storage(done)
+            rows[free.write_at:free.write_at + done] = (
+                samples[1][:done][:, self.free_obstacles].reshape(done, -1))
+            free.commit(done)
         if done and len(self.pedestrians):
             self._note_people(track.read(first, first + done)[:, 1:3],
                               samples[1][:done][:, self.pedestrians])
@@ -688,14 +699,15 @@ class NavigationTask(control.Task):
                                       maxlen=self._command_delay + 1)
         # The world's noise: the sensors' and the pose's streams, which no planner input
         # reproduces (see :func:`noise_generators`).
-        self._sensor_rng, self._pose_rng = noise_generators(scenario.world_seed,
+        self._sensor_rng, self._pose_rng = noise_generators(scenario.world_digest(),
                                                             scenario.seed)
         # The pose estimate's error: Ornstein-Uhlenbeck per axis, sampled each tick,
         # started from its stationary law.
         self._pose_keep = math.exp(-period / realism.pose_noise_time)
         self._pose_kick = realism.pose_noise * math.sqrt(1.0 - self._pose_keep ** 2)
+        self._pose_on = realism.pose_noise > 0.0
         self._pose_error = (self._pose_rng.normal(0.0, realism.pose_noise, 2)
-                            if realism.pose_noise > 0.0 else np.zeros(2))
+                            if self._pose_on else np.zeros(2))
         steps_per_tick = max(1, round(period / scenario.timestep))
         # Obstacle centres are computed this many steps ahead at a time.
         self._place_ahead = PLACE_AHEAD_TICKS * steps_per_tick
@@ -725,7 +737,10 @@ class NavigationTask(control.Task):
         self._timestep = scenario.timestep
         physics.stepper = self._advance
         self._kinematic = np.flatnonzero(motion.kinematic)
+        self._kinematic_slots = physics.obstacle_slots(self._kinematic)
         self.free_obstacles = np.flatnonzero(motion.moving & ~motion.closed_form)
+        if len(self.free_obstacles):
+            self.log.free_track = Track(width=2 * len(self.free_obstacles))
         self.pedestrians = np.flatnonzero(motion.pedestrian)
         self._people_offset = motion.radii[self.pedestrians] + scenario.robot_radius
         self._crowd = CrowdDriver(scenario) if len(self.pedestrians) else None
@@ -816,7 +831,7 @@ class NavigationTask(control.Task):
             (2,) the position the planner is given.
         """
         truth = physics.robot_position()
-        if self._pose_kick == 0.0 and not self._pose_error.any():
+        if not self._pose_on:
             return truth
         if self.log.estimate_ticks:
             self._pose_error = (self._pose_keep * self._pose_error

@@ -190,7 +190,8 @@ class TrackingLog:
     window: int = 6
     _report: dict[str, Any] | None = field(default=None, repr=False)
     _pending: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None,
-                         np.ndarray, np.ndarray]] = field(default_factory=list, repr=False)
+                         np.ndarray, np.ndarray | None]] = field(default_factory=list,
+                                                                 repr=False)
 
     def __post_init__(self) -> None:
         idx = self._idx = np.flatnonzero(self.unknown)
@@ -210,7 +211,7 @@ class TrackingLog:
 
         Args:
             t: time (s).
-            robot: (2,) the robot's centre.
+            robot: (2,) where the robot believes it is (its estimate, under pose noise).
             sensed: the world model's sensed obstacles (not the prior).
             true_centers: (M, 2) the obstacles' true centres.
             fixes: (S,) number of fixes behind each sensed obstacle (None: all enough).
@@ -220,14 +221,10 @@ class TrackingLog:
         """
         if not len(self._idx):
             return
-        velocities = self.motion.velocities(t)  # the laws' (a pedestrian has none)
-        people = self.motion.pedestrian
-        if true_velocities is not None and people.any():
-            velocities[people] = np.asarray(true_velocities, dtype=float)[people]
+        given = None if true_velocities is None else np.asarray(true_velocities, dtype=float)
         self._pending.append((float(t), np.array(robot, dtype=float), sensed.centers,
                               sensed.velocities, fixes,
-                              np.asarray(true_centers, dtype=float)[self._idx],
-                              velocities[self._idx]))
+                              np.asarray(true_centers, dtype=float)[self._idx], given))
         self._report = None
         if len(self._pending) >= BATCH_TICKS:
             self._judge_pending()
@@ -240,7 +237,14 @@ class TrackingLog:
         times = np.array([tick[0] for tick in ticks])
         counts = [len(tick[2]) for tick in ticks]
         sensed = [tick for tick in ticks if len(tick[2])]
-        true_velocities = np.ascontiguousarray(np.array([tick[6] for tick in ticks]))
+        # the laws' velocities, at once; a pedestrian's (it has no law) as the backend gave
+        law = self.motion.velocities_at(times)
+        people = self.motion.pedestrian
+        if people.any():
+            for k, tick in enumerate(ticks):
+                if tick[6] is not None:
+                    law[k, people] = tick[6][people]
+        true_velocities = np.ascontiguousarray(law[:, self._idx])
         noted = NotedTicks(
             times=times, robots=np.array([tick[1] for tick in ticks]),
             offsets=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),

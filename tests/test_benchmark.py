@@ -166,10 +166,10 @@ def test_a_crash_is_a_row_not_the_end_of_the_sweep(monkeypatch):
 def test_the_sweeps_of_make_bench_are_the_benchmarks_of_before():
     # episodes per sweep: what the three runners of before ran
     # (the ladder: the paper's dynamic scene x 3 seeds + 6 dynamic worlds, 6 planners,
-    # 6 rungs with the pose rung: 9 x 6 x 6 = 324; the crowd: 8 worlds x 9 planners x 2)
+    # 6 rungs with the pose rung: 9 x 6 x 6 = 324; the crowd: 16 worlds x 9 planners x 2)
     counts = {name: len(sweep_tasks(spec)) for name, spec in SWEEPS.items()}
     assert counts == {"default": 600, "global": 648, "ladder": 324, "stress": 2000,
-                      "crowd": 144, "ablation": 182}
+                      "crowd": 288, "ablation": 182}
     stress = sweep_tasks(SWEEPS["stress"])
     assert all(t.seed == t.index for t in stress)  # each stress world is its own seed
     default = sweep_tasks(SWEEPS["default"])
@@ -177,7 +177,7 @@ def test_the_sweeps_of_make_bench_are_the_benchmarks_of_before():
     assert len({t for t in default}) == len(default)
 
 
-def test_the_crowd_sweep_is_every_planner_on_8_crowd_worlds_ideal_and_realistic():
+def test_the_crowd_sweep_is_every_planner_on_16_crowd_worlds_ideal_and_realistic():
     tasks = sweep_tasks(SWEEPS["crowd"])
     assert len(DEFAULT_PLANNERS) == 9 and "ompl-bitstar" in DEFAULT_PLANNERS
     assert "random-ls" not in DEFAULT_PLANNERS  # an ablation planner
@@ -185,7 +185,7 @@ def test_the_crowd_sweep_is_every_planner_on_8_crowd_worlds_ideal_and_realistic(
                          Task("crowd", "crowd", 0, "pso-mfb", "", 0, "static", "realistic"),
                          Task("crowd", "crowd", 0, "mfb", "", 0, "static", "ideal")]
     assert {(t.index, t.planner, t.rung) for t in tasks} == {
-        (k, p, g) for k in range(8) for p in DEFAULT_PLANNERS for g in ("ideal", "realistic")}
+        (k, p, g) for k in range(16) for p in DEFAULT_PLANNERS for g in ("ideal", "realistic")}
     assert {(t.seed, t.perception, t.variant) for t in tasks} == {(0, "static", "")}
     # the realistic rung's scenario of a crowd task: the realistic profile, pose noise too
     scenario, optimum = task_world(tasks[1])

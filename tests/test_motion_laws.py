@@ -304,22 +304,3 @@ def test_many_times_at_once_are_each_time_alone_to_the_bit():
         assert np.array_equal(row_v, m.velocities(k * DT))
 
 
-def test_the_chord_error_bounds_how_far_a_step_strays_from_its_chord():
-    obstacles = (Obstacle((1.0, 1.0), 0.3), Obstacle((2.0, 1.0), 0.3, "linear", 0.1, 0.0),
-                 Obstacle((3.0, 1.0), 0.3, "circular", 2.0, 0.0, (3.0, 2.0)),
-                 Obstacle((4.0, 1.0), 0.3, "waypoints", 0.8, waypoints=((4.0, 3.0),)),
-                 Obstacle((6.0, 1.0), 0.3, "bounce", 0.6, 45.0),
-                 Obstacle((7.0, 2.0), 0.3, "random-walk", 0.4, 0.0, turn_std_deg=30.0),
-                 Obstacle((7.0, 5.0), 0.3, "pedestrian", 1.0, goals=((1.0, 5.0),)))
-    bound = ObstacleMotion(obstacles, BOX).chord_error(0.01)
-    # circular: r_c = 1, w = 2 rad/s, half a step's turn 0.01 rad
-    assert bound == pytest.approx([0.0, 0.0, 1.0 - math.cos(0.01), 0.004, 0.003, 0.002, 0.0])
-    # a corner of the patrol inside one step: (4, 1) -> (4, 3) at t = 2.5, then back down
-    m = ObstacleMotion(obstacles, BOX)
-    a, b = m.positions(2.5 - 0.004)[3], m.positions(2.5 + 0.006)[3]
-    corner = np.array([4.0, 3.0])
-    # the chord from a to b lies along x = 4 (the path doubles back): the corner is
-    # 0.8 * 0.004 = 0.0032 above a and b; within the bound 0.004
-    assert a == pytest.approx((4.0, 3.0 - 0.0032)) and b == pytest.approx((4.0, 3.0 - 0.0048))
-    stray = np.abs(corner[1] - max(a[1], b[1]))
-    assert stray <= bound[3] + 1e-12

@@ -1,9 +1,14 @@
 """Movers the contact solver feels, people who push and react, laws kept in MuJoCo."""
 
+import dataclasses
+import json
+
 import numpy as np
 import pytest
 
 from sim.episode import make_environment, run_episode
+from sim.outputs import write_json_atomic
+from sim.task import Track
 from world.motion import ObstacleMotion
 from world.scenario import parse_scenario
 
@@ -122,7 +127,8 @@ def test_pedestrians_react_to_the_robot():
         summary = episode.summary()
         paths[planner] = summary["obstacle_trajectories"]
         assert set(paths[planner]) == {"0", "1", "2"}
-        assert summary["pedestrian_min_clearance"] is not None
+        assert summary["pedestrian_min_clearance"] > 0.0
+        assert summary["contact_time"] == 0.0  # no one was shoved: they stepped aside
     # the same world, two planners: the people walked differently around the robot
     # (nothing else differs: the walkers are deterministic)
     apart = 0.0
@@ -172,6 +178,26 @@ def test_the_free_laws_are_logged_every_step_and_kept_in_mujoco():
     assert list(summary["obstacle_trajectories"]) == ["0"]  # the walk only: no closed form
     assert len(rows) == len(summary["trajectory"])
     assert np.abs(rows[:, 1:] - motion.track(rows[:, 0])[:, 0]).max() < 1e-9
+
+
+def test_the_logged_obstacles_spill_and_stream_as_the_lists_they_stand_for(monkeypatch,
+                                                                          tmp_path):
+    # A long episode's logged obstacles are spilled to disk as the robot's samples are,
+    # and the summary written block by block is the text of the summary in memory.
+    monkeypatch.setattr(Track, "KEEP", 64)
+    scenario = _crossing()
+    episode = run_episode(dataclasses.replace(scenario, time_limit=6.0), planner="oda-only")
+    free = episode.task.log.free_track
+    assert free.spilled > 0 and len(free) == episode.task.log.physics_steps
+    for every in (1, 7):
+        path = tmp_path / f"s{every}.json"
+        write_json_atomic(path, episode.summary(trajectory="stream", every=every))
+        whole = episode.summary(every=every)
+        assert path.read_text() == json.dumps(whole, indent=1) + "\n"
+        rows = np.array(whole["obstacle_trajectories"]["1"])
+        assert np.array_equal(rows[:, 0], np.array(whole["trajectory"])[:, 0])
+    assert len(json.loads(path.read_text())["obstacle_trajectories"]["0"]) == len(
+        episode.trajectory(every=7))
 
 
 def test_the_paper_scenes_movers_are_bodies_with_their_laws_velocities():

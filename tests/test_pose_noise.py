@@ -1,12 +1,13 @@
 """A robot that is not sure where it is, and noise no planner can rebuild."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from sim.episode import make_environment, run_episode
-from sim.task import noise_generators
+from sim.task import NOISE_STREAM, noise_generators
 from world.scenario import load_scenario, parse_scenario
 
 RING = [{"center": [5.0 + 1.2 * math.cos(a), 5.0 + 1.2 * math.sin(a)], "radius": 0.3}
@@ -87,8 +88,9 @@ def test_no_planner_input_reproduces_the_sensor_noise():
         return np.allclose(_would_be(generator, scenario)[hit], noise[hit], atol=1e-9)
 
     # the stream the sensors do draw from: the test can tell a match
-    assert matches(noise_generators(scenario.world_seed, scenario.seed)[0])
-    # what a planner has: its seed, and default_rng(seed) (the navigator's generator)
+    assert matches(noise_generators(scenario.world_digest(), scenario.seed)[0])
+    # what a planner has: its seed, and default_rng(seed) (the navigator's generator);
+    # what it could build from the seed with this module's own constant
     tries = [np.random.default_rng(scenario.seed),
              np.random.default_rng(np.random.default_rng(scenario.seed)
                                    .bit_generator.seed_seq.spawn(1)[0])]
@@ -96,7 +98,15 @@ def test_no_planner_input_reproduces_the_sensor_noise():
         tries += [np.random.default_rng(child)
                   for child in np.random.SeedSequence(scenario.seed).spawn(n)]
     tries += [np.random.default_rng(scenario.seed + k) for k in (-1, 1, 2)]
+    for world_seed in (0, 1):
+        tries += [np.random.default_rng(child) for child in np.random.SeedSequence(
+            [world_seed, scenario.seed], spawn_key=(NOISE_STREAM,)).spawn(2)]
+        tries += [np.random.default_rng(child) for child in np.random.SeedSequence(
+            world_seed, spawn_key=(NOISE_STREAM, scenario.seed)).spawn(2)]
     assert not any(matches(g) for g in tries)
+    # the same world and seed under another name: another noise (the key is the world)
+    renamed = dataclasses.replace(scenario, name="renamed")
+    assert not matches(noise_generators(renamed.world_digest(), scenario.seed)[0])
     # another world seed, another noise, same planner seed
     other, _ = _first_noise(_still({"noise_std": 0.05}, 1.0, RING, seed=3, world_seed=1))
     assert not np.allclose(other[hit], noise[hit])
@@ -109,7 +119,8 @@ def test_no_planner_input_reproduces_the_pose_error():
     def first(generator):
         return generator.normal(0.0, 0.02, 2)
 
-    assert np.allclose(first(noise_generators(0, 5)[1]), err[0], atol=1e-12)
+    assert np.allclose(first(noise_generators(scenario.world_digest(), 5)[1]), err[0],
+                       atol=1e-12)
     tries = [np.random.default_rng(5)] + [np.random.default_rng(c) for n in range(1, 5)
                                           for c in np.random.SeedSequence(5).spawn(n)]
     assert not any(np.allclose(first(g), err[0], atol=1e-9) for g in tries)
@@ -118,8 +129,8 @@ def test_no_planner_input_reproduces_the_pose_error():
 @pytest.mark.parametrize("planner", ["pso-mfb", "pso-mfb-global", "tangent-graph"])
 def test_planners_reach_the_goal_from_an_estimated_pose(planner):
     scenario = load_scenario("models/scenarios/paper_static.toml").with_realism(
-        "ideal", {"pose_noise": 0.05, "pose_noise_time": 2.0})
+        "ideal", {"pose_noise": 0.02, "pose_noise_time": 2.0})  # the realistic profile's
     summary = run_episode(scenario, planner=planner).summary(trajectory=False)
     assert summary["outcome"] == "goal"
-    assert 0.02 < summary["localisation_error_mean"] < 0.12
+    assert 0.01 < summary["localisation_error_mean"] < 0.05
     assert summary["localisation_error_max"] >= summary["localisation_error_mean"]

@@ -289,7 +289,7 @@ PATROL = {"center": [5.0, 5.0], "radius": 0.3, "motion": "waypoints", "speed": 0
 BOUNCER = {"center": [5.0, 5.0], "radius": 0.3, "motion": "bounce", "speed": 0.5,
            "heading_deg": 10.0}
 WALKER = {"center": [5.0, 5.0], "radius": 0.3, "motion": "random-walk", "speed": 0.5}
-PERSON = {"center": [5.0, 5.0], "radius": 0.3, "motion": "pedestrian", "speed": 1.2,
+PERSON = {"center": [3.0, 3.0], "radius": 0.3, "motion": "pedestrian", "speed": 1.2,
           "goals": [[10.0, 2.0], [2.0, 10.0]]}
 
 BAD_SECTION9 = [
@@ -367,6 +367,11 @@ BAD_SECTION9 = [
     ("world_seed negative", "[sim]\nworld_seed = -1\n", "sim.world_seed: must be >= 0"),
     ("world_seed too big", f"[sim]\nworld_seed = {2**63}\n", "sim.world_seed: must be <="),
     ("world_seed a float", "[sim]\nworld_seed = 1.5\n", "sim.world_seed: must be an integer"),
+    ("pedestrian inside another obstacle", ARENA + obstacle(center=[3.2, 3.0], radius=0.4)
+     + obstacle(**PERSON), "obstacles[1].center: the pedestrian overlaps obstacles[0] at t = 0"),
+    ("pedestrian goal inside a static obstacle", ARENA + obstacle(**PERSON)
+     + obstacle(center=[2.0, 10.2], radius=0.5),
+     "obstacles[0].goals[1]: a pedestrian there would overlap obstacles[1]"),
     ("pose_noise negative", "[sensing]\npose_noise = -0.01\n", "sensing.pose_noise: must be >= 0"),
     ("pose_noise above 1 m", "[sensing]\npose_noise = 1.5\n", "sensing.pose_noise: must be <= 1"),
     ("pose_noise a string", '[sensing]\npose_noise = "2 cm"\n', "sensing.pose_noise: must be a number"),

@@ -26,7 +26,8 @@ def sensor_physics(tmp_path_factory):
 
 def _put(physics, centre):
     """The (moving) obstacle placed at ``centre``, at rest."""
-    physics.place_obstacles(np.array([0]), np.array([centre]), np.zeros((1, 2)))
+    physics.place_obstacles(physics.obstacle_slots(np.array([0])), np.array([centre]),
+                            np.zeros((1, 2)))
 
 
 def sense(physics, centre):

@@ -100,6 +100,26 @@ def test_a_straight_pass_at_a_known_clearance_gives_that_swept_minimum():
     assert events[0][1] == 0.5 and events[0][3] == pytest.approx(0.03)  # at x = 0
 
 
+def test_a_contact_that_flickers_is_one_onset_and_a_new_touch_after_clearing_is_another():
+    # The robot stands at x = 0; an obstacle (radii sum 0.5) touches it, backs off 1 mm
+    # (the solver's flicker), touches again: one onset. Then it backs off 1 cm (clear by
+    # more than CONTACT_REARM) and touches again: a second onset.
+    rule = _rule([0.5], end_on_contact=False)
+    state = monitor.new_state(1, 64)
+    gaps = [0.02, 0.0, 0.001, 0.0, 0.001, 0.0, 0.01, 0.0, 0.02]
+    rows = [[0.1 * k, 0.0, 0.0] for k in range(len(gaps))]
+    centres = [[[0.5 + g, 0.0]] for g in gaps]
+    touching = [[g <= 0.0] for g in gaps]
+    done, _ = _check(rule, state, rows, centres, touching)
+    scalars = state.scalars[0]
+    kinds = [int(k) for k in state.events[:scalars["n_events"], 0]]
+    assert done == len(gaps)
+    assert kinds.count(monitor.CONTACT) == 2
+    assert monitor.CONTACT_REARM == 0.005
+    onsets = [e[1] for e in state.events[:scalars["n_events"]] if int(e[0]) == monitor.CONTACT]
+    assert onsets == pytest.approx([0.1, 0.7])
+
+
 def test_the_goal_the_stuck_rule_and_a_touch_end_the_samples_where_they_happen():
     # goal: the centre within 0.05 m of it, at the third sample (checked, then stop)
     rule = _rule([0.5], goal=(1.0, 0.0))
@@ -159,8 +179,8 @@ def _same(a, b):
 
 def test_a_planned_dynamic_episode_is_the_same_rolled_out_or_step_by_step(dynamic_scenario):
     scenario = dynamic_scenario.with_planner(profile="realistic")
-    fast = start_episode(scenario, seed=1)
-    plain = start_episode(scenario, seed=1)
+    fast = start_episode(scenario, seed=2)  # a seed that reaches the goal: a long episode
+    plain = start_episode(scenario, seed=2)
     plain.task.roll_out = False
     run_loop(fast)
     run_loop(plain)

@@ -362,26 +362,6 @@ class ObstacleMotion:
             self._section9(t[:, 0], lin, None)
         return lin
 
-    def chord_error(self, timestep: float) -> np.ndarray:
-        """How far an obstacle's path over one step can stray from its samples' chord.
-
-        Circular: the sagitta ``r_c (1 - cos(|w| dt / 2))``. Waypoints, bounce and
-        random-walk (a corner or a wall inside the step): ``speed dt / 2``, since a path of
-        length ``l`` between two points lies within the ellipse of those foci and major
-        axis ``l``, whose half minor axis is at most ``l / 2``. Static, linear and
-        pedestrian (the physics moves a body straight within a step): 0.
-
-        Args:
-            timestep: the step (s).
-
-        Returns:
-            (M,) the bound (m), to add to the continuous collision rule's reach.
-        """
-        half_turn = np.abs(self.omega) * timestep / 2.0
-        sagitta = np.where(self.circular, self.orbit_radius * (1.0 - np.cos(half_turn)), 0.0)
-        bent = self.waypoints | self.bounce | self.random_walk
-        return np.where(bent, self.speed * timestep / 2.0, sagitta)
-
     def clearances(self, times: np.ndarray, positions: np.ndarray,
                    robot_radius: float) -> np.ndarray:
         """Surface-to-surface distances of a robot trajectory to every obstacle.

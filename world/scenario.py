@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import re
@@ -140,6 +141,25 @@ class Scenario:
         kwargs["profile"] = profile
         kwargs["realism_keys"] = tuple(sorted(keys.items()))
         return Scenario(**kwargs)
+
+    def world_digest(self) -> bytes:
+        """SHA-256 of the world: every key of the scenario but the planner's and the realism.
+
+        Its name and description, robot, sensing, simulation, arena, obstacles and
+        ``world_seed`` go in. The world's own noise is keyed on it
+        (:func:`sim.task.noise_generators`): no planner is given the file, so no planner
+        input lets it rebuild the noise, and two planners (or two realism rungs) on the
+        same world and seed draw the same stream.
+
+        Returns:
+            32 bytes.
+        """
+        text = repr((self.name, self.description, self.start.tolist(), self.goal.tolist(),
+                     self.robot_radius, self.max_speed, self.goal_tolerance,
+                     self.sensing_range, self.rays_per_sector, self.sensing_mode,
+                     self.timestep, self.control_period, self.time_limit,
+                     self.bounds.tolist(), self.max_range, self.obstacles, self.world_seed))
+        return hashlib.sha256(text.encode("utf-8")).digest()
 
     def prior_obstacles(self) -> np.ndarray:
         """Which obstacles the planner is given as its map, by the perception mode.
@@ -412,6 +432,28 @@ def _obstacle(where: str, index: int, table: Any) -> Obstacle:
                     (orbit[0], orbit[1]), r.boolean("clockwise", False))
 
 
+def _check_pedestrian_room(where: str, i: int, obstacles: tuple[Obstacle, ...]) -> None:
+    """Pedestrian i starts clear of every other obstacle, and its goals of the static ones.
+
+    A body that starts inside another is a solver blow-out at t = 0, and a goal inside a
+    static obstacle cannot be reached without entering it.
+    """
+    o = obstacles[i]
+    for k, other in enumerate(obstacles):
+        if k == i:
+            continue
+        reach = o.radius + other.radius
+        if math.hypot(o.center[0] - other.center[0], o.center[1] - other.center[1]) <= reach:
+            raise _fail(where, f"obstacles[{i}].center",
+                        f"the pedestrian overlaps obstacles[{k}] at t = 0")
+        if other.motion != "static":
+            continue
+        for j, g in enumerate(o.goals):
+            if math.hypot(g[0] - other.center[0], g[1] - other.center[1]) <= reach:
+                raise _fail(where, f"obstacles[{i}].goals[{j}]",
+                            f"a pedestrian there would overlap obstacles[{k}]")
+
+
 def _check_arena_motions(where: str, obstacles: tuple[Obstacle, ...],
                          bounds: np.ndarray | None) -> None:
     """The laws that need ``[arena]`` have it, and start inside it.
@@ -432,6 +474,7 @@ def _check_arena_motions(where: str, obstacles: tuple[Obstacle, ...],
                     if not (lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1]):
                         name = prefix + (key if key == "center" else f"{key}[{j}]")
                         raise _fail(where, name, "lies outside arena.bounds")
+            _check_pedestrian_room(where, i, obstacles)
             continue
         if np.any(hi - lo <= 2.0 * o.radius):
             raise _fail(where, prefix + "radius",
