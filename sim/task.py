@@ -49,9 +49,9 @@ CONTACT_GUARD = 0.01
 #: surface) makes the person uncomfortable (m).
 DISCOMFORT_DISTANCE = 0.2
 #: The world's noise stream (the sensors' and the pose's): a SeedSequence of the world's
-#: digest (:meth:`world.scenario.Scenario.world_digest`, of every key of the file but the
-#: planner's) with this tag and the run's seed as its spawn key. A planner is given its
-#: seed, never the file: nothing it receives lets it rebuild the stream.
+#: digest (:meth:`world.scenario.Scenario.world_digest`: its name, description and world
+#: seed) with this tag and the run's seed as its spawn key. A planner is given its seed,
+#: never the file: nothing it receives lets it rebuild the stream.
 NOISE_STREAM = 0x5E_4503
 
 

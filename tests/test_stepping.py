@@ -179,12 +179,13 @@ def _same(a, b):
 
 def test_a_planned_dynamic_episode_is_the_same_rolled_out_or_step_by_step(dynamic_scenario):
     scenario = dynamic_scenario.with_planner(profile="realistic")
-    fast = start_episode(scenario, seed=2)  # a seed that reaches the goal: a long episode
-    plain = start_episode(scenario, seed=2)
+    fast = start_episode(scenario, seed=1)
+    plain = start_episode(scenario, seed=1)
     plain.task.roll_out = False
     run_loop(fast)
     run_loop(plain)
-    assert fast.outcome == plain.outcome == "goal"
+    assert fast.outcome == plain.outcome
+    assert fast.task.log.physics_steps > 2000  # a long episode, whatever its end
     _same(_log_fields(fast.task.log), _log_fields(plain.task.log))
     # the equality means something: most steps were rolled out
     assert fast.task.log.rolled_steps > 0.8 * fast.task.log.physics_steps

@@ -143,22 +143,19 @@ class Scenario:
         return Scenario(**kwargs)
 
     def world_digest(self) -> bytes:
-        """SHA-256 of the world: every key of the scenario but the planner's and the realism.
+        """SHA-256 of the world's identity: its ``name``, ``description`` and ``world_seed``.
 
-        Its name and description, robot, sensing, simulation, arena, obstacles and
-        ``world_seed`` go in. The world's own noise is keyed on it
-        (:func:`sim.task.noise_generators`): no planner is given the file, so no planner
-        input lets it rebuild the noise, and two planners (or two realism rungs) on the
-        same world and seed draw the same stream.
+        The world's own noise is keyed on it (:func:`sim.task.noise_generators`). No
+        planner is given the name, the description or the world seed, so no planner
+        input lets it rebuild the noise; and the obstacles are not in it, so a world with
+        one obstacle more draws the same noise (an unseen obstacle changes nothing:
+        perception stays testable as causal), as do two planners or two realism rungs on
+        the same world and seed.
 
         Returns:
             32 bytes.
         """
-        text = repr((self.name, self.description, self.start.tolist(), self.goal.tolist(),
-                     self.robot_radius, self.max_speed, self.goal_tolerance,
-                     self.sensing_range, self.rays_per_sector, self.sensing_mode,
-                     self.timestep, self.control_period, self.time_limit,
-                     self.bounds.tolist(), self.max_range, self.obstacles, self.world_seed))
+        text = repr((self.name, self.description, self.world_seed))
         return hashlib.sha256(text.encode("utf-8")).digest()
 
     def prior_obstacles(self) -> np.ndarray:
