@@ -64,7 +64,8 @@ def test_at_20_m_s_the_robot_is_shoved_not_passed_through():
     # about one physics step, F ~ m v / h = 5 * 20 / 0.005 = 20 kN
     estimate = scenario.realism.mass * 20.0 / scenario.timestep
     assert log.peak_contact_force < 50e3
-    assert 0.5 * estimate < log.peak_contact_force < 2.0 * estimate
+    # measured 26 kN: the stiff contact overshoots (the robot leaves at about 23.6 m/s)
+    assert estimate < log.peak_contact_force < 1.5 * estimate
 
 
 def test_a_kinematic_mover_keeps_its_law_whatever_it_hits():
