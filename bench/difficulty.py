@@ -117,7 +117,9 @@ def _wall_lengths(points: np.ndarray, directions: np.ndarray, bounds: np.ndarray
         with np.errstate(divide="ignore", invalid="ignore"):
             t = np.where(u > 0, (hi - p) / u, np.where(u < 0, (lo - p) / u, np.inf))
         np.minimum(out, t, out=out)
-    return np.maximum(out, 0.0)
+    outside = ((points < bounds[:2]) | (points > bounds[2:])).any(axis=1)
+    out[outside] = 0.0
+    return out
 
 
 @numba.njit(cache=True)

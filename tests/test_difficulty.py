@@ -12,6 +12,7 @@ from bench.difficulty import (
     characteristic_dimensions,
     difficulty,
     dispersions,
+    obstacle_distances,
     ray_lengths,
 )
 from bench.worlds import suite_world, world_scenario
@@ -53,6 +54,59 @@ def test_cap_binds_everywhere_in_a_large_empty_arena():
                           np.array([0.0, 0.0, 10.0, 10.0]), 2.0)[0]
     np.testing.assert_allclose(lengths, [2.0, 2.0, 2.0, 0.5 * math.sqrt(2), 0.5,
                                          0.5 * math.sqrt(2), 0.5, 0.5 * math.sqrt(2)])
+
+
+def test_a_point_outside_the_arena_sees_nothing():
+    lengths = ray_lengths(np.array([[-0.1, 5.0], [5.0, 10.5]]), 8, np.zeros((0, 2)),
+                          np.zeros(0), np.array([0.0, 0.0, 10.0, 10.0]), 2.0)
+    assert (lengths == 0.0).all()
+    # inside a circle (r 1 at (5, 5)) too
+    inside = ray_lengths(np.array([[5.5, 5.0]]), 8, np.array([[5.0, 5.0]]), np.array([1.0]),
+                         np.array([0.0, 0.0, 10.0, 10.0]), 2.0)
+    assert (inside == 0.0).all()
+
+
+def test_a_circle_whose_centre_is_beyond_the_cap_still_ends_rays():
+    # centre 4.2 m along +x, r 0.5: its surface is 3.7 m away, under the 4 m cap
+    lengths = ray_lengths(np.zeros((1, 2)), 8, np.array([[4.2, 0.0]]), np.array([0.5]),
+                          np.array([-9.0, -9.0, 9.0, 9.0]), 4.0)
+    np.testing.assert_allclose(lengths[0], [3.7] + [4.0] * 7)
+
+
+def test_only_free_cells_are_averaged():
+    # A 2 m x 4 m arena at resolution 2: cells at (1, 1) and (1, 3). A circle at
+    # (1, 3.5) of r 0.55 covers (1, 3), so only (1, 1) counts. Its 8 rays: the walls at
+    # 1 m along 0, 180 and 270 deg, sqrt 2 along the four diagonals (the circle spans
+    # y >= 2.95 and x in [0.45, 1.55], off the 45 and 135 deg rays before they leave
+    # at y = 2), and the circle's bottom at 2.95 - 1 = 1.95 m along 90 deg.
+    world = _world([0.5, 0.5], [1.5, 1.5], [{"center": [1.0, 3.5], "radius": 0.55}],
+                   [0.0, 0.0, 2.0, 4.0])
+    d = difficulty(world, resolution=2.0, rays=8)
+    assert d.average_visibility == pytest.approx((3 * 1.0 + 1.95 + 4 * math.sqrt(2)) / 8)
+
+
+def test_nearest_obstacle_is_a_circle_or_the_edge():
+    # Arena [0, 10]^2, a circle of r 1 at (3, 5): from (0.3, 5) the edge is 0.3 m away
+    # (the circle 1.7 m), from (1.5, 5) the circle's surface 0.5 m, inside it 0.
+    got = obstacle_distances(np.array([[0.3, 5.0], [1.5, 5.0], [3.2, 5.0]]),
+                             np.array([[3.0, 5.0]]), np.array([1.0]),
+                             np.array([0.0, 0.0, 10.0, 10.0]))
+    np.testing.assert_allclose(got, [0.3, 0.5, 0.0])
+
+
+def test_one_circle_shadow_across_ray_zero():
+    # A circle of r 0.4 seen 2 m away at 10 deg: its shadow is 10 +- asin(0.2) =
+    # -1.54 .. 21.54 deg, so with 64 rays (5.625 deg apart) rays 0, 1, 2, 3 meet it and
+    # ray 63 (-5.625 deg) does not: one hit arc across the first ray, 2 changes.
+    a = math.radians(10.0)
+    lengths = ray_lengths(np.zeros((1, 2)), 64, np.array([[2 * math.cos(a), 2 * math.sin(a)]]),
+                          np.array([0.4]), np.array([-9.0, -9.0, 9.0, 9.0]), 4.0)
+    hit = lengths[0] < 4.0
+    assert hit[:4].all() and not hit[4:].any()
+    assert dispersions(lengths, 4.0)[0] == 2.0
+    # ray 0 along +x: b = 2 cos 10 deg, h = 2 sin 10 deg, t = b - sqrt(0.4^2 - h^2)
+    b, h = 2 * math.cos(a), 2 * math.sin(a)
+    assert lengths[0, 0] == pytest.approx(b - math.sqrt(0.16 - h * h))
 
 
 @pytest.mark.parametrize("motion", [{}, {"motion": "linear", "speed": 0.2, "heading_deg": 90.0}])
