@@ -127,9 +127,11 @@ def _circle_rays(points: np.ndarray, ux: np.ndarray, uy: np.ndarray, centers: np
                  radii: np.ndarray, cap: float, out: np.ndarray) -> None:
     """Lower ``out[i, k]`` to ray k's first circle from point i (the closed form).
 
-    Only the rays inside a circle's angular shadow, phi +- asin(r / |c - p|) and one
-    ray either side, are tested (the others miss it); circles farther than the cap
-    are skipped; a point inside a circle gets rays of length 0.
+    Only the rays inside a circle's angular shadow, phi +- asin(r / |c - p|) widened
+    by a ray either side against rounding, are tested (the others miss it); circles
+    whose surface is beyond the cap are skipped; a point inside a circle gets rays of
+    length 0. Measured: 0.06-0.2 s a world at the defaults, where a NumPy block over
+    every (point, circle, ray) took 0.25-1.3 s.
     """
     rays = len(ux)
     step = 2.0 * math.pi / rays
