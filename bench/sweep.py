@@ -22,6 +22,7 @@ import stat
 import sys
 import tempfile
 import traceback
+import zipfile
 from collections.abc import Callable, Iterable
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -219,11 +220,14 @@ def overlaps(scenario: Scenario, traj: np.ndarray,
     return bool((clearances(t, robot).min(axis=1) < -1e-6).any())
 
 
-def run_task(task: Task) -> dict[str, Any]:
+def run_task(task: Task, world: tuple[Scenario, float | None] | None = None) -> dict[str, Any]:
     """Run one episode and return its results row (a crash is a row too).
 
     Args:
         task: the episode.
+        world: the task's ``(scenario, optimum)`` as :func:`bench.suites.task_world`
+            gives it, resolved elsewhere (a Ray task's, :class:`TaskPayload`); None:
+            resolved here.
 
     Returns:
         The row (:data:`FIELDS` but ``code``); lengths are ``length_to_goal``, completed
@@ -234,7 +238,7 @@ def run_task(task: Task) -> dict[str, Any]:
     row: dict[str, Any] = dict.fromkeys(FIELDS)
     row.update(task._asdict())
     try:
-        scenario, optimum = task_world(task)
+        scenario, optimum = task_world(task) if world is None else world
         row["scenario"] = scenario.name
         episode = run_episode(scenario, seed=task.seed, planner=task.planner,
                               perception=task.perception)
@@ -491,20 +495,45 @@ def run_sweep(tasks: list[Task], out: Path, backend: Backend | None = None,
     return ordered
 
 
+#: AF_UNIX's limit on a socket's path (bytes, the terminating NUL excluded).
+AF_UNIX_PATH_MAX = 107
+#: The longest path Ray puts below its temporary folder: a session (date, time,
+#: microseconds, a process id of up to 7 digits), then its plasma store's socket.
+RAY_SOCKET_TAIL = len("/session_2026-12-22_07-57-31_123456_4194304/sockets/plasma_store")
+
+
+def ray_socket_fits(folder: str) -> bool:
+    """Whether Ray's sockets below ``folder`` fit AF_UNIX's path limit.
+
+    Args:
+        folder: a candidate Ray temporary folder (absolute).
+
+    Returns:
+        True if ``folder`` plus :data:`RAY_SOCKET_TAIL` is at most
+        :data:`AF_UNIX_PATH_MAX` bytes.
+    """
+    return len(os.fsencode(folder)) + RAY_SOCKET_TAIL <= AF_UNIX_PATH_MAX
+
+
 def ray_temp_dir() -> str:
-    """A short folder for a local Ray's sockets: ``/tmp/ray-<uid>``, yours alone.
+    """A short folder for a local Ray's sockets, whatever ``$TMPDIR`` is.
 
     Ray puts its sockets under ``$RAY_TMPDIR``, else ``$TMPDIR``, else ``/tmp``; a
     long ``$TMPDIR`` makes a socket path longer than AF_UNIX's 107 bytes and Ray
-    cannot start. ``$RAY_TMPDIR``, when set, is honoured; otherwise the folder is
-    ``/tmp/ray-<uid>`` (mode 0700), or a new one under ``/tmp`` if that name is
-    taken by someone else.
+    cannot start. The folder is ``$RAY_TMPDIR/ray`` when that is set and fits
+    (:func:`ray_socket_fits`); otherwise ``/tmp/ray-<uid>`` (mode 0700), or a new
+    ``/tmp/ray-XXXXXXXX`` if that name is taken by someone else. ``$TMPDIR`` is never
+    used.
 
     Returns:
         The folder (absolute), to pass as ``ray.init(_temp_dir=...)``.
+
+    Raises:
+        OSError: no short folder can be made under ``/tmp``.
     """
-    if os.environ.get("RAY_TMPDIR"):
-        return os.path.join(os.path.abspath(os.environ["RAY_TMPDIR"]), "ray")
+    given = os.environ.get("RAY_TMPDIR")
+    if given and ray_socket_fits(folder := os.path.join(os.path.abspath(given), "ray")):
+        return folder
     folder = f"/tmp/ray-{os.getuid()}"
     try:
         os.mkdir(folder, 0o700)
@@ -518,19 +547,131 @@ def ray_temp_dir() -> str:
     return folder
 
 
-def _dispatch(todo: list[Task], backend: Backend,
-              finished: Callable[[Task, dict[str, Any]], None]) -> None:
-    """Run the tasks on the backend, calling ``finished`` as each row arrives."""
-    if backend.kind == "ray":
-        import ray  # optional: the ``ray`` extra
+class TaskPayload(NamedTuple):
+    """A Ray task, self-contained: the episode and its world, resolved by the driver.
 
-        started = not ray.is_initialized()
-        local = {} if backend.ray_address else {"num_cpus": backend.workers,
-                                                "_temp_dir": ray_temp_dir()}
+    A worker node needs no scenario file nor the suites' generators' inputs: the
+    scenario (its variant and rung applied) travels pickled with the task (some 5 kB).
+    The code travels with the runtime environment (:func:`code_package`).
+
+    Attributes:
+        task: the episode.
+        world: ``(scenario, optimum)`` of :func:`bench.suites.task_world`; None when
+            resolving it failed on the driver (the worker resolves it again and
+            records the crash, as the process backend does).
+    """
+
+    task: Task
+    world: tuple[Scenario, float | None] | None
+
+
+def task_payload(task: Task) -> TaskPayload:
+    """The self-contained form of a task (its world resolved here).
+
+    Args:
+        task: the episode.
+
+    Returns:
+        The payload; its ``world`` is None if :func:`bench.suites.task_world` raised.
+    """
+    try:
+        return TaskPayload(task, task_world(task))
+    except Exception:  # the worker's run_task turns the same error into the crash row
+        return TaskPayload(task, None)
+
+
+def run_payload(payload: TaskPayload) -> dict[str, Any]:
+    """A Ray worker's entry point: :func:`run_task` on a payload's resolved world.
+
+    Args:
+        payload: the task and its world.
+
+    Returns:
+        The task's row, as :func:`run_task` gives it.
+    """
+    return run_task(payload.task, payload.world)
+
+
+#: The source and model files that travel to a Ray cluster's workers (by suffix), and
+#: the compiled kernels (numba's cache beside the sources, keyed on the source text:
+#: a worker node loads them instead of compiling for a minute).
+PACKAGE_SUFFIXES = (".py", ".xml", ".toml")
+KERNEL_SUFFIXES = (".nbi", ".nbc")
+#: numba's cache manifest of :mod:`psomfb.kernel_cache` (checked by digest on the worker).
+KERNEL_MANIFEST = "psomfb-kernels.json"
+
+
+def code_package(folder: Path, root: Path = ROOT) -> Path:
+    """The code a Ray worker runs, as a zip for ``runtime_env={"working_dir": ...}``.
+
+    It holds :data:`CODE_DIRS` (sources, models) and the compiled kernels found beside
+    the sources; nothing else of the checkout (no results, docs, tests, venv, git).
+    Entries carry a fixed date, so the same code gives the same bytes and Ray uploads
+    it once per cluster (Ray names a package by its content's hash).
+
+    Args:
+        folder: where to write the zip.
+        root: the repository.
+
+    Returns:
+        The zip's path (``folder/psomfb-code.zip``).
+    """
+    out = folder / "psomfb-code.zip"
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+        for d in CODE_DIRS:
+            for f in sorted((root / d).rglob("*")):
+                cached = f.parent.name == "__pycache__"
+                if not f.is_file() or (
+                        f.suffix not in (KERNEL_SUFFIXES if cached else PACKAGE_SUFFIXES)
+                        and not (cached and f.name == KERNEL_MANIFEST)):
+                    continue
+                entry = zipfile.ZipInfo(f.relative_to(root).as_posix(), (1980, 1, 1, 0, 0, 0))
+                entry.compress_type = zipfile.ZIP_DEFLATED
+                entry.external_attr = 0o644 << 16
+                z.writestr(entry, f.read_bytes(), compresslevel=1)
+    return out
+
+
+#: The driver's settings a worker's episode depends on, passed on when set.
+WORKER_ENV = ("MUJOCO_GL", "RERUN_ANALYTICS", "NUMBA_DISABLE_JIT")
+
+
+def ray_runtime_env(package: Path) -> dict[str, Any]:
+    """Ray's runtime environment for a sweep's tasks on a cluster.
+
+    Args:
+        package: the code's zip (:func:`code_package`).
+
+    Returns:
+        ``{"working_dir": <zip>, "env_vars": {...}}``: every worker runs in the
+        unpacked code (on its ``sys.path``), with :data:`WORKER_ENV` as the driver's.
+    """
+    env = {k: os.environ[k] for k in WORKER_ENV if k in os.environ}
+    return {"working_dir": str(package), "env_vars": env}
+
+
+def _dispatch_ray(todo: list[Task], backend: Backend,
+                  finished: Callable[[Task, dict[str, Any]], None]) -> None:
+    """Run the tasks on Ray: local (``num_cpus=workers``) or the cluster at the address.
+
+    On a cluster every task is a :class:`TaskPayload` and carries the code in its
+    runtime environment (:func:`code_package`): a node without the checkout runs it.
+    """
+    import ray  # optional: the ``ray`` extra
+
+    started = not ray.is_initialized()
+    with tempfile.TemporaryDirectory(prefix="psomfb-ray-") as folder:
+        if not started:  # the caller's Ray, with the caller's runtime environment
+            options: dict[str, Any] = {}
+        elif backend.ray_address:  # nodes that may lack the checkout: the code travels
+            # (a job's runtime environment: Ray uploads a local zip at ray.init only)
+            options = {"runtime_env": ray_runtime_env(code_package(Path(folder)))}
+        else:
+            options = {"num_cpus": backend.workers, "_temp_dir": ray_temp_dir()}
         ray.init(address=backend.ray_address, ignore_reinit_error=True,
-                 include_dashboard=False, log_to_driver=False, **local)
-        remote = ray.remote(run_task)
-        pending = {remote.remote(t): t for t in todo}
+                 include_dashboard=False, log_to_driver=False, **options)
+        remote = ray.remote(run_payload)
+        pending = {remote.remote(task_payload(t)): t for t in todo}
         try:
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1)
@@ -545,6 +686,13 @@ def _dispatch(todo: list[Task], backend: Backend,
         finally:
             for ref in pending:
                 ray.cancel(ref)
+
+
+def _dispatch(todo: list[Task], backend: Backend,
+              finished: Callable[[Task, dict[str, Any]], None]) -> None:
+    """Run the tasks on the backend, calling ``finished`` as each row arrives."""
+    if backend.kind == "ray":
+        _dispatch_ray(todo, backend, finished)
         return
     if backend.kind != "process":
         raise ValueError(f"unknown backend {backend.kind!r}")

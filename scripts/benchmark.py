@@ -6,7 +6,9 @@ docs/benchmarks.md). ``--sweep`` names a benchmark of ``make bench`` (``default`
 ``global``, ``ladder``, ``stress``, ``ablation``, or ``all`` of them); the other flags
 override that sweep's own settings. An interrupted sweep resumes from the rows already
 written (rows of other code are run again). Episodes run on local processes (default)
-or on Ray (``--backend ray [--ray-address ADDR]``): the rows are the same. Prints the
+or on Ray (``--backend ray [--ray-address ADDR]``): the rows are the same; on a cluster
+each task carries its resolved scenario and the code travels in Ray's runtime environment,
+so a node without the checkout runs it (docs/benchmarks.md, "Ray"). Prints the
 sweep's tables; exit 1 if an episode crashed or a collision went unreported.
 """
 
@@ -83,7 +85,9 @@ def parser() -> argparse.ArgumentParser:
                    help="worlds per random suite (the stress suite: episodes)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the results file (JSON lines)")
     p.add_argument("--backend", choices=("process", "ray"), default="process")
-    p.add_argument("--ray-address", default=None)
+    p.add_argument("--ray-address", default=None,
+                   help="a running Ray cluster (host:port of its head, or 'auto'); the code "
+                   "and scenarios travel with the tasks (default: a local Ray of --workers CPUs)")
     p.add_argument("--workers", type=_count(1, MAX_WORKERS), default=os.cpu_count() or 1,
                    help=f"parallel episodes (1 to {MAX_WORKERS}; default: one a core)")
     p.add_argument("--no-progress", action="store_true")
