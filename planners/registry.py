@@ -5,7 +5,9 @@ navigator by name here and import nothing else of the planners'. The registry al
 gives each navigator its world model, by the perception mode: the prior map as given
 (``"all"``, the paper's idealisation), or the belief built from the rays
 (``"static"``, ``"none"``). Planners whose entry says ``oracle`` receive the true
-obstacles as well, through :meth:`TruthMap.observe_truth`; no other planner does.
+obstacles as well, through :meth:`TruthMap.observe_truth`; no other planner does. The
+``clairvoyant`` oracle's :class:`~planners.clairvoyant.FutureMap` is also handed their
+future (``observe_future``).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from perception.belief import BeliefMap
 from perception.records import BeliefSettings
 from planners.ablation import random_ls
 from planners.baselines import StraightLineNavigator, tangent_graph_path
+from planners.clairvoyant import ClairvoyantNavigator, FutureMap
 from planners.global_path import GlobalPlanner
 from planners.path_follower import MotionAwareNavigator, PathNavigator
 from psomfb.navigator import (
@@ -106,6 +109,11 @@ def _global(params: PlannerParams, config: NavigatorConfig, rng: np.random.Gener
                                 world=world)
 
 
+def _clairvoyant(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
+                 rays_per_sector: int, world: WorldModel) -> Navigator:
+    return ClairvoyantNavigator(params, config, rng, world)  # type: ignore[arg-type]
+
+
 def _straight(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
               rays_per_sector: int, world: WorldModel) -> Navigator:
     return StraightLineNavigator(params, config, rng, world)
@@ -163,6 +171,9 @@ REGISTRY: dict[str, Entry] = {e.name: e for e in (
           "circles of the believed map, followed and re-planned", _tangent),
     Entry("oracle", "oracle", "the tangent-graph follower given the true obstacles every "
           "tick: a reference no robot can reach", _tangent, oracle=True),
+    Entry("clairvoyant", "oracle", "given every obstacle's future (not pedestrians': "
+          "their present), a timed path at max speed by safe-interval planning: a bound "
+          "on what any planner keeping the clearance can reach", _clairvoyant, oracle=True),
     *(Entry(name, "baseline", f"OMPL's {cls} on the inflated circles", _ompl(name))
       for name, cls in OMPL_PLANNERS.items()),
 )}
@@ -227,7 +238,9 @@ def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.rando
     if perception not in PERCEPTIONS:
         raise ValueError(f"unknown perception {perception!r}")
     world: WorldModel
-    if entry.oracle:
+    if entry.name == "clairvoyant":
+        world = FutureMap()
+    elif entry.oracle:
         world = TruthMap()
     elif perception == "all":
         world = GivenMap()

@@ -74,11 +74,21 @@ def robot_observation(obs: dict[str, Any]) -> Observation:
 def hand_truth(navigator: Navigator, scenario: Scenario, centers: np.ndarray) -> None:
     """The truth channel: give an oracle planner the true obstacles (others get nothing).
 
+    The clairvoyant planner (a world model with ``observe_future``) is also handed every
+    obstacle's future: ``scenario.motion.track``, which obstacles react (pedestrians),
+    the time limit and the arena's walls (None without ``[arena]``).
+
     Args:
         navigator: the episode's navigator.
         scenario: the world (radii, which obstacles move).
         centers: (M, 2) the obstacles' true centres now.
     """
     if is_oracle(scenario.planner.algorithm):
+        observe_future = getattr(navigator.world, "observe_future", None)
+        if observe_future is not None:  # the clairvoyant planner: the laws, not pedestrians
+            observe_future(scenario.motion.track, scenario.motion.radii,
+                           scenario.motion.moving, scenario.motion.pedestrian,
+                           scenario.time_limit,
+                           scenario.bounds if scenario.arena_given else None)
         navigator.world.observe_truth(ObstacleMap.given(centers, scenario.motion.radii,
                                                         scenario.motion.moving))
