@@ -26,6 +26,7 @@ import numba
 import numpy as np
 
 from planners.tangent_graph import shortest_path
+from psomfb.geometry import ray_entry
 from world.scenario import Scenario
 
 __all__ = ["DEFAULTS", "Difficulty", "DifficultySettings", "characteristic_dimensions",
@@ -122,16 +123,20 @@ def _wall_lengths(points: np.ndarray, directions: np.ndarray, bounds: np.ndarray
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)
 def _circle_rays(points: np.ndarray, ux: np.ndarray, uy: np.ndarray, centers: np.ndarray,
                  radii: np.ndarray, cap: float, out: np.ndarray) -> None:
-    """Lower ``out[i, k]`` to ray k's first circle from point i (the closed form).
+    """Lower ``out[i, k]`` to ray k's first circle from point i.
 
-    Only the rays inside a circle's angular shadow, phi +- asin(r / |c - p|) widened
-    by a ray either side against rounding, are tested (the others miss it); circles
-    whose surface is beyond the cap are skipped; a point inside a circle gets rays of
-    length 0. Measured: 0.06-0.2 s a world at the defaults, where a NumPy block over
-    every (point, circle, ray) took 0.25-1.3 s.
+    Each ray-circle entry is :func:`psomfb.geometry.ray_entry` (the rangefinder's
+    rule, closed form; a ray that only touches a circle misses it). Only the rays
+    inside a circle's angular shadow, phi +- asin(r / |c - p|) widened by a ray either
+    side against rounding, are tested (the others miss it); circles whose surface is
+    beyond the cap are skipped; a point inside a circle gets rays of length 0.
+    Measured: 0.06-0.2 s a world at the defaults, where a NumPy block over every
+    (point, circle, ray) took 0.25-1.3 s. Not cached (``cache=False``): the kernel
+    cache covers the packages of :data:`psomfb.kernel_cache.KERNEL_PACKAGES`, not
+    ``bench``; compiling takes about 0.3 s once a process.
     """
     rays = len(ux)
     step = 2.0 * math.pi / rays
@@ -150,23 +155,20 @@ def _circle_rays(points: np.ndarray, ux: np.ndarray, uy: np.ndarray, centers: np
             for kk in range(math.floor((phi - alpha) / step) - 1,
                             math.ceil((phi + alpha) / step) + 2):
                 k = kk % rays
-                b = dx * ux[k] + dy * uy[k]
-                disc = r * r - dd + b * b
-                if b > 0.0 and disc >= 0.0:
-                    t = b - math.sqrt(disc)
-                    if t < out[i, k]:
-                        out[i, k] = t
+                t = ray_entry(px, py, ux[k], uy[k], centers[m, 0], centers[m, 1], r)
+                if t < out[i, k]:
+                    out[i, k] = t
 
 
 def ray_lengths(points: np.ndarray, rays: int, centers: np.ndarray, radii: np.ndarray,
                 bounds: np.ndarray, cap: float) -> np.ndarray:
     """Each ray's length to the first circle or the arena's edge, at most the cap.
 
-    A ray p + t u meets the circle |x - c| = r first at t = b - sqrt(r^2 - h^2), with
-    b = u . (c - p) and h^2 = |c - p|^2 - b^2, where b > 0 and h <= r (the closed form
-    of the ray-circle intersection); it leaves the arena at the least positive
-    (edge - p) / u over the two axes. A point inside a circle or outside the arena has
-    rays of length 0.
+    A ray p + t u enters the circle |x - c| = r at t = b - sqrt(b^2 - |c - p|^2 + r^2),
+    b = u . (c - p), where that is real, positive and not a mere touch
+    (:func:`psomfb.geometry.ray_entry`, the rangefinder's rule); it leaves the arena
+    at the least positive (edge - p) / u over the two axes. A point inside a circle or
+    outside the arena has rays of length 0.
 
     Args:
         points: (P, 2) ray origins.
