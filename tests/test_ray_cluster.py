@@ -73,7 +73,13 @@ def test_a_ray_tmpdir_is_honoured_only_where_the_sockets_fit(tmp_path, monkeypat
 # --- what travels with a task ---------------------------------------------------------------
 
 
+def _kernels_in_tree():
+    return {p.relative_to(ROOT).as_posix() for d in sweep_module.CODE_DIRS
+            for p in (ROOT / d).rglob("__pycache__/*.nbi")}
+
+
 def test_the_code_package_holds_sources_models_and_kernels_only(tmp_path):
+    before = _kernels_in_tree()  # (a run compiling a new kernel meanwhile adds one)
     with zipfile.ZipFile(code_package(tmp_path)) as z:
         names = set(z.namelist())
         assert z.getinfo("bench/sweep.py").date_time == (1980, 1, 1, 0, 0, 0)
@@ -82,8 +88,7 @@ def test_the_code_package_holds_sources_models_and_kernels_only(tmp_path):
     assert not {n for n in names if n.split("/")[0] in ("tests", "docs", "logs", ".git", ".venv")}
     assert not {n for n in names if n.endswith(".pyc")}
     kernels = {n for n in names if n.endswith(".nbi")}
-    assert kernels == {p.relative_to(ROOT).as_posix() for d in sweep_module.CODE_DIRS
-                       for p in (ROOT / d).rglob("__pycache__/*.nbi")}
+    assert before <= kernels <= _kernels_in_tree()
     # the same code, the same bytes: Ray uploads a package once per content hash
     again = tmp_path / "again"
     again.mkdir()
