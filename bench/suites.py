@@ -105,8 +105,9 @@ class SweepSpec(NamedTuple):
     variants: tuple[str, ...] = ()
 
 
-#: The default sweep's planners: every planner of the registry but the ablations.
-DEFAULT_PLANNERS = tuple(p for p in PLANNERS if not is_ablation(p))
+#: The default sweep's planners: every planner of the registry but the ablations and the
+#: clairvoyant bound (a per-world reference, computed once a world, not a robot).
+DEFAULT_PLANNERS = tuple(p for p in PLANNERS if not is_ablation(p) and p != "clairvoyant")
 
 #: The sweeps of ``make bench``, in the order they are listed in docs/results.md.
 SWEEPS: dict[str, SweepSpec] = {s.name: s for s in (
