@@ -107,46 +107,51 @@ def ray_directions(rays: int) -> np.ndarray:
     return np.stack([np.cos(theta), np.sin(theta)], axis=1)
 
 
-def _wall_lengths(points: np.ndarray, directions: np.ndarray, bounds: np.ndarray
-                  ) -> np.ndarray:
-    """(P, R) distance along each ray to the arena's edge (0 for a point outside)."""
-    out = np.full((len(points), len(directions)), np.inf)
-    for axis in (0, 1):
-        u = directions[:, axis]
-        lo, hi = bounds[axis], bounds[axis + 2]
-        p = points[:, axis:axis + 1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(u > 0, (hi - p) / u, np.where(u < 0, (lo - p) / u, np.inf))
-        np.minimum(out, t, out=out)
-    outside = ((points < bounds[:2]) | (points > bounds[2:])).any(axis=1)
-    out[outside] = 0.0
-    return out
-
-
 @numba.njit(cache=False)
-def _circle_rays(points: np.ndarray, ux: np.ndarray, uy: np.ndarray, centers: np.ndarray,
-                 radii: np.ndarray, cap: float, out: np.ndarray) -> None:
-    """Lower ``out[i, k]`` to ray k's first circle from point i.
+def _cast_rays(points: np.ndarray, ux: np.ndarray, uy: np.ndarray, centers: np.ndarray,
+               radii: np.ndarray, bounds: np.ndarray, cap: float, out: np.ndarray,
+               free: np.ndarray) -> None:
+    """Fill ``out[i, k]`` with ray k's length from point i, ``free[i]`` with its freedom.
 
-    Each ray-circle entry is :func:`psomfb.geometry.ray_entry` (the rangefinder's
-    rule, closed form; a ray that only touches a circle misses it). Only the rays
-    inside a circle's angular shadow, phi +- asin(r / |c - p|) widened by a ray either
-    side against rounding, are tested (the others miss it); circles whose surface is
-    beyond the cap are skipped; a point inside a circle gets rays of length 0.
-    Measured: 0.06-0.2 s a world at the defaults, where a NumPy block over every
-    (point, circle, ray) took 0.25-1.3 s. Not cached (``cache=False``): the kernel
-    cache covers the packages of :data:`psomfb.kernel_cache.KERNEL_PACKAGES`, not
-    ``bench``; compiling takes about 0.3 s once a process.
+    A ray starts at the cap or the arena's edge, whichever is nearer (the least
+    positive (edge - p) / u over the two axes); then each circle lowers it where the
+    ray enters it first, by :func:`psomfb.geometry.ray_entry` (the rangefinder's rule,
+    closed form; a ray that only touches a circle misses it). Only the rays inside a
+    circle's angular shadow, phi +- asin(r / |c - p|) widened by a ray either side
+    against rounding, are tested (the others miss it), and circles whose surface is
+    beyond the cap are skipped. A point outside the arena or inside a circle is not
+    free and its rays have length 0. Measured: 0.05-0.12 s a world of the suites at
+    the defaults, where NumPy blocks over every (point, circle, ray) took 0.25-1.3 s. Not cached
+    (``cache=False``): the kernel cache covers the packages of
+    :data:`psomfb.kernel_cache.KERNEL_PACKAGES`, not ``bench``; compiling takes about
+    0.3 s once a process.
     """
     rays = len(ux)
     step = 2.0 * math.pi / rays
+    xmin, ymin, xmax, ymax = bounds[0], bounds[1], bounds[2], bounds[3]
     for i in range(len(points)):
         px, py = points[i, 0], points[i, 1]
+        free[i] = xmin <= px <= xmax and ymin <= py <= ymax
+        if not free[i]:
+            out[i, :] = 0.0
+            continue
+        for k in range(rays):
+            t = cap
+            if ux[k] > 0.0:
+                t = min(t, (xmax - px) / ux[k])
+            elif ux[k] < 0.0:
+                t = min(t, (xmin - px) / ux[k])
+            if uy[k] > 0.0:
+                t = min(t, (ymax - py) / uy[k])
+            elif uy[k] < 0.0:
+                t = min(t, (ymin - py) / uy[k])
+            out[i, k] = t
         for m in range(len(radii)):
             dx, dy, r = centers[m, 0] - px, centers[m, 1] - py, radii[m]
             dd = dx * dx + dy * dy
             if dd <= r * r:
                 out[i, :] = 0.0
+                free[i] = False
                 break
             dist = math.sqrt(dd)
             if dist - r >= cap:
@@ -158,6 +163,21 @@ def _circle_rays(points: np.ndarray, ux: np.ndarray, uy: np.ndarray, centers: np
                 t = ray_entry(px, py, ux[k], uy[k], centers[m, 0], centers[m, 1], r)
                 if t < out[i, k]:
                     out[i, k] = t
+
+
+def _rays_and_free(points: np.ndarray, rays: int, centers: np.ndarray, radii: np.ndarray,
+                   bounds: np.ndarray, cap: float) -> tuple[np.ndarray, np.ndarray]:
+    """(P, R) ray lengths and (P,) whether each point is free (:func:`_cast_rays`)."""
+    points = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+    directions = ray_directions(rays)
+    out = np.empty((len(points), rays))
+    free = np.empty(len(points), dtype=np.bool_)
+    _cast_rays(points, np.ascontiguousarray(directions[:, 0]),
+               np.ascontiguousarray(directions[:, 1]),
+               np.ascontiguousarray(centers, dtype=float).reshape(-1, 2),
+               np.ascontiguousarray(radii, dtype=float).reshape(-1),
+               np.ascontiguousarray(bounds, dtype=float), float(cap), out, free)
+    return out, free
 
 
 def ray_lengths(points: np.ndarray, rays: int, centers: np.ndarray, radii: np.ndarray,
@@ -181,14 +201,7 @@ def ray_lengths(points: np.ndarray, rays: int, centers: np.ndarray, radii: np.nd
     Returns:
         (P, R) lengths in [0, cap].
     """
-    points = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
-    directions = ray_directions(rays)
-    out = np.minimum(_wall_lengths(points, directions, np.asarray(bounds, dtype=float)), cap)
-    _circle_rays(points, np.ascontiguousarray(directions[:, 0]),
-                 np.ascontiguousarray(directions[:, 1]),
-                 np.ascontiguousarray(centers, dtype=float).reshape(-1, 2),
-                 np.ascontiguousarray(radii, dtype=float).reshape(-1), float(cap), out)
-    return out
+    return _rays_and_free(points, rays, centers, radii, bounds, cap)[0]
 
 
 def obstacle_distances(points: np.ndarray, centers: np.ndarray, radii: np.ndarray,
@@ -321,13 +334,13 @@ def world_difficulty(start: np.ndarray, goal: np.ndarray, centers: np.ndarray,
     radii = np.asarray(radii, dtype=float).reshape(-1)
     bounds = np.asarray(bounds, dtype=float)
 
+    total, count = 0.0, 0
     cells = grid_cells(bounds, resolution)
-    if len(centers):
-        inside = (np.linalg.norm(cells[:, None] - centers[None], axis=2) <= radii).any(axis=1)
-        cells = cells[~inside]
-    total = sum(float(ray_lengths(cells[i:i + BLOCK], rays, centers, radii, bounds, cap).sum())
-                for i in range(0, len(cells), BLOCK))
-    visibility = total / (len(cells) * rays) if len(cells) else math.nan
+    for i in range(0, len(cells), BLOCK):
+        lengths, free = _rays_and_free(cells[i:i + BLOCK], rays, centers, radii, bounds, cap)
+        total += float(lengths[free].sum())
+        count += int(free.sum())
+    visibility = total / (count * rays) if count else math.nan
 
     straight = float(np.linalg.norm(goal - start))
     sp = shortest_path(start, goal, centers, radii + robot_radius + clearance)
