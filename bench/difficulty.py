@@ -1,7 +1,7 @@
 """How hard a world is: BARN's five difficulty metrics, on the testbed's circles.
 
 BARN (Perille, Truong, Xiao and Stone, "Benchmarking Metric Ground Navigation", SSRR
-2020, section III-B) ranks its worlds by five metrics of an occupancy grid: distance to
+2020) ranks its worlds by five metrics of an occupancy grid: distance to
 the closest obstacle, average visibility, dispersion, characteristic dimension and the
 tortuosity of the optimal path. The testbed's worlds are circles in a box, so every
 ray and every distance here is the closed form against the circles (no rasterised
@@ -208,6 +208,8 @@ def obstacle_distances(points: np.ndarray, centers: np.ndarray, radii: np.ndarra
                        bounds: np.ndarray) -> np.ndarray:
     """Distance from each point to the nearest circle's surface or the arena's edge.
 
+    BARN's distance to the closest obstacle (there to the nearest occupied cell).
+
     Args:
         points: (P, 2) points.
         centers: (M, 2) circle centres.
@@ -246,6 +248,9 @@ def dispersions(lengths: np.ndarray, cap: float) -> np.ndarray:
 
 def characteristic_dimensions(lengths: np.ndarray) -> np.ndarray:
     """The shortest axis through each point: min over k of ray k + ray k + R/2.
+
+    BARN's characteristic dimension: the visibility of the axis (a ray and its
+    opposite) with the lowest visibility.
 
     Args:
         lengths: (P, R) ray lengths, R even, rays in angular order from angle 0.
