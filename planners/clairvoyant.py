@@ -27,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from planners.tangent_graph import shortest_path
@@ -48,8 +49,6 @@ RING = 36
 CONNECT = 3.2
 #: Seconds a mover must stand still for its place to get a ring of vertices.
 REST = 1.0
-#: Candidate departure times checked at once on an edge.
-BATCH = 32
 #: A robot this far (m) from where its plan has it now plans afresh.
 DRIFT = 0.25
 #: Seconds between re-plans while pedestrians (planned at their present places) are about.
@@ -169,6 +168,62 @@ def _pairs_within(pts: np.ndarray, radius: float) -> np.ndarray:
         keep = j > i
         found.append(np.column_stack([i[keep], j[keep]]))
     return np.vstack(found) if found else np.zeros((0, 2), dtype=int)
+
+
+class Grid(NamedTuple):
+    """Candidate departures ``first + c dt`` (c < count) on the samples ``t0 + k dt``."""
+
+    first: float
+    count: int
+    t0: float
+    dt: float
+
+
+@numba.njit(cache=True)
+def _first_clear_kernel(ax: float, ay: float, bx: float, by: float, tau: float, grid: Grid,
+                        centres: np.ndarray, radii: np.ndarray, near: np.ndarray) -> int:
+    """The first candidate departure whose crossing a -> b at speed is clear, or -1.
+
+    The robot leaves a at ``first + c dt`` and is at ``a + (t - dep) / tau (b - a)`` at
+    every sample time ``t0 + k dt`` up to its arrival; the crossing is clear where at
+    every such sample its distance to every mover in ``near`` exceeds that sample's
+    radius (inflated and margined). Samples past the horizon take the last one.
+
+    Args:
+        ax, ay, bx, by: the segment's ends.
+        tau: the crossing's duration (s).
+        grid: the candidates and the sample grid.
+        centres: (T, D, 2) the movers' sampled centres.
+        radii: (T, D) their radii at each sample.
+        near: (D,) bool, the movers that may come near the segment.
+
+    Returns:
+        The index c of the first clear candidate, or -1.
+    """
+    last_k = centres.shape[0] - 1
+    for c in range(grid.count):
+        dep = grid.first + grid.dt * c
+        k = int(math.ceil((dep - grid.t0) / grid.dt - 1e-9))
+        clear = True
+        while clear:
+            t = grid.t0 + grid.dt * k
+            if t > dep + tau + 1e-12:
+                break
+            f = min(max((t - dep) / tau, 0.0), 1.0) if tau > 1e-12 else 1.0
+            px, py = ax + f * (bx - ax), ay + f * (by - ay)
+            ks = min(k, last_k)
+            for n in range(len(near)):
+                if not near[n]:
+                    continue
+                dx, dy = centres[ks, n, 0] - px, centres[ks, n, 1] - py
+                r = radii[ks, n]
+                if dx * dx + dy * dy <= r * r:
+                    clear = False
+                    break
+            k += 1
+        if clear:
+            return c
+    return -1
 
 
 class _Problem:
@@ -292,10 +347,6 @@ class _Problem:
         self._intervals[v] = out
         return out
 
-    def _first_clear(self, u: int, w: int, first: float, last: float) -> float | None:
-        """The earliest departure in ``first + k dt <= last`` crossing u -> w untouched."""
-        return self.first_clear(self.pts[u], self.pts[w], first, last)
-
     def point_clear(self, p: np.ndarray, first: float, last: float) -> bool:
         """Whether a robot standing at p over ``[first, last]`` stays clear of the movers."""
         near = self._movers_near(p, p)
@@ -320,37 +371,25 @@ class _Problem:
         Returns:
             The departure time, or None where every candidate meets a mover.
         """
-        length = float(np.hypot(*(b - a)))
-        tau = length / self.v
-        near = self._movers_near(np.minimum(a, b), np.maximum(a, b))
-        if len(near) == 0:
+        near = self._boxes_meet(np.minimum(a, b)[None], np.maximum(a, b)[None])[0]
+        return self._first_clear_near(a, b, float(np.hypot(*(b - a))) / self.v, first, last,
+                                      near)
+
+    def _boxes_meet(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """(E, D) whether each box [lo[e], hi[e]] meets each mover's swept box."""
+        return np.all((self.box_lo[None] <= hi[:, None]) & (self.box_hi[None] >= lo[:, None]),
+                      axis=2)
+
+    def _first_clear_near(self, a: np.ndarray, b: np.ndarray, tau: float, first: float,
+                          last: float, near: np.ndarray) -> float | None:
+        """:meth:`first_clear` given the crossing's duration and the movers that matter."""
+        if not near.any():
             return first
         n_cand = int(math.floor((last - first) / self.dt + 1e-9)) + 1
-        n_s = int(math.ceil(tau / self.dt)) + 2
-        for k0 in range(0, n_cand, BATCH):
-            dep = first + self.dt * np.arange(k0, min(k0 + BATCH, n_cand))  # (C,)
-            k_first = np.ceil((dep - self.t0) / self.dt - 1e-9).astype(int)
-            idx = k_first[:, None] + np.arange(n_s)[None]  # (C, S) sample indices
-            ts = self.t0 + self.dt * idx
-            inside = ts <= (dep + tau)[:, None] + 1e-12
-            idx = np.minimum(idx, len(self.times) - 1)
-            k_lo, k_hi = int(idx.min()), int(idx.max())
-            win = self.m_c[k_lo:k_hi + 1, near]  # (W, N, 2) the movers in this window
-            r_win = self.edge_r[k_lo:k_hi + 1, near]
-            lo, hi = np.minimum(a, b), np.maximum(a, b)
-            meets = np.any(np.all((win + r_win[..., None] >= lo) & (win - r_win[..., None] <= hi),
-                                  axis=2), axis=0)
-            if not meets.any():
-                return float(dep[0])
-            win, r_win, idx = win[:, meets], r_win[:, meets], idx - k_lo
-            frac = np.clip((ts - dep[:, None]) / max(tau, 1e-12), 0.0, 1.0)
-            pos = a + frac[..., None] * (b - a)  # (C, S, 2)
-            gap = np.linalg.norm(win[idx] - pos[:, :, None], axis=3) - r_win[idx]
-            ok = np.all((gap > 0.0).all(axis=2) | ~inside, axis=1)
-            hit = np.flatnonzero(ok)
-            if len(hit):
-                return float(dep[hit[0]])
-        return None
+        c = _first_clear_kernel(float(a[0]), float(a[1]), float(b[0]), float(b[1]), tau,
+                                Grid(first, n_cand, self.t0, self.dt), self.m_c, self.edge_r,
+                                near)
+        return None if c < 0 else first + self.dt * c
 
     def search(self) -> list[tuple[int, float, float]] | None:
         """SIPP with A*: ``[(vertex, arrival, departure), ...]`` start to goal, or None."""
@@ -372,13 +411,16 @@ class _Problem:
                 return self._unwind((u, i), t, parent, best)
             end_i = self.intervals(u)[i][1]
             nbrs = self.nbr[self.nbr_ptr[u]:self.nbr_ptr[u + 1]].tolist()
-            if (self.sees_goal[u] and 1 not in nbrs and u != 1 and not len(self._movers_near(
-                    np.minimum(self.pts[u], goal), np.maximum(self.pts[u], goal)))):
+            if self.sees_goal[u] and 1 not in nbrs and u != 1 and not self._boxes_meet(
+                    np.minimum(self.pts[u], goal)[None],
+                    np.maximum(self.pts[u], goal)[None]).any():
                 # straight to the goal where no mover comes near (elsewhere the lattice
                 # gets there, and the string-pulling straightens it)
                 nbrs.append(1)
-            for w in nbrs:
-                tau = float(np.hypot(*(self.pts[w] - self.pts[u]))) / self.v
+            a, ends = self.pts[u], self.pts[nbrs]
+            taus = (np.hypot(*(ends - a).T) / self.v).tolist()
+            near = self._boxes_meet(np.minimum(a, ends), np.maximum(a, ends))
+            for w, tau, mask in zip(nbrs, taus, near, strict=True):
                 for j, (s_j, e_j) in enumerate(self.intervals(w)):
                     if e_j < t + tau or s_j > end_i + tau:
                         continue
@@ -388,7 +430,7 @@ class _Problem:
                     last = min(end_i, e_j - tau)
                     if first > last + 1e-12:
                         continue
-                    dep = self._first_clear(u, w, first, last)
+                    dep = self._first_clear_near(a, self.pts[w], tau, first, last, mask)
                     if dep is None:
                         continue
                     arr = dep + tau
@@ -699,9 +741,11 @@ class ClairvoyantNavigator(Navigator):
         if (self.plan is None and obs.time - self._plan_time >= REACTIVE_REPLAN) or drift or (
                 people and obs.time - self._plan_time >= REACTIVE_REPLAN):
             self._replan(obs)
-        if self.plan is None:
+        if self.plan is None:  # no way: held, counted (the episode's stall rule ends it)
+            self.failed_plans += 1
             self.last = Decision("hold", None, None)
             return Command(0.0, 0.0)
+        self.failed_plans = 0
         period = self.config.control_period
         target = self.plan.at(obs.time + period)
         v = (target - p) / period

@@ -164,3 +164,22 @@ def test_in_mujoco_the_detour_arrives_at_about_the_planned_time(tmp_path):
     # the drive's lag (50 ms) and acceleration (8 m/s^2: 0.5 m/s in 62 ms) put it a
     # little behind its plan, never ahead of it by more than a control tick
     assert planned - 0.05 <= summary["sim_time"] <= planned + 0.3
+
+
+def test_without_jit_the_plan_is_the_compiled_one():
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import json, sys; sys.path.insert(0, 'tests'); import test_clairvoyant as T; "
+            "p = T.plan(T.world(T._blocker, [0.25], start=(3.0, 1.0), goal=(10.0, 1.0), "
+            "bounds=T.BAND)); print(json.dumps([p.times.tolist(), p.points.tolist()]))")
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
+                         env=dict(os.environ, NUMBA_DISABLE_JIT="1"), check=True)
+    times, points = json.loads(out.stdout)
+    path = plan(world(_blocker, [0.25], start=(3.0, 1.0), goal=(10.0, 1.0), bounds=BAND))
+    np.testing.assert_array_equal(times, path.times)
+    np.testing.assert_array_equal(points, path.points)
