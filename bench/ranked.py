@@ -59,7 +59,9 @@ from typing import Any
 
 import numpy as np
 
-from bench.difficulty import DEFAULTS, difficulty
+from bench.difficulty import difficulty
+from bench.world_facts import CLEARANCE, crossing_density
+from bench.world_facts import solvable as world_solvable
 from bench.worlds import (
     CROWD_GENERATORS,
     CrowdSpec,
@@ -68,9 +70,6 @@ from bench.worlds import (
     random_world,
     world_scenario,
 )
-from planners.clairvoyant import FutureWorld, plan
-from planners.tangent_graph import shortest_path
-from world.scenario import Scenario
 
 #: The ranked suites (families), in order.
 FAMILIES = ("ranked-static", "ranked-dynamic", "ranked-crowd")
@@ -103,10 +102,6 @@ THRESHOLDS: dict[str, tuple[float, float]] = {
     "ranked-dynamic": (0.22, 0.31),
     "ranked-crowd": (9.5, 15.5),
 }
-#: The clearance of the optimal path (m): the sweeps' ``bench.suites.CLEARANCE``.
-CLEARANCE = DEFAULTS.clearance
-#: The movers' places are sampled this often (s): ``bench.world_facts.CROSSING_DT``.
-CROSSING_DT = 0.05
 #: Tags the families' own streams (the family of a candidate, not its world).
 RANKED_STREAM = 0x4A_4B_40
 
@@ -185,50 +180,12 @@ def candidate_world(family: str, seed: int, name: str | None = None) -> dict[str
     return random_world(spec, seed, name=name)
 
 
-def crossing_density(scenario: Scenario, dt: float = CROSSING_DT) -> float | None:
-    """The movers' crossings of the static optimal path per metre of it.
-
-    :func:`bench.world_facts.crossings` over the path's length (its
-    ``crossing_density``): the path is the exact shortest path among the obstacles that
-    never move, inflated by r + r_MR + :data:`CLEARANCE`; a crossing is a mover's disc,
-    inflated the same way, coming onto the path at a sample (every ``dt`` until a robot
-    at ``max_speed`` would arrive) after one at which it covered none of it (one on it
-    at t = 0 counts once). Pedestrians are left out.
-
-    Args:
-        scenario: the world.
-        dt: the sampling step (s).
-
-    Returns:
-        Crossings per metre (0 where nothing moves or the path has no length), or None
-        where the static obstacles leave no path.
-    """
-    motion = scenario.motion
-    inflated = motion.radii + scenario.robot_radius + CLEARANCE
-    still = ~motion.moving
-    sp = shortest_path(scenario.start, scenario.goal, motion.center0[still], inflated[still])
-    if sp is None:
-        return None
-    movers = np.flatnonzero(motion.moving & ~motion.pedestrian)
-    if not len(movers) or sp.length == 0.0:
-        return 0.0
-    times = np.arange(0.0, sp.length / scenario.max_speed + dt, dt)
-    centres = motion.track(times)[:, movers]  # (T, K, 2)
-    a, b = sp.points[:-1], sp.points[1:]  # the path's segments (S, 2)
-    d = b - a
-    f = centres[:, :, None, :] - a[None, None]  # (T, K, S, 2)
-    s = np.clip((f * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0.0, 1.0)
-    gap = np.linalg.norm(f - s[..., None] * d, axis=-1).min(axis=2)  # (T, K)
-    on = gap <= inflated[movers][None]
-    return int(on[0].sum() + (on[1:] & ~on[:-1]).sum()) / float(sp.length)
-
-
 def world_metric(family: str, world: dict[str, Any]) -> float | None:
     """The metric a family ranks a world by (:data:`METRICS`).
 
     ``closest_obstacle`` as :func:`bench.world_facts.world_facts` takes it
     (:func:`bench.difficulty.difficulty` at the sweeps' clearance); ``crossing_density``
-    (:func:`crossing_density`); ``pedestrians``, the head count.
+    (:func:`bench.world_facts.crossing_density`); ``pedestrians``, the head count.
 
     Args:
         family: a ranked suite.
@@ -249,7 +206,7 @@ def world_metric(family: str, world: dict[str, Any]) -> float | None:
 
 
 def solvable(world: dict[str, Any]) -> bool:
-    """Whether the clairvoyant planner finds a way (``world_facts``'s ``solvable``).
+    """Whether the clairvoyant planner finds a way (:func:`bench.world_facts.solvable`).
 
     Args:
         world: a scenario document.
@@ -257,15 +214,7 @@ def solvable(world: dict[str, Any]) -> bool:
     Returns:
         True where it finds one, or where there are pedestrians (no bound applies).
     """
-    scenario = world_scenario(world)
-    motion = scenario.motion
-    if motion.pedestrian.any():
-        return True
-    future = FutureWorld(scenario.start, scenario.goal, motion.track, motion.radii,
-                         motion.pedestrian, scenario.bounds if scenario.arena_given else None,
-                         scenario.max_speed, scenario.robot_radius, scenario.goal_tolerance,
-                         scenario.time_limit)
-    return plan(future) is not None
+    return world_solvable(world_scenario(world)) is not False
 
 
 def metric_bin(family: str, value: float) -> str:

@@ -31,7 +31,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
+from bench import bound_report as bound  # noqa: E402
 from bench.ladder import RUNGS  # noqa: E402
+from bench.ranked import FAMILIES  # noqa: E402
 from bench.suites import PAPER, ROOT, SCENARIOS, SWEEPS, VARIANTS  # noqa: E402
 from bench.sweep import read_rows  # noqa: E402
 from planners.registry import PLANNERS, is_oracle  # noqa: E402
@@ -169,7 +171,8 @@ def _scope(rows: list[Row]) -> str:
 
 
 def _moving(suite: str) -> bool:
-    return suite in ("paper-dynamic", "dynamic", "stress", "crowd")
+    return suite in ("paper-dynamic", "dynamic", "stress", "crowd", "ranked-dynamic",
+                     "ranked-crowd")
 
 
 # ---------------------------------------------------------------- the sweeps' tables
@@ -609,6 +612,7 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
     timing = _load(logs / "bench_planner.json")
     loop = _load(logs / "bench_loop.json")
     choice = _load(logs / "bench" / "ablation_choice.json")
+    ray = _load(logs / "bench" / "ray_timing.json")
     of = {name: _select(rows, sweep=name) for name in SWEEPS}
     md = ["# Benchmark results", "",
           f"Made by `make bench` on **{run['cpu']}** ({run['cores']} cores), "
@@ -638,6 +642,13 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
         if fig is not None:
             md.extend([f"![{alt}]({fig.name})", ""])
 
+    def bound_lines(mine: list[Row]) -> None:
+        if any("solvable" in r for r in mine):
+            md.extend(["Against the clairvoyant bound: per suite, the worlds it solves; "
+                       "cells: goals over the episodes on solvable worlds, then the mean "
+                       "arrival over the clairvoyant arrival (goals).", "",
+                       *bound.bound_table(mine), ""])
+
     # the default perception's rows (an oracle runs only under it, the first of the sweep)
     default = _select(of["default"], perception="static")
     paper_static = _select(default, suite="paper-static")
@@ -655,6 +666,7 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
             _scope(of["default"]) + " Cells: goals / episodes, then the mean length over "
             "the optimum (static worlds) or the collisions (moving ones).",
             _table_default(of["default"]) if of["default"] else None)
+    bound_lines(of["default"])
     figure(_figure_ratios(default, docs / "length_ratio.png", "suite"), "length over optimum")
     if len(paths) > 1:
         md.extend(["The same figure for the dynamic scene (obstacles at t = 0): "
@@ -662,6 +674,7 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
     section("`pso-mfb-global` against the others (the `global` sweep)",
             _scope(of["global"]),
             _table_global(of["global"]) if of["global"] else None)
+    bound_lines(of["global"])
     figure(_figure_ratios(of["global"], docs / "global_length_ratio.png", "rung"),
            "length over optimum, ideal and realistic")
     pdyn = _select(of["global"], suite="paper-dynamic")
@@ -674,6 +687,7 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
             "planner's position an estimate, off by 2 cm with a 2 s correlation time); "
             "`realistic`, all of them. Cells: goals / episodes and collisions.",
             _table_ladder(of["ladder"]) if of["ladder"] else None)
+    bound_lines(of["ladder"])
     figure(_figure_ladder(of["ladder"], docs / "realism_ladder.png"),
            "goal rate against the realism rung")
     section("Stress (the `stress` sweep)",
@@ -683,6 +697,10 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
             "sweep) is checked against the collision rule recomputed from its trajectory "
             "on a grid four times finer than the physics step.",
             _table_stress(of["stress"]) if of["stress"] else None)
+    if of["stress"]:
+        md.extend(["Against the clairvoyant bound (`solvable`, `time_ratio`: "
+                   "[benchmarks.md](benchmarks.md)):", "", *bound.stress_lines(of["stress"]),
+                   ""])
     section("Crowds (the `crowd` sweep)",
             "Pedestrians (social-force walkers with goals, who react to the robot and to "
             "each other) in CrowdNav's two settings, alternated over the worlds: circle "
@@ -707,6 +725,35 @@ def results_markdown(logs: Path, docs: Path) -> tuple[str, list[str]]:
             "every candidate scored by eq. 6.",
             _table_ablation(of["ablation"], (choice or {}).get("variants"))
             if of["ablation"] else None)
+    bound_lines(of["ablation"])
+    section("The difficulty-ranked suites (the `ranked` sweep)",
+            _scope(of["ranked"]) + " Seeded worlds in three bins of eight, easy to hard "
+            "(`bench/ranked.py`): static worlds ranked by the closest obstacle along the "
+            "optimal path, dynamic ones by the movers' crossings of it, crowds by their "
+            "head count. Cells: goals / episodes, then the mean arrival over the "
+            "clairvoyant arrival (goals; none with pedestrians).",
+            bound.ranked_table(of["ranked"]) if of["ranked"] else None)
+    bounded = [r for r in rows if "solvable" in r]
+    section("What each world allows: the clairvoyant bound and difficulty",
+            "Every world's facts (benchmarks.md's results file): the clairvoyant planner "
+            "([clairvoyant.md](clairvoyant.md)), which knows every mover's future and "
+            "plans in space and time at the robot's top speed and the path planners' 5 cm "
+            "clearance, and BARN's difficulty metrics ([difficulty.md](difficulty.md)). "
+            "The held-out check, over every sweep:",
+            bound.held_out_lines(bounded) if bounded else None)
+    for name, suite, what in (("stress", "stress", "the stress suite"),
+                              ("global", "dynamic", "random dynamic worlds"),
+                              ("global", "cluttered", "random cluttered worlds"),
+                              ("crowd", "crowd", "crowds"),
+                              *(("ranked", f, f"the {f} suite") for f in FAMILIES)):
+        mine = [r for r in _select(of[name], suite=suite) if "solvable" in r]
+        figure(bound.difficulty_figure(
+            mine, f"{what} (the `{name}` sweep): success against difficulty, solid ideal, "
+            "dashed realistic", docs / f"difficulty_{suite}.png"),
+            f"{what}: success against difficulty")
+    if ray:
+        section("Ray", "A sweep on the process backend and on local Rays of 1, 2 and 4 "
+                "worker processes (the rows compared field by field).", bound.ray_table(ray))
     section("Speed of the closed loop",
             "`scripts/bench_loop.py`: the paper's dynamic scene in one process, the "
             "kernels loaded, each episode's fastest of several rounds, beside a bare "

@@ -11,12 +11,14 @@ Every benchmark of ``make bench`` is a :class:`SweepSpec` of :data:`SWEEPS`:
   worlds, ideal and realistic;
 - ``ladder``: the realism ladder (:mod:`bench.ladder`) on the paper's dynamic scene
   and random dynamic worlds;
-- ``stress``: 500 random dynamic worlds (:func:`bench.worlds.stress_world`), every
+- ``stress``: 1000 random dynamic worlds (:func:`bench.worlds.stress_world`), every
   episode checked against the collision rule;
 - ``crowd``: every planner among pedestrians (:func:`bench.worlds.crowd_world`,
   CrowdNav's circle and square crossings), ideal and realistic, with CrowdNav's figures;
 - ``ablation``: the variants of :data:`VARIANTS` at equal evaluation budgets on the
-  paper's static scene and random static worlds.
+  paper's static scene and random static worlds;
+- ``ranked``: the difficulty-ranked suites (:mod:`bench.ranked`: static, dynamic and
+  crowd worlds in easy, medium and hard bins), ideal and realistic.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from bench.ladder import RUNGS, on_rung
+from bench.ranked import FAMILIES, RANKED_WORLDS, ranked_world
 from bench.worlds import suite_world, world_scenario
 from planners.registry import PERCEPTIONS, PLANNERS, is_ablation, is_oracle
 from planners.tangent_graph import shortest_path
@@ -37,7 +40,8 @@ SCENARIOS = ROOT / "models" / "scenarios"
 #: The paper's scenes, by suite name.
 PAPER = ("paper-static", "paper-dynamic")
 #: Every world suite a sweep can name (``paper`` is both paper scenes).
-SUITES = ("paper", *PAPER, "static", "cluttered", "dynamic", "stress", "crowd", "ablation")
+SUITES = ("paper", *PAPER, "static", "cluttered", "dynamic", "stress", "crowd", "ablation",
+          *FAMILIES)
 
 #: The optimum is the shortest path among the obstacles inflated by r_MR plus the
 #: clearance the path planners keep (m): the planner margin 2 cm + the path margin 3 cm.
@@ -120,10 +124,13 @@ SWEEPS: dict[str, SweepSpec] = {s.name: s for s in (
               ("pso-mfb", "mfb", "pso-mfb-global", "oda-only", "tangent-graph", "oracle"),
               rungs=tuple(RUNGS)),
     SweepSpec("stress", ("stress",), ("pso-mfb", "pso-mfb-global"),
-              rungs=("ideal", "realistic"), worlds=500),
+              rungs=("ideal", "realistic"), worlds=1000),
     SweepSpec("crowd", ("crowd",), DEFAULT_PLANNERS, rungs=("ideal", "realistic"), worlds=16),
     SweepSpec("ablation", ("paper-static", "ablation"), (), seeds=2, paper_seeds=10,
               worlds=8, variants=tuple(VARIANTS)),
+    SweepSpec("ranked", FAMILIES, ("pso-mfb", "mfb", "pso-mfb-global", "oda-only",
+                                   "tangent-graph", "oracle"),
+              rungs=("ideal", "realistic"), worlds=RANKED_WORLDS),
 )}
 
 
@@ -183,6 +190,8 @@ def task_world(task: Task) -> tuple[Scenario, float | None]:
     """
     if task.suite in PAPER:
         scenario = load_scenario(SCENARIOS / f"{task.suite.replace('-', '_')}.toml")
+    elif task.suite in FAMILIES:
+        scenario = world_scenario(ranked_world(task.suite, task.index))
     else:
         scenario = world_scenario(suite_world(task.suite, task.index))
     optimum = None

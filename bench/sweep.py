@@ -21,6 +21,7 @@ import signal
 import stat
 import sys
 import tempfile
+import time
 import traceback
 import zipfile
 from collections.abc import Callable, Iterable
@@ -32,6 +33,7 @@ import numpy as np
 from tqdm import tqdm
 
 from bench.suites import ROOT, Task, task_world
+from bench.world_facts import FACT_FIELDS, time_ratio, world_facts
 from psomfb.objective import path_fitness
 from sim.episode import run_episode
 from world.scenario import Scenario
@@ -43,11 +45,13 @@ FIELDS = ("sweep", "suite", "index", "scenario", "planner", "variant", "percepti
           "discomfort_share", "collisions",
           "caught_between_steps", "undetected", "contact_mismatches", "mujoco_warnings",
           "sim_time", "within_limit", "wall_time", "planning_time", "plans",
-          "evaluations_per_plan", "path", "crash", "code")
+          "evaluations_per_plan", "time_ratio", *FACT_FIELDS, "path", "crash", "code")
 #: The fields that identify a row (a task's fields of the same names).
 KEY = Task._fields
 #: Fields that depend on the machine, not only on the code.
 TIMING = ("wall_time", "planning_time")
+#: The fields of a world's row in the worlds file beside the results (:func:`facts_path`).
+WORLD_FIELDS = ("suite", "index", *FACT_FIELDS, "error", "facts_time", "code")
 #: What an episode's result depends on: the fingerprint ``code`` of a row hashes them.
 CODE_DIRS = ("psomfb", "perception", "planners", "world", "sim", "bench", "models")
 #: The paper scenes' seed-0 rows keep their executed path, one point every this many
@@ -395,10 +399,15 @@ def write_rows(path: Path, rows: Iterable[dict[str, Any]]) -> None:
         path: the JSON-lines file.
         rows: the rows, in the order they are to appear.
     """
+    _write_lines(path, (_line(r) for r in rows))
+
+
+def _write_lines(path: Path, lines: Iterable[str]) -> None:
+    """Write lines as the whole file, atomically (temporary file, then rename)."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w") as f:
-            f.writelines(_line(r) for r in rows)
+            f.writelines(lines)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
@@ -430,14 +439,159 @@ def expected_cost(task: Task) -> int:
     Returns:
         0 (longest) to 7.
     """
-    moving = task.suite in ("dynamic", "stress", "paper-dynamic", "crowd")
+    moving = task.suite in ("dynamic", "stress", "paper-dynamic", "crowd", "ranked-dynamic",
+                            "ranked-crowd")
     return 4 * (not task.planner.startswith("ompl-")) + 2 * (not moving) + (
         task.perception != "none")
+
+
+def facts_path(out: Path) -> Path:
+    """The worlds file beside a results file (``results.jsonl`` -> ``results.worlds.jsonl``).
+
+    Args:
+        out: the results file.
+
+    Returns:
+        Where the sweep keeps its worlds' facts (:mod:`bench.world_facts`), one world a
+        line, so that a resumed sweep does not compute them again.
+    """
+    return out.with_name(f"{out.stem}.worlds{out.suffix or '.jsonl'}")
+
+
+def task_facts(task: Task, world: Scenario | None = None) -> dict[str, Any]:
+    """The facts of a task's world (:func:`bench.world_facts.world_facts`), as a world's row.
+
+    Args:
+        task: any episode of the world (its suite and index name the world).
+        world: the world's scenario, resolved elsewhere (a Ray task's); None: here.
+
+    Returns:
+        ``{"suite", "index", **facts, "error", "facts_time"}``; a world whose facts
+        raise gets ``error`` (the exception's type and message) and None facts (its
+        episodes crash too, and say so in their rows).
+    """
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"suite": task.suite, "index": task.index}
+    try:
+        row.update(world_facts(task_world(task)[0] if world is None else world), error=None)
+    except Exception as exc:  # a world that cannot be built is its episodes' crash
+        row.update(dict.fromkeys(FACT_FIELDS), error=f"{type(exc).__name__}: {exc}")
+    row["facts_time"] = time.perf_counter() - t0
+    return row
+
+
+def world_key(row: dict[str, Any] | Task) -> tuple[str, int]:
+    """A world's identity: its suite and index (a task's, or a row's).
+
+    Args:
+        row: a results row, a world's row or a task.
+
+    Returns:
+        ``(suite, index)``.
+    """
+    if isinstance(row, Task):
+        return row.suite, row.index
+    return row["suite"], row["index"]
+
+
+def _read_worlds(path: Path, code: str) -> tuple[dict[tuple[str, int], dict[str, Any]], bool]:
+    """The worlds file's rows of this code, and whether it holds nothing else, whole."""
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        return {}, True
+    except UnicodeDecodeError:
+        raise ResultsError(f"{path}: not UTF-8 text, not a worlds file") from None
+    except OSError as exc:
+        raise ResultsError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    lines = text.split("\n")
+    tail = lines.pop()
+    found: dict[tuple[str, int], dict[str, Any]] = {}
+    clean = not tail
+    for number, line in enumerate([*lines, tail] if tail else lines, 1):
+        try:
+            row = json.loads(line)
+        except (ValueError, RecursionError):
+            row = None
+        if not isinstance(row, dict) or not {"suite", "index", "code"} <= row.keys():
+            if number > len(lines):  # a last line cut off by a kill
+                break
+            raise ResultsError(f"{path}: line {number}: not a world's row")
+        if row["code"] == code:
+            found[world_key(row)] = row
+        else:
+            clean = False
+    return found, clean
+
+
+def _world_line(row: dict[str, Any]) -> str:
+    return json.dumps({k: _plain(row.get(k)) for k in WORLD_FIELDS}, allow_nan=False) + "\n"
+
+
+def sweep_facts(tasks: list[Task], path: Path, backend: Backend, code: str,
+                progress: bool = True) -> dict[tuple[str, int], dict[str, Any]]:
+    """The facts of every world the tasks run in: read from ``path``, the rest computed.
+
+    Each world's facts are computed once (one job a world, on the sweep's backend) and
+    appended to ``path`` as they finish; rows of other code are dropped.
+
+    Args:
+        tasks: the episodes whose worlds are wanted.
+        path: the worlds file (:func:`facts_path`).
+        backend: where the jobs run.
+        code: the code's fingerprint (:func:`code_fingerprint`).
+        progress: show a progress bar.
+
+    Returns:
+        ``{(suite, index): world row}`` for the tasks' worlds.
+    """
+    found, clean = _read_worlds(path, code)
+    if not clean:
+        _write_lines(path, [_world_line(r) for r in found.values()])
+    first: dict[tuple[str, int], Task] = {}
+    for t in tasks:
+        first.setdefault(world_key(t), t)
+    todo = [t for k, t in first.items() if k not in found]
+    if todo:
+        bar = tqdm(total=len(first), initial=len(first) - len(todo), disable=not progress,
+                   desc="worlds", unit="world", dynamic_ncols=True,
+                   mininterval=0.1 if sys.stderr.isatty() else 30.0)
+        with path.open("a") as f:
+            def finished(task: Task, row: dict[str, Any]) -> None:
+                line = _world_line({**row, "code": code})
+                f.write(line)
+                f.flush()
+                found[world_key(task)] = json.loads(line)
+                bar.update(1)
+
+            try:
+                _dispatch(todo, backend, finished, task_facts, facts_payload, run_facts_payload)
+            finally:
+                bar.close()
+    return {k: found[k] for k in first}
+
+
+def with_facts(row: dict[str, Any], world: dict[str, Any]) -> dict[str, Any]:
+    """An episode's row with its world's facts and its time over the clairvoyant time.
+
+    Args:
+        row: the episode's row.
+        world: its world's row (:func:`sweep_facts`).
+
+    Returns:
+        The row with :data:`~bench.world_facts.FACT_FIELDS` and ``time_ratio``.
+    """
+    out = {**row, **{k: world.get(k) for k in FACT_FIELDS}}
+    out["time_ratio"] = time_ratio(out)
+    return out
 
 
 def run_sweep(tasks: list[Task], out: Path, backend: Backend | None = None,
               progress: bool = True) -> list[dict[str, Any]]:
     """Run the tasks that have no row in ``out`` yet; return every task's row.
+
+    First the facts of the worlds those tasks run in (:func:`sweep_facts`, kept in
+    :func:`facts_path`), then the episodes; every row carries its world's facts.
 
     Args:
         tasks: the episodes.
@@ -450,8 +604,8 @@ def run_sweep(tasks: list[Task], out: Path, backend: Backend | None = None,
         The rows of ``tasks``, in their order (rows of other tasks stay in the file).
 
     Raises:
-        ResultsError: ``out`` cannot be written or holds lines that are not rows
-            (raised before anything is written).
+        ResultsError: ``out`` or its worlds file cannot be written or holds lines that
+            are not rows (raised before anything is written).
         SweepInterrupted: SIGINT; the rows finished are in ``out``, whole.
         ValueError: fewer than one worker.
     """
@@ -459,8 +613,10 @@ def run_sweep(tasks: list[Task], out: Path, backend: Backend | None = None,
     if backend.workers < 1:
         raise ValueError(f"workers must be >= 1, got {backend.workers}")
     check_out(out)
+    check_out(facts_path(out))
     code = code_fingerprint()
     found, whole = _read(out)
+    _read_worlds(facts_path(out), code)  # refused before anything is written
     # rows of other code are not results of this code: they are run again
     rows = {key(r): r for r in found if r.get("code") == code}
     if len(rows) < len(found) or not whole:
@@ -468,6 +624,10 @@ def run_sweep(tasks: list[Task], out: Path, backend: Backend | None = None,
     todo = sorted((t for t in tasks if key(t) not in rows), key=expected_cost)
     # Longest first: a sampling planner's dynamic episode can outlast a whole sweep of
     # the others, and started last it would run alone on one core.
+    try:
+        worlds = sweep_facts(todo, facts_path(out), backend, code, progress) if todo else {}
+    except KeyboardInterrupt:
+        raise SweepInterrupted(sum(key(t) in rows for t in tasks), len(tasks), out) from None
     # on a terminal the bar redraws in place; into a log file (make bench > log) each
     # redraw is a line, so there it is written every 30 s only
     on_terminal = sys.stderr.isatty()
@@ -476,7 +636,7 @@ def run_sweep(tasks: list[Task], out: Path, backend: Backend | None = None,
                mininterval=0.1 if on_terminal else 30.0)
     with out.open("a") as f:
         def finished(task: Task, row: dict[str, Any]) -> None:
-            line = _line({**row, "code": code})
+            line = _line({**with_facts(row, worlds[world_key(task)]), "code": code})
             f.write(line)  # one whole line, flushed: a stop loses no finished row
             f.flush()
             rows[key(task)] = json.loads(line)  # the row as the file holds it
@@ -592,6 +752,30 @@ def run_payload(payload: TaskPayload) -> dict[str, Any]:
     return run_task(payload.task, payload.world)
 
 
+def facts_payload(task: Task) -> TaskPayload:
+    """The self-contained form of a world's facts job (its scenario resolved here).
+
+    Args:
+        task: an episode of the world.
+
+    Returns:
+        The payload (as :func:`task_payload`).
+    """
+    return task_payload(task)
+
+
+def run_facts_payload(payload: TaskPayload) -> dict[str, Any]:
+    """A Ray worker's entry point for a world's facts (:func:`bench.world_facts.task_facts`).
+
+    Args:
+        payload: an episode of the world, and the world.
+
+    Returns:
+        The world's row.
+    """
+    return task_facts(payload.task, None if payload.world is None else payload.world[0])
+
+
 #: The source and model files that travel to a Ray cluster's workers (by suffix), and
 #: the compiled kernels (numba's cache beside the sources, keyed on the source text:
 #: a worker node loads them instead of compiling for a minute).
@@ -651,7 +835,9 @@ def ray_runtime_env(package: Path) -> dict[str, Any]:
 
 
 def _dispatch_ray(todo: list[Task], backend: Backend,
-                  finished: Callable[[Task, dict[str, Any]], None]) -> None:
+                  finished: Callable[[Task, dict[str, Any]], None],
+                  pack: Callable[[Task], TaskPayload] = task_payload,
+                  unpack: Callable[[TaskPayload], dict[str, Any]] = run_payload) -> None:
     """Run the tasks on Ray: local (``num_cpus=workers``) or the cluster at the address.
 
     On a cluster every task is a :class:`TaskPayload` and carries the code in its
@@ -668,10 +854,12 @@ def _dispatch_ray(todo: list[Task], backend: Backend,
             options = {"runtime_env": ray_runtime_env(code_package(Path(folder)))}
         else:
             options = {"num_cpus": backend.workers, "_temp_dir": ray_temp_dir()}
-        ray.init(address=backend.ray_address, ignore_reinit_error=True,
+        # "local": a new Ray of its own, even where $RAY_ADDRESS or a `ray start` of
+        # this temp folder names a cluster
+        ray.init(address=backend.ray_address or "local", ignore_reinit_error=True,
                  include_dashboard=False, log_to_driver=False, **options)
-        remote = ray.remote(run_payload)
-        pending = {remote.remote(task_payload(t)): t for t in todo}
+        remote = ray.remote(unpack)
+        pending = {remote.remote(pack(t)): t for t in todo}
         try:
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1)
@@ -689,15 +877,23 @@ def _dispatch_ray(todo: list[Task], backend: Backend,
 
 
 def _dispatch(todo: list[Task], backend: Backend,
-              finished: Callable[[Task, dict[str, Any]], None]) -> None:
-    """Run the tasks on the backend, calling ``finished`` as each row arrives."""
+              finished: Callable[[Task, dict[str, Any]], None],
+              work: Callable[[Task], dict[str, Any]] = run_task,
+              pack: Callable[[Task], TaskPayload] = task_payload,
+              unpack: Callable[[TaskPayload], dict[str, Any]] = run_payload) -> None:
+    """Run the tasks on the backend, calling ``finished`` as each row arrives.
+
+    ``work(task)`` gives a task's row in a worker process; on Ray, ``unpack(pack(task))``
+    does (the payload resolved on the driver): an episode's row by default, a world's
+    facts with :func:`facts_payload` and :func:`run_facts_payload`.
+    """
     if backend.kind == "ray":
-        _dispatch_ray(todo, backend, finished)
+        _dispatch_ray(todo, backend, finished, pack, unpack)
         return
     if backend.kind != "process":
         raise ValueError(f"unknown backend {backend.kind!r}")
     executor = backend.pool or new_pool(backend.workers)
-    futures = {executor.submit(run_task, t): t for t in todo}
+    futures = {executor.submit(work, t): t for t in todo}
     try:
         for future in as_completed(futures):
             finished(futures[future], future.result())

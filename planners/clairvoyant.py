@@ -80,8 +80,9 @@ class FutureWorld(NamedTuple):
         radii: (M,) physical radii.
         reactive: (M,) True for obstacles that react (pedestrians): planned where
             ``track`` puts them at the start time, standing still.
-        bounds: (4,) ``[xmin, ymin, xmax, ymax]``, the arena's walls (the robot's centre
-            keeps r_MR inside), or None in an open plane: then the box around the start,
+        bounds: (4,) ``[xmin, ymin, xmax, ymax]``, the arena (the robot's centre stays
+            inside it, as the planners' does: it is where they fly and step, not a wall
+            in the physics), or None in an open plane: then the box around the start,
             the goal and every obstacle's whole track, one inflated radius wider (a path
             leaving it is no shorter projected back onto it, so nothing is lost).
         max_speed: the robot's speed cap (m/s).
@@ -269,9 +270,11 @@ class _Problem:
     def _roadmap(self, start: np.ndarray, goal: np.ndarray, bounds: np.ndarray,
                  h: float) -> None:
         """Vertices (start 0, goal 1, lattice, rings) and the statically clear edges."""
-        rr = self.w.robot_radius
-        xs = np.arange(bounds[0] + rr, bounds[2] - rr + 1e-9, h)
-        ys = np.arange(bounds[1] + rr, bounds[3] - rr + 1e-9, h)
+        # the robot's centre stays in the arena, as the planners' does (the arena is
+        # where they fly and step, no wall in the physics: the paper's robot starts on
+        # its corner)
+        xs = np.arange(bounds[0], bounds[2] + 1e-9, h)
+        ys = np.arange(bounds[1], bounds[3] + 1e-9, h)
         grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
         ang = 2.0 * np.pi * np.arange(RING) / RING
         centres, radii = self._rests()
@@ -285,8 +288,8 @@ class _Problem:
         if len(self.s_c):
             gap = np.linalg.norm(pts[:, None] - self.s_c[None], axis=2) - self.s_r[None]
             inside = (gap <= 0.0).any(axis=1)
-        inside |= np.any(pts < bounds[:2] + rr - 1e-9, axis=1)  # beyond the walls
-        inside |= np.any(pts > bounds[2:] - rr + 1e-9, axis=1)
+        inside |= np.any(pts < bounds[:2] - 1e-9, axis=1)  # beyond the walls
+        inside |= np.any(pts > bounds[2:] + 1e-9, axis=1)
         inside[:2] = False  # the ends stay (the search finds them blocked if they are)
         keep = np.flatnonzero(~inside)
         self.pts = pts[keep]

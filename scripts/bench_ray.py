@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -58,8 +59,11 @@ from bench.sweep import (  # noqa: E402
     ResultsError,
     SweepInterrupted,
     check_out,
+    code_fingerprint,
+    facts_path,
     key,
     run_sweep,
+    sweep_facts,
 )
 from sim.outputs import write_json_atomic  # noqa: E402
 
@@ -261,8 +265,13 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     try:
         with tempfile.TemporaryDirectory(prefix="bench-ray-") as folder:
+            # the worlds' facts computed once, untimed, and given to every configuration:
+            # the times are the episodes'
+            worlds = facts_path(Path(folder) / "facts.jsonl")
+            sweep_facts(tasks, worlds, process, code_fingerprint(), progress=False)
             for backend in configurations:
                 out = Path(folder) / f"{backend.kind}-{backend.workers}.jsonl"
+                shutil.copyfile(worlds, facts_path(out))
                 seconds, rows = time_sweep(tasks, backend, out)
                 results.append((backend, seconds, rows))
     except RayFailed as e:
@@ -287,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
                                  "seed 0, static perception, ideal rung"},
         "outcomes": dict(Counter(r["outcome"] for r in reference)),
         "timing": "time.perf_counter() around the whole run_sweep call, progress=False, a "
-                  "fresh results file each; a local Ray's start-up included, its shutdown not",
+                  "fresh results file each (the worlds' facts computed before, untimed); a "
+                  "local Ray's start-up included, its shutdown not",
         "configurations": [
             {"backend": b.kind, "workers": b.workers, "seconds": round(s, 3),
              "episodes_per_second": round(args.episodes / s, 3), "ratio": round(s / base, 3)}

@@ -80,8 +80,8 @@ def test_results_page_from_a_small_results_file(tmp_path):
     assert "3 of 9 episodes" in text
     # what this run did not hold is said so, not left out silently
     assert "## The realism ladder (the `ladder` sweep)\n\n" in text
-    # bench_planner, global, its paper dynamic table, ladder, crowd
-    assert text.count("*Not in this run's results.*") == 5
+    # bench_planner, global, its paper dynamic table, ladder, crowd, ranked
+    assert text.count("*Not in this run's results.*") == 6
     for name in ("paths_paper-static.png", "length_ratio.png", "loop_speed.png"):
         assert (docs / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
         assert f"]({name})" in text

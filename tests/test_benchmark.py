@@ -87,6 +87,8 @@ def _stop_after(monkeypatch, k):
     seen = []
 
     def update(self, n=1):
+        if self.total != len(TASKS):  # the worlds' facts come first, on a bar of their own
+            return
         seen.append(n)
         if len(seen) == k:
             raise KeyboardInterrupt
@@ -168,8 +170,10 @@ def test_the_sweeps_of_make_bench_are_the_benchmarks_of_before():
     # (the ladder: the paper's dynamic scene x 3 seeds + 6 dynamic worlds, 6 planners,
     # 6 rungs with the pose rung: 9 x 6 x 6 = 324; the crowd: 16 worlds x 9 planners x 2)
     counts = {name: len(sweep_tasks(spec)) for name, spec in SWEEPS.items()}
-    assert counts == {"default": 600, "global": 648, "ladder": 324, "stress": 2000,
-                      "crowd": 288, "ablation": 182}
+    # (the stress suite: 1000 worlds x 2 planners x 2 rungs; the ranked suites: 3 x 24
+    # worlds x 6 planners x 2 rungs)
+    assert counts == {"default": 600, "global": 648, "ladder": 324, "stress": 4000,
+                      "crowd": 288, "ablation": 182, "ranked": 864}
     stress = sweep_tasks(SWEEPS["stress"])
     assert all(t.seed == t.index for t in stress)  # each stress world is its own seed
     default = sweep_tasks(SWEEPS["default"])
@@ -532,7 +536,7 @@ def test_sigint_mid_sweep_is_one_line_exit_130_and_resumes(tmp_path):
     assert err.startswith(f"error: interrupted: {len(rows)} of 60 episodes done, results "
                           f"kept in {out}; run again to resume") and err.count("\n") == 1, err
     assert 0 < len(rows) < 60 and out.read_text().endswith("\n")  # whole rows only
-    assert _litter(tmp_path) == ["results.jsonl"]
+    assert _litter(tmp_path) == ["results.jsonl", "results.worlds.jsonl"]
 
 
 def test_bench_all_on_sigint_ends_in_one_line_and_130(tmp_path):

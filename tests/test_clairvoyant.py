@@ -20,7 +20,7 @@ from world.scenario import load_scenario
 V = 0.5  # max speed (m/s)
 RR = 0.2  # robot radius (m)
 TOL = 0.05  # goal tolerance (m)
-BAND = np.array([0.0, 0.6, 12.0, 1.4])  # a corridor: the robot's centre keeps y in [0.8, 1.2]
+BAND = np.array([0.0, 0.8, 12.0, 1.2])  # a corridor: the robot's centre keeps y in [0.8, 1.2]
 
 
 def world(track, radii, start=(1.0, 1.0), goal=(9.0, 1.0), bounds=None, horizon=40.0,

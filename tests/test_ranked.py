@@ -9,9 +9,7 @@ from bench import suites, world_facts
 from bench.ranked import (
     BINS,
     CANDIDATES,
-    CLEARANCE,
     CLUSTER_GAP,
-    CROSSING_DT,
     FAMILIES,
     HARDER_WHEN_LARGER,
     METRICS,
@@ -23,7 +21,6 @@ from bench.ranked import (
     WORLDS_PER_BIN,
     candidate_world,
     choose_thresholds,
-    crossing_density,
     family_values,
     metric_bin,
     ranked_bin,
@@ -145,13 +142,9 @@ def test_the_metric_is_the_world_facts_field(family):
     assert math.isclose(facts[METRICS[family]], world_metric(family, world), abs_tol=1e-12)
 
 
-def test_the_crossings_are_world_facts_crossings():
-    # the count written out again here (bench.world_facts imports bench.suites)
-    assert CLEARANCE == suites.CLEARANCE and CROSSING_DT == world_facts.CROSSING_DT
-    for seed in range(RANKED_OFFSETS["ranked-dynamic"], RANKED_OFFSETS["ranked-dynamic"] + 30):
-        scenario = world_scenario(candidate_world("ranked-dynamic", seed))
-        count, length = world_facts.crossings(scenario)
-        assert crossing_density(scenario) == count / length, seed
+def test_the_facts_keep_the_sweeps_clearance():
+    # the optimum of the sweeps' tables and the facts' paths inflate by the same 5 cm
+    assert world_facts.CLEARANCE == suites.CLEARANCE
 
 
 def test_ranked_worlds_are_deterministic_named_and_distinct():
