@@ -14,5 +14,10 @@ import gymnasium  # noqa: E402
 
 #: The Gymnasium id of the navigation environment (``sim.gym_env.NavigationEnv``).
 GYM_ID = "psomfb/Navigation-v0"
-if GYM_ID not in gymnasium.registry:
-    gymnasium.register(id=GYM_ID, entry_point="sim.gym_env:NavigationEnv")
+#: The ids whose every reset draws a new world (``sim.gym_env``): cylinders, a crowd.
+GYM_RANDOM_ID = "psomfb/Navigation-Random-v0"
+GYM_CROWD_ID = "psomfb/Navigation-Crowd-v0"
+for _id, _entry in ((GYM_ID, "NavigationEnv"), (GYM_RANDOM_ID, "RandomNavigationEnv"),
+                    (GYM_CROWD_ID, "CrowdNavigationEnv")):
+    if _id not in gymnasium.registry:
+        gymnasium.register(id=_id, entry_point=f"sim.gym_env:{_entry}")
