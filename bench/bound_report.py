@@ -302,8 +302,8 @@ def difficulty_figure(rows: list[Row], title: str, path: Path) -> Path | None:
     if not rows:
         return None
     axes_fields = _axes_of(rows)
-    fig, axes = plt.subplots(1, len(axes_fields), figsize=(4.2 * len(axes_fields), 3.6),
-                             dpi=110, squeeze=False)
+    fig, axes = plt.subplots(1, len(axes_fields), figsize=(max(4.2 * len(axes_fields), 12.6),
+                                                           3.6), dpi=110, squeeze=False)
     whos = _whos(rows)
     for ax, field in zip(axes[0], axes_fields, strict=True):
         label, harder_larger = AXES[field]
@@ -320,7 +320,8 @@ def difficulty_figure(rows: list[Row], title: str, path: Path) -> Path | None:
     if not fig.axes[0].get_legend_handles_labels()[0]:  # no world with these metrics
         plt.close(fig)
         return None
-    axes[0][0].set_ylabel("success (%), solvable worlds")
+    bounded = any(r.get("solvable") is not None for r in rows)
+    axes[0][0].set_ylabel("success (%), solvable worlds" if bounded else "success (%)")
     fig.suptitle(title, fontsize=10)
     fig.legend(fontsize=7, loc="lower center", ncol=min(len(whos) * 2, 6),
                bbox_to_anchor=(0.5, -0.02))

@@ -576,20 +576,23 @@ def headline(rows: list[Row], run: dict[str, Any]) -> list[str]:
     default = _select(rows, sweep="default", perception="static")
     stress = _select(rows, sweep="stress")
     n_stress = len({r["index"] for r in stress})
+    n_solvable = len({r["index"] for r in stress if r.get("solvable")})
     body = []
     for p in _planners(default):
         mine = _select(default, planner=p)
         paper = [r["length_to_goal"] for r in _select(mine, suite="paper-static")
                  if r["outcome"] == "goal"]
         worlds = [r for r in mine if r["suite"] in ("static", "cluttered")]
-        st = [_goals(_select(stress, planner=p, rung=g)) for g in ("ideal", "realistic")
-              if _select(stress, planner=p, rung=g)]
+        # goals over the episodes on the worlds the clairvoyant planner solves
+        st = [bound.bound_cell(_select(stress, planner=p, rung=g)).split(",")[0]
+              for g in ("ideal", "realistic") if _select(stress, planner=p, rung=g)]
         body.append([f"`{p}`" + (" (oracle)" if is_oracle(p) else ""), _f(_mean(paper), 3),
                      _goals(_select(mine, suite="paper-dynamic")), _ratio_cell(worlds),
-                     _moving_cell(_select(mine, suite="dynamic")), " / ".join(st) or ""])
+                     _moving_cell(_select(mine, suite="dynamic")), " / ".join(st)])
     head = ["planner", "paper static: length to goal (m)", "paper dynamic: goals",
             "random static worlds: goals, length / optimum", "random dynamic worlds: goals, "
-            "collisions", f"stress ({n_stress} worlds), ideal / realistic: goals"]
+            "collisions", f"stress ({n_stress} worlds, {n_solvable} solvable), ideal / "
+            "realistic: goals / solvable"]
     return [*_md(head, body), "",
             f"*`make bench` on {run['cpu']} ({run['cores']} cores), {run['date']}, commit "
             f"{run['commit']}" + (" (a `--quick` run: small sweeps)" if run.get("quick") else "")
