@@ -12,7 +12,7 @@ varies most, each cut into three bins of :data:`WORLDS_PER_BIN` worlds:
   ``crossing_density`` (:func:`bench.world_facts.crossings`; :func:`crossing_density`):
   how often the movers come onto the static optimal path, per metre of it. Larger is
   harder.
-- ``ranked-crowd``: CrowdNav's circle or square crossing (:func:`bench.worlds.crowd_world`)
+- ``ranked-crowd``: CrowdNav's circle or square crossing (:func:`world.generators.crowd_world`)
   with 5 to 20 pedestrians, ranked by the head count (``pedestrians``), the one
   difficulty the crowd generator controls. The clairvoyant bound and the crossing
   density do not apply to people who react to the robot (their future is no function of
@@ -62,7 +62,7 @@ import numpy as np
 from bench.difficulty import difficulty
 from bench.world_facts import CLEARANCE, crossing_density
 from bench.world_facts import solvable as world_solvable
-from bench.worlds import (
+from world.generators import (
     CROWD_GENERATORS,
     CrowdSpec,
     WorldSpec,
@@ -137,14 +137,14 @@ def candidate_spec(family: str, seed: int) -> WorldSpec | CrowdSpec:
     ``ranked-static``: ``WorldSpec(obstacles=n)``, n uniform in 4..14 (radius 0.3-1.0 m).
     ``ranked-dynamic``: as :func:`bench.worlds.stress_world`: 4-10 obstacles, a fraction
     uniform in [0.5, 1) of them moving at 0.05-0.3 m/s, 60 s. ``ranked-crowd``: a
-    generator of :data:`bench.worlds.CROWD_GENERATORS` and 5-20 pedestrians, uniform.
+    generator of :data:`world.generators.CROWD_GENERATORS` and 5-20 pedestrians, uniform.
 
     Args:
         family: a ranked suite (:data:`FAMILIES`).
         seed: the candidate's seed.
 
     Returns:
-        The :class:`~bench.worlds.WorldSpec` (or :class:`~bench.worlds.CrowdSpec`).
+        The :class:`~world.generators.WorldSpec` (or :class:`~world.generators.CrowdSpec`).
 
     Raises:
         ValueError: an unknown family.
@@ -170,8 +170,8 @@ def candidate_world(family: str, seed: int, name: str | None = None) -> dict[str
         name: scenario name (default ``<family>-seed-<seed>``).
 
     Returns:
-        The document (:func:`bench.worlds.random_world` or
-        :func:`bench.worlds.crowd_world` of :func:`candidate_spec`).
+        The document (:func:`world.generators.random_world` or
+        :func:`world.generators.crowd_world` of :func:`candidate_spec`).
     """
     spec = candidate_spec(family, seed)
     name = name or f"{family}-seed-{seed}"

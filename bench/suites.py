@@ -13,7 +13,7 @@ Every benchmark of ``make bench`` is a :class:`SweepSpec` of :data:`SWEEPS`:
   and random dynamic worlds;
 - ``stress``: 1000 random dynamic worlds (:func:`bench.worlds.stress_world`), every
   episode checked against the collision rule;
-- ``crowd``: every planner among pedestrians (:func:`bench.worlds.crowd_world`,
+- ``crowd``: every planner among pedestrians (:func:`world.generators.crowd_world`,
   CrowdNav's circle and square crossings), ideal and realistic, with CrowdNav's figures;
 - ``ablation``: the variants of :data:`VARIANTS` at equal evaluation budgets on the
   paper's static scene and random static worlds;
@@ -29,13 +29,15 @@ from typing import Any, NamedTuple
 
 from bench.ladder import RUNGS, on_rung
 from bench.ranked import FAMILIES, RANKED_WORLDS, ranked_world
-from bench.worlds import suite_world, world_scenario
+from bench.worlds import suite_world
 from planners.registry import PERCEPTIONS, PLANNERS, is_ablation, is_oracle
 from planners.tangent_graph import shortest_path
+from world.assets import scenarios_dir
+from world.generators import world_scenario
 from world.scenario import Scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = ROOT / "models" / "scenarios"
+SCENARIOS = scenarios_dir()  # the checkout's models/scenarios, or the installed ones
 
 #: The paper's scenes, by suite name.
 PAPER = ("paper-static", "paper-dynamic")

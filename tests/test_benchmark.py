@@ -27,11 +27,12 @@ from bench.sweep import (
     run_sweep,
     run_task,
 )
-from bench.worlds import crowd_spec, crowd_world, suite_world, to_toml, world_scenario
+from bench.worlds import crowd_spec, suite_world
 from planners.tangent_graph import shortest_path
 from scripts import benchmark
 from sim.episode import run_episode
 from tests.helpers import write_scenario
+from world.generators import crowd_world, to_toml, world_scenario
 from world.scenario import load_scenario, parse_scenario
 
 SPEC = SweepSpec("tiny", ("paper", "static"), ("pso-mfb", "oda-only"), paper_seeds=1, worlds=1)

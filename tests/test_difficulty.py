@@ -15,8 +15,9 @@ from bench.difficulty import (
     obstacle_distances,
     ray_lengths,
 )
-from bench.worlds import suite_world, world_scenario
+from bench.worlds import suite_world
 from tests.conftest import ROOT
+from world.generators import world_scenario
 
 
 def _world(start, goal, obstacles, bounds, radius=0.3):

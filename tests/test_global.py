@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bench.worlds import random_world, suite_spec, world_scenario
+from bench.worlds import suite_spec
 from planners.global_path import GlobalPlanner, Movers, mover_clearance, plan_global
 from planners.path_follower import (
     NEAR_PART,
@@ -25,6 +25,7 @@ from psomfb.objective import path_length
 from psomfb.params import PlannerParams
 from sim.episode import run_episode
 from tests.helpers import path_min_clearance, write_scenario
+from world.generators import random_world, world_scenario
 from world.scenario import load_scenario
 
 EXACT = 14.5249

@@ -29,7 +29,8 @@ from bench.ranked import (
     solvable,
     world_metric,
 )
-from bench.worlds import ABLATION_OFFSET, SUITE_OFFSETS, world_scenario
+from bench.worlds import ABLATION_OFFSET, SUITE_OFFSETS
+from world.generators import world_scenario
 
 
 def _side(family, value, thresholds):

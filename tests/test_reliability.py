@@ -9,13 +9,13 @@ import sys
 import numpy as np
 import pytest
 
-from bench.worlds import WorldSpec, random_world, world_scenario
 from scripts import run_dynamic
 from sim.episode import make_environment, run_episode
 from sim.outputs import write_json_atomic
 from tests.conftest import ROOT
 from tests.helpers import scenario_text, write_scenario
 from tests.test_scenario import BAD
+from world.generators import WorldSpec, random_world, world_scenario
 from world.scenario import load_scenario
 
 EXTRA_BAD = [

@@ -8,7 +8,7 @@ from bench import bound_report
 from bench.suites import SweepSpec, Task, sweep_tasks, task_world
 from bench.sweep import Backend, facts_path, run_sweep
 from bench.world_facts import FACT_FIELDS, crossings, time_ratio, world_facts
-from bench.worlds import world_scenario
+from world.generators import world_scenario
 
 
 def _world_doc(obstacles, start=(0.0, 0.0), goal=(10.0, 0.0)):
