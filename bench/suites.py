@@ -30,7 +30,15 @@ from typing import Any, NamedTuple
 from bench.ladder import RUNGS, on_rung
 from bench.ranked import FAMILIES, RANKED_WORLDS, ranked_world
 from bench.worlds import suite_world
-from planners.registry import PERCEPTIONS, PLANNERS, is_ablation, is_oracle
+from planners.registry import (
+    PERCEPTIONS,
+    PLANNER_CHOICES,
+    PLANNERS,
+    is_ablation,
+    is_oracle,
+    is_plugin,
+    resolve,
+)
 from planners.tangent_graph import shortest_path
 from world.assets import scenarios_dir
 from world.generators import world_scenario
@@ -168,7 +176,11 @@ def sweep_tasks(spec: SweepSpec) -> list[Task]:
 
 
 def _check(spec: SweepSpec) -> None:
-    for kind, names, known in (("suite", spec.suites, SUITES), ("planner", spec.planners, PLANNERS),
+    for name in spec.planners:
+        if is_plugin(name):  # a plug-in's module:Class: imported and checked here, once
+            resolve(name)  # (PlannerError, a ValueError); a Ray worker imports it again
+    for kind, names, known in (("suite", spec.suites, SUITES),
+                               ("planner", spec.planners, PLANNER_CHOICES),
                                ("variant", spec.variants, VARIANTS),
                                ("perception", spec.perceptions, PERCEPTIONS),
                                ("rung", spec.rungs, RUNGS)):

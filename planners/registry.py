@@ -8,12 +8,20 @@ gives each navigator its world model, by the perception mode: the prior map as g
 obstacles as well, through :meth:`TruthMap.observe_truth`; no other planner does. The
 ``clairvoyant`` oracle's :class:`~planners.clairvoyant.FutureMap` is also handed their
 future (``observe_future``).
+
+A planner of the user's own module is named ``module:Class`` (or ``module:factory``),
+Python's entry-point syntax, wherever a registry name is accepted; :func:`resolve`
+turns either kind of name into an :class:`Entry` (docs/custom_planner.md). A plug-in is
+never an oracle: it gets the observation and the perception mode's world model only.
 """
 
 from __future__ import annotations
 
+import importlib
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -182,35 +190,186 @@ REGISTRY: dict[str, Entry] = {e.name: e for e in (
 PLANNERS = tuple(REGISTRY)
 
 
-def is_oracle(name: str) -> bool:
-    """Whether the planner of this name is an oracle (given the true obstacles).
+#: A plug-in planner's name: ``module:attribute``, both dotted Python names (the
+#: entry-point syntax of ``importlib.metadata``, without extras).
+PLUGIN_NAME = re.compile(r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*")
+
+
+class PlannerError(ValueError):
+    """A planner name that names no usable planner; the message says why, in one line."""
+
+
+def is_plugin(name: str) -> bool:
+    """Whether a planner name is a plug-in's ``module:Class`` (not a registry name).
+
+    Nothing is imported: the name's form alone decides (registry names hold no colon).
 
     Args:
         name: a planner name.
 
     Returns:
+        True for a name with a colon.
+    """
+    return ":" in name
+
+
+class PlannerNames(tuple):
+    """The registry's names, as ``argparse`` choices that also let ``module:Class`` through.
+
+    Iterating (``--help``, argparse's "invalid choice" line) lists the registry's names
+    exactly as :data:`PLANNERS` does; ``in`` is also true for any name of the plug-in
+    form, which :func:`resolve` checks afterwards (one ``error:`` line, exit 2).
+    """
+
+    def __contains__(self, name: object) -> bool:
+        """A registry name, or a name of the plug-in form (resolved later).
+
+        Args:
+            name: the flag's value.
+
+        Returns:
+            True if argparse should accept it.
+        """
+        return tuple.__contains__(self, name) or (isinstance(name, str) and is_plugin(name))
+
+
+#: ``--planner``'s choices: :data:`PLANNERS`, and any ``module:Class``.
+PLANNER_CHOICES = PlannerNames(PLANNERS)
+
+
+def _plugin_build(name: str, target: Any) -> Factory:
+    """The registry factory of a plug-in: ``target(params, config, rng, world)``, checked.
+
+    Args:
+        name: the plug-in's name (for the error).
+        target: a :class:`Navigator` subclass, or a callable taking the same arguments
+            and returning a :class:`Navigator`.
+
+    Returns:
+        A :data:`Factory` (``rays_per_sector`` is not passed on: the observation's
+        ``ray_ranges`` has that shape).
+    """
+    def build(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
+              rays_per_sector: int, world: WorldModel) -> Navigator:
+        """Call the plug-in; refuse what is not a navigator.
+
+        Args:
+            params: planner parameters.
+            config: robot and arena.
+            rng: the episode's generator.
+            rays_per_sector: unused.
+            world: the world model.
+
+        Returns:
+            The plug-in's navigator.
+
+        Raises:
+            PlannerError: the plug-in raised, or returned no :class:`Navigator`.
+        """
+        try:
+            nav = target(params, config, rng, world)
+        except Exception as exc:  # the user's code: reported in one line, not a traceback
+            raise PlannerError(f"planner {name!r}: building it raised {exc!r}") from None
+        if not isinstance(nav, Navigator):
+            raise PlannerError(f"planner {name!r}: returned {type(nav).__name__}, not a "
+                               f"psomfb.navigator.Navigator")
+        return nav
+
+    return build
+
+
+def resolve(name: str) -> Entry:
+    """The planner a name names: a registry entry, or a plug-in's ``module:Class``.
+
+    A plug-in's module is imported with :func:`importlib.import_module` (so it must be
+    on ``sys.path``: installed, on ``PYTHONPATH``, or in the folder a command was run
+    from); the attribute after the colon (dotted: ``module:Outer.Inner``) must be a
+    :class:`~psomfb.navigator.Navigator` subclass, built as ``Class(params, config,
+    rng, world)``, or a callable taking those arguments and returning a navigator. A
+    plug-in is never an oracle.
+
+    Args:
+        name: ``--planner``'s or ``[planner] algorithm``'s value.
+
+    Returns:
+        The entry (for a plug-in: name ``name``, kind ``"plugin"``, summary the first
+        line of its docstring).
+
+    Raises:
+        PlannerError: an unknown registry name (the message lists them), a name not of
+            the ``module:Class`` form, a module that cannot be imported, no such
+            attribute, or an attribute that is no navigator.
+    """
+    entry = REGISTRY.get(name)
+    if entry is not None:
+        return entry
+    if not is_plugin(name):
+        raise PlannerError(f"unknown planner {name!r} (choose from {', '.join(PLANNERS)})")
+    if not PLUGIN_NAME.fullmatch(name):
+        raise PlannerError(f"planner {name!r}: not a registry name nor module:Class "
+                           f"(dotted Python names on both sides of one colon)")
+    module_name, _, attribute = name.partition(":")
+    try:
+        target: Any = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        missing = exc.name or module_name
+        if module_name == missing or module_name.startswith(missing + "."):
+            raise PlannerError(f"planner {name!r}: no module named {module_name!r} (it must "
+                               f"be importable: installed, on PYTHONPATH, or in the folder "
+                               f"psomfb-run or psomfb-bench runs in)") from None
+        raise PlannerError(f"planner {name!r}: importing {module_name} failed: "
+                           f"{exc}") from None
+    except Exception as exc:  # the user's module raised (a SyntaxError too)
+        raise PlannerError(f"planner {name!r}: importing {module_name} failed: "
+                           f"{exc!r}") from None
+    path = module_name
+    for part in attribute.split("."):
+        if not hasattr(target, part):
+            raise PlannerError(f"planner {name!r}: {path} has no attribute {part!r}")
+        target = getattr(target, part)
+        path += f".{part}" if path != module_name else f":{part}"
+    if isinstance(target, type):
+        if not issubclass(target, Navigator):
+            raise PlannerError(f"planner {name!r}: {target.__qualname__} is not a subclass of "
+                               f"psomfb.navigator.Navigator")
+    elif not callable(target):
+        raise PlannerError(f"planner {name!r}: a {type(target).__name__}, not a Navigator "
+                           f"subclass or a factory returning one")
+    doc = (getattr(target, "__doc__", None) or "").strip()
+    summary = doc.splitlines()[0] if doc else f"the plug-in {name}"
+    return Entry(name, "plugin", summary, _plugin_build(name, target))
+
+
+def is_oracle(name: str) -> bool:
+    """Whether the planner of this name is an oracle (given the true obstacles).
+
+    Args:
+        name: a planner name (a plug-in's ``module:Class`` is never an oracle; its
+            module is not imported).
+
+    Returns:
         True for oracles.
     """
-    return REGISTRY[name].oracle
+    return False if is_plugin(name) else REGISTRY[name].oracle
 
 
 def is_ablation(name: str) -> bool:
     """Whether the planner of this name is an ablation of the paper's method.
 
     Args:
-        name: a planner name.
+        name: a planner name (a plug-in is never one; its module is not imported).
 
     Returns:
         True for ablations (left out of the default benchmark sweep).
     """
-    return REGISTRY[name].kind == "ablation"
+    return False if is_plugin(name) else REGISTRY[name].kind == "ablation"
 
 
 def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.random.Generator,
                    rays_per_sector: int, perception: str = "all",
                    max_range: float = 4.0, noise_std: float = 0.0,
                    sensing_latency: float = 0.0) -> Navigator:
-    """The navigator of the planner ``params.algorithm`` names.
+    """The navigator of the planner ``params.algorithm`` names (a registry name or a plug-in).
 
     Args:
         params: planner parameters.
@@ -229,12 +388,11 @@ def make_navigator(params: PlannerParams, config: NavigatorConfig, rng: np.rando
         The navigator (not yet reset).
 
     Raises:
-        ValueError: the name or the perception mode is unknown.
+        PlannerError: the name names no planner (:func:`resolve`), or a plug-in's
+            construction failed.
+        ValueError: the perception mode is unknown.
     """
-    entry = REGISTRY.get(params.algorithm)
-    if entry is None:
-        raise ValueError(f"unknown planner {params.algorithm!r} "
-                         f"(choose from {', '.join(PLANNERS)})")
+    entry = resolve(params.algorithm)
     if perception not in PERCEPTIONS:
         raise ValueError(f"unknown perception {perception!r}")
     world: WorldModel

@@ -23,6 +23,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+if os.getcwd() not in sys.path:  # a plug-in planner's module:Class from the folder run in
+    sys.path.append(os.getcwd())  # (docs/custom_planner.md), after the testbed's packages
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 from bench.report import sweep_tables  # noqa: E402
@@ -72,7 +74,8 @@ def parser() -> argparse.ArgumentParser:
                    help=f"a named sweep ({', '.join(SWEEPS)}) or 'all'; comma-separated")
     p.add_argument("--suites", help="world suites: paper, paper-static, paper-dynamic, "
                    "static, cluttered, dynamic, stress, ablation")
-    p.add_argument("--planners", help="planner names (comma-separated)")
+    p.add_argument("--planners", help="planner names (comma-separated); module:Class for a "
+                   "planner of your own (docs/custom_planner.md)")
     p.add_argument("--planner", dest="planners", help="the same, one name (bench_stress's flag)")
     p.add_argument("--variants", help="ablation variants (the ablation sweep's)")
     p.add_argument("--perceptions", help="perception modes (oracles run under the first)")

@@ -39,6 +39,8 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+if os.getcwd() not in sys.path:  # a plug-in planner's module:Class from the folder run in
+    sys.path.append(os.getcwd())  # (docs/custom_planner.md), after the testbed's packages
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 os.environ.setdefault("RUST_LOG", "off")  # failures are reported here, in one line
 # MuJoCo picks its OpenGL backend when imported: EGL renders headless (Mesa) for --video;
@@ -52,7 +54,12 @@ if THREADS is not None and not (THREADS.strip().isdigit() and int(THREADS) >= 1)
              .encode("ascii", "backslashreplace"))
     os._exit(2)
 
-from planners.registry import PERCEPTIONS, PLANNERS  # noqa: E402
+from planners.registry import (  # noqa: E402
+    PERCEPTIONS,
+    PLANNER_CHOICES,
+    PlannerError,
+    resolve,
+)
 from sim.episode import run_loop, start_episode  # noqa: E402
 from sim.outputs import (  # noqa: E402
     OutputPathError,
@@ -142,7 +149,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO,
                         help="scenario file (default: the paper's dynamic scene)")
     parser.add_argument("--seed", type=seed_type, help="planner seed (overrides the file)")
-    parser.add_argument("--planner", choices=PLANNERS, help="overrides [planner].algorithm")
+    parser.add_argument("--planner", choices=PLANNER_CHOICES,
+                        help="overrides [planner].algorithm; also module:Class, a planner "
+                             "of your own (docs/custom_planner.md)")
     parser.add_argument("--sensing", choices=SENSING_MODES,
                         help="Vs from MuJoCo's rangefinders (default) or the paper's "
                              "geometric virtual sensors")
@@ -298,12 +307,16 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         return fail(f"--summary-trajectory: {exc}")
     try:
+        if args.planner is not None:
+            resolve(args.planner)  # a plug-in's module imported, its class checked
         scenario = load_scenario(args.scenario)
         rrd, summary_path, video_path = outputs(args, scenario.name)
-    except (ScenarioError, OutputPathError) as exc:
+    except (PlannerError, ScenarioError, OutputPathError) as exc:
         return fail(str(exc))
     try:
         return _run(args, scenario, rrd, summary_path, video_path)
+    except PlannerError as exc:  # a plug-in that raised, or built no Navigator
+        return fail(str(exc))
     finally:  # every way out: no temporary file is left beside a target
         remove_temporaries()
 

@@ -14,7 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from planners.registry import PERCEPTIONS, PLANNERS
+from planners.registry import (
+    PERCEPTIONS,
+    PLANNER_CHOICES,
+    PLANNERS,
+    PlannerError,
+    is_plugin,
+)
+from planners.registry import resolve as resolve_planner
 from psomfb.params import PlannerParams
 from world.motion import MOTIONS, WAYPOINT_MODES, Obstacle, ObstacleMotion
 from world.realism import CONTACT_RULES, PROFILES, Realism, resolve
@@ -91,7 +98,8 @@ class Scenario:
         """A copy with the planner, seed, perception or profile overridden (the flags).
 
         Args:
-            algorithm: planner name, or None to keep the file's.
+            algorithm: planner name (a registry name or a plug-in's ``module:Class``),
+                or None to keep the file's.
             seed: planner seed, or None to keep the file's.
             perception: ``[perception] prior``, or None to keep the file's.
             profile: ``profile``, or None to keep the file's (keys the file sets
@@ -101,12 +109,18 @@ class Scenario:
             The new scenario.
 
         Raises:
-            ValueError: a seed outside [0, :data:`MAX_SEED`], or an unknown planner,
-                perception or profile.
+            ValueError: a seed outside [0, :data:`MAX_SEED`], or an unknown planner
+                (a plug-in's ``module:Class`` that does not resolve, too), perception or
+                profile.
         """
         if seed is not None and not 0 <= seed <= MAX_SEED:
             raise ValueError(f"seed: must be in [0, 2**63 - 1], got {_show(seed)}")
-        for what, value, known in (("planner", algorithm, PLANNERS),
+        if algorithm is not None and is_plugin(algorithm):
+            try:
+                resolve_planner(algorithm)  # the plug-in's module imported, its class checked
+            except PlannerError as exc:
+                raise ValueError(str(exc)) from None  # "planner 'm:C': ..."
+        for what, value, known in (("planner", algorithm, PLANNER_CHOICES),
                                    ("perception", perception, PERCEPTIONS),
                                    ("profile", profile, PROFILES)):
             if value is not None and value not in known:
@@ -366,7 +380,12 @@ def _planner(where: str, table: Any) -> tuple[PlannerParams, int]:
             values[key] = reader.string(key)
         else:
             values[key] = reader.number(key, hi=PLANNER_FLOAT_LIMITS.get(key))
-    if "algorithm" in values and values["algorithm"] not in PLANNERS:
+    if "algorithm" in values and is_plugin(values["algorithm"]):
+        try:  # a plug-in's module:Class (docs/custom_planner.md): imported and checked now
+            resolve_planner(values["algorithm"])
+        except PlannerError as exc:
+            raise _fail(where, "planner.algorithm", str(exc)) from None
+    elif "algorithm" in values and values["algorithm"] not in PLANNERS:
         raise _fail(where, "planner.algorithm",
                     f"unknown planner {values['algorithm']!r} (choose from {', '.join(PLANNERS)})")
     seed = reader.integer("seed", 0, minimum=0, maximum=MAX_SEED)
