@@ -51,6 +51,7 @@ from sim.outputs import write_json_atomic  # noqa: E402
 from sim.physics import bare_step_rate  # noqa: E402
 from sim.recorder import RerunRecorder  # noqa: E402
 from sim.scene import scene_xml  # noqa: E402
+from world.assets import scenarios_dir  # noqa: E402
 from world.scenario import load_scenario  # noqa: E402
 
 PLANNERS = ("mfb", "pso-mfb", "pso-mfb-global")
@@ -181,8 +182,8 @@ def main(argv: list[str] | None = None) -> int:
                              "recording's cost is a difference of two noisy times")
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_loop.json")
     args = parser.parse_args(argv)
-    scenario = load_scenario(ROOT / "models" / "scenarios" / "paper_dynamic.toml")
-    static = load_scenario(ROOT / "models" / "scenarios" / "paper_static.toml")
+    scenario = load_scenario(scenarios_dir() / "paper_dynamic.toml")
+    static = load_scenario(scenarios_dir() / "paper_static.toml")
     rays = 12 * scenario.rays_per_sector
     alone_rates, bare_rates = [], []
 

@@ -22,6 +22,7 @@ sys.path.insert(0, str(ROOT))
 from psomfb.objective import path_fitness  # noqa: E402
 from sim.kinematic import run_kinematic  # noqa: E402
 from sim.outputs import write_json_atomic  # noqa: E402
+from world.assets import scenarios_dir  # noqa: E402
 from world.scenario import load_scenario  # noqa: E402
 
 EXACT_OPTIMUM = 14.5249
@@ -34,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--out", type=Path, default=ROOT / "logs" / "bench_planner.json")
     args = parser.parse_args(argv)
-    scenario = load_scenario(ROOT / "models" / "scenarios" / "paper_static.toml")
+    scenario = load_scenario(scenarios_dir() / "paper_static.toml")
     results = {"hardware": f"{platform.processor() or platform.machine()}, "
                            f"{platform.python_implementation()} {platform.python_version()}",
                "scenario": scenario.name, "seeds": args.seeds, "planners": {}}

@@ -36,8 +36,9 @@ from bench.sweep import (  # noqa: E402
     check_out,
     run_sweep,
 )
+from world.assets import default_logs_dir  # noqa: E402
 
-DEFAULT_OUT = ROOT / "logs" / "bench" / "results.jsonl"
+DEFAULT_OUT = default_logs_dir() / "bench" / "results.jsonl"  # ./logs/bench installed
 #: The most parallel episodes: each worker is a process of some 300 MB (a million was a
 #: fork bomb).
 MAX_WORKERS = 256

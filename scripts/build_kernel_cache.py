@@ -63,9 +63,9 @@ def build(quiet: bool = False) -> int:
                 label = " ".join(extra) or "defaults"
                 print(f"compiling kernels (once per install) {k + 1}/{total}: {scenario} "
                       f"{label}", flush=True)
+            # the shipped scenario by name (world.assets.scenario_path)
             command = [sys.executable, str(ROOT / "scripts" / "run_dynamic.py"), "--scenario",
-                       str(ROOT / "models" / "scenarios" / f"{scenario}.toml"), "--no-rrd",
-                       "--quiet", *extra]
+                       scenario, "--no-rrd", "--quiet", *extra]
             running.append((command, subprocess.Popen(command, cwd=ROOT, env=env)))
         for command, process in running:
             if process.wait() != 0:

@@ -72,6 +72,7 @@ from sim.outputs import (  # noqa: E402
     write_json_atomic,
 )
 from sim.video import Listeners, VideoRecorder  # noqa: E402
+from world.assets import default_logs_dir, scenario_path, scenarios_dir  # noqa: E402
 from world.realism import PROFILES  # noqa: E402
 from world.scenario import (  # noqa: E402
     MAX_SEED,
@@ -84,7 +85,7 @@ from world.scenario import (  # noqa: E402
 if TYPE_CHECKING:  # imported when a recording is asked for (Rerun's import takes 0.4 s)
     from sim.recorder import RerunRecorder
 
-DEFAULT_SCENARIO = ROOT / "models" / "scenarios" / "paper_dynamic.toml"
+DEFAULT_SCENARIO = scenarios_dir() / "paper_dynamic.toml"
 
 
 def seed_type(text: str) -> int:
@@ -146,8 +147,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line of CONTRACT.md section 2."""
     parser = argparse.ArgumentParser(prog="run_dynamic.py",
                                      description=(__doc__ or "").split("\n")[0])
-    parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO,
-                        help="scenario file (default: the paper's dynamic scene)")
+    parser.add_argument("--scenario", type=scenario_path, default=DEFAULT_SCENARIO,
+                        help="scenario file, or a shipped scenario's name (paper_dynamic, "
+                             "paper_static; default: the paper's dynamic scene)")
     parser.add_argument("--seed", type=seed_type, help="planner seed (overrides the file)")
     parser.add_argument("--planner", choices=PLANNER_CHOICES,
                         help="overrides [planner].algorithm; also module:Class, a planner "
@@ -265,7 +267,7 @@ def outputs(args: argparse.Namespace, scenario_name: str
     rrd: Path | None = None
     if not args.no_rrd:
         if args.rrd is None:
-            logs = ROOT / "logs"
+            logs = default_logs_dir()  # the checkout's logs/, else ./logs (installed)
             if not logs.is_dir():
                 if logs.exists() or logs.is_symlink():
                     raise OutputPathError(f"--rrd (default) {shown(logs)}: exists and is not "
@@ -275,7 +277,7 @@ def outputs(args: argparse.Namespace, scenario_name: str
                 except OSError as exc:
                     raise OutputPathError(f"--rrd (default) {shown(logs)}: cannot make the "
                                           f"folder ({exc.strerror or exc})") from None
-            rrd = check_output_path(ROOT / "logs" / f"{scenario_name}.rrd", "--rrd (default)")
+            rrd = check_output_path(logs / f"{scenario_name}.rrd", "--rrd (default)")
         else:
             rrd = check_output_path(args.rrd, "--rrd")
     summary = None if args.summary is None else check_output_path(args.summary, "--summary")

@@ -3,7 +3,7 @@
 
 Serves the recording with ``rerun --serve-web`` (the viewer of the installed rerun-sdk),
 opens it in headless Chromium (the Debian package ``chromium``, driven by Playwright:
-``pip install '.[viewer]'``) with software WebGL, waits for the viewer to load and
+``.venv/bin/pip install -e '.[viewer]'``) with software WebGL, waits for the viewer to load and
 draw, and writes a PNG of the whole window. The recording opens with the testbed's
 own layout (map with y up, one plot per unit, Vs/Vg, events), at the end of the episode.
 
@@ -97,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     if sync_playwright is None:
-        print("error: Playwright is not installed (pip install '.[viewer]')", file=sys.stderr)
+        print("error: Playwright is not installed (.venv/bin/pip install -e '.[viewer]')",
+              file=sys.stderr)
         return 2
     rerun = Path(sys.executable).with_name("rerun")
     web, grpc = _free_port(), _free_port()

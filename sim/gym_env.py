@@ -47,10 +47,11 @@ from gymnasium.error import ResetNeeded
 from planners.tangent_graph import shortest_path
 from sim.episode import NavigationEnvironment, make_environment
 from sim.task import NavigationTask
+from world.assets import scenarios_dir
 from world.scenario import MAX_SEED, Scenario, load_scenario, parse_scenario
 
 #: The scene ``gymnasium.make("psomfb/Navigation-v0")`` builds without arguments.
-PAPER_DYNAMIC = Path(__file__).resolve().parents[1] / "models" / "scenarios" / "paper_dynamic.toml"
+PAPER_DYNAMIC = scenarios_dir() / "paper_dynamic.toml"
 #: The render modes offered.
 RENDER_MODES = ["rgb_array"]
 #: The scene's cameras (``sim.scene``): above the arena, behind the robot.

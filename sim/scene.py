@@ -15,16 +15,16 @@ from __future__ import annotations
 import functools
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
-from pathlib import Path
 
 import numpy as np
 
 from psomfb.sectors import N_SECTORS, ray_bearings
+from world.assets import models_dir
 from world.scenario import Obstacle, Scenario
 
 __all__ = ["scene_xml"]
 
-MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
+MODEL_DIR = models_dir()  # the checkout's models/, or the installed package data
 ROBOT_XML = MODEL_DIR / "disc_robot.xml"
 ROBOT_HALF_HEIGHT = 0.1
 OBSTACLE_HALF_HEIGHT = 0.25
