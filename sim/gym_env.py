@@ -48,6 +48,7 @@ from planners.tangent_graph import shortest_path
 from sim.episode import NavigationEnvironment, make_environment
 from sim.task import NavigationTask
 from world.assets import scenarios_dir
+from world.generators import CrowdSpec, crowd_world
 from world.scenario import MAX_SEED, Scenario, load_scenario, parse_scenario
 
 #: The scene ``gymnasium.make("psomfb/Navigation-v0")`` builds without arguments.
@@ -525,7 +526,9 @@ def solvable(doc: dict[str, Any], margin: float = 0.05) -> bool:
 class CrowdNavigationEnv(NavigationEnv):
     """``psomfb/Navigation-Crowd-v0``: a new crowd of pedestrians at each reset.
 
-    CrowdNav's setting (Chen et al., ICRA 2019; ``crowd_sim.py``): the robot (r = 0.3 m)
+    CrowdNav's setting (Chen et al., ICRA 2019; ``crowd_sim.py``), drawn by
+    :func:`world.generators.crowd_world` (the benchmark's crowd suite's generator) from a
+    seed taken from ``np_random``: the robot (r = 0.3 m)
     crosses from ``centre - (0, 4)`` to ``centre + (0, 4)`` while ``people`` pedestrians
     (r = 0.3 m, preferred speed 1 m/s, 70 kg, ``motion = "pedestrian"``: the social
     force) walk between a start and a goal, drawn as CrowdNav's humans: ``circle``
@@ -595,65 +598,6 @@ class CrowdNavigationEnv(NavigationEnv):
             The scenario.
         """
         people, generator, time_limit = self._family
-        doc = crowd_document(rng, people, generator, time_limit, self.SPEED)
+        spec = CrowdSpec(generator, people, speed=self.SPEED, time_limit=time_limit)
+        doc = crowd_world(spec, int(rng.integers(0, MAX_SEED)), name="navigation-crowd")
         return parse_scenario(doc, "<psomfb/Navigation-Crowd-v0>")
-
-
-def crowd_document(rng: np.random.Generator, people: int, generator: str,
-                   time_limit: float, speed: float, max_draws: int = 100_000
-                   ) -> dict[str, Any]:
-    """One crowd of :class:`CrowdNavigationEnv`'s family as a scenario document.
-
-    Args:
-        rng: the generator drawn from.
-        people: number of pedestrians.
-        generator: ``"circle"`` or ``"square"`` crossing.
-        time_limit: the episode's time limit (s).
-        speed: the pedestrians' preferred speed (m/s).
-        max_draws: pedestrian draws before giving up.
-
-    Returns:
-        A document for :func:`world.scenario.parse_scenario`; each pedestrian's
-        ``goals`` are its goal, then its start (it walks back and forth).
-
-    Raises:
-        RuntimeError: fewer than ``people`` placed in ``max_draws`` draws.
-    """
-    centre, radius, width, spacing = np.array([7.0, 7.0]), 4.0, 10.0, 1.0
-    robot = centre + np.array([[0.0, -radius], [0.0, radius]])
-    starts, goals = np.zeros((0, 2)), np.zeros((0, 2))
-    for _ in range(max_draws):
-        if len(starts) == people:
-            break
-        if generator == "circle":
-            angle = rng.random() * 2.0 * np.pi
-            noise = (rng.random(2) - 0.5) * speed
-            s = radius * np.array([np.cos(angle), np.sin(angle)]) + noise
-            g = -s
-        else:
-            sign = -1.0 if rng.random() > 0.5 else 1.0
-            u = rng.random(4)
-            s = np.array([u[0] * width * 0.5 * sign, (u[1] - 0.5) * width])
-            g = np.array([u[2] * width * 0.5 * -sign, (u[3] - 0.5) * width])
-        s, g = np.round(centre + s, 4), np.round(centre + g, 4)
-        if _near(s, np.vstack([robot, starts]), spacing) or (
-                generator == "square" and _near(g, np.vstack([robot, goals]), spacing)):
-            continue
-        starts, goals = np.vstack([starts, s]), np.vstack([goals, g])
-    if len(starts) < people:
-        raise RuntimeError(f"placed {len(starts)} of {people} pedestrians in {max_draws} draws")
-    return {
-        "name": "navigation-crowd",
-        "description": f"crowd world: {generator} crossing, {people} pedestrians",
-        "robot": {"start": robot[0].tolist(), "goal": robot[1].tolist(), "radius": 0.3},
-        "sim": {"time_limit": time_limit, "world_seed": int(rng.integers(0, MAX_SEED))},
-        "arena": {"bounds": [0.0, 0.0, 14.0, 14.0]},
-        "obstacles": [{"center": s.tolist(), "radius": 0.3, "motion": "pedestrian",
-                       "speed": speed, "goals": [g.tolist(), s.tolist()], "mass": 70.0}
-                      for s, g in zip(starts, goals, strict=True)],
-    }
-
-
-def _near(point: np.ndarray, others: np.ndarray, spacing: float) -> bool:
-    """Whether a point lies within ``spacing`` of any of ``others`` ((N, 2))."""
-    return bool(len(others)) and bool(np.hypot(*(others - point).T).min() < spacing)
