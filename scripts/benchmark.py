@@ -36,6 +36,7 @@ from bench.sweep import (  # noqa: E402
     check_out,
     run_sweep,
 )
+from sim.outputs import program_name  # noqa: E402
 from world.assets import default_logs_dir  # noqa: E402
 
 DEFAULT_OUT = default_logs_dir() / "bench" / "results.jsonl"  # ./logs/bench installed
@@ -70,7 +71,8 @@ def parser() -> argparse.ArgumentParser:
     Returns:
         The parser; every sweep setting defaults to None (the named sweep's own).
     """
-    p = argparse.ArgumentParser(prog="psomfb-bench", description=(__doc__ or "").split("\n")[0])
+    p = argparse.ArgumentParser(prog=program_name("psomfb-bench", "benchmark.py"),
+                                description=(__doc__ or "").split("\n")[0])
     p.add_argument("--sweep", default="default",
                    help=f"a named sweep ({', '.join(SWEEPS)}) or 'all'; comma-separated")
     p.add_argument("--suites", help="world suites: paper, paper-static, paper-dynamic, "

@@ -15,7 +15,7 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 os.environ.setdefault("RUST_LOG", "off")  # a bad file is reported here, in one line
 
-from sim.outputs import print_stdout  # noqa: E402
+from sim.outputs import print_stdout, program_name  # noqa: E402
 from sim.reading import RecordingError, UnverifiedRecording, read_recording  # noqa: E402
 
 #: The widest ``--indent``.
@@ -24,7 +24,8 @@ MAX_INDENT = 16
 
 def main(argv: list[str] | None = None) -> int:
     """Read the recording and print its summary; return the exit code."""
-    parser = argparse.ArgumentParser(prog="inspect_rrd.py", description=__doc__ or "")
+    parser = argparse.ArgumentParser(prog=program_name("psomfb-inspect", "inspect_rrd.py"),
+                                     description=__doc__ or "")
     parser.add_argument("recording", type=Path, help="an .rrd written by run_dynamic.py")
     parser.add_argument("--json", action="store_true",
                         help="print the run-summary fields as JSON (one line), trajectory "
@@ -54,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     return print_stdout("\n".join([
         f"scenario       {s['scenario']}",
         f"planner        {s['planner']}   seed {s['seed']}",
+        f"perception     {s.get('perception', 'n/a')}   profile {s.get('profile', 'n/a')}",
         f"outcome        {s['outcome']}" + (f" ({s['reason']})" if s.get("reason") else ""),
         f"collisions     {s['collisions']}" + (
             f" (first at {s['first_collision_time']:.3f} s)" if s["collisions"] else ""),

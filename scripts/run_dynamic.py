@@ -66,6 +66,7 @@ from sim.outputs import (  # noqa: E402
     RecordingWriteError,
     check_output_path,
     print_stdout,
+    program_name,
     remove_temporaries,
     same_file,
     shown,
@@ -145,7 +146,7 @@ def summary_every(choice: str) -> int:
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line of CONTRACT.md section 2."""
-    parser = argparse.ArgumentParser(prog="run_dynamic.py",
+    parser = argparse.ArgumentParser(prog=program_name("psomfb-run", "run_dynamic.py"),
                                      description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--scenario", type=scenario_path, default=DEFAULT_SCENARIO,
                         help="scenario file, or a shipped scenario's name (paper_dynamic, "
@@ -195,38 +196,91 @@ def fail(message: str, code: int = 2) -> int:
     return code
 
 
-def human_summary(summary: dict, rrd: Path | None, video_path: Path | None = None) -> str:
-    """A few lines for a person."""
+def speed_text(factor: float) -> str:
+    """A real-time factor as a person reads it: two significant digits, never ``0x``.
+
+    Args:
+        factor: simulated seconds per wall-clock second (> 0).
+
+    Returns:
+        ``"32x"``, ``"2.1x"``, ``"0.42x"``, ``"0.0031x"``.
+    """
+    if factor >= 9.95:
+        return f"{factor:.0f}x"
+    if factor >= 0.995:
+        return f"{factor:.1f}x"
+    return f"{factor:.2g}x"
+
+
+#: Compiling shorter than this (s) is not worth a line of the printout.
+COMPILE_NOTE = 0.05
+
+
+def human_summary(summary: dict, rrd: Path | None, video_path: Path | None = None,
+                  summary_path: Path | None = None, replaced: frozenset[Path] = frozenset()
+                  ) -> str:
+    """The lines a run prints for a person (docs/outputs.md has an example).
+
+    Args:
+        summary: the run summary (docs/summary.md).
+        rrd: the recording written, or None (``--no-rrd``).
+        video_path: the video written, if any.
+        summary_path: the summary file written, if any.
+        replaced: those of the outputs that replaced a file of an earlier run.
+
+    Returns:
+        The text, without a final newline.
+    """
     rtf = summary.get("real_time_factor")
     clear = summary["min_clearance"]
+    length, to_goal = summary["path_length"], summary["length_to_goal"]
+    wall, sim_time = summary["wall_time"], summary["sim_time"]
+    compiling = summary.get("compile_time", 0.0)
+
+    def written(label: str, path: Path, what: str) -> str:
+        return f"{label:<12} {path}" + (f" (replaced the {what} an earlier run wrote there)"
+                                        if path in replaced else "")
+
     lines = [
         f"{summary['scenario']}  planner {summary['planner']}  seed {summary['seed']}  "
         f"sensing {summary['sensing']}  perception {summary['perception']}  "
         f"profile {summary['profile']}",
         f"outcome      {summary['outcome']}" + (f" ({summary['reason']})"
                                                  if summary["reason"] else ""),
-        f"path length  {summary['path_length']:.3f} m   sim time {summary['sim_time']:.2f} s",
-        (f"wall time    {summary['wall_time']:.3f} s ({rtf:.0f}x real time), planning "
-         f"{summary['planning_time']:.3f} s") if rtf
-        else f"wall time    {summary['wall_time']:.3f} s",
+        # path_length: driven; length_to_goal: plus the straight rest to the goal, the
+        # figure of the README's and docs/results.md's tables
+        f"path length  {length:.3f} m driven   length to goal {to_goal:.3f} m "
+        f"(+ {to_goal - length:.3f} m left to the goal: the tables' figure)",
+        (f"wall time    {wall:.3f} s for {sim_time:.2f} s simulated ({speed_text(rtf)} real "
+         f"time), planning {summary['planning_time']:.3f} s") if rtf
+        else f"wall time    {wall:.3f} s for {sim_time:.2f} s simulated",
         f"clearance    min {clear:.3f} m   collisions {summary['collisions']}"
         if clear is not None else f"collisions   {summary['collisions']}",
-        f"recording    {rrd}" if rrd else "recording    none (--no-rrd)",
     ]
-    if video_path is not None:
-        lines.append(f"video        {video_path}")
+    if compiling >= COMPILE_NOTE:
+        # numba compiling the kernels on their first use (a fresh install's first run)
+        note = f"compiling    {compiling:.1f} s of the wall time (kernels' first use, now cached)"
+        if rtf and wall - compiling > 0:
+            note += f": {speed_text(sim_time / (wall - compiling))} real time without it"
+        lines.insert(4, note)
     if summary.get("contact_time"):
-        lines.insert(-1, f"contact      {summary['contact_time']:.3f} s in contact, max "
-                         f"penetration {summary['max_penetration'] * 1000:.1f} mm, peak force "
-                         f"{summary['peak_contact_force']:.1f} N")
+        lines.append(f"contact      {summary['contact_time']:.3f} s in contact, max "
+                     f"penetration {summary['max_penetration'] * 1000:.1f} mm, peak force "
+                     f"{summary['peak_contact_force']:.1f} N")
     tracking = summary.get("tracking")
     if tracking and tracking["obstacles_in_range"]:
         delay = tracking["detection_delay_mean"]
         pos = tracking["position_error_mean"]
-        lines.insert(-1, f"tracking     {tracking['detected']} of {tracking['obstacles_in_range']} "
-                         f"unmapped obstacles seen"
-                         + (f", delay {delay:.2f} s" if delay is not None else "")
-                         + (f", position error {pos:.3f} m" if pos is not None else ""))
+        lines.append(f"tracking     {tracking['detected']} of {tracking['obstacles_in_range']} "
+                     f"unmapped obstacles seen"
+                     + (f", delay {delay:.2f} s" if delay is not None else "")
+                     + (f", position error {pos:.3f} m" if pos is not None else ""))
+    lines.append(written("recording", rrd, "recording") if rrd
+                 else "recording    none (--no-rrd)")
+    if summary_path is not None:
+        lines.append(written("summary", summary_path, "summary"))
+    if video_path is not None:
+        lines.append(written("video", video_path, "video"))
     return "\n".join(lines)
 
 
@@ -364,6 +418,9 @@ def _run(args: argparse.Namespace, scenario: Scenario, rrd: Path | None,
         for sig in STOP_SIGNALS:
             signal.signal(sig, signal.SIG_IGN)
         stop.tick()  # a signal during the last tick stops the run all the same
+        # the files of an earlier run these outputs replace (said in the printout)
+        replaced = frozenset(p for p in (rrd, summary_path, video_path)
+                             if p is not None and p.exists())
         # the figures; the trajectory streamed from the episode's samples when written
         every = summary_every(args.summary_trajectory)
         summary = episode.summary(trajectory="stream" if every else False, every=max(every, 1))
@@ -402,7 +459,7 @@ def _run(args: argparse.Namespace, scenario: Scenario, rrd: Path | None,
     if not args.quiet:
         # the outputs are written: a reader that closed the pipe early is no failure
         # (exit 0), a stdout that fails otherwise (/dev/full) is exit 1 (docs/outputs.md)
-        return print_stdout(human_summary(summary, rrd, video_path))
+        return print_stdout(human_summary(summary, rrd, video_path, summary_path, replaced))
     return 0
 
 

@@ -175,6 +175,8 @@ class Episode:
     navigator: Navigator
     wall_time: float = 0.0
     planning_time: float = 0.0
+    #: The part of ``wall_time`` numba spent compiling kernels (first use; 0 once cached).
+    compile_time: float = 0.0
     ticks: int = 0
     outcome: str = "timeout"
     reason: str = ""
@@ -303,6 +305,7 @@ class Episode:
             "wall_time": self.wall_time,
             "planning_time": self.planning_time,
             "trajectory": rows,
+            "compile_time": self.compile_time,
             # extensions
             "sensing": self.task.sensing,
             "perception": self.scenario.perception,
@@ -321,8 +324,9 @@ class Episode:
             "collision_events": [{"time": t, "obstacle": i,
                                   "kind": "swept" if (t, i) in swept else "contact"}
                                  for t, i in log.contact_onsets],
-            "near_misses": [{"time": t, "obstacle": i, "clearance": c}
-                            for t, i, c in log.near_misses],
+            "near_misses": [{"time": t, "obstacle": i, "clearance": c,
+                             "min_clearance": log.near_miss_min(k)}
+                            for k, (t, i, c) in enumerate(log.near_misses)],
             "contact_mismatches": len(log.mismatches),
             "fitness_evaluations": self.navigator.evaluations,
             "plans": self.navigator.plans,
@@ -412,6 +416,12 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
     if stall_ticks is None:
         stall_ticks = int(round(STALL_SECONDS / scenario.control_period))
     people = bool(scenario.motion.pedestrian.any())  # velocities without a law
+    # numba compiles a kernel on its first call when no cached copy can be loaded (a
+    # fresh install's first run): that time is in wall_time, and measured apart
+    from numba.core import event as numba_event
+
+    compiling = numba_event.TimingListener()
+    numba_event.register("numba:compile", compiling)
     t0 = time.perf_counter()
     try:
         obs = env.reset_robot()
@@ -444,4 +454,6 @@ def run_loop(episode: Episode, listener: TickListener | None = None) -> None:
                 break
     finally:
         episode.wall_time = time.perf_counter() - t0
+        numba_event.unregister("numba:compile", compiling)
+        episode.compile_time = compiling.duration if compiling.done else 0.0
         episode.planning_time = nav.planning_time

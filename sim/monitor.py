@@ -20,7 +20,8 @@ reports in contact) :func:`check_samples` applies, in this order:
   the time in contact, the deepest penetration, the
   disagreements of the detector and the rule (mismatches);
 - near misses: an approach opens when a clearance falls under the near-miss distance
-  and closes when it is back over it; one event per approach;
+  and closes when it is back over it; one event when it opens (its clearance then), one
+  when it closes (the smallest clearance of the approach);
 - the outcome: a collision (where the episode ends on contact), the goal (centre within
   the tolerance), stuck (no 5 cm of progress toward the goal for ``stuck_window``).
 
@@ -41,8 +42,10 @@ RUNNING, GOAL, COLLISION, STUCK = 0, 1, 2, 3
 #: Event kinds of :attr:`MonitorState.events` (rows ``kind, time, obstacle, value``):
 #: a near miss (value: its clearance), a contact onset the detector saw, a collision
 #: found between two samples by the continuous rule (tunnelling; also a contact onset
-#: and a mismatch), a detector contact while the rule sees the robot clear (mismatch).
-NEAR_MISS, CONTACT, SWEPT, FALSE_CONTACT = 0, 1, 2, 3
+#: and a mismatch), a detector contact while the rule sees the robot clear (mismatch),
+#: the end of an approach under the near-miss distance (value: its smallest clearance;
+#: an approach still open at the end is in :attr:`MonitorState.approach_low`).
+NEAR_MISS, CONTACT, SWEPT, FALSE_CONTACT, NEAR_MISS_END = 0, 1, 2, 3, 4
 #: A contact with an obstacle is a new onset only once the robot has been this far from it
 #: (m) since the last contact: the solver's contact with an obstacle that keeps pushing
 #: breaks and closes again by micrometres, which is one contact, not many.
@@ -112,6 +115,8 @@ class MonitorState(NamedTuple):
             been :data:`CONTACT_REARM` clear of it since.
         touching: (M,) the detector's contacts at the last sample.
         events: (K, 4) event rows (see the kinds); ``n_events`` of them are written.
+        approach_low: (M,) the smallest clearance of each obstacle's approach so far
+            (of the open one where ``was_close``, else of the last one).
     """
 
     scalars: np.ndarray
@@ -121,6 +126,7 @@ class MonitorState(NamedTuple):
     touched: np.ndarray
     touching: np.ndarray
     events: np.ndarray
+    approach_low: np.ndarray
 
 
 class Snapshots(NamedTuple):
@@ -160,7 +166,8 @@ def new_state(n_obstacles: int, events: int) -> MonitorState:
         scalars=scalars, prev_p=np.zeros(2), prev_c=np.zeros((n_obstacles, 2)),
         was_close=np.zeros(n_obstacles, dtype=np.bool_),
         touched=np.zeros(n_obstacles, dtype=np.bool_),
-        touching=np.zeros(n_obstacles, dtype=np.bool_), events=np.zeros((events, 4)))
+        touching=np.zeros(n_obstacles, dtype=np.bool_), events=np.zeros((events, 4)),
+        approach_low=np.full(n_obstacles, math.inf))
 
 
 def event_room(n_samples: int, n_obstacles: int) -> int:
@@ -366,8 +373,14 @@ def check_samples(rule: MonitorRule, state: MonitorState, samples: Snapshots,
                 any_close = False
                 for i in range(m):
                     close = clear[i] < rule.near_miss
-                    if close and not state.was_close[i] and clear[i] >= 0.0:
-                        _event(state, NEAR_MISS, t, i, clear[i])
+                    if close and not state.was_close[i]:
+                        state.approach_low[i] = clear[i]
+                        if clear[i] >= 0.0:
+                            _event(state, NEAR_MISS, t, i, clear[i])
+                    elif close:
+                        state.approach_low[i] = min(state.approach_low[i], clear[i])
+                    elif state.was_close[i]:  # one slot: an approach opens or closes
+                        _event(state, NEAR_MISS_END, t, i, state.approach_low[i])
                     state.was_close[i] = close
                     if clear[i] > CONTACT_REARM:
                         state.touched[i] = False  # clear again: the next touch is new

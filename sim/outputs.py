@@ -49,6 +49,22 @@ def shown(path: str | Path) -> str:
     return str(path).encode("unicode_escape").decode("ascii")
 
 
+def program_name(command: str, script: str) -> str:
+    """The program name a command's ``--help`` and ``usage:`` lines give: the one typed.
+
+    Args:
+        command: the installed console command (``psomfb-run``).
+        script: the script's file name (``run_dynamic.py``).
+
+    Returns:
+        ``command`` when the process was started as it (``sys.argv[0]`` names it, with
+        or without Windows' ``.exe``), else ``script`` (``python scripts/run_dynamic.py``,
+        ``make run``, or a caller that imported the module).
+    """
+    invoked = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
+    return command if invoked.removesuffix(".exe") == command else script
+
+
 def check_output_path(path: str | Path, option: str) -> Path:
     """Reject an output path that cannot be written as a regular file.
 

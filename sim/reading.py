@@ -296,6 +296,15 @@ def read_recording(path: str | Path) -> dict[str, Any]:
         "near_misses": near,
     })
     out["reached_goal"] = out["outcome"] == "goal"
+    # a near miss's closest approach is known once it is over: from the figures written
+    # at the end (a recording cut short, or an older one, has the onsets only)
+    ends = figures.get("near_misses")
+    if isinstance(ends, list) and len(ends) == len(near):
+        for event, end in zip(near, ends, strict=True):
+            if (isinstance(end, dict) and "min_clearance" in end
+                    and (end.get("time"), end.get("obstacle")) == (event["time"],
+                                                                   event["obstacle"])):
+                event["min_clearance"] = end["min_clearance"]
     radii = one_list(static, "/meta", "obstacle_radii")
     obstacle_xy = series.get("/world/obstacles", {}).get("Points2D:positions", [])
     if radii and obstacle_xy:
@@ -313,9 +322,12 @@ def read_recording(path: str | Path) -> dict[str, Any]:
     robot_radius = one("/meta", "robot_radius")
     if robot_radius is not None:
         out["robot_radius"] = float(robot_radius)
-    for key in ("planned_path", "wall_time", "planning_time", "sensing"):
+    for key in ("planned_path", "wall_time", "planning_time", "sensing", "perception",
+                "profile"):
         if key in figures:
             out[key] = figures[key]
+    if "perception" not in out and one("/meta", "perception") is not None:
+        out["perception"] = one("/meta", "perception")  # a recording cut short
     decimate = int(one("/meta", "decimate", 1) or 1)
     if decimate > 1:
         # the per-step entities hold every decimate-th step (and the last): the figures

@@ -335,12 +335,15 @@ class EpisodeLog:
         contact_onsets: ``(time, obstacle index)`` each time MuJoCo reported a new
             robot-obstacle contact.
         near_misses: ``(time, obstacle index, clearance)`` each time the clearance to an
-            obstacle fell below the near-miss distance (once per approach).
+            obstacle fell below the near-miss distance (once per approach; the
+            clearance at that first sample, the approach's onset).
+        near_miss_lows: index in ``near_misses`` -> the smallest clearance of that
+            approach, once it has closed (see :meth:`near_miss_min`).
         mismatches: ``(time, mujoco_contact, geometric_collision)`` of every step where
             MuJoCo's contacts and the contract's continuous rule disagreed by more than
             ``CONTACT_TOLERANCE``: a MuJoCo contact while the robot is clear of every
             obstacle, or a dip below the radii sum between two steps that MuJoCo missed.
-        physics_steps: number of physics steps taken.
+        physics_steps: samples checked: the physics steps taken plus the state at t = 0.
         warnings: MuJoCo warning counts by name, at the end.
         swept_min_clearance: the continuous minimum of the collision rule (m).
         swept_onsets: ``(time, obstacle index)`` of collisions the continuous rule found
@@ -358,6 +361,11 @@ class EpisodeLog:
     figures: np.ndarray = field(default_factory=lambda: monitor.new_state(0, 0).scalars)
     contact_onsets: list[tuple[float, int]] = field(default_factory=list)
     near_misses: list[tuple[float, int, float]] = field(default_factory=list)
+    near_miss_lows: dict[int, float] = field(default_factory=dict)
+    #: obstacle index -> index in ``near_misses`` of its approach still open
+    open_near_misses: dict[int, int] = field(default_factory=dict)
+    #: The monitor's smallest clearance of each obstacle's approach (a view, updated in place).
+    approach_low: np.ndarray = field(default_factory=lambda: np.zeros(0))
     mismatches: list[tuple[float, bool, bool]] = field(default_factory=list)
     warnings: dict[str, int] = field(default_factory=dict)
     swept_onsets: list[tuple[float, int]] = field(default_factory=list)
@@ -379,8 +387,26 @@ class EpisodeLog:
 
     @property
     def physics_steps(self) -> int:
-        """Physics steps taken (samples checked, the one at t = 0 included)."""
+        """Samples checked: the physics steps taken plus the state at t = 0 (one more)."""
         return len(self.track)
+
+    def near_miss_min(self, k: int) -> float:
+        """The closest approach (smallest clearance at the physics steps) of a near miss.
+
+        Args:
+            k: the near miss's index in :attr:`near_misses`.
+
+        Returns:
+            The smallest clearance from its onset until the clearance was back over the
+            near-miss distance, or until now if it has not been (m; negative if the
+            approach became a contact).
+        """
+        if k in self.near_miss_lows:
+            return self.near_miss_lows[k]
+        obstacle = self.near_misses[k][1]
+        if self.open_near_misses.get(obstacle) == k and obstacle < len(self.approach_low):
+            return float(self.approach_low[obstacle])
+        return self.near_misses[k][2]
 
     @property
     def min_clearance(self) -> float:
@@ -441,7 +467,12 @@ def drain_events(events: np.ndarray, log: EpisodeLog) -> None:
     """
     for kind, t, i, value in events.tolist():
         if kind == monitor.NEAR_MISS:
+            log.open_near_misses[int(i)] = len(log.near_misses)
             log.near_misses.append((t, int(i), value))
+        elif kind == monitor.NEAR_MISS_END:
+            k = log.open_near_misses.pop(int(i), None)
+            if k is not None:  # (an approach that began in contact has no near miss)
+                log.near_miss_lows[k] = value
         elif kind == monitor.CONTACT:
             log.contact_onsets.append((t, int(i)))
         elif kind == monitor.SWEPT:
@@ -720,6 +751,7 @@ class NavigationTask(control.Task):
         n = steps_per_tick + 1
         self._state = monitor.new_state(m, monitor.event_room(n, m))
         self.log.figures = self._state.scalars
+        self.log.approach_low = self._state.approach_low
         self._scalars = self._state.scalars[0]  # a view of the record
         self._rule_fields, self._state_fields = tuple(self._rule), tuple(self._state)
         self._states = np.empty((n, physics.state_size()))

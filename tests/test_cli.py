@@ -121,3 +121,117 @@ def test_the_environment_cannot_end_a_run_in_a_traceback(tmp_path, name, value, 
         assert proc.stderr == ""
     else:
         assert proc.stderr.startswith(f"error: {name}=") and proc.stderr.count("\n") == 1
+
+
+# ------------------------------------------------------------- what a run prints (issue 41)
+
+BIN = os.path.dirname(sys.executable)
+
+
+@pytest.mark.parametrize("command, script", [("psomfb-run", "run_dynamic.py"),
+                                             ("psomfb-inspect", "inspect_rrd.py"),
+                                             ("psomfb-bench", "benchmark.py")])
+def test_help_names_the_command_as_it_was_typed(command, script):
+    env = {**os.environ, "RERUN_ANALYTICS": "0", "MUJOCO_GL": "disable"}
+    as_script = subprocess.run([sys.executable, str(ROOT / "scripts" / script), "--help"],
+                               capture_output=True, text=True, timeout=120, env=env)
+    assert as_script.stdout.startswith(f"usage: {script} "), as_script.stdout[:80]
+    installed = os.path.join(BIN, command)
+    if not os.path.exists(installed):
+        pytest.skip(f"{command} is not installed beside {sys.executable}")
+    as_command = subprocess.run([installed, "--help"], capture_output=True, text=True,
+                                timeout=120, env=env)
+    assert as_command.returncode == 0, as_command.stderr
+    assert as_command.stdout.startswith(f"usage: {command} "), as_command.stdout[:80]
+
+
+def test_program_name_follows_argv0(monkeypatch):
+    from sim.outputs import program_name
+
+    for argv0, want in [("/x/.venv/bin/psomfb-run", "psomfb-run"), ("psomfb-run.exe", "psomfb-run"),
+                        ("scripts/run_dynamic.py", "run_dynamic.py"), ("", "run_dynamic.py"),
+                        ("/usr/bin/pytest", "run_dynamic.py")]:
+        monkeypatch.setattr(sys, "argv", [argv0])
+        assert program_name("psomfb-run", "run_dynamic.py") == want, argv0
+
+
+def _summary(**kw):
+    s = {"scenario": "paper-dynamic", "planner": "pso-mfb", "seed": 0, "sensing": "rangefinder",
+         "perception": "static", "profile": "ideal", "outcome": "goal", "reason": "",
+         "path_length": 13.125, "length_to_goal": 13.173, "sim_time": 26.6, "wall_time": 66.5,
+         "planning_time": 0.3, "min_clearance": 0.046, "collisions": 0, "compile_time": 0.0}
+    s.update(kw)
+    s["real_time_factor"] = s["sim_time"] / s["wall_time"]
+    return s
+
+
+def test_the_real_time_factor_is_never_printed_as_0x():
+    from scripts.run_dynamic import human_summary, speed_text
+
+    assert [speed_text(x) for x in (31.5, 9.96, 2.09, 0.4, 0.0412, 0.00031)] == [
+        "32x", "10x", "2.1x", "0.4x", "0.041x", "0.00031x"]
+    text = human_summary(_summary(), None)  # 26.6 s simulated in 66.5 s: a first run
+    assert "0x real time" not in text.replace("0.4x", "")
+    assert "wall time    66.500 s for 26.60 s simulated (0.4x real time)" in text
+    assert "compiling" not in text
+
+
+def test_the_time_spent_compiling_is_said_and_left_out_of_a_second_factor():
+    from scripts.run_dynamic import human_summary
+
+    text = human_summary(_summary(wall_time=12.73, compile_time=11.9), None)
+    lines = text.splitlines()
+    wall = next(i for i, ln in enumerate(lines) if ln.startswith("wall time"))
+    assert "(2.1x real time)" in lines[wall]
+    assert lines[wall + 1].startswith("compiling    11.9 s of the wall time")
+    assert lines[wall + 1].endswith(": 32x real time without it")  # 26.6 / 0.83
+
+
+def test_path_length_and_length_to_goal_are_both_printed_and_labelled():
+    from scripts.run_dynamic import human_summary
+
+    line = next(ln for ln in human_summary(_summary(), None).splitlines()
+                if ln.startswith("path length"))
+    assert "13.125 m driven" in line and "length to goal 13.173 m" in line
+    assert "+ 0.048 m left to the goal" in line
+
+
+def test_replaced_outputs_are_named_on_their_lines(tmp_path):
+    from scripts.run_dynamic import human_summary
+
+    rrd, summary, video = tmp_path / "r.rrd", tmp_path / "s.json", tmp_path / "v.mp4"
+    text = human_summary(_summary(), rrd, video, summary, frozenset({rrd, video}))
+    lines = {ln.split()[0]: ln for ln in text.splitlines()}
+    assert lines["recording"] == f"recording    {rrd} (replaced the recording an earlier run wrote there)"
+    assert lines["summary"] == f"summary      {summary}"
+    assert lines["video"].endswith("(replaced the video an earlier run wrote there)")
+    assert "earlier run" not in human_summary(_summary(), rrd, None, summary)
+
+
+def test_compile_time_is_measured_inside_the_episode(tmp_path):
+    # a kernel compiled during the episode (a fresh install's first run) is in wall_time,
+    # and measured apart in compile_time; none compiled: 0
+    import numba
+
+    from sim.episode import run_episode, run_loop, start_episode
+    from world.scenario import load_scenario
+
+    scenario = load_scenario(good(tmp_path))
+    run_episode(scenario)  # whatever the episode compiles on first use, compiled now
+    quiet = start_episode(scenario)
+    run_loop(quiet)
+    assert quiet.summary(trajectory=False)["compile_time"] < 0.05
+
+    class CompileOnFirstTick:
+        def __init__(self):
+            self.done = False
+
+        def tick(self, *args):
+            if not self.done:
+                self.done = True
+                numba.njit(lambda x: x * 2.0 + 1.0)(1.0)  # new: compiled now, never cached
+
+    episode = start_episode(scenario)
+    run_loop(episode, CompileOnFirstTick())
+    s = episode.summary(trajectory=False)
+    assert 0.0 < s["compile_time"] <= s["wall_time"]

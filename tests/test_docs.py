@@ -128,3 +128,56 @@ def test_the_readme_is_a_product_page():
     diagram = _section(text, "## Architecture")
     for package in ("psomfb/", "perception/", "planners/", "world/", "sim/", "bench/", "scripts/"):
         assert package in diagram, package
+
+
+def _inspect_keys_section():
+    text = (DOCS / "summary.md").read_text()
+    return text, text[text.index("`inspect_rrd.py --json`"):]
+
+
+def test_every_key_psomfb_inspect_prints_is_documented(tmp_path):
+    # the JSON of psomfb-inspect: summary fields (marked R) and the keys for drawing the run
+    import json
+    import subprocess
+    import sys
+
+    from tests.helpers import write_scenario
+
+    scenario = write_scenario(tmp_path, obstacles=[{"center": (5.0, 5.0), "radius": 0.3}])
+    rrd = tmp_path / "r.rrd"
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_dynamic.py"), "--scenario",
+                           str(scenario), "--rrd", str(rrd), "--rrd-decimate", "2", "--quiet"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    shown = subprocess.run([sys.executable, str(ROOT / "scripts" / "inspect_rrd.py"), str(rrd),
+                            "--json"], capture_output=True, text=True, timeout=300)
+    keys = set(json.loads(shown.stdout))
+    text, extra = _inspect_keys_section()
+    fields = {k for k in _keys_in(text)
+              if re.search(rf"^\| `{k}` \|[^\n]*\(R[;:,)]", text, re.M)}
+    drawing = set(re.findall(r"`([a-z_]+)`", "\n".join(
+        ln.split("|")[1] for ln in extra.splitlines() if ln.startswith("| `"))))
+    assert {"perception", "profile", "decimate", "start", "arena"} <= keys
+    assert keys <= fields | drawing, keys - fields - drawing
+
+
+def test_the_summary_page_says_what_physics_steps_and_near_misses_hold():
+    text = (DOCS / "summary.md").read_text()
+    row = next(ln for ln in text.splitlines() if ln.startswith("| `physics_steps` |"))
+    assert "plus one" in row and "`physics_steps - 1`" in row
+    row = next(ln for ln in text.splitlines() if ln.startswith("| `near_misses` |"))
+    assert "onset" in row and "`min_clearance` the closest approach" in row
+
+
+def test_the_recording_page_names_the_rerun_version_that_installs_and_the_range():
+    from importlib.metadata import version
+
+    text = (DOCS / "recording.md").read_text()
+    installed = version("rerun-sdk")
+    major_minor = ".".join(installed.split(".")[:2])
+    assert f"rerun-sdk {installed}" in text and f"{major_minor} is the one supported" in text
+    pin = re.search(r'"rerun-sdk(?:\[[a-z]+\])?([<>=!~][^"]*)"',
+                    (ROOT / "pyproject.toml").read_text()).group(1)
+    assert f"`rerun-sdk {pin.replace('>=', '>= ')}`" in text, pin
+    other = re.findall(r"rerun-sdk (\d+\.\d+)", text)  # no other version named as installed
+    assert set(other) <= {major_minor}, other

@@ -646,3 +646,22 @@ def test_an_output_folder_replaced_by_a_file_mid_run_is_one_error_line(tmp_path)
     assert proc.returncode == 1
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert err.startswith("error: ") and out.read_text() == "a file now"
+
+
+def test_a_run_that_replaces_an_earlier_runs_files_says_so(tmp_path):
+    # a second `make run ARGS=...` writes the same default recording: the printout says so
+    # on stdout (the summary the user reads), never on stderr, and the exit code is 0
+    scenario, rrd, summary = small(tmp_path), tmp_path / "r.rrd", tmp_path / "s.json"
+    first = run("--scenario", scenario, "--rrd", rrd, "--summary", summary)
+    assert first.returncode == 0 and first.stderr == "", first.stderr
+    assert "earlier run" not in first.stdout
+    assert f"recording    {rrd}\n" in first.stdout and f"summary      {summary}\n" in first.stdout
+    second = run("--scenario", scenario, "--rrd", rrd, "--summary", summary)
+    assert second.returncode == 0 and second.stderr == "", second.stderr
+    assert f"recording    {rrd} (replaced the recording an earlier run wrote there)" \
+        in second.stdout.splitlines()
+    assert f"summary      {summary} (replaced the summary an earlier run wrote there)" \
+        in second.stdout.splitlines()
+    assert read_recording(rrd)["outcome"] == "goal"
+    quiet = run("--scenario", scenario, "--rrd", rrd, "--summary", summary, "--quiet")
+    assert quiet.returncode == 0 and quiet.stdout == "" and quiet.stderr == ""

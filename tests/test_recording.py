@@ -74,10 +74,14 @@ def test_default_run_summary_agrees_with_inspect_json(tmp_path):
     shown = run_cli("inspect_rrd.py", str(rrd), "--json")
     assert shown.returncode == 0, shown.stderr
     back = json.loads(shown.stdout)
-    for key in ("outcome", "collisions", "path_length", "trajectory", "scenario", "seed"):
+    for key in ("outcome", "collisions", "path_length", "trajectory", "scenario", "seed",
+                "perception", "profile", "near_misses"):
         assert back[key] == summary[key], key
+    assert all("min_clearance" in n for n in back["near_misses"])  # the closest approach
     text = run_cli("inspect_rrd.py", str(rrd))
     assert text.returncode == 0 and "paper-dynamic" in text.stdout and "goal" in text.stdout
+    # the run's profile and perception, as psomfb-run printed them
+    assert "perception     static   profile ideal" in text.stdout.splitlines()
     verify = subprocess.run([RERUN, "rrd", "verify", str(rrd)], capture_output=True, text=True)
     assert verify.returncode == 0, verify.stderr
 

@@ -96,8 +96,41 @@ def test_a_straight_pass_at_a_known_clearance_gives_that_swept_minimum():
     _check(rule, state, rows, [[[0.0, 0.53]]] * 11)
     scalars = state.scalars[0]
     events = state.events[:scalars["n_events"]]
-    assert [int(e[0]) for e in events] == [monitor.NEAR_MISS]
+    assert [int(e[0]) for e in events] == [monitor.NEAR_MISS, monitor.NEAR_MISS_END]
     assert events[0][1] == 0.5 and events[0][3] == pytest.approx(0.03)  # at x = 0
+    assert events[1][1] == pytest.approx(0.6) and events[1][3] == pytest.approx(0.03)  # x = 0.2
+
+
+def test_a_near_miss_gives_its_onset_and_its_closest_approach():
+    # The robot stands at the origin; an obstacle (radii sum 0.5) comes in and goes out:
+    # clearances 0.1, 0.045 (the onset, under 5 cm), 0.02, 0.01 (the closest), 0.03, 0.1
+    # (over: the approach ends), then a second approach still open at the end (0.04, 0.035).
+    rule = _rule([0.5])
+    gaps = [0.1, 0.045, 0.02, 0.01, 0.03, 0.1, 0.04, 0.035]
+    rows = [[0.1 * k, 0.0, 0.0] for k in range(len(gaps))]
+    state = monitor.new_state(1, 32)
+    _check(rule, state, rows, [[[0.0, 0.5 + g]] for g in gaps])
+    scalars = state.scalars[0]
+    events = state.events[:scalars["n_events"]].tolist()
+    assert [int(e[0]) for e in events] == [monitor.NEAR_MISS, monitor.NEAR_MISS_END,
+                                           monitor.NEAR_MISS]
+    assert events[0][1:] == [0.1, 0.0, pytest.approx(0.045)]  # the onset's clearance
+    assert events[1][1:] == [pytest.approx(0.5), 0.0, pytest.approx(0.01)]  # the closest
+    assert events[2][3] == pytest.approx(0.04)
+    assert state.was_close[0] and state.approach_low[0] == pytest.approx(0.035)  # still open
+
+
+def test_the_summary_near_misses_hold_the_closest_approach_and_the_steps_count(
+        dynamic_scenario):
+    s = run_episode(dynamic_scenario, seed=0).summary()
+    near = s["near_misses"]
+    assert near and all(n["min_clearance"] <= n["clearance"] < 0.05 for n in near)
+    assert any(n["min_clearance"] < n["clearance"] for n in near)  # not the onset's value
+    # the episode's closest approach is one of them (it is under 5 cm)
+    assert s["min_clearance"] < 0.05 and min(n["min_clearance"] for n in near) == s["min_clearance"]
+    # physics_steps counts the samples: the steps taken and the state at t = 0
+    steps_taken = round(s["sim_time"] / dynamic_scenario.timestep)
+    assert s["physics_steps"] == steps_taken + 1 == len(s["trajectory"])
 
 
 def test_a_contact_that_flickers_is_one_onset_and_a_new_touch_after_clearing_is_another():
