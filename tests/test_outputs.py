@@ -446,7 +446,7 @@ def test_default_recording_folder_that_is_a_file(tmp_path, monkeypatch):
     import scripts.run_dynamic as rd
 
     (tmp_path / "logs").write_text("a file, not a folder")
-    monkeypatch.setattr(rd, "ROOT", tmp_path)
+    monkeypatch.setattr(rd, "default_logs_dir", lambda: tmp_path / "logs")
     args = rd.parse_args(["--scenario", str(small(tmp_path))])
     with pytest.raises(rd.OutputPathError, match="is not a folder"):
         rd.outputs(args, "ok")
