@@ -364,7 +364,34 @@ class NavigationEnv(gym.Env):
 # ---------------------------------------------------------------- random worlds
 
 
-class RandomNavigationEnv(NavigationEnv):
+class FamilyNavigationEnv(NavigationEnv):
+    """An environment whose every reset draws a new world of a family (:meth:`_draw`)."""
+
+    def _draw(self, rng: np.random.Generator) -> Scenario:
+        """A world of the family, from ``rng`` (the file's perception and profile).
+
+        Args:
+            rng: the generator drawn from.
+
+        Returns:
+            The scenario.
+        """
+        raise NotImplementedError
+
+    def _draw_world(self, rng: np.random.Generator) -> Scenario:
+        """One world of the family, from ``rng``.
+
+        Args:
+            rng: the environment's ``np_random``.
+
+        Returns:
+            The scenario, with this environment's perception and profile.
+        """
+        return self._draw(rng).with_planner(perception=self._perception,
+                                            profile=self._profile)
+
+
+class RandomNavigationEnv(FamilyNavigationEnv):
     """``psomfb/Navigation-Random-v0``: a new world of moving and static cylinders a reset.
 
     The arena is ``[0, size]^2``; the robot (r = 0.3 m) goes between opposite corners
@@ -410,18 +437,6 @@ class RandomNavigationEnv(NavigationEnv):
             m/s.
         """
         return self.SPEEDS[1]
-
-    def _draw_world(self, rng: np.random.Generator) -> Scenario:
-        """One world of the family, from ``rng`` (see the class docstring).
-
-        Args:
-            rng: the environment's ``np_random``.
-
-        Returns:
-            The scenario, with this environment's perception and profile.
-        """
-        return self._draw(rng).with_planner(perception=self._perception,
-                                            profile=self._profile)
 
     def _draw(self, rng: np.random.Generator, max_draws: int = 100) -> Scenario:
         """A solvable world of the family (the file's perception and profile).
@@ -523,7 +538,7 @@ def solvable(doc: dict[str, Any], margin: float = 0.05) -> bool:
 # ---------------------------------------------------------------- crowds
 
 
-class CrowdNavigationEnv(NavigationEnv):
+class CrowdNavigationEnv(FamilyNavigationEnv):
     """``psomfb/Navigation-Crowd-v0``: a new crowd of pedestrians at each reset.
 
     CrowdNav's setting (Chen et al., ICRA 2019; ``crowd_sim.py``), drawn by
@@ -575,18 +590,6 @@ class CrowdNavigationEnv(NavigationEnv):
             m/s.
         """
         return self.SPEED
-
-    def _draw_world(self, rng: np.random.Generator) -> Scenario:
-        """One crowd of the family, from ``rng`` (see the class docstring).
-
-        Args:
-            rng: the environment's ``np_random``.
-
-        Returns:
-            The scenario, with this environment's perception and profile.
-        """
-        return self._draw(rng).with_planner(perception=self._perception,
-                                            profile=self._profile)
 
     def _draw(self, rng: np.random.Generator) -> Scenario:
         """A crowd of the family (the file's perception and profile).
