@@ -347,8 +347,10 @@ def ray_table(timing: dict[str, Any]) -> list[str]:
     what = (timing.get("tasks") or {}).get("description", "")
     return [f"`scripts/bench_ray.py`: {timing['episodes']} episodes ({what}), "
             f"on {machine.get('cpu', '?')} ({machine.get('cores', '?')} cores), "
-            f"{timing.get('date', '?')}; each sweep timed whole, Ray's start-up included; the "
-            f"rows of every backend equal the process backend's but for the timings: "
-            f"{timing.get('rows_equal')}.", "",
+            f"{timing.get('date', '?')}; each sweep timed whole, Ray's start-up included; "
+            "the rows of every backend " + ("equal the process backend's but for the "
+                                            "timings" if timing.get("rows_equal")
+                                            else "DIFFER from the process backend's")
+            + ".", "",
             *_md(["backend", "workers", "wall time (s)", "episodes / s",
                   "/ process backend"], body)]
