@@ -38,21 +38,56 @@ from sim.outputs import (  # noqa: E402
 )
 from sim.reading import RecordingError, read_recording  # noqa: E402
 
+#: Face and edge colours of the obstacles that never move and of those that do.
+STATIC_COLOURS = ("0.55", "0.25")
+MOVING_COLOURS = ("tab:red", "darkred")
+
+
+def moving_obstacles(tracks: np.ndarray) -> np.ndarray:
+    """Which obstacles move during the episode, from their recorded tracks.
+
+    Args:
+        tracks: (ticks, n, 2) the obstacles' centres tick by tick (may be empty).
+
+    Returns:
+        (n,) booleans: True for an obstacle whose centre ever changes.
+    """
+    if not len(tracks):
+        return np.zeros(0, dtype=bool)
+    return np.ptp(tracks, axis=0).max(axis=-1) > 1e-9
+
 
 def draw(summary: dict, out: Path, instants: int = 4) -> None:
     """Render the episode of a recording summary to ``out``.
-
-    The arena, the start and the goal; the robot's path coloured by time; every
-    obstacle's track, and the obstacles and the robot together at a few instants
-    (faint early, solid late, each labelled with its time), so that a path is judged
-    against where the obstacles were when the robot passed, not where they ended.
 
     Args:
         summary: what :func:`sim.reading.read_recording` returns.
         out: the PNG to write.
         instants: how many moments to draw the obstacles and the robot at.
     """
-    fig, ax = plt.subplots(figsize=(7.2, 6.4), dpi=110)
+    fig = figure(summary, instants)
+    fig.savefig(out)
+    plt.close(fig)
+
+
+def figure(summary: dict, instants: int = 4) -> plt.Figure:
+    """The figure of the episode of a recording summary.
+
+    The arena, the start and the goal; the robot's path coloured by time; every
+    obstacle's track, and the obstacles and the robot together at a few instants
+    (faint early, solid late, each labelled with its time), so that a path is judged
+    against where the obstacles were when the robot passed, not where they ended. The
+    obstacles that never move are grey, the moving ones red; the legend stands below
+    the map, outside it, so that it hides nothing.
+
+    Args:
+        summary: what :func:`sim.reading.read_recording` returns.
+        instants: how many moments to draw the obstacles and the robot at.
+
+    Returns:
+        The matplotlib figure (close it with ``plt.close`` when done).
+    """
+    fig, ax = plt.subplots(figsize=(7.2, 7.6), dpi=110, layout="constrained")
     traj = np.array(summary["trajectory"])
     t = traj[:, 0]
     tracks = np.array(summary.get("obstacle_tracks", []))
@@ -67,19 +102,30 @@ def draw(summary: dict, out: Path, instants: int = 4) -> None:
     shades = np.linspace(0.25, 0.9, instants)
     if len(tracks):
         tick_times = np.linspace(0.0, t[-1], len(tracks))
-        for i in range(len(radii)):
+        moving = moving_obstacles(tracks)
+        for i in np.flatnonzero(moving):
             ax.plot(tracks[:, i, 0], tracks[:, i, 1], color="0.6", lw=0.8, ls=":")
+        for i in np.flatnonzero(~moving):  # drawn once, solid: it is there throughout
+            ax.add_patch(Circle(tracks[0, i], radii[i], fc=STATIC_COLOURS[0],
+                                ec=STATIC_COLOURS[1], gid="static obstacle"))
         for when, alpha in zip(moments, shades, strict=True):
             k = int(np.argmin(np.abs(tick_times - when)))
-            for i, r in enumerate(radii):
-                ax.add_patch(Circle(tracks[k, i], r, fc="tab:red", ec="darkred", alpha=alpha))
+            for i in np.flatnonzero(moving):
+                ax.add_patch(Circle(tracks[k, i], radii[i], fc=MOVING_COLOURS[0],
+                                    ec=MOVING_COLOURS[1], alpha=alpha, gid="moving obstacle"))
             j = int(np.argmin(np.abs(t - when)))
             ax.add_patch(Circle(traj[j, 1:], r_robot, fc="tab:blue", ec="navy", alpha=alpha))
             ax.annotate(f"{when:.0f} s", traj[j, 1:], xytext=(6, -10),
                         textcoords="offset points", fontsize=7, color="navy")
-        handles.append(Circle((0, 0), 0.1, fc="tab:red", ec="darkred", alpha=0.6,
-                              label=f"obstacles at {instants} instants (faint: early)"))
-        handles += ax.plot([], [], color="0.6", lw=0.8, ls=":", label="obstacle tracks")
+        if (~moving).any():
+            handles.append(Circle((0, 0), 0.1, fc=STATIC_COLOURS[0], ec=STATIC_COLOURS[1],
+                                  label="static obstacles"))
+        if moving.any():
+            handles.append(Circle((0, 0), 0.1, fc=MOVING_COLOURS[0], ec=MOVING_COLOURS[1],
+                                  alpha=0.6, label=f"moving obstacles at {instants} "
+                                                   "instants (faint: early)"))
+            handles += ax.plot([], [], color="0.6", lw=0.8, ls=":",
+                               label="moving obstacles' tracks")
     handles.append(Circle((0, 0), 0.1, fc="tab:blue", ec="navy", alpha=0.6,
                           label="robot at the same instants"))
     points = traj[:, 1:].reshape(-1, 1, 2)
@@ -113,10 +159,8 @@ def draw(summary: dict, out: Path, instants: int = 4) -> None:
     ax.set_ylabel("y (m)")
     ax.set_title(f"{summary['scenario']}: {summary['planner']}, seed {summary['seed']}, "
                  f"{summary['outcome']}, {summary['path_length']:.3f} m", fontsize=10)
-    ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.85)
-    fig.tight_layout()
-    fig.savefig(out)
-    plt.close(fig)
+    fig.legend(handles=handles, loc="outside lower center", ncols=2, fontsize=7)
+    return fig
 
 
 def main(argv: list[str] | None = None) -> int:

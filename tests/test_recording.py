@@ -439,3 +439,42 @@ def test_a_recording_from_before_checksums_reads_with_one_warning(tmp_path):
     # the library says it as a warning (UnverifiedRecording), not on stderr
     with pytest.warns(UserWarning, match="unverified"):
         read_recording(legacy)
+
+
+def test_plot_run_keeps_its_legend_off_the_map_and_tells_static_from_moving():
+    # The legend stands outside the axes (it hides no obstacle), and the obstacles that
+    # never move are drawn in another colour than the moving ones, the legend naming both.
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("plot_run", ROOT / "scripts" / "plot_run.py")
+    plot_run = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(plot_run)
+    t = np.linspace(0.0, 10.0, 101)
+    traj = np.column_stack([t, 1.0 + 0.8 * t, 1.0 + 0.8 * t])
+    ticks = np.linspace(0.0, 10.0, 21)
+    static = np.tile([[2.0, 8.0]], (len(ticks), 1))
+    mover = np.column_stack([0.5 + 0.9 * ticks, np.full_like(ticks, 1.5)])
+    summary = {"trajectory": traj.tolist(), "obstacle_tracks": np.stack([static, mover], 1),
+               "obstacle_radii": [0.4, 0.3], "robot_radius": 0.3, "arena": [0, 0, 10, 10],
+               "start": [1.0, 1.0], "goal": [9.0, 9.0], "planner": "pso-mfb",
+               "scenario": "mixed", "seed": 0, "outcome": "goal", "path_length": 11.3,
+               "planned_path": [], "collision_events": []}
+    fig = plot_run.figure(summary)
+    try:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        ax = fig.axes[0]
+        legend = fig.legends[0] if fig.legends else ax.get_legend()
+        assert legend is not None
+        assert not legend.get_window_extent(renderer).overlaps(ax.get_window_extent(renderer))
+        faces = {}
+        for patch in ax.patches:
+            if patch.get_gid() in ("static obstacle", "moving obstacle"):
+                faces.setdefault(patch.get_gid(), set()).add(patch.get_facecolor()[:3])
+        assert len(faces["static obstacle"]) == len(faces["moving obstacle"]) == 1
+        assert faces["static obstacle"] != faces["moving obstacle"]
+        labels = [text.get_text() for text in legend.get_texts()]
+        assert any(label.startswith("static obstacles") for label in labels), labels
+        assert any(label.startswith("moving obstacles") for label in labels), labels
+    finally:
+        plot_run.plt.close(fig)
