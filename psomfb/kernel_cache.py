@@ -23,7 +23,10 @@ and uses only numba's documented ``NUMBA_CACHE_DIR`` and ``NUMBA_DISABLE_JIT`` s
    with no record yet (written by a run still going, or killed: numba's writes are atomic
    renames) and a folder with no manifest (a cache from before this module) are taken as
    found and recorded at exit; deleting them would make concurrent runs warn and recompile
-   each other's fresh kernels.
+   each other's fresh kernels. For the same reason a recorded data file that another run
+   still going has rewritten whole (two runs compiling one kernel at once; every run holds
+   a shared lock on ``psomfb-kernels.live`` until it exits) is kept, unless it holds
+   another entry's bytes.
 """
 
 from __future__ import annotations
@@ -50,6 +53,8 @@ KERNEL_PACKAGES = ("psomfb", "perception", "planners", "sim")
 #: The manifest of a cache folder, and the lock its writers take.
 MANIFEST = "psomfb-kernels.json"
 LOCK = "psomfb-kernels.lock"
+#: The file every running process holds a shared lock on (see :func:`mark_running`).
+LIVE = "psomfb-kernels.live"
 _SUFFIXES = (".nbi", ".nbc")
 _SOURCE_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -199,17 +204,18 @@ def _digest(path: str) -> tuple[tuple[int, int, int, int], str] | None:
         return None
 
 
-def _whole_index(path: str) -> bool:
-    """Whether a function's index file is two whole pickles and nothing more.
+def _whole_pickles(path: str, count: int) -> bool:
+    """Whether a cache file is ``count`` whole pickles and nothing more.
 
-    numba rewrites a function's index (by atomic rename) each time it adds a compiled
-    version, so a changed index is usually not damage: it is kept when its pickles are
-    whole (walked opcode by opcode, nothing loaded), and removed when not.
+    A function's index is two pickles (numba's version, then the overloads), a data file
+    one. numba rewrites an index each time it adds a compiled version, so a changed index
+    is usually not damage: it is kept when its pickles are whole (walked opcode by opcode,
+    nothing loaded), and removed when not.
     """
     try:
         with open(path, "rb") as handle:
             stream = io.BytesIO(handle.read())
-        for _ in range(2):
+        for _ in range(count):
             for _op in pickletools.genops(stream):
                 pass
         return stream.read(1) == b""
@@ -217,11 +223,46 @@ def _whole_index(path: str) -> bool:
         return False
 
 
-def check(root: str) -> tuple[_Root, int]:
+def mark_running(root: str) -> bool:
+    """Mark this process as a run using ``root`` until it exits; say whether another is.
+
+    Every run holds a shared lock on the folder's ``LIVE`` file until it exits; a run that
+    cannot take it exclusively for a moment knows another is going. (Without ``fcntl``
+    no run is ever taken as live.)
+
+    Args:
+        root: a writable cache folder.
+
+    Returns:
+        Whether another process was running on ``root`` when this one started.
+    """
+    if fcntl is None:
+        return False
+    try:
+        handle = open(os.path.join(root, LIVE), "a")  # noqa: SIM115 - held until exit
+    except OSError:
+        return False
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        live = False
+    except OSError:
+        live = True
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_SH)
+    except OSError:
+        handle.close()
+        return live
+    _LIVE_HANDLES.append(handle)
+    return live
+
+
+def check(root: str, others_live: bool = False) -> tuple[_Root, int]:
     """Delete the cache files of ``root`` that do not match their records.
 
     Args:
         root: a cache folder.
+        others_live: whether another run on ``root`` was going at start-up
+            (:func:`mark_running`).
 
     Returns:
         What was found (for :func:`record` at exit) and how many files were deleted.
@@ -232,6 +273,11 @@ def check(root: str) -> tuple[_Root, int]:
         return _Root(root, {}, frozenset(entries)), 0
     manifest = _read_manifest(root)
     seen, refresh, removed = {}, set(), 0
+    # A data file rewritten whole by a run still going (two runs compiling the same
+    # kernel at once, as on a fresh install under pytest -n or a bench's workers) is that
+    # run's, recorded at its exit; with no other run going, or holding another entry's
+    # bytes, it is damage.
+    recorded = frozenset(rec[4] for rec in (manifest or {}).values())
     for name, st in entries.items():
         path = os.path.join(root, name)
         entry = manifest.get(name) if manifest is not None else None
@@ -246,8 +292,11 @@ def check(root: str) -> tuple[_Root, int]:
                 seen[name] = _stamp(st)
                 continue
             read = _digest(path)  # moved or copied: the content decides
-            if read is not None and (read[1] == entry[4]
-                                     or (name.endswith(".nbi") and _whole_index(path))):
+            if read is not None and (
+                    read[1] == entry[4]
+                    or (name.endswith(".nbi") and _whole_pickles(path, 2))
+                    or (others_live and read[1] not in recorded and name.endswith(".nbc")
+                        and _whole_pickles(path, 1))):
                 seen[name] = read[0]
                 refresh.add(name)
                 continue
@@ -294,6 +343,7 @@ def record(found: _Root) -> None:
 
 
 _PLAN: CachePlan | None = None
+_LIVE_HANDLES: list = []
 
 
 def prepare() -> CachePlan:
@@ -321,7 +371,7 @@ def prepare() -> CachePlan:
     removed, found = 0, []
     for root in chosen.roots:
         if os.path.isdir(root) and _writable(root):
-            checked, gone = check(root)
+            checked, gone = check(root, others_live=mark_running(root))
             found.append(checked)
             removed += gone
         else:

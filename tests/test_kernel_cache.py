@@ -241,3 +241,53 @@ def test_an_index_numba_rewrote_is_kept_and_a_broken_one_removed(tmp_path):
     index.write_bytes(data[: len(data) - 5])                              # truncated
     _, removed = kernel_cache.check(str(root))
     assert removed == 1 and not index.exists()
+
+
+def test_a_data_file_a_running_run_rewrote_is_kept_and_a_moved_or_cut_one_removed(tmp_path):
+    # Two runs compiling the same kernel at once (a fresh install under pytest -n, a
+    # bench's workers) each write its data file by atomic rename: while the later writer is
+    # still going, its whole file is not damage; with no run going, it is.
+    import pickle
+
+    root = tmp_path / "cache"
+    root.mkdir()
+    names = ("f-1.py311.1.nbc", "g-1.py311.1.nbc", "h-1.py311.1.nbc", "k-1.py311.1.nbc")
+    for name in names:
+        (root / name).write_bytes(pickle.dumps((name, b"object code" * 50)))
+    found, _ = kernel_cache.check(str(root))
+    kernel_cache.record(found)
+
+    def rewrite(name: str, data: bytes) -> None:
+        (root / "tmp").write_bytes(data)
+        (root / "tmp").replace(root / name)
+
+    rewrite(names[0], pickle.dumps((names[0], b"other object code" * 50)))
+    rewrite(names[1], (root / names[2]).read_bytes())   # another entry's bytes
+    cut = pickle.dumps((names[2], b"new object code" * 50))
+    rewrite(names[2], cut[: len(cut) // 2])             # a pickle cut short
+    rewrite(names[3], pickle.dumps((names[3], b"rewritten by a killed run" * 50)))
+    kept = (root / names[3]).read_bytes()
+    found, removed = kernel_cache.check(str(root), others_live=True)
+    assert removed == 2 and sorted(p.name for p in root.glob("*.nbc")) == [names[0], names[3]]
+    kernel_cache.record(found)
+    assert kernel_cache.check(str(root))[1] == 0         # recorded: trusted from now on
+    rewrite(names[3], kept + b"")
+    rewrite(names[3], pickle.dumps((names[3], b"again" * 50)))
+    assert kernel_cache.check(str(root), others_live=False)[1] == 1   # nobody running
+
+
+def test_a_run_knows_when_another_is_going(tmp_path):
+    root = tmp_path / "cache"
+    root.mkdir()
+    probe = [sys.executable, "-c", "import sys; from psomfb import kernel_cache as k; "
+             "print(k.mark_running(sys.argv[1]))", str(root)]
+    alone = subprocess.run(probe, capture_output=True, text=True, env=dict(ENV, PYTHONPATH=str(ROOT)),
+                           cwd=ROOT, check=True)
+    assert alone.stdout.split() == ["False"], alone.stderr
+    import fcntl
+
+    with open(root / kernel_cache.LIVE, "a") as held:   # a run that has not ended
+        fcntl.flock(held.fileno(), fcntl.LOCK_SH)
+        beside = subprocess.run(probe, capture_output=True, text=True,
+                                env=dict(ENV, PYTHONPATH=str(ROOT)), cwd=ROOT, check=True)
+    assert beside.stdout.split() == ["True"], beside.stderr
