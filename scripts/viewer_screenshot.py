@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -66,6 +67,24 @@ def _wait_http(url: str, seconds: float) -> bool:
     return False
 
 
+def _stop(server: subprocess.Popen) -> None:
+    """Stop the viewer's server and everything it started.
+
+    ``rerun`` is a Python launcher that runs the viewer binary as its child: ending the
+    launcher alone left the server serving (and drawing a CPU) after the script exited,
+    so the whole process group goes.
+    """
+    for sig in (signal.SIGTERM, signal.SIGKILL):  # politely, then whatever is left
+        try:
+            os.killpg(server.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            server.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            continue
+
+
 def main(argv: list[str] | None = None) -> int:
     """Take the screenshot; return the exit code."""
     parser = argparse.ArgumentParser(prog="viewer_screenshot.py", description=(__doc__ or "").split(
@@ -105,7 +124,8 @@ def main(argv: list[str] | None = None) -> int:
     server = subprocess.Popen([str(rerun) if rerun.exists() else "rerun", "--serve-web",
                                str(args.recording), "--web-viewer-port", str(web),
                                "--port", str(grpc)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)  # its own group: see _stop
     partial = None
     try:
         if not _wait_http(f"http://127.0.0.1:{web}/", 30.0):
@@ -131,11 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if partial is not None:
             partial.unlink(missing_ok=True)
-        server.terminate()
-        try:
-            server.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            server.kill()
+        _stop(server)
 
 
 if __name__ == "__main__":

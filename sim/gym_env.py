@@ -44,11 +44,10 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from planners.tangent_graph import shortest_path
 from sim.episode import NavigationEnvironment, make_environment
 from sim.task import NavigationTask
 from world.assets import scenarios_dir
-from world.generators import CrowdSpec, crowd_world
+from world.generators import CrowdSpec, crowd_world, oracle_length
 from world.scenario import MAX_SEED, Scenario, load_scenario, parse_scenario
 
 #: The scene ``gymnasium.make("psomfb/Navigation-v0")`` builds without arguments.
@@ -400,7 +399,7 @@ class RandomNavigationEnv(FamilyNavigationEnv):
     0.2-0.5 m, in turn ``bounce`` (off the arena's walls) and ``circular`` (orbit radius
     0.5-2 m), move at 0.05-0.3 m/s. No cylinder touches the start or the goal at t = 0
     (moving ones keep 0.5 m more), and a world with no path at t = 0 (the cylinders
-    inflated by the robot's radius and 5 cm, :func:`planners.tangent_graph.shortest_path`)
+    inflated by the robot's radius and 5 cm, :func:`world.generators.oracle_length`)
     is drawn again, from the same generator.
     """
 
@@ -454,7 +453,7 @@ class RandomNavigationEnv(FamilyNavigationEnv):
         static, moving, size, time_limit = self._family
         for _ in range(max_draws):
             doc = random_document(rng, static, moving, size, time_limit, self.SPEEDS)
-            if solvable(doc):
+            if oracle_length(doc) is not None:  # a path at t = 0
                 return parse_scenario(doc, "<psomfb/Navigation-Random-v0>")
         raise RuntimeError(f"no solvable world in {max_draws} draws "
                            f"({static} static, {moving} moving, size {size:g})")
@@ -516,23 +515,6 @@ def random_document(rng: np.random.Generator, static: int, moving: int, size: fl
         "arena": {"bounds": [0.0, 0.0, size, size]},
         "obstacles": obstacles,
     }
-
-
-def solvable(doc: dict[str, Any], margin: float = 0.05) -> bool:
-    """Whether a path joins start and goal among the obstacles at t = 0.
-
-    Args:
-        doc: a scenario document.
-        margin: added to every radius inflated by the robot's (m).
-
-    Returns:
-        True when :func:`planners.tangent_graph.shortest_path` finds one.
-    """
-    obs = doc["obstacles"]
-    centres = np.array([o["center"] for o in obs], dtype=float).reshape(-1, 2)
-    radii = np.array([o["radius"] for o in obs], dtype=float) + doc["robot"]["radius"] + margin
-    return shortest_path(np.array(doc["robot"]["start"], dtype=float),
-                         np.array(doc["robot"]["goal"], dtype=float), centres, radii) is not None
 
 
 # ---------------------------------------------------------------- crowds

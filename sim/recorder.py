@@ -2,9 +2,14 @@
 
 Entity paths (timelines ``sim_time`` and ``tick``):
 
-- ``/world/arena``, ``/world/start``, ``/world/goal``: the scene (static).
+- ``/world/arena``, ``/world/start``, ``/world/goal``, ``/world/goal/ring``: the scene
+  (static); ``/world/labels``: "start" and "goal", below their markers; ``/key``: what
+  the map's colours are (Markdown).
 - ``/world/obstacles``: every obstacle, true radius, at each control tick;
-  ``/world/obstacles/inflated``: the same circles inflated by the robot radius.
+  ``/world/obstacles/inflated``: the same circles inflated by the robot radius;
+  ``/world/obstacles/labels``: their names, below each disc.
+- ``/world/belief`` (and ``/rings``, ``/velocity``): what the planner believed beyond its
+  prior map, as discs, as rings over the obstacles, and velocity arrows.
 - ``/world/robot``: the robot's footprint (its radius) at every physics step;
   ``/world/robot/velocity`` and ``/world/robot/command`` arrows per tick;
   ``/world/trajectory``: the whole executed path, written at the end (thinned to at
@@ -15,7 +20,8 @@ Entity paths (timelines ``sim_time`` and ``tick``):
 - ``/world/planner/waypoint``, ``/world/planner/path`` (the waypoints chosen so far: each
   row holds the points new since the last row, from the last point sent, and the map
   view shows every row up to the cursor),
-  ``/world/planner/candidates`` (the swarm's feasible candidates when it planned),
+  ``/world/planner/candidates`` (the swarm's feasible candidates at each tick it
+  planned; an empty row the first tick it does not),
   ``/world/oda/gap`` (the gap Algorithm 2 chose).
 - ``/sensing/vs``: Vs as twelve series, sector i drawn at height i, raised by 0.8
   while occupied; ``/sensing/vg``: Vg the same way (gap mu at height mu, raised by 0.4
@@ -66,6 +72,7 @@ from sim.outputs import (  # noqa: E402
 )
 from sim.reading import DIGEST_ENTITY, FORMAT, recording_digest, rerun_verify  # noqa: E402
 from sim.rerun_columns import (  # noqa: E402
+    STRIP2,
     any_values,
     column,
     floats,
@@ -99,49 +106,96 @@ TRAJECTORY_POINTS = 50_000
 FLUSH_TIMEOUT = 60.0
 
 
+#: The map's key (a Markdown document beside the event log).
+KEY_ENTITY = "/key"
+#: The clearance plot's fixed y range (m): closer calls are what it is for.
+CLEARANCE_AXIS = 0.5
+KEY = """\
+- discs: obstacles, grey still, orange moving; pale: inflated by the robot's radius
+- cyan rings: what the planner believes it sensed (circle + margin, velocity arrow)
+- blue: the robot and its path (arrow: velocity; yellow arrow: command)
+- yellow: the waypoints chosen; purple dots: the swarm's candidates when it plans
+- rays: red hit, pale green free; black arrow: the ODA gap; green ring: the goal
+"""
+
+
 def blueprint() -> rrb.Blueprint:
-    """The layout the recording opens with: the map (y up), one plot per unit, sensors, events.
+    """The layout the recording opens with: map, key and events; one plot per quantity.
+
+    The map (y up) has its key and the event log below it, one plot per quantity beside
+    it, and Rerun's side panels are folded away.
 
     Rerun's 2D views grow y downward; ``/world`` carries a static transform that mirrors
     y (:data:`Y_UP`), and the map view looks at it from the root, so the arena appears as
     in the paper's figures, start at the bottom left. The data keep their coordinates.
+    The clearance has its own plot on a fixed 0 to 0.5 m axis (a few centimetres must
+    show); the plots of one series, and Vs and Vg (whose series are told apart by their
+    height, as their titles say), carry no legend. The blueprint, selection and time
+    panels open collapsed (the time panel as its play bar): the views get the window.
 
     Returns:
         The blueprint.
     """
+    quiet = rrb.PlotLegend(visible=False)
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(origin="/", contents="/world/**", name="map (x right, y up)",
-                              overrides={PATH_ENTITY: PATH_HISTORY}),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="/plots", name="distances (m)",
-                                   contents=["/plots/distance_to_goal", "/plots/clearance"]),
+                rrb.Spatial2DView(origin="/", contents="/world/**", name="map (x right, y up)",
+                                  overrides={PATH_ENTITY: PATH_HISTORY}),
+                rrb.Horizontal(
+                    rrb.TextDocumentView(origin=KEY_ENTITY, name="key"),
+                    rrb.TextLogView(origin="/events", name="events", columns=rrb.TextLogColumns(
+                        text_log_columns=["LogLevel", "Body"])),
+                    column_shares=[1, 1]),
+                row_shares=[4, 1.5]),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/plots", name="clearance (m)",
+                                   contents=["/plots/clearance"], plot_legend=quiet,
+                                   axis_y=rrb.ScalarAxis(range=(0.0, CLEARANCE_AXIS))),
+                rrb.TimeSeriesView(origin="/plots", name="distance to goal (m)",
+                                   contents=["/plots/distance_to_goal"], plot_legend=quiet),
                 rrb.TimeSeriesView(origin="/plots", name="speed (m/s)",
-                                   contents=["/plots/speed"]),
+                                   contents=["/plots/speed"], plot_legend=quiet),
                 rrb.TimeSeriesView(origin="/plots", name="mode (1 PSO-MFB, 2 ODA, 0 hold/goal)",
-                                   contents=["/plots/mode"]),
+                                   contents=["/plots/mode"], plot_legend=quiet,
+                                   axis_y=rrb.ScalarAxis(range=(-0.2, 2.2))),
                 rrb.TimeSeriesView(origin="/sensing", name="Vs (sector i at i, +0.8 occupied)",
-                                   contents=["/sensing/vs"]),
+                                   contents=["/sensing/vs"], plot_legend=quiet),
                 rrb.TimeSeriesView(origin="/sensing", name="Vg (gap i at i, +0.4 occupied)",
-                                   contents=["/sensing/vg"]),
-                rrb.TextLogView(origin="/events", name="events"),
-                row_shares=[3, 2, 1, 2, 2, 2],
+                                   contents=["/sensing/vg"], plot_legend=quiet),
+                row_shares=[2, 1.5, 1.5, 1.5, 2, 2],
             ),
             column_shares=[3, 2],
         ),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed"),
         collapse_panels=False,
     )
 
 
-#: Belief circles' colours: still, moving.
-_BELIEF_COLORS = np.array([[110, 170, 255, 90], [190, 110, 255, 90]], dtype=np.uint8)
+
+#: Belief circles' fill colours (under the obstacles): still, moving. Their outlines are
+#: cyan rings over everything but the markers, so a belief that matches the truth shows.
+#: Every colour on the map is opaque: Rerun's viewer draws translucent points dark.
+_BELIEF_COLORS = np.array([[205, 222, 255, 255], [228, 210, 255, 255]], dtype=np.uint8)
+#: Points on each belief ring (a closed strip of this many segments).
+RING_SEGMENTS = 16
+_RING = np.stack([np.cos(np.linspace(0.0, 2.0 * np.pi, RING_SEGMENTS + 1)),
+                  np.sin(np.linspace(0.0, 2.0 * np.pi, RING_SEGMENTS + 1))], axis=1)
+#: Where a label is drawn: this far below the bottom of what it names (m). Rerun draws a
+#: point's label over the point, so the labels are points of their own.
+LABEL_GAP = 0.12
+#: The goal ring's clearance (m) around a robot standing on the goal (the ring is
+#: drawn at the robot's radius plus this, or at the goal tolerance if larger).
+GOAL_RING = 0.15
 #: The static transform of ``/world``: y mirrored, so the map view shows y up.
 Y_UP = rr.Transform3D(scale=[1.0, -1.0, 1.0])
 #: Draw order of the map's layers (higher on top): rays under everything.
 LAYERS = {"rays": 5.0, "inflated": 10.0, "belief": 15.0, "obstacles": 20.0, "paths": 25.0,
-          "robot": 30.0, "markers": 40.0}
+          "robot": 30.0, "belief_rings": 35.0, "markers": 40.0, "goal": 45.0, "labels": 50.0}
 #: Rays' colours, packed as Rerun stores them: hit within range, free to the range limit.
-_RAY_HIT, _RAY_FREE = rgba(np.array([[235, 70, 70, 150], [80, 190, 110, 40]],
+_RAY_HIT, _RAY_FREE = rgba(np.array([[240, 110, 110, 255], [205, 235, 212, 255]],
                                     dtype=np.uint8)).to_numpy()
 
 
@@ -213,12 +267,19 @@ def _order(layer: str) -> pa.Array:
     return floats([LAYERS[layer]], np.float32)
 
 
-def _marker(at: np.ndarray, radius: float, color: list[int], label: str
-            ) -> dict[str, pa.Array]:
-    """A labelled point: the start or the goal."""
+def _labels(at: np.ndarray, texts: list[str], colors: list[list[int]]) -> dict[str, pa.Array]:
+    """Text on the map: points of no size at ``at`` whose labels are ``texts``."""
+    return {"Points2D:positions": vec2(at), "Points2D:radii": floats(np.zeros(len(at)),
+                                                                       np.float32),
+            "Points2D:colors": _colors(colors), "Points2D:labels": strings(texts),
+            "Points2D:draw_order": _order("labels")}
+
+
+def _marker(at: np.ndarray, radius: float, color: list[int]) -> dict[str, pa.Array]:
+    """A point: the start or the goal (labelled by ``/world/labels``)."""
     return {"Points2D:positions": vec2(np.reshape(at, (1, 2))),
             "Points2D:radii": floats([radius], np.float32), "Points2D:colors": _colors([color]),
-            "Points2D:labels": strings([label]), "Points2D:draw_order": _order("markers")}
+            "Points2D:draw_order": _order("markers")}
 
 
 def _style_chunks() -> list[Chunk]:
@@ -232,6 +293,15 @@ def _style_chunks() -> list[Chunk]:
         static_chunk("/world/sensors/rays", rr.Arrows2D.from_fields(
             radii=0.003, draw_order=LAYERS["rays"])),
         static_chunk("/world/belief", rr.Points2D.from_fields(draw_order=LAYERS["belief"])),
+        static_chunk("/world/belief/rings", rr.LineStrips2D.from_fields(
+            # a negative radius is in screen points: 1.5 pt wide at any zoom
+            colors=[[0, 190, 220]], radii=-1.5, draw_order=LAYERS["belief_rings"])),
+        static_chunk("/world/belief/velocity", rr.Arrows2D.from_fields(
+            colors=[[0, 150, 180]], draw_order=LAYERS["belief_rings"])),
+        static_chunk("/world/robot/estimate", rr.Points2D.from_fields(
+            radii=0.035, colors=[[90, 90, 90]], draw_order=LAYERS["markers"])),
+        static_chunk("/world/oda/gap", rr.Arrows2D.from_fields(
+            colors=[[30, 30, 30]], draw_order=LAYERS["robot"])),
         static_chunk("/world/planner/path", rr.LineStrips2D.from_fields(
             colors=[[250, 200, 0]], radii=0.015, draw_order=LAYERS["paths"])),
         static_chunk("/world/planner/candidates", rr.Points2D.from_fields(
@@ -378,6 +448,8 @@ class RerunRecorder:
         b = ray_bearings(s.rays_per_sector).ravel()
         self._ray_dirs = np.stack([np.cos(b), np.sin(b)], axis=1)
         self._sector_rows = np.arange(1.0, 13.0)
+        self._label_drop = s.motion.radii + LABEL_GAP  # obstacle centre to its label
+        self._candidates_shown = False
         self._obstacles = len(s.obstacles)
         self._ticks = _Ticks(self.signal_ticks, self._obstacles, 12 * s.rays_per_sector,
                              rays=flush_ticks)
@@ -390,15 +462,27 @@ class RerunRecorder:
         lo, hi = s.bounds[:2], s.bounds[2:]
         box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]],
                         [lo[0], lo[1]]])
+        goal_ring = max(s.goal_tolerance, s.robot_radius + GOAL_RING)
         chunks = [
             _static("/world/arena", {"LineStrips2D:strips": strips([box]),
                                      "LineStrips2D:colors": _colors([[150, 150, 150]]),
                                      "LineStrips2D:draw_order": _order("paths")}),
-            _static("/world/start", _marker(s.start, 0.08, [90, 150, 255], "start")),
+            _static("/world/start", _marker(s.start, 0.08, [90, 150, 255])),
             _static("/world/goal", _marker(s.goal, max(s.goal_tolerance, 0.08),
-                                           [60, 220, 90], "goal")),
+                                           [60, 220, 90])),
+            _static("/world/goal/ring", {
+                "LineStrips2D:strips": strips([s.goal + goal_ring * _RING]),
+                "LineStrips2D:colors": _colors([[30, 170, 60]]),
+                "LineStrips2D:radii": floats([0.025], np.float32),
+                "LineStrips2D:draw_order": _order("goal")}),
+            _static("/world/labels", _labels(
+                np.array([s.start - [0.0, 0.08 + LABEL_GAP],
+                          s.goal - [0.0, goal_ring + LABEL_GAP]]),
+                ["start", "goal"], [[40, 90, 200], [20, 130, 45]])),
+            _static(KEY_ENTITY, {"TextDocument:text": strings([KEY]),
+                                 "TextDocument:media_type": strings(["text/markdown"])}),
             _static("/world/robot", {"Points2D:radii": floats([s.robot_radius], np.float32),
-                                     "Points2D:colors": _colors([[90, 150, 255, 200]]),
+                                     "Points2D:colors": _colors([[90, 150, 255]]),
                                      "Points2D:draw_order": _order("robot")}),
         ]
         m = len(s.obstacles)
@@ -407,11 +491,16 @@ class RerunRecorder:
             colors = [[240, 140, 60] if mv else [150, 165, 190] for mv in s.motion.moving]
             chunks.append(_static("/world/obstacles", {
                 "Points2D:radii": floats(s.motion.radii, np.float32),
-                "Points2D:colors": _colors(colors), "Points2D:labels": strings(labels),
+                "Points2D:colors": _colors(colors),
                 "Points2D:draw_order": _order("obstacles")}))
+            text = [[190, 90, 20] if mv else [80, 90, 110] for mv in s.motion.moving]
+            chunks.append(_static("/world/obstacles/labels", {
+                "Points2D:radii": floats(np.zeros(m), np.float32),
+                "Points2D:colors": _colors(text), "Points2D:labels": strings(labels),
+                "Points2D:draw_order": _order("labels")}))
             chunks.append(_static("/world/obstacles/inflated", {
                 "Points2D:radii": floats(s.motion.radii + s.robot_radius, np.float32),
-                "Points2D:colors": _colors([[255, 225, 160, 85]] * m),
+                "Points2D:colors": _colors([[252, 236, 205]] * m),
                 "Points2D:draw_order": _order("inflated")}))
         params = dict(s.planner.__dict__)
         chunks.append(Chunk.from_columns("/meta", [], any_values(
@@ -484,7 +573,14 @@ class RerunRecorder:
         radii = np.concatenate([m.radii for m in maps]) + np.concatenate(
             [m.margins for m in maps])
         velocities = np.concatenate([m.velocities for m in maps])
+        # one closed ring per belief: (beliefs, points, 2), each ring a strip of a row
+        ring = (np.concatenate([m.centers for m in maps])[:, None, :]
+                + radii[:, None, None] * _RING[None, :, :])
+        per_ring = np.arange(len(radii) + 1, dtype=np.int32) * (RING_SEGMENTS + 1)
+        rings = pa.ListArray.from_arrays(per_ring, vec2(ring.reshape(-1, 2)), type=STRIP2)
         return [
+            Chunk.from_columns("/world/belief/rings", index, [
+                column("LineStrips2D:strips", rings, offsets)]),
             Chunk.from_columns("/world/belief", index, [
                 column("Points2D:positions", centers, offsets),
                 column("Points2D:radii", floats(radii, np.float32), offsets),
@@ -505,6 +601,7 @@ class RerunRecorder:
             self._last_mode = d.mode
         rows.mode[i] = MODE_CODE.get(d.mode, 0.0)
         rows.planning_time[i] = d.planning_time
+        planned = False
         if d.target is not None:
             rows.target[i] = d.target
         if d.choice is not None:
@@ -514,8 +611,13 @@ class RerunRecorder:
             if len(nav.planned_path) > self._path_noted:  # a row only when it grew
                 self._path_noted = len(nav.planned_path)
                 self._paths.add(t, k, self._path_noted)
-            if len(d.choice.candidates) and with_rays:
+            planned = len(d.choice.candidates) > 0
+            if planned and with_rays:
                 self._candidates.add(t, k, d.choice.candidates)
+        if self._candidates_shown and not planned:
+            # the swarm did not plan this tick: an empty row takes its dots off the map
+            self._candidates.add(t, k, np.zeros((0, 2)))
+        self._candidates_shown = planned
         if d.avoidance is not None and d.avoidance.target is not None:
             rows.gap[i] = d.avoidance.target - p
 
@@ -639,6 +741,10 @@ class RerunRecorder:
             put("/world/obstacles", [column("Points2D:positions", centers, every)], sig)
             put("/world/obstacles/inflated", [column("Points2D:positions", centers, every)],
                 sig)
+            below = (rows.obstacles[:n] if sig is None else rows.obstacles[:n][sig]).copy()
+            below[:, :, 1] -= self._label_drop
+            put("/world/obstacles/labels", [column("Points2D:positions",
+                                                   vec2(below.reshape(-1, 2)), every)], sig)
         if k and self.episode.scenario.realism.pose_noise > 0.0:
             estimate = rows.estimate[:n] if sig is None else rows.estimate[:n][sig]
             put("/world/robot/estimate", [column("Points2D:positions", vec2(estimate))], sig)

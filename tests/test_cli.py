@@ -3,6 +3,8 @@
 import os
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -96,6 +98,30 @@ def test_viewer_screenshot_rejects_bad_input_before_starting_anything(tmp_path, 
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert len([ln for ln in done.stderr.splitlines() if ln.startswith("error:")]) == 1
     assert set(tmp_path.rglob("*")) == before
+
+
+def test_viewer_screenshot_stops_the_server_and_what_it_started(tmp_path):
+    # `rerun` is a launcher whose child serves the viewer: stopping the launcher alone
+    # left a server running after every screenshot
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import viewer_screenshot
+    finally:
+        sys.path.remove(str(ROOT / "scripts"))
+    pid_file = tmp_path / "child.pid"
+    launcher = subprocess.Popen(
+        ["sh", "-c", f"sleep 300 & echo $! > {pid_file}; wait"], start_new_session=True)
+    for _ in range(100):
+        if pid_file.exists() and pid_file.read_text().strip():
+            break
+        time.sleep(0.05)
+    child = int(pid_file.read_text())
+    viewer_screenshot._stop(launcher)
+    assert launcher.poll() is not None
+    time.sleep(0.2)
+    alive = Path(f"/proc/{child}").exists() and "Z" not in Path(
+        f"/proc/{child}/stat").read_text().split()[2]
+    assert not alive
 
 
 @pytest.mark.parametrize("script", ["run_dynamic", "inspect_rrd", "plot_run", "benchmark"])

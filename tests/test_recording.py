@@ -171,27 +171,144 @@ def test_every_recording_of_a_process_has_the_shared_styles(tmp_path, dynamic_sc
         assert entity in a and a[entity] == b[entity], entity
 
 
-def test_every_recording_opens_with_the_recorders_layout(tmp_path, dynamic_scenario):
+def layout_of(path):
+    """The blueprint a recording opens with: its views by name, and the panels' states."""
     from rerun.chunk import RrdReader
 
-    def names_in_layout(path):
-        reader = RrdReader(str(path))
-        out = set()
-        for chunk in reader.stream(store=reader.blueprints()[0]):
-            batch = chunk.to_record_batch()
-            for name in batch.schema.names:
-                if name == "ViewBlueprint:display_name":
-                    out.update(str(v[0] if isinstance(v, list) else v)
-                               for v in batch.column(name).to_pylist() if v)
-        return out
+    reader = RrdReader(str(path))
+    by_entity: dict[str, dict] = {}
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        batch = chunk.to_record_batch()
+        fields = by_entity.setdefault(chunk.entity_path, {})
+        for name in batch.schema.names:
+            if ":" in name:
+                value = batch.column(name).to_pylist()[-1]
+                fields[name.split(":")[1]] = value[0] if isinstance(value, list) and len(
+                    value) == 1 else value
+    views = {}
+    for entity, fields in by_entity.items():
+        if "display_name" in fields:
+            views[fields["display_name"]] = dict(
+                kind=fields["class_identifier"],
+                contents=by_entity.get(f"{entity}/ViewContents", {}).get("query"),
+                legend=by_entity.get(f"{entity}/PlotLegend", {}).get("visible", True),
+                y_range=by_entity.get(f"{entity}/ScalarAxis", {}).get("range"))
+    panels = {e.strip("/"): f["state"] for e, f in by_entity.items() if "state" in f}
+    return views, panels
 
-    views = {"map (x right, y up)", "distances (m)", "speed (m/s)", "events",
-             "mode (1 PSO-MFB, 2 ODA, 0 hold/goal)", "Vs (sector i at i, +0.8 occupied)",
-             "Vg (gap i at i, +0.4 occupied)"}
+
+def test_every_recording_opens_with_a_layout_that_reads_at_a_glance(tmp_path,
+                                                                     dynamic_scenario):
+    # One plot per quantity, none with a legend over it, the clearance on an axis where
+    # centimetres show, the map's key and the events beside it, Rerun's side panels folded
+    collapsed = rr.blueprint.PanelState.Collapsed.value
     for seed in (0, 1):
         path = tmp_path / f"seed{seed}.rrd"
-        record(dynamic_scenario, path, seed=seed)
-        assert views <= names_in_layout(path), names_in_layout(path)
+        summary = record(dynamic_scenario, path, seed=seed)
+        views, panels = layout_of(path)
+        assert {"map (x right, y up)", "key", "events", "clearance (m)",
+                "distance to goal (m)", "speed (m/s)", "mode (1 PSO-MFB, 2 ODA, 0 hold/goal)",
+                "Vs (sector i at i, +0.8 occupied)", "Vg (gap i at i, +0.4 occupied)"} == set(
+            views), views
+        plots = {name: v for name, v in views.items() if v["kind"] == "TimeSeries"}
+        assert len(plots) == 6
+        assert all(isinstance(v["contents"], str) and "*" not in v["contents"]
+                   for v in plots.values()), plots          # one entity each
+        assert not any(v["legend"] for v in plots.values()), plots
+        low, high = plots["clearance (m)"]["y_range"]
+        assert low == 0.0 and 0.0 < summary["min_clearance"] < high <= 1.0
+        assert views["key"]["kind"] == "TextDocument"
+        assert panels == {"blueprint_panel": collapsed, "selection_panel": collapsed,
+                          "time_panel": collapsed}
+
+
+def map_rows(path):
+    """Each entity of the map: its static fields, and its rows by tick."""
+    from rerun.chunk import RrdReader
+
+    statics, rows = {}, {}
+    for chunk in RrdReader(str(path)).stream():
+        if not chunk.entity_path.startswith(("/world", "/key")):
+            continue
+        batch = chunk.to_record_batch()
+        fields = {n.split(":")[1]: batch.column(n).to_pylist() for n in batch.schema.names
+                  if ":" in n}
+        if chunk.is_static:
+            statics.setdefault(chunk.entity_path, {}).update(
+                {k: v[-1] for k, v in fields.items()})
+        elif "tick" in batch.schema.names:   # (the per-step entities have sim_time only)
+            by_tick = rows.setdefault(chunk.entity_path, {})
+            for j, k in enumerate(batch.column("tick").to_pylist()):
+                by_tick[k] = {name: v[j] for name, v in fields.items()}
+    return statics, rows
+
+
+def test_the_map_keeps_labels_off_the_discs_and_shows_beliefs_over_the_truth(
+        tmp_path, dynamic_scenario):
+    path = tmp_path / "map.rrd"
+    record(dynamic_scenario, path, seed=0)
+    statics, rows = map_rows(path)
+    radii = dynamic_scenario.motion.radii
+    # the obstacles' names are drawn below each disc, never on it
+    assert "labels" not in statics["/world/obstacles"]
+    labels = statics["/world/obstacles/labels"]["labels"]
+    assert labels == [f"obs{i} ({o.motion})" for i, o in enumerate(dynamic_scenario.obstacles)]
+    for k, shown in rows["/world/obstacles"].items():
+        centres = np.array(shown["positions"])
+        at = np.array(rows["/world/obstacles/labels"][k]["positions"])
+        assert np.allclose(at[:, 0], centres[:, 0], atol=1e-5)
+        assert np.all(centres[:, 1] - at[:, 1] > radii + 0.05)
+    # start and goal named beside their markers; the goal ring clears a robot on the goal
+    assert "labels" not in statics["/world/goal"] and statics["/world/labels"]["labels"] == [
+        "start", "goal"]
+    ring = np.array(statics["/world/goal/ring"]["strips"][0])
+    reach = np.hypot(*(ring - dynamic_scenario.goal).T)
+    assert np.allclose(reach, reach[0], atol=1e-5)
+    assert reach[0] > dynamic_scenario.robot_radius + 0.1
+    # every colour on the map is opaque (the viewer draws translucent points dark)
+    packed = [c for entity in statics.values() for c in np.ravel(entity.get("colors") or [])]
+    packed += [c for by_tick in rows.values() for row in by_tick.values()
+               for c in np.ravel(row.get("colors") or [])]
+    assert packed and all(int(c) & 0xFF == 0xFF for c in packed)
+    # each belief is drawn again as a ring over the obstacles, round its believed circle
+    beliefs, rings = rows["/world/belief"], rows["/world/belief/rings"]
+    assert rings.keys() == beliefs.keys() and len(rings) > 100
+    for k, belief in beliefs.items():
+        centres, r = np.array(belief["positions"]).reshape(-1, 2), np.array(belief["radii"])
+        strips = [np.array(strip) for strip in rings[k]["strips"]]
+        assert len(strips) == len(r)
+        for centre, radius, strip in zip(centres, r, strips, strict=True):
+            assert np.allclose(np.hypot(*(strip - centre).T), radius, atol=1e-4)
+            assert np.allclose(strip[0], strip[-1], atol=1e-5)   # closed
+    layers = {e: f["draw_order"] for e, f in statics.items() if "draw_order" in f}
+    assert layers["/world/belief/rings"] > layers["/world/obstacles"]
+    assert layers["/world/goal/ring"] > layers["/world/robot"]
+    assert layers["/world/sensors/rays"] == min(layers.values())
+
+
+def test_the_swarms_candidates_show_only_while_it_plans(tmp_path, dynamic_scenario):
+    # each tick the swarm planned shows its candidates; the first tick it did not takes
+    # them off the map (an empty row), so stale dots never outlive their plan
+    path = tmp_path / "candidates.rrd"
+    episode = start_episode(dynamic_scenario, 0)
+    recorder = RerunRecorder(path, episode)
+    planned: dict[int, bool] = {}
+
+    class Watch:
+        def tick(self, ep, observation, navigator, command, step_start):
+            d = navigator.last
+            planned[ep.ticks] = bool(d is not None and d.choice is not None
+                                     and len(d.choice.candidates))
+            recorder.tick(ep, observation, navigator, command, step_start)
+
+    run_loop(episode, Watch())
+    recorder.close(episode.summary())
+    _, rows = map_rows(path)
+    shown = {k: len(row["positions"] or []) for k, row in rows["/world/planner/candidates"].items()}
+    assert any(shown.values()) and not all(shown.values())
+    for k in sorted(planned):   # what the map shows at each tick (the latest row so far)
+        latest = max((j for j in shown if j <= k), default=None)
+        assert (latest is not None and shown[latest] > 0) == planned[k], k
 
 
 def test_plot_run_draws_a_recording_and_rejects_bad_paths(tmp_path, dynamic_scenario):
