@@ -227,8 +227,11 @@ def mark_running(root: str) -> bool:
     """Mark this process as a run using ``root`` until it exits; say whether another is.
 
     Every run holds a shared lock on the folder's ``LIVE`` file until it exits; a run that
-    cannot take it exclusively for a moment knows another is going. (Without ``fcntl``
-    no run is ever taken as live.)
+    cannot take it exclusively for a moment knows another is going. The probe and the
+    step down to the shared lock happen under the manifest's lock, so two runs starting
+    together cannot both miss each other. A folder whose file system refuses ``flock``
+    (or a system without ``fcntl``) never counts a run as live: the damage rules then
+    stay strict. Call once per process and folder: a second call sees the first's lock.
 
     Args:
         root: a writable cache folder.
@@ -239,20 +242,23 @@ def mark_running(root: str) -> bool:
     if fcntl is None:
         return False
     try:
-        handle = open(os.path.join(root, LIVE), "a")  # noqa: SIM115 - held until exit
+        # O_RDONLY is enough for flock, so a LIVE file another user made still serves
+        fd = os.open(os.path.join(root, LIVE), os.O_RDONLY | os.O_CREAT, 0o666)
     except OSError:
         return False
     try:
-        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        live = False
-    except OSError:
-        live = True
-    try:
-        fcntl.flock(handle.fileno(), fcntl.LOCK_SH)
-    except OSError:
-        handle.close()
-        return live
-    _LIVE_HANDLES.append(handle)
+        with open(os.path.join(root, LOCK), "a") as lock:
+            fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                live = False
+            except BlockingIOError:
+                live = True
+            fcntl.flock(fd, fcntl.LOCK_SH)
+    except OSError:  # flock refused, or the lock file: nothing is taken as live
+        os.close(fd)
+        return False
+    _LIVE_FDS.append(fd)  # held until the process exits
     return live
 
 
@@ -277,7 +283,8 @@ def check(root: str, others_live: bool = False) -> tuple[_Root, int]:
     # kernel at once, as on a fresh install under pytest -n or a bench's workers) is that
     # run's, recorded at its exit; with no other run going, or holding another entry's
     # bytes, it is damage.
-    recorded = frozenset(rec[4] for rec in (manifest or {}).values())
+    recorded = frozenset(rec[4] for rec in (manifest or {}).values()
+                         if isinstance(rec[4], str))
     for name, st in entries.items():
         path = os.path.join(root, name)
         entry = manifest.get(name) if manifest is not None else None
@@ -343,7 +350,7 @@ def record(found: _Root) -> None:
 
 
 _PLAN: CachePlan | None = None
-_LIVE_HANDLES: list = []
+_LIVE_FDS: list[int] = []
 
 
 def prepare() -> CachePlan:

@@ -5,7 +5,8 @@ Serves the recording with ``rerun --serve-web`` (the viewer of the installed rer
 opens it in headless Chromium (the Debian package ``chromium``, driven by Playwright:
 ``.venv/bin/pip install -e '.[viewer]'``) with software WebGL, waits for the viewer to load and
 draw, and writes a PNG of the whole window. The recording opens with the testbed's
-own layout (map with y up, one plot per unit, Vs/Vg, events), at the end of the episode.
+own layout (the map with y up, its key and the events; one plot per quantity), at the
+end of the episode.
 
 Exit codes: 0 written; 2 bad input (a file that is not a recording, a bad output
 path, no Chromium, no Playwright), nothing written; 1 the viewer did not come up.
@@ -74,15 +75,25 @@ def _stop(server: subprocess.Popen) -> None:
     launcher alone left the server serving (and drawing a CPU) after the script exited,
     so the whole process group goes.
     """
-    for sig in (signal.SIGTERM, signal.SIGKILL):  # politely, then whatever is left
-        try:
-            os.killpg(server.pid, sig)
-        except ProcessLookupError:
-            break
-        try:
-            server.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            continue
+    try:
+        os.killpg(server.pid, signal.SIGTERM)
+    except ProcessLookupError:
+        return
+    try:
+        server.wait(timeout=10)
+        time.sleep(0.5)  # the viewer's own grace, after its launcher has gone
+    except subprocess.TimeoutExpired:
+        pass
+    try:
+        os.killpg(server.pid, signal.SIGKILL)  # whatever of the group is left
+    except ProcessLookupError:
+        pass
+    server.wait()
+
+
+def _exit_on_sigterm(signum: int, frame: object) -> None:
+    """Leave through ``finally`` (so the server is stopped) when the script is killed."""
+    raise SystemExit(128 + signum)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -96,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--size", default="1600x900", help="window size, WIDTHxHEIGHT")
     parser.add_argument("--chromium", default=None, help="Chromium executable")
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     try:
         width, height = (int(v) for v in args.size.lower().split("x"))
         if not (320 <= width <= 8000 and 240 <= height <= 8000) or args.wait <= 0:

@@ -617,7 +617,8 @@ class RerunRecorder:
         if self._candidates_shown and not planned:
             # the swarm did not plan this tick: an empty row takes its dots off the map
             self._candidates.add(t, k, np.zeros((0, 2)))
-        self._candidates_shown = planned
+        # dots are on the map only once a row of them was recorded (every decimate-th tick)
+        self._candidates_shown = planned and (with_rays or self._candidates_shown)
         if d.avoidance is not None and d.avoidance.target is not None:
             rows.gap[i] = d.avoidance.target - p
 

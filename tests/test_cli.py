@@ -111,17 +111,21 @@ def test_viewer_screenshot_stops_the_server_and_what_it_started(tmp_path):
     pid_file = tmp_path / "child.pid"
     launcher = subprocess.Popen(
         ["sh", "-c", f"sleep 300 & echo $! > {pid_file}; wait"], start_new_session=True)
-    for _ in range(100):
-        if pid_file.exists() and pid_file.read_text().strip():
+    child = 0
+    for _ in range(200):
+        try:
+            child = int(pid_file.read_text())
             break
-        time.sleep(0.05)
-    child = int(pid_file.read_text())
+        except (FileNotFoundError, ValueError):   # not written yet, or half written
+            time.sleep(0.05)
     viewer_screenshot._stop(launcher)
     assert launcher.poll() is not None
     time.sleep(0.2)
-    alive = Path(f"/proc/{child}").exists() and "Z" not in Path(
-        f"/proc/{child}/stat").read_text().split()[2]
-    assert not alive
+    try:   # gone, or a zombie nobody has reaped yet
+        alive = "Z" not in Path(f"/proc/{child}/stat").read_text().split()[2]
+    except FileNotFoundError:
+        alive = False
+    assert child and not alive
 
 
 @pytest.mark.parametrize("script", ["run_dynamic", "inspect_rrd", "plot_run", "benchmark"])

@@ -265,15 +265,42 @@ def test_a_data_file_a_running_run_rewrote_is_kept_and_a_moved_or_cut_one_remove
     rewrite(names[1], (root / names[2]).read_bytes())   # another entry's bytes
     cut = pickle.dumps((names[2], b"new object code" * 50))
     rewrite(names[2], cut[: len(cut) // 2])             # a pickle cut short
-    rewrite(names[3], pickle.dumps((names[3], b"rewritten by a killed run" * 50)))
-    kept = (root / names[3]).read_bytes()
+    rewrite(names[3], pickle.dumps((names[3], b"rewritten by a run still going" * 50)))
     found, removed = kernel_cache.check(str(root), others_live=True)
     assert removed == 2 and sorted(p.name for p in root.glob("*.nbc")) == [names[0], names[3]]
     kernel_cache.record(found)
     assert kernel_cache.check(str(root))[1] == 0         # recorded: trusted from now on
-    rewrite(names[3], kept + b"")
-    rewrite(names[3], pickle.dumps((names[3], b"again" * 50)))
+    rewrite(names[3], pickle.dumps((names[3], b"by a run since killed" * 50)))
     assert kernel_cache.check(str(root), others_live=False)[1] == 1   # nobody running
+    # a manifest that is JSON but holds a list where a digest goes is damage, not a crash
+    (root / kernel_cache.MANIFEST).write_text(json.dumps(
+        {"schema": 1, "files": {names[0]: [1, 2, 3, 4, [5]]}}))
+    assert kernel_cache.check(str(root), others_live=False)[1] == 1
+
+
+def test_start_up_keeps_a_rewrite_while_another_run_is_going_and_not_after(tmp_path):
+    # end to end: importing psomfb checks the cache with mark_running's answer
+    import fcntl
+    import pickle
+
+    env = dict(ENV, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=str(ROOT))
+    root = Path(kernel_cache.plan(env).roots[0])
+    root.mkdir(parents=True)
+    data = root / "f-1.py311.1.nbc"
+    data.write_bytes(pickle.dumps(("f", b"object code" * 50)))
+    found, _ = kernel_cache.check(str(root))
+    kernel_cache.record(found)
+    (root / "tmp").write_bytes(pickle.dumps(("f", b"another run's object code" * 50)))
+    (root / "tmp").replace(data)
+    start = [sys.executable, "-c", "import psomfb"]
+    with open(root / kernel_cache.LIVE, "a") as held:   # a run that has not ended
+        fcntl.flock(held.fileno(), fcntl.LOCK_SH)
+        beside = subprocess.run(start, env=env, capture_output=True, text=True, check=True)
+    assert beside.stderr == "" and data.exists(), beside.stderr
+    (root / "tmp").write_bytes(pickle.dumps(("f", b"a killed run's object code" * 50)))
+    (root / "tmp").replace(data)
+    alone = subprocess.run(start, env=env, capture_output=True, text=True, check=True)
+    assert alone.stderr.startswith("warning: kernel cache: 1 damaged") and not data.exists()
 
 
 def test_a_run_knows_when_another_is_going(tmp_path):

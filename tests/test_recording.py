@@ -286,12 +286,14 @@ def test_the_map_keeps_labels_off_the_discs_and_shows_beliefs_over_the_truth(
     assert layers["/world/sensors/rays"] == min(layers.values())
 
 
-def test_the_swarms_candidates_show_only_while_it_plans(tmp_path, dynamic_scenario):
-    # each tick the swarm planned shows its candidates; the first tick it did not takes
-    # them off the map (an empty row), so stale dots never outlive their plan
+@pytest.mark.parametrize("decimate", [1, 3])
+def test_the_swarms_candidates_show_only_while_it_plans(tmp_path, dynamic_scenario, decimate):
+    # each tick the swarm planned shows its candidates (with --rrd-decimate N: those of
+    # its last recorded tick); the first tick it did not takes them off the map (an
+    # empty row), so stale dots never outlive their plan, and no other empty row is sent
     path = tmp_path / "candidates.rrd"
     episode = start_episode(dynamic_scenario, 0)
-    recorder = RerunRecorder(path, episode)
+    recorder = RerunRecorder(path, episode, decimate=decimate)
     planned: dict[int, bool] = {}
 
     class Watch:
@@ -308,7 +310,14 @@ def test_the_swarms_candidates_show_only_while_it_plans(tmp_path, dynamic_scenar
     assert any(shown.values()) and not all(shown.values())
     for k in sorted(planned):   # what the map shows at each tick (the latest row so far)
         latest = max((j for j in shown if j <= k), default=None)
-        assert (latest is not None and shown[latest] > 0) == planned[k], k
+        on_map = latest is not None and shown[latest] > 0
+        if decimate == 1:
+            assert on_map == planned[k], k
+        else:
+            assert not on_map or planned[k], k
+        if k in shown and shown[k] == 0:  # an empty row only takes dots that were there off
+            before = max(j for j in shown if j < k)
+            assert shown[before] > 0 and not planned[k], k
 
 
 def test_plot_run_draws_a_recording_and_rejects_bad_paths(tmp_path, dynamic_scenario):
