@@ -72,7 +72,6 @@ from sim.outputs import (  # noqa: E402
 )
 from sim.reading import DIGEST_ENTITY, FORMAT, recording_digest, rerun_verify  # noqa: E402
 from sim.rerun_columns import (  # noqa: E402
-    STRIP2,
     any_values,
     column,
     floats,
@@ -112,7 +111,7 @@ KEY_ENTITY = "/key"
 CLEARANCE_AXIS = 0.5
 KEY = """\
 - discs: obstacles, grey still, orange moving; pale: inflated by the robot's radius
-- cyan rings: what the planner believes it sensed (circle + margin, velocity arrow)
+- cyan dotted rings: what the planner believes it sensed (circle + margin, velocity arrow)
 - blue: the robot and its path (arrow: velocity; yellow arrow: command)
 - yellow: the waypoints chosen; purple dots: the swarm's candidates when it plans
 - rays: red hit, pale green free; black arrow: the ODA gap; green ring: the goal
@@ -176,13 +175,19 @@ def blueprint() -> rrb.Blueprint:
 
 
 #: Belief circles' fill colours (under the obstacles): still, moving. Their outlines are
-#: cyan rings over everything but the markers, so a belief that matches the truth shows.
+#: cyan dotted rings over everything but the markers, so a belief matching the truth shows.
 #: Every colour on the map is opaque: Rerun's viewer draws translucent points dark.
 _BELIEF_COLORS = np.array([[205, 222, 255, 255], [228, 210, 255, 255]], dtype=np.uint8)
-#: Points on each belief ring (a closed strip of this many segments).
-RING_SEGMENTS = 16
+#: Points on the goal's ring (a closed line strip).
+RING_SEGMENTS = 48
 _RING = np.stack([np.cos(np.linspace(0.0, 2.0 * np.pi, RING_SEGMENTS + 1)),
                   np.sin(np.linspace(0.0, 2.0 * np.pi, RING_SEGMENTS + 1))], axis=1)
+#: Dots on each belief's ring. Dots, not a line strip: Rerun's ``rrd verify`` (run on
+#: every recording at close) takes about 0.15 s longer on the paper scene's strips, and
+#: the dotted ring tells a belief from the solid truth at a glance.
+RING_DOTS = 24
+_DOTS = np.stack([np.cos(np.arange(RING_DOTS) * 2.0 * np.pi / RING_DOTS),
+                  np.sin(np.arange(RING_DOTS) * 2.0 * np.pi / RING_DOTS)], axis=1)
 #: Where a label is drawn: this far below the bottom of what it names (m). Rerun draws a
 #: point's label over the point, so the labels are points of their own.
 LABEL_GAP = 0.12
@@ -293,9 +298,9 @@ def _style_chunks() -> list[Chunk]:
         static_chunk("/world/sensors/rays", rr.Arrows2D.from_fields(
             radii=0.003, draw_order=LAYERS["rays"])),
         static_chunk("/world/belief", rr.Points2D.from_fields(draw_order=LAYERS["belief"])),
-        static_chunk("/world/belief/rings", rr.LineStrips2D.from_fields(
-            # a negative radius is in screen points: 1.5 pt wide at any zoom
-            colors=[[0, 190, 220]], radii=-1.5, draw_order=LAYERS["belief_rings"])),
+        static_chunk("/world/belief/rings", rr.Points2D.from_fields(
+            # a negative radius is in screen points: the same dots at any zoom
+            colors=[[0, 190, 220]], radii=-2.2, draw_order=LAYERS["belief_rings"])),
         static_chunk("/world/belief/velocity", rr.Arrows2D.from_fields(
             colors=[[0, 150, 180]], draw_order=LAYERS["belief_rings"])),
         static_chunk("/world/robot/estimate", rr.Points2D.from_fields(
@@ -573,14 +578,12 @@ class RerunRecorder:
         radii = np.concatenate([m.radii for m in maps]) + np.concatenate(
             [m.margins for m in maps])
         velocities = np.concatenate([m.velocities for m in maps])
-        # one closed ring per belief: (beliefs, points, 2), each ring a strip of a row
+        # a ring of dots per belief: (beliefs, dots, 2), a row's dots one after another
         ring = (np.concatenate([m.centers for m in maps])[:, None, :]
-                + radii[:, None, None] * _RING[None, :, :])
-        per_ring = np.arange(len(radii) + 1, dtype=np.int32) * (RING_SEGMENTS + 1)
-        rings = pa.ListArray.from_arrays(per_ring, vec2(ring.reshape(-1, 2)), type=STRIP2)
+                + radii[:, None, None] * _DOTS[None, :, :])
         return [
             Chunk.from_columns("/world/belief/rings", index, [
-                column("LineStrips2D:strips", rings, offsets)]),
+                column("Points2D:positions", vec2(ring.reshape(-1, 2)), offsets * RING_DOTS)]),
             Chunk.from_columns("/world/belief", index, [
                 column("Points2D:positions", centers, offsets),
                 column("Points2D:radii", floats(radii, np.float32), offsets),

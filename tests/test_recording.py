@@ -270,16 +270,20 @@ def test_the_map_keeps_labels_off_the_discs_and_shows_beliefs_over_the_truth(
     packed += [c for by_tick in rows.values() for row in by_tick.values()
                for c in np.ravel(row.get("colors") or [])]
     assert packed and all(int(c) & 0xFF == 0xFF for c in packed)
-    # each belief is drawn again as a ring over the obstacles, round its believed circle
+    # each belief is drawn again as a ring of dots over the obstacles, on its believed
+    # circle, all the way round
+    from sim.recorder import RING_DOTS
+
     beliefs, rings = rows["/world/belief"], rows["/world/belief/rings"]
     assert rings.keys() == beliefs.keys() and len(rings) > 100
     for k, belief in beliefs.items():
         centres, r = np.array(belief["positions"]).reshape(-1, 2), np.array(belief["radii"])
-        strips = [np.array(strip) for strip in rings[k]["strips"]]
-        assert len(strips) == len(r)
-        for centre, radius, strip in zip(centres, r, strips, strict=True):
-            assert np.allclose(np.hypot(*(strip - centre).T), radius, atol=1e-4)
-            assert np.allclose(strip[0], strip[-1], atol=1e-5)   # closed
+        dots = np.array(rings[k]["positions"] or []).reshape(len(r), RING_DOTS, 2)
+        for centre, radius, ring in zip(centres, r, dots, strict=True):
+            offset = ring - centre
+            assert np.allclose(np.hypot(*offset.T), radius, atol=1e-4)
+            turns = np.sort(np.arctan2(offset[:, 1], offset[:, 0]))
+            assert np.diff(turns).max() < 2.5 * np.pi / RING_DOTS   # no gap in the ring
     layers = {e: f["draw_order"] for e, f in statics.items() if "draw_order" in f}
     assert layers["/world/belief/rings"] > layers["/world/obstacles"]
     assert layers["/world/goal/ring"] > layers["/world/robot"]
