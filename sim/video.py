@@ -23,12 +23,14 @@ same with or without a video) or text drawn into the RGB array:
 
 from __future__ import annotations
 
+import functools
 from collections import deque
 from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 
 from psomfb.navigator import Navigator
 from sim.episode import Episode
@@ -85,8 +87,6 @@ def draw_clock(image: np.ndarray, sim_time: float) -> np.ndarray:
     Returns:
         A copy of the frame with ``t = 12.3 s`` in white on a dark box.
     """
-    from PIL import Image, ImageDraw
-
     picture = Image.fromarray(image)
     pen = ImageDraw.Draw(picture)
     x, y, w, h = CLOCK_BOX
@@ -96,17 +96,10 @@ def draw_clock(image: np.ndarray, sim_time: float) -> np.ndarray:
     return np.asarray(picture)
 
 
-_FONT: Any = None
-
-
-def _font() -> Any:
+@functools.cache
+def _font() -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
     """The clock's font, loaded once (Pillow's built-in one, 18 px)."""
-    global _FONT
-    if _FONT is None:
-        from PIL import ImageFont
-
-        _FONT = ImageFont.load_default(size=18)
-    return _FONT
+    return ImageFont.load_default(size=18)
 
 
 class VideoRecorder:

@@ -11,7 +11,7 @@ import rerun as rr
 
 from sim import rerun_columns as rc
 from sim.episode import run_loop, start_episode
-from sim.reading import RecordingError, read_recording
+from sim.reading import DIGEST_ENTITY, RecordingError, read_recording
 from sim.recorder import RerunRecorder, _Rows
 from tests.conftest import ROOT
 from tests.helpers import write_scenario
@@ -555,10 +555,39 @@ def test_belief_circles_read_back_as_the_planner_believed_them_each_tick(tmp_pat
     assert changed > 50  # the map changes from tick to tick, so a stale map would show
 
 
-def test_a_recording_from_before_checksums_reads_with_one_warning(tmp_path):
-    # tests/data/legacy_recording.rrd was written by the code before recordings carried a
-    # checksum (no /meta checksum, no /meta/digest): still read, said to be unverified.
-    legacy = ROOT / "tests" / "data" / "legacy_recording.rrd"
+def as_recorded_before_checksums(source, dest):
+    """Copy a recording as the code before checksums (3b8d985 and earlier) wrote it.
+
+    The copy has no ``checksum`` field in ``/meta`` and no ``/meta/digest``; every other
+    chunk is the same.
+    """
+    from rerun.chunk import Chunk, RrdReader
+
+    chunks = []
+    for chunk in RrdReader(str(source)).stream():
+        if chunk.entity_path == DIGEST_ENTITY:
+            continue
+        if chunk.entity_path == "/meta" and chunk.is_static:
+            batch = chunk.to_record_batch()
+            kept = [name for name in batch.schema.names if not name.endswith("checksum")]
+            assert len(kept) == len(batch.schema.names) - 1
+            chunks += Chunk.from_record_batch(batch.select(kept))
+        else:
+            chunks.append(chunk)
+    rec = rr.RecordingStream("psomfb_testbed", recording_id="legacy")
+    rec.save(str(dest))
+    rr.send_chunks(chunks, recording=rec)
+    rec.flush()
+    rec.disconnect()
+
+
+def test_a_recording_from_before_checksums_reads_with_one_warning(tmp_path, dynamic_scenario):
+    # a recording written before recordings carried a checksum (no /meta checksum, no
+    # /meta/digest) is still read, and said to be unverified; one that declares a
+    # checksum and lacks it is refused (test_outputs)
+    record(dynamic_scenario, tmp_path / "now.rrd")
+    legacy = tmp_path / "legacy.rrd"
+    as_recorded_before_checksums(tmp_path / "now.rrd", legacy)
     done = subprocess.run([sys.executable, str(ROOT / "scripts" / "inspect_rrd.py"), str(legacy),
                            "--json"], capture_output=True, text=True,
                           env=dict(os.environ, RERUN_ANALYTICS="0"))
